@@ -1,0 +1,13 @@
+// Each subcommand registers its options on the app and returns the action to run.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace boldcast::cmd {
+
+using Action = std::function<int()>;
+
+Action addInfo(CLI::App& app);
+
+}  // namespace boldcast::cmd
