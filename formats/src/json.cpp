@@ -127,6 +127,19 @@ void dumpValue(std::string& out, const Json& v, int indent, int level) {
                 out += "[]";
                 return;
             }
+            // Pretty output keeps arrays of numbers, strings and the like on one line
+            // (dims, affine rows), so a 4x4 matrix reads as four lines, not twenty.
+            bool scalars = true;
+            for (const auto& item : items) scalars = scalars && !item.isArray() && !item.isObject();
+            if (indent >= 0 && scalars) {
+                out += '[';
+                for (size_t i = 0; i < items.size(); ++i) {
+                    if (i) out += ", ";
+                    dumpValue(out, items[i], indent, level + 1);
+                }
+                out += ']';
+                return;
+            }
             out += '[';
             bool first = true;
             for (const auto& item : items) {
@@ -572,8 +585,8 @@ Json Json::parse(const std::string& text, const std::string& name) {
                     return;  // hex4 advanced pos
                 }
                 default:
-                    fail(pos, "invalid escape sequence '\\" + std::string(1, e) +
-                                  "' in string, got " + describe(pos + 1));
+                    fail(pos, "invalid escape sequence in string: backslash followed by " +
+                                  describe(pos + 1));
             }
             pos += 2;
         }

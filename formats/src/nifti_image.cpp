@@ -12,6 +12,7 @@ NiftiImage::NiftiImage(NiftiHeader h, std::vector<uint8_t> nativeVoxels) : heade
     if (nativeVoxels.size() != header.dataBytes())
         throw Error("NiftiImage: " + toString(nativeVoxels.size()) + " voxel bytes given, header describes " +
                     toString(header.dataBytes()));
+    header.byteOrder = nativeByteOrder();
     setOwned(std::move(nativeVoxels), true);
 }
 

@@ -434,7 +434,7 @@ void readVoxels(Input& in, NiftiImage& img) {
     if (got != data.size())
         throw FormatError(in.name(), "dim", dims,
                           "file ends inside the voxels: " + toString(got) + " of " + toString(bytes) + " bytes present");
-    img.setOwned(std::move(data), false);
+    img.setOwned(std::move(data), h.byteOrder == nativeByteOrder());
 }
 
 NiftiImage readSingle(Input& in, const NiftiReadOptions& options, const std::string& path) {
