@@ -1,0 +1,36 @@
+# Catch2 v2 test executables, one per library, run through CTest.
+add_library(boldcast_test_support STATIC support/catch_main.cpp support/md5.cpp support/test_paths.cpp)
+target_include_directories(boldcast_test_support PUBLIC support)
+target_link_libraries(boldcast_test_support PUBLIC Catch2::Catch2 boldcast_formats)
+target_compile_definitions(boldcast_test_support PUBLIC
+  BOLDCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BOLDCAST_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  BOLDCAST_MRICRON_DIR="/usr/share/mricron")
+
+file(GLOB formats_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/formats/*.cpp)
+add_executable(formats_tests ${formats_test_sources})
+target_link_libraries(formats_tests PRIVATE boldcast_test_support)
+boldcast_warnings(formats_tests)
+# One CTest entry per Catch2 test case so failures are reported by name.
+include(Catch)
+catch_discover_tests(formats_tests TEST_PREFIX "formats/" PROPERTIES TIMEOUT 600)
+
+if(TARGET boldcast)
+  file(GLOB cli_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+  if(cli_test_sources)
+    add_executable(cli_tests ${cli_test_sources})
+    target_link_libraries(cli_tests PRIVATE boldcast_test_support)
+    target_compile_definitions(cli_tests PRIVATE BOLDCAST_EXE="$<TARGET_FILE:boldcast>")
+    add_dependencies(cli_tests boldcast)
+    boldcast_warnings(cli_tests)
+    catch_discover_tests(cli_tests TEST_PREFIX "cli/" PROPERTIES TIMEOUT 600)
+  endif()
+endif()
+
+# Agreement with nibabel on real files (the reference reader users compare us to).
+find_program(SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(TARGET boldcast AND SYSTEM_PYTHON3 AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/nibabel_agreement.py)
+  add_test(NAME nibabel/info_agrees
+           COMMAND ${SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/nibabel_agreement.py $<TARGET_FILE:boldcast>
+                   ${PROJECT_SOURCE_DIR}/../shared/data/nifti /usr/share/mricron/templates)
+endif()
