@@ -5,6 +5,10 @@ find_package(ZLIB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(CLI11 REQUIRED)
+# .bcv section compression (Debian liblz4-dev, libzstd-dev).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 
 if(BOLDCAST_TESTS)
   find_package(Catch2 2.13 REQUIRED)

@@ -1,6 +1,6 @@
 # Thin executables over the libraries.
 configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/boldcast_version.h @ONLY)
-add_executable(boldcast main.cpp info.cpp)
+add_executable(boldcast main.cpp info.cpp verify.cpp)
 target_include_directories(boldcast PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
-target_link_libraries(boldcast PRIVATE boldcast_formats CLI11::CLI11)
+target_link_libraries(boldcast PRIVATE boldcast_formats boldcast_vdb CLI11::CLI11)
 boldcast_warnings(boldcast)

@@ -9,5 +9,6 @@ namespace boldcast::cmd {
 using Action = std::function<int()>;
 
 Action addInfo(CLI::App& app);
+Action addVerify(CLI::App& app);
 
 }  // namespace boldcast::cmd

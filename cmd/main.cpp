@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
         actions[app.get_subcommands({})[before]] = std::move(a);
     };
     add(boldcast::cmd::addInfo);
+    add(boldcast::cmd::addVerify);
 
     try {
         app.parse(argc, argv);

@@ -1,6 +1,13 @@
-# boldcast_formats: file formats (NIfTI now; the packed .bcv and OpenVDB I/O next).
+# boldcast_formats: file formats: NIfTI, the packed .bcv, JSON, bricks.
 add_library(boldcast_formats
   src/affine.cpp
+  src/atomic_file.cpp
+  src/bcv_common.cpp
+  src/bcv_reader.cpp
+  src/bcv_verify.cpp
+  src/bcv_writer.cpp
+  src/bricks.cpp
+  src/codec.cpp
   src/gzip.cpp
   src/json.cpp
   src/mapped_file.cpp
@@ -12,5 +19,15 @@ add_library(boldcast_formats
   src/orientation.cpp
 )
 target_include_directories(boldcast_formats PUBLIC include PRIVATE src)
-target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads)
+target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD)
 boldcast_warnings(boldcast_formats)
+
+# boldcast_vdb: OpenVDB output and input, separate so that the NIfTI-only
+# sanitizer build (BOLDCAST_FORMATS_ONLY, no OpenVDB) keeps working.
+if(NOT BOLDCAST_FORMATS_ONLY)
+  add_library(boldcast_vdb src/vdb_io.cpp src/bcv_vdb.cpp)
+  target_include_directories(boldcast_vdb PUBLIC include PRIVATE src)
+  target_link_libraries(boldcast_vdb PUBLIC boldcast_formats OpenVDB::openvdb)
+  target_compile_definitions(boldcast_vdb PRIVATE BOLDCAST_VERSION_STRING="${PROJECT_VERSION}")
+  boldcast_warnings(boldcast_vdb)
+endif()

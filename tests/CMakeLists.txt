@@ -34,3 +34,13 @@ if(TARGET boldcast AND SYSTEM_PYTHON3 AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/nib
            COMMAND ${SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/nibabel_agreement.py $<TARGET_FILE:boldcast>
                    ${PROJECT_SOURCE_DIR}/../shared/data/nifti /usr/share/mricron/templates)
 endif()
+
+# OpenVDB I/O (not in the BOLDCAST_FORMATS_ONLY build).
+if(TARGET boldcast_vdb)
+  file(GLOB vdb_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vdb/*.cpp)
+  add_executable(vdb_tests ${vdb_test_sources})
+  target_link_libraries(vdb_tests PRIVATE boldcast_test_support boldcast_vdb)
+  target_compile_definitions(vdb_tests PRIVATE BOLDCAST_VDB_PRINT="/usr/bin/vdb_print")
+  boldcast_warnings(vdb_tests)
+  catch_discover_tests(vdb_tests TEST_PREFIX "vdb/" PROPERTIES TIMEOUT 600)
+endif()

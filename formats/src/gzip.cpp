@@ -87,6 +87,11 @@ size_t GzipReader::skip(size_t n) {
     return done;
 }
 
+void GzipReader::finish() {
+    uint8_t buf[16384];
+    while (!finished_) read(buf, sizeof buf);
+}
+
 void gzipAppend(std::vector<uint8_t>& out, const uint8_t* data, size_t size, int level, const std::string& name) {
     z_stream z{};
     if (deflateInit2(&z, std::clamp(level, 1, 9), Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK)

@@ -26,6 +26,9 @@ public:
     // Discards n bytes; returns how many were discarded.
     size_t skip(size_t n);
     uint64_t position() const { return produced_; }
+    // Decodes (and discards) the rest of the stream so that its CRC and length
+    // trailers are checked; throws on truncation or corruption.
+    void finish();
     // The most bytes the stream could decode to (deflate expands at most ~1032:1),
     // so that a size from an untrusted header is checked before allocating.
     uint64_t maxDecodedSize() const;

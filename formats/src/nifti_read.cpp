@@ -58,6 +58,11 @@ public:
         return k;
     }
 
+    // Checks the rest of a gzip stream (CRC, length, truncation); nothing for plain files.
+    void finish() {
+        if (gz_) gz_->finish();
+    }
+
     // Zero-copy view for plain inputs (nullptr for gzip).
     const uint8_t* view(uint64_t offset) const { return gz_ ? nullptr : data_ + offset; }
     const std::shared_ptr<const void>& owner() const { return owner_; }
@@ -434,6 +439,7 @@ void readVoxels(Input& in, NiftiImage& img) {
     if (got != data.size())
         throw FormatError(in.name(), "dim", dims,
                           "file ends inside the voxels: " + toString(got) + " of " + toString(bytes) + " bytes present");
+    in.finish();
     img.setOwned(std::move(data), h.byteOrder == nativeByteOrder());
 }
 
@@ -470,13 +476,12 @@ NiftiImage readNifti(const std::string& path, const NiftiReadOptions& options) {
         return readSingle(in, options, path);
     }
     const std::string hdrPath = names.role == Role::Header ? path : companion(names, path);
-    const std::string imgPath = names.role == Role::Image ? path : companion(names, path);
     Input hin = openInput(hdrPath);
     Parsed p = readHeader(hin, false);
     NiftiImage img;
     img.header = std::move(p.header);
     img.headerPath = hdrPath;
-    img.dataPath = p.pairMagic ? imgPath : hdrPath;
+    img.dataPath = hdrPath;
     if (!p.pairMagic) {
         // 'n+1' in a .hdr: the voxels follow in the same file despite the name.
         if (img.header.voxOffset < nifti_layout::n1::size + 4) img.header.voxOffset = nifti_layout::n1::size + 4;
@@ -486,7 +491,8 @@ NiftiImage readNifti(const std::string& path, const NiftiReadOptions& options) {
     }
     readExtensions(hin, std::numeric_limits<uint64_t>::max(), false, img.header);
     if (options.headerOnly) return img;
-    Input din = openInput(imgPath);
+    img.dataPath = names.role == Role::Image ? path : companion(names, path);
+    Input din = openInput(img.dataPath);
     readVoxels(din, img);
     return img;
 }

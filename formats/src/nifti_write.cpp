@@ -1,17 +1,15 @@
 // The NIfTI-1 / NIfTI-2 writer: single files and pairs, plain or gzip, either
 // byte order. Output is written under temporary names and renamed into place
 // only when complete, so a failure never leaves a partial image behind.
-#include <unistd.h>
-
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
 #include <limits>
 
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
+#include "atomic_file.h"
 #include "byteswap.h"
 #include "gzip.h"
 #include "nifti_layout.h"
@@ -163,72 +161,37 @@ std::vector<uint8_t> encodeExtensions(const NiftiHeader& h, bool swap, const std
     return out;
 }
 
-// A file being written under a temporary name in the destination's folder.
+// An output file, plain or gzip. Large gzip outputs are written as several
+// concatenated members, which every gzip reader accepts, so memory stays bounded.
 class PendingFile {
 public:
-    PendingFile(std::string finalPath, bool gzip, int level)
-        : final_(std::move(finalPath)), gzip_(gzip), level_(level) {
-        tmp_ = final_ + ".tmp-XXXXXX";
-        const int fd = mkstemp(tmp_.data());
-        if (fd < 0) throw IoError(final_, std::string("cannot create a file here: ") + std::strerror(errno));
-        f_ = fdopen(fd, "wb");
-        if (!f_) {
-            ::close(fd);
-            ::unlink(tmp_.c_str());
-            throw IoError(final_, "cannot open for writing");
-        }
-    }
-    ~PendingFile() {
-        if (f_) std::fclose(f_);
-        if (!committed_) ::unlink(tmp_.c_str());
-    }
-    PendingFile(const PendingFile&) = delete;
-    PendingFile& operator=(const PendingFile&) = delete;
+    PendingFile(std::string finalPath, bool gzip, int level) : file_(std::move(finalPath)), gzip_(gzip), level_(level) {}
 
-    // Plain bytes are written through; gzip bytes are collected and deflated at finish().
     void write(const uint8_t* p, size_t n) {
-        if (gzip_) {
-            pending_.insert(pending_.end(), p, p + n);
-            if (pending_.size() >= (64u << 20)) flushGzipMember();
+        if (!gzip_) {
+            file_.write(p, n);
             return;
         }
-        if (n && std::fwrite(p, 1, n, f_) != n) throw IoError(final_, std::string("write failed: ") + std::strerror(errno));
+        pending_.insert(pending_.end(), p, p + n);
+        if (pending_.size() >= (64u << 20)) flushGzipMember();
     }
     void finish() {
-        if (gzip_) flushGzipMember();
-        if (std::fflush(f_) != 0 || std::ferror(f_)) throw IoError(final_, std::string("write failed: ") + std::strerror(errno));
-        if (std::fclose(f_) != 0) {
-            f_ = nullptr;
-            throw IoError(final_, std::string("write failed: ") + std::strerror(errno));
-        }
-        f_ = nullptr;
-        // mkstemp makes the file 0600; give it the usual permissions for a data file.
-        std::filesystem::permissions(tmp_, std::filesystem::perms(0644));
+        if (gzip_ && (!pending_.empty() || !wroteMember_)) flushGzipMember();
     }
-    void commit() {
-        if (std::rename(tmp_.c_str(), final_.c_str()) != 0)
-            throw IoError(final_, std::string("cannot rename into place: ") + std::strerror(errno));
-        committed_ = true;
-    }
+    void commit() { file_.commit(); }
 
 private:
-    // Large outputs are written as several concatenated gzip members, which
-    // every gzip reader accepts, so memory stays bounded.
     void flushGzipMember() {
-        if (pending_.empty() && wroteMember_) return;
         std::vector<uint8_t> z;
-        gzipAppend(z, pending_.data(), pending_.size(), level_, final_);
+        gzipAppend(z, pending_.data(), pending_.size(), level_, file_.path());
         pending_.clear();
         wroteMember_ = true;
-        if (std::fwrite(z.data(), 1, z.size(), f_) != z.size())
-            throw IoError(final_, std::string("write failed: ") + std::strerror(errno));
+        file_.write(z.data(), z.size());
     }
 
-    std::string final_, tmp_;
+    AtomicFile file_;
     bool gzip_;
     int level_;
-    FILE* f_ = nullptr;
-    bool committed_ = false;
     bool wroteMember_ = false;
     std::vector<uint8_t> pending_;
 };
