@@ -78,8 +78,19 @@ Action addInfo(CLI::App& app) {
         }
         if (kind == Kind::Vdb) {
             const Json j = vdbInfoJson(o->file);
-            if (o->json) std::cout << j.dump(2) << "\n";
-            else std::cout << j.dump(2) << "\n";
+            if (o->json) {
+                std::cout << j.dump(2) << "\n";
+                return 0;
+            }
+            std::cout << o->file << "\n  format        OpenVDB (file version " << j["file_version"].dump() << ", library "
+                      << j["library_version"].asString() << "), " << j["grids"].size() << " grids\n";
+            for (const Json& g : j["grids"].items()) {
+                std::cout << "  grid          " << g["name"].asString() << ": " << g["value_type"].asString() << ", "
+                          << g["active_voxel_count"].dump() << " active voxels";
+                if (const Json* d = g["metadata"].find("dims")) std::cout << ", dims " << d->dump();
+                if (const Json* t = g["metadata"].find("time_seconds")) std::cout << ", t = " << t->dump() << " s";
+                std::cout << "\n";
+            }
             return 0;
         }
         // The voxels are always read, so a truncated or corrupt file is reported even without --stats.

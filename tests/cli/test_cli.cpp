@@ -1,0 +1,184 @@
+// The boldcast command line, run as a user would: exit codes, one-line errors, JSON output.
+#include <sys/wait.h>
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "boldcast/bcv.h"
+#include "boldcast/json.h"
+#include "boldcast/vdb_io.h"
+#include "test_paths.h"
+
+using namespace boldcast;
+
+namespace {
+
+struct Result {
+    int code = -1;
+    std::string out, err;
+};
+
+// Runs the boldcast executable with shell-quoted arguments; stdout and stderr captured separately.
+Result run(const std::vector<std::string>& args, const std::string& scratch) {
+    std::string cmd = BOLDCAST_EXE;
+    for (const auto& a : args) cmd += " '" + a + "'";
+    const std::string errFile = scratch + "/stderr.txt";
+    cmd += " 2>'" + errFile + "'";
+    Result r;
+    FILE* p = popen(cmd.c_str(), "r");
+    REQUIRE(p != nullptr);
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+    const int status = pclose(p);
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    std::ifstream e(errFile);
+    r.err.assign(std::istreambuf_iterator<char>(e), {});
+    return r;
+}
+
+Grid obliqueGrid(std::array<int64_t, 3> dims, double voxel, double angle) {
+    Grid g;
+    g.dims = dims;
+    const double c = std::cos(angle), s = std::sin(angle);
+    g.indexToWorld = {{{voxel * c, -voxel * s, 0, -20}, {voxel * s, voxel * c, 0, -15}, {0, 0, -voxel, 12}, {0, 0, 0, 1}}};
+    return g;
+}
+
+// A small .bcv and its .vdb twin, with a structural volume and 3 steps of activity.
+void writeScene(const std::string& bcvPath, const std::string& vdbPath) {
+    FloatVolume s(obliqueGrid({20, 18, 14}, 1.0, 0.1));
+    for (int64_t k = 0; k < 14; ++k)
+        for (int64_t j = 0; j < 18; ++j)
+            for (int64_t i = 0; i < 20; ++i) s.at(i, j, k) = static_cast<float>((i * 7 + j * 3 + k * 5) % 200);
+    const Grid fg = obliqueGrid({8, 7, 5}, 2.5, -0.3);
+    BcvWriteOptions o;
+    o.brickSize = 8;
+    BcvWriter w(bcvPath, o);
+    w.setStructural(s);
+    w.beginActivity(fg, 3, 2.0);
+    VdbWriter v(vdbPath, Json::object());
+    v.setStructural(s, 0.0f);
+    for (int t = 0; t < 3; ++t) {
+        FloatVolume a(fg);
+        a.at(2 + t, 3, 2) = 4.5f + static_cast<float>(t);
+        a.at(5, 1, 3) = -3.25f;
+        w.addStep(a.voxels.data(), 2.0 * t);
+        v.addActivityStep(t, 2.0 * t, a);
+    }
+    Json extra = Json::object();
+    Json act = Json::object();
+    act.set("mode", "test");
+    act.set("units", "z");
+    act.set("default_threshold", 3.1);
+    extra.set("activity", act);
+    Json prov = Json::object();
+    prov.set("tool", "cli test");
+    extra.set("provenance", prov);
+    w.finish(extra);
+    v.write();
+}
+
+}  // namespace
+
+TEST_CASE("cli: --version and --help", "[cli]") {
+    const std::string dir = test::scratchDir("cli-version");
+    const Result v = run({"--version"}, dir);
+    CHECK(v.code == 0);
+    CHECK(v.out.find("boldcast ") == 0);
+    for (const char* sub : {"info", "verify"}) {
+        const Result h = run({sub, "--help"}, dir);
+        CHECK(h.code == 0);
+        CHECK(h.out.find("--json") != std::string::npos);
+    }
+    const Result none = run({}, dir);
+    CHECK(none.code != 0);
+    const Result bad = run({"info", "--no-such-flag", "x"}, dir);
+    CHECK(bad.code != 0);
+    CHECK(bad.code < 128);
+}
+
+TEST_CASE("cli: info --json --stats on ch2 gives the header's facts", "[cli]") {
+    const std::string dir = test::scratchDir("cli-info-ch2");
+    const Result r = run({"info", "--json", "--stats", test::mricronDir() + "/templates/ch2.nii.gz"}, dir);
+    REQUIRE(r.code == 0);
+    const Json j = Json::parse(r.out);
+    CHECK(j["format"].asString() == "nifti1");
+    CHECK(j["dims"] == Json::arrayOf(std::vector<int>{181, 217, 181}));
+    CHECK(j["datatype"].asString() == "uint8");
+    CHECK(j["sform_code"].asInt() == 4);
+    CHECK(j["affine_source"].asString() == "sform");
+    CHECK(j["affine"][0] == Json::arrayOf(std::vector<double>{1, 0, 0, -90}));
+    CHECK(j["tr_seconds"].isNull());
+    CHECK(j["stats"]["nan"].asInt() == 0);
+    CHECK(j["stats"]["min"].asNumber() == 0.0);
+    CHECK(j["stats"]["max"].asNumber() <= 255.0);
+}
+
+TEST_CASE("cli: bad NIfTI input is one line naming the file, exit 1", "[cli]") {
+    const std::string dir = test::scratchDir("cli-bad");
+    const std::string notNifti = test::sharedDir() + "/data/nifti/njs/not-nifti.nii";
+    Result r = run({"info", notNifti}, dir);
+    CHECK(r.code == 1);
+    CHECK(r.err.find(notNifti) != std::string::npos);
+    CHECK(r.err.find("sizeof_hdr") != std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    r = run({"info", dir + "/missing.nii.gz"}, dir);
+    CHECK(r.code == 1);
+    CHECK(r.err.find("missing.nii.gz") != std::string::npos);
+}
+
+TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
+    const std::string dir = test::scratchDir("cli-bcv");
+    const std::string bcvPath = dir + "/scene.bcv", vdbPath = dir + "/scene.vdb";
+    writeScene(bcvPath, vdbPath);
+
+    Result r = run({"info", "--json", bcvPath}, dir);
+    REQUIRE(r.code == 0);
+    const Json j = Json::parse(r.out);
+    CHECK(j["format"].asString() == "bcv");
+    CHECK(j["version"].asString() == "1.0");
+    CHECK(j["structural"]["dims"] == Json::arrayOf(std::vector<int>{20, 18, 14}));
+    CHECK(j["structural"]["dtype"].asString() == "uint8");
+    CHECK(j["structural"]["brick_size"].asInt() == 8);
+    CHECK(j["structural"]["brick_count"].asInt() == 3 * 3 * 2);
+    CHECK(j["functional"]["timesteps"].asInt() == 3);
+    CHECK(j["functional"]["tr_seconds"].asNumber() == 2.0);
+    CHECK(j["activity"]["mode"].asString() == "test");
+    CHECK(j["activity"]["default_threshold"].asNumber() == 3.1);
+    CHECK(j["activity"]["dtype"].asString() == "int16");
+    CHECK(j["provenance"]["tool"].asString() == "cli test");
+    CHECK(j["sections"].size() == 1 + 2 + 3 * 2 + 1);
+
+    r = run({"info", "--json", vdbPath}, dir);
+    REQUIRE(r.code == 0);
+    const Json v = Json::parse(r.out);
+    CHECK(v["grids"].size() == 4);
+
+    r = run({"verify", bcvPath, "--against", vdbPath}, dir);
+    CHECK(r.code == 0);
+    CHECK(r.out.find("ok") != std::string::npos);
+
+    // One flipped byte in the last activity volume: verify fails naming the section.
+    {
+        const auto f = BcvFile::open(bcvPath);
+        uint64_t at = 0;
+        for (const auto& e : f->sections())
+            if (e.kind == static_cast<uint32_t>(bcv::SectionKind::ActivityVolume) && e.index == 2) at = e.offset;
+        REQUIRE(at > 0);
+        std::fstream io(bcvPath, std::ios::in | std::ios::out | std::ios::binary);
+        io.seekg(static_cast<std::streamoff>(at));
+        char c;
+        io.get(c);
+        io.seekp(static_cast<std::streamoff>(at));
+        io.put(static_cast<char>(c ^ 0x40));
+    }
+    r = run({"verify", bcvPath}, dir);
+    CHECK(r.code == 1);
+    CHECK(r.err.find("ACTIVITY_VOLUME[2]") != std::string::npos);
+    CHECK(r.err.find(bcvPath) != std::string::npos);
+}
