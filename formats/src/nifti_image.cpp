@@ -1,10 +1,14 @@
 // Voxel storage and value access (raw and scaled) for NiftiImage.
 #include <cmath>
 #include <cstring>
+#include <exception>
+#include <mutex>
+#include <thread>
 
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
 #include "byteswap.h"
+#include "large_buffer.h"
 
 namespace boldcast {
 
@@ -38,7 +42,13 @@ bool NiftiImage::needsSwap() const { return !native_; }
 
 void NiftiImage::toNativeByteOrder() {
     if (native_) return;
-    std::vector<uint8_t> copy = mapped_ ? std::vector<uint8_t>(data_, data_ + size_) : std::move(owned_);
+    std::vector<uint8_t> copy;
+    if (mapped_) {
+        resizeLarge(copy, size_);
+        std::memcpy(copy.data(), data_, size_);
+    } else {
+        copy = std::move(owned_);
+    }
     const int width = bytesPerComponent(header.datatype);
     swapUnits(copy.data(), copy.size() / static_cast<size_t>(width), width);
     setOwned(std::move(copy), true);
@@ -169,8 +179,32 @@ void NiftiImage::valuesToDouble(double* out, uint64_t first, uint64_t count) con
 }
 
 std::vector<float> NiftiImage::toFloat32() const {
-    std::vector<float> v(voxelCount());
-    valuesToFloat(v.data(), 0, v.size());
+    std::vector<float> v;
+    resizeLarge(v, static_cast<size_t>(voxelCount()));
+    // Elementwise, so splitting across cores changes no value; worth it only for big volumes.
+    const size_t n = v.size();
+    const size_t threads = n >= (size_t(1) << 22) ? std::max(1u, std::min(8u, std::thread::hardware_concurrency())) : 1;
+    if (threads == 1) {
+        valuesToFloat(v.data(), 0, n);
+        return v;
+    }
+    std::vector<std::thread> pool;
+    std::exception_ptr failure;
+    std::mutex m;
+    const size_t chunk = (n + threads - 1) / threads;
+    for (size_t t = 0; t < threads; ++t) {
+        const size_t first = std::min(n, t * chunk), count = std::min(n, first + chunk) - first;
+        pool.emplace_back([&, first, count] {
+            try {
+                valuesToFloat(v.data() + first, first, count);
+            } catch (...) {
+                std::lock_guard<std::mutex> lock(m);
+                failure = std::current_exception();
+            }
+        });
+    }
+    for (auto& th : pool) th.join();
+    if (failure) std::rethrow_exception(failure);
     return v;
 }
 

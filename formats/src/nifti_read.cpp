@@ -12,6 +12,7 @@
 #include "boldcast/nifti.h"
 #include "byteswap.h"
 #include "gzip.h"
+#include "large_buffer.h"
 #include "mapped_file.h"
 #include "nifti_layout.h"
 
@@ -434,7 +435,8 @@ void readVoxels(Input& in, NiftiImage& img) {
         img.setMapped(in.owner(), v, static_cast<size_t>(bytes));
         return;
     }
-    std::vector<uint8_t> data(static_cast<size_t>(bytes));
+    std::vector<uint8_t> data;
+    resizeLarge(data, static_cast<size_t>(bytes));
     const size_t got = in.read(data.data(), data.size());
     if (got != data.size())
         throw FormatError(in.name(), "dim", dims,
