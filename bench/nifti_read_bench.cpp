@@ -164,7 +164,7 @@ int readBench(const std::string& path, int reps, int warmup) {
         const auto t0 = Clock::now();
         NiftiImage img = readNifti(path);
         const double readMs = msSince(t0);
-        std::vector<float> f = img.toFloat32();
+        const auto f = img.toFloat32();
         const double ms = msSince(t0);
         // Touch the result so nothing can be elided.
         double sum = 0.0;

@@ -88,7 +88,7 @@ void touchVoxels(const boldcast::NiftiImage& img) {
             if (!std::isnan(f)) s += f;
         }
         if (n <= (1u << 16)) {
-            const std::vector<float> all = img.toFloat32();
+            const auto all = img.toFloat32();
             if (all.size() != n) broken("toFloat32 size != voxelCount");
         }
     }

@@ -261,7 +261,12 @@ void BcvWriter::finish(const Json& extra) {
         a.set("raw_bytes", static_cast<unsigned long long>(w.rawBytes));
         if (const Json* ea = extra.isObject() ? extra.find("activity") : nullptr) {
             if (!ea->isObject()) throw Error(w.path + ": extra metadata 'activity' must be an object");
-            for (const auto& m : ea->members()) a.set(m.first, m.second);
+            for (const auto& m : ea->members()) {
+                // What the writer stored is described by the writer alone.
+                if (a.has(m.first))
+                    throw Error(w.path + ": extra metadata key 'activity." + m.first + "' is reserved by the writer");
+                a.set(m.first, m.second);
+            }
         }
         meta.set("activity", a);
     }

@@ -11,8 +11,8 @@
 
 namespace boldcast {
 
-template <class T>
-void resizeLarge(std::vector<T>& v, size_t n) {
+template <class T, class A>
+void resizeLarge(std::vector<T, A>& v, size_t n) {
     constexpr size_t kHuge = size_t(2) << 20;
     if (n * sizeof(T) >= 4 * kHuge && v.capacity() < n) {
         v.reserve(n);

@@ -178,8 +178,8 @@ void NiftiImage::valuesToDouble(double* out, uint64_t first, uint64_t count) con
     convertValues(*this, out, first, count);
 }
 
-std::vector<float> NiftiImage::toFloat32() const {
-    std::vector<float> v;
+FloatBuffer NiftiImage::toFloat32() const {
+    FloatBuffer v;
     resizeLarge(v, static_cast<size_t>(voxelCount()));
     // Elementwise, so splitting across cores changes no value; worth it only for big volumes.
     const size_t n = v.size();

@@ -426,7 +426,7 @@ void roundtripOne(DataType type, ByteOrder order, NiftiFormat format, const Cont
         std::vector<float> asFloat(voxels);
         r.valuesToDouble(asDouble.data(), 0, voxels);
         r.valuesToFloat(asFloat.data(), 0, voxels);
-        const std::vector<float> all = r.toFloat32();
+        const auto all = r.toFloat32();
         REQUIRE(all.size() == voxels);
         int valueMismatches = 0;
         for (uint64_t v = 0; v < voxels; ++v) {
@@ -699,7 +699,7 @@ TEST_CASE("nifti roundtrip: scaling (slope 2.5 inter -10, slope 0, slope NaN, co
             CHECK(r.header.hasScaling() == s.scaled);
             const double slope = s.scaled ? s.slope : 1.0;
             const double inter = s.scaled ? s.inter : 0.0;
-            const std::vector<float> all = r.toFloat32();
+            const auto all = r.toFloat32();
             REQUIRE(all.size() == 24);
             for (uint64_t v = 0; v < 24; ++v) {
                 const double raw = nativeComponent(t, native, v);

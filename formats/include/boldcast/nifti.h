@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "boldcast/affine.h"
@@ -56,6 +57,29 @@ const char* formatName(NiftiFormat f);  // "nifti1", "nifti2", "analyze75"
 // xyzt_units decoded: "unknown", "m", "mm", "um" / "s", "ms", "us", "hz", "ppm", "rad/s".
 const char* spaceUnitName(int xyztUnits);
 const char* timeUnitName(int xyztUnits);
+
+// An allocator that leaves elements uninitialised when a vector grows: voxel
+// buffers are written in full right after, so zero-filling hundreds of
+// megabytes first would only cost time.
+template <class T>
+struct UninitializedAllocator : std::allocator<T> {
+    template <class U>
+    struct rebind {
+        using other = UninitializedAllocator<U>;
+    };
+    UninitializedAllocator() = default;
+    template <class U>
+    UninitializedAllocator(const UninitializedAllocator<U>&) noexcept {}
+    template <class U>
+    void construct(U* p) noexcept {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+};
+using FloatBuffer = std::vector<float, UninitializedAllocator<float>>;
 
 struct NiftiExtension {
     int32_t code = 0;
@@ -149,7 +173,7 @@ public:
     // Scaled values of voxels [first, first+count) into out, for scalar types.
     void valuesToFloat(float* out, uint64_t first, uint64_t count) const;
     void valuesToDouble(double* out, uint64_t first, uint64_t count) const;
-    std::vector<float> toFloat32() const;
+    FloatBuffer toFloat32() const;
 
     // Internal: used by the reader.
     void setMapped(std::shared_ptr<const void> owner, const uint8_t* data, size_t size);
