@@ -55,27 +55,36 @@ Json gridJson(const Grid& g) {
 
 Grid gridFromJson(const Json& j, const std::string& path, const std::string& what) {
     Grid g;
-    try {
-        const Json& dims = j["dims"];
-        if (dims.size() != 3) throw Error("dims must have 3 entries");
-        for (int a = 0; a < 3; ++a) g.dims[a] = dims[static_cast<size_t>(a)].asInt();
-        const Json& rows = j["affine"];
-        if (rows.size() != 4) throw Error("affine must have 4 rows");
+    const std::string base = "metadata." + what;
+    // Each key is read under its own name, so a message says which field is wrong.
+    auto field = [&](const char* key, auto&& read) {
+        const Json* v = j.isObject() ? j.find(key) : nullptr;
+        if (!v) throw FormatError(path, base + "." + key, "missing", "required");
+        try {
+            read(*v);
+        } catch (const FormatError&) {
+            throw;
+        } catch (const Error& e) {
+            throw FormatError(path, base + "." + key, v->dump(), e.what());
+        }
+    };
+    field("dims", [&](const Json& dims) {
+        if (!dims.isArray() || dims.size() != 3) throw Error("must be an array of 3 whole numbers");
+        for (size_t a = 0; a < 3; ++a) g.dims[a] = dims[a].asInt();
+    });
+    field("affine", [&](const Json& rows) {
+        if (!rows.isArray() || rows.size() != 4) throw Error("must be 4 rows of 4 numbers");
         for (size_t r = 0; r < 4; ++r) {
-            if (rows[r].size() != 4) throw Error("affine rows must have 4 entries");
+            if (!rows[r].isArray() || rows[r].size() != 4) throw Error("must be 4 rows of 4 numbers");
             for (size_t c = 0; c < 4; ++c) g.indexToWorld[r][c] = rows[r][c].asNumber();
         }
-    } catch (const FormatError&) {
-        throw;
-    } catch (const Error& e) {
-        throw FormatError(path, "metadata." + what, "", e.what());
-    }
+    });
     try {
-        checkBcvGrid(g, path, "metadata." + what);
+        checkBcvGrid(g, path, base);
     } catch (const FormatError&) {
         throw;
     } catch (const Error& e) {
-        throw FormatError(path, "metadata." + what + ".affine", "", e.what());
+        throw FormatError(path, base + ".affine", "", e.what());
     }
     return g;
 }

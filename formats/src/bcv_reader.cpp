@@ -87,6 +87,9 @@ std::shared_ptr<const BcvFile> BcvFile::open(const std::string& path) {
             throw FormatError(path, name + " offset", toString(e.offset),
                               "must be " + toString(align) + "-byte aligned and lie between the header and the table (size " + toString(e.size) + ")");
         if (e.codec > static_cast<uint32_t>(bcv::Codec::Zstd)) throw FormatError(path, name + " codec", toString(e.codec), "unknown codec");
+        // Only activity volumes may be compressed; every other kind is read in place.
+        if (e.codec != 0 && e.kind != static_cast<uint32_t>(bcv::SectionKind::ActivityVolume))
+            throw FormatError(path, name + " codec", toString(e.codec), "only ACTIVITY_VOLUME sections may be compressed");
         if (e.codec == 0 && e.rawSize != e.size)
             throw FormatError(path, name + " raw_size", toString(e.rawSize), "differs from the stored size " + toString(e.size) + " of an uncompressed section");
         f->sections_.push_back(e);

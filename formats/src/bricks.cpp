@@ -104,11 +104,18 @@ std::vector<VoxelBox> activityFootprints(const Grid& brickSpace, const BrickGrid
                 }
                 VoxelBox& box = out[bricks.index(bx, by, bz)];
                 for (int a = 0; a < 3; ++a) {
-                    // Trilinear reads floor(p) and floor(p) + 1.
-                    const int64_t l = static_cast<int64_t>(std::floor(fmin[a] - eps));
-                    const int64_t h = static_cast<int64_t>(std::floor(fmax[a] + eps)) + 1;
-                    box.lo[a] = std::max<int64_t>(l, 0);
-                    box.hi[a] = std::min<int64_t>(h, functional.dims[a] - 1);
+                    // Trilinear reads floor(p) and floor(p) + 1. Clamp as doubles first so that
+                    // extreme affines cannot overflow the integer conversion.
+                    if (!std::isfinite(fmin[a]) || !std::isfinite(fmax[a])) {  // degenerate mapping: be conservative
+                        box.lo[a] = 0;
+                        box.hi[a] = functional.dims[a] - 1;
+                        continue;
+                    }
+                    const double n = static_cast<double>(functional.dims[a]);
+                    const double l = std::clamp(std::floor(fmin[a] - eps), -1.0, n);
+                    const double h = std::clamp(std::floor(fmax[a] + eps) + 1.0, -1.0, n);
+                    box.lo[a] = std::max<int64_t>(static_cast<int64_t>(l), 0);
+                    box.hi[a] = std::min<int64_t>(static_cast<int64_t>(h), functional.dims[a] - 1);
                 }
             }
     return out;
