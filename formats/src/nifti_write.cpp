@@ -216,6 +216,61 @@ void writeVoxels(PendingFile& out, const NiftiImage& image, bool swap) {
 
 }  // namespace
 
+struct NiftiStreamWriter::Impl {
+    std::unique_ptr<PendingFile> out;
+    NiftiHeader header;
+    bool swap = false;
+    uint64_t volumeBytes = 0, volumes = 0, written = 0;
+    std::string path;
+    std::vector<uint8_t> chunk;
+};
+
+NiftiStreamWriter::NiftiStreamWriter(const std::string& path, const NiftiHeader& header, const NiftiWriteOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+    if (header.ndim < 1 || header.ndim > 7) throw FormatError(path, "dim[0]", toString(header.ndim), "must be 1..7");
+    const bool gz = endsWith(path, ".gz");
+    const std::string base = gz ? path.substr(0, path.size() - 3) : path;
+    if (endsWith(base, ".hdr") || endsWith(base, ".img"))
+        throw Error(path + ": streamed writing supports single files (.nii, .nii.gz), not .hdr/.img pairs");
+    Impl& w = *impl_;
+    w.path = path;
+    w.header = header;
+    w.swap = options.byteOrder != nativeByteOrder();
+    w.volumeBytes = header.voxelsPerVolume() * static_cast<uint64_t>(bytesPerVoxel(header.datatype));
+    w.volumes = header.voxelsPerVolume() ? header.voxelCount() / header.voxelsPerVolume() : 0;
+    const std::vector<uint8_t> ext = encodeExtensions(header, w.swap, path);
+    const int hdrSize = options.format == NiftiFormat::Nifti2 ? nifti_layout::n2::size : nifti_layout::n1::size;
+    const std::vector<uint8_t> hdr = encodeHeader(header, options, false, static_cast<int64_t>(hdrSize + ext.size()), path);
+    w.out = std::make_unique<PendingFile>(path, gz, options.gzipLevel);
+    w.out->write(hdr.data(), hdr.size());
+    w.out->write(ext.data(), ext.size());
+}
+
+NiftiStreamWriter::~NiftiStreamWriter() = default;
+
+void NiftiStreamWriter::writeVolume(const void* nativeVoxels) {
+    Impl& w = *impl_;
+    if (w.written >= w.volumes) throw Error(w.path + ": more than the " + toString(w.volumes) + " volumes the header declares");
+    const auto* p = static_cast<const uint8_t*>(nativeVoxels);
+    const int width = bytesPerComponent(w.header.datatype);
+    if (w.swap && width > 1) {
+        w.chunk.assign(p, p + w.volumeBytes);
+        swapUnits(w.chunk.data(), w.chunk.size() / static_cast<size_t>(width), width);
+        w.out->write(w.chunk.data(), w.chunk.size());
+    } else {
+        w.out->write(p, static_cast<size_t>(w.volumeBytes));
+    }
+    ++w.written;
+}
+
+void NiftiStreamWriter::commit() {
+    Impl& w = *impl_;
+    if (w.written != w.volumes)
+        throw Error(w.path + ": " + toString(w.written) + " of the " + toString(w.volumes) + " declared volumes were written");
+    w.out->finish();
+    w.out->commit();
+}
+
 void writeNifti(const std::string& path, const NiftiImage& image, const NiftiWriteOptions& options) {
     const NiftiHeader& h = image.header;
     if (image.bytes() == nullptr && h.dataBytes() != 0) throw Error(path + ": image has no voxels to write");

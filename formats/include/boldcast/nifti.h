@@ -213,6 +213,25 @@ struct NiftiWriteOptions {
 // Output goes to temporary names renamed into place when complete.
 void writeNifti(const std::string& path, const NiftiImage& image, const NiftiWriteOptions& options = {});
 
+// Writes a NIfTI file one volume at a time (a 3.7 GB float32 4D result never
+// has to be in memory). The header (dims included) is fixed up front; after
+// exactly dims[3]·dims[4]·... volumes, commit() renames the file into place.
+// Destroyed before commit(), it leaves nothing behind.
+class NiftiStreamWriter {
+public:
+    NiftiStreamWriter(const std::string& path, const NiftiHeader& header, const NiftiWriteOptions& options = {});
+    ~NiftiStreamWriter();
+    NiftiStreamWriter(const NiftiStreamWriter&) = delete;
+    NiftiStreamWriter& operator=(const NiftiStreamWriter&) = delete;
+    // One 3D volume of native-order voxels (voxelsPerVolume · bytesPerVoxel bytes).
+    void writeVolume(const void* nativeVoxels);
+    void commit();
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
 // Sets sform (code) and qform (code) from an affine. The qform keeps the
 // rotation part nearest to the affine's (shears cannot be represented there).
 void setAffine(NiftiHeader& header, const Mat4& affine, int sformCode = 2, int qformCode = 2);
