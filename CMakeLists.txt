@@ -26,6 +26,7 @@ endif()
 
 add_subdirectory(formats)
 if(NOT BOLDCAST_FORMATS_ONLY)
+  add_subdirectory(preprocess)
   add_subdirectory(cmd)
   if(BOLDCAST_BENCH)
     add_subdirectory(bench)

@@ -10,5 +10,8 @@ using Action = std::function<int()>;
 
 Action addInfo(CLI::App& app);
 Action addVerify(CLI::App& app);
+Action addPrep(CLI::App& app, int argc, char** argv);
+Action addSimulate(CLI::App& app);
+Action addScore(CLI::App& app);
 
 }  // namespace boldcast::cmd

@@ -14,13 +14,16 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
 
     std::map<const CLI::App*, boldcast::cmd::Action> actions;
-    auto add = [&](boldcast::cmd::Action (*make)(CLI::App&)) {
+    auto add = [&](auto&& make) {
         const size_t before = app.get_subcommands({}).size();
         boldcast::cmd::Action a = make(app);
         actions[app.get_subcommands({})[before]] = std::move(a);
     };
     add(boldcast::cmd::addInfo);
     add(boldcast::cmd::addVerify);
+    add([&](CLI::App& a) { return boldcast::cmd::addPrep(a, argc, argv); });
+    add(boldcast::cmd::addSimulate);
+    add(boldcast::cmd::addScore);
 
     try {
         app.parse(argc, argv);

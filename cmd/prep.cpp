@@ -1,0 +1,90 @@
+// boldcast prep --func F.nii.gz [--struct S] [--events E.tsv] [--mask M] -o OUT.bcv [...]
+#include <tbb/global_control.h>
+
+#include <iostream>
+#include <memory>
+
+#include "boldcast/error.h"
+#include "boldcast/prep.h"
+#include "commands.h"
+
+namespace boldcast::cmd {
+
+namespace {
+struct PrepCli {
+    PrepOptions o;
+    int threads = 0;
+    bool json = false;
+    std::string window;
+};
+
+std::pair<double, double> parsePair(const std::string& s, const char* flag) {
+    const size_t comma = s.find(',');
+    char* end = nullptr;
+    if (comma == std::string::npos) throw FormatError(flag, "", s, "expected LO,HI");
+    const std::string a = s.substr(0, comma), b = s.substr(comma + 1);
+    const double lo = std::strtod(a.c_str(), &end);
+    if (a.empty() || *end) throw FormatError(flag, "LO", a, "not a number");
+    const double hi = std::strtod(b.c_str(), &end);
+    if (b.empty() || *end) throw FormatError(flag, "HI", b, "not a number");
+    return {lo, hi};
+}
+}  // namespace
+
+Action addPrep(CLI::App& app, int argc, char** argv) {
+    auto c = std::make_shared<PrepCli>();
+    PrepOptions& o = c->o;
+    CLI::App* sub = app.add_subcommand("prep", "Compute activity over time and write the packed .bcv (and .vdb, activity NIfTI)");
+    sub->add_option("--func", o.func, "Functional run (4D NIfTI)")->required();
+    sub->add_option("--struct", o.structural, "Structural volume (NIfTI); optional");
+    sub->add_option("--events", o.events, "BIDS events.tsv (onset, duration, trial_type): fit a task model");
+    sub->add_option("--mask", o.mask, "Brain mask on the functional or structural grid (default: automatic)");
+    sub->add_option("-o,--output", o.output, "Output .bcv")->required();
+    sub->add_option("--vdb", o.vdb, "Also write one .vdb with all grids");
+    sub->add_option("--vdb-sequence", o.vdbSequence, "Also write DIR/structural.vdb + DIR/activity_0001.vdb ... (animated volume)");
+    sub->add_option("--activity-nifti", o.activityNifti, "Also write the displayed activity as float32 4D NIfTI");
+    sub->add_option("--mode", o.mode, "events | design-free (default: events when --events is given)");
+    sub->add_option("--skip-volumes", o.skipVolumes, "Drop the first K volumes")->capture_default_str();
+    sub->add_option("--tr", o.tr, "TR in seconds (default: from the header)");
+    sub->add_option("--highpass", o.highpass, "FSL-style high-pass cutoff in seconds instead of polynomial detrending");
+    sub->add_option("--polort", o.polort, "Detrending polynomial order (default: 1 + floor(run / 150 s), AFNI's rule)");
+    sub->add_option("--fwhm", o.fwhm, "Spatial Gaussian smoothing FWHM in mm (0: off)")->capture_default_str();
+    sub->add_option("--tsigma", o.tsigma, "Temporal Gaussian sigma in volumes (0: off; design-free mode)")->capture_default_str();
+    sub->add_option("--baseline", o.baseline, "median | mean | first:N | rest")->capture_default_str();
+    sub->add_option("--units", o.units, "z | psc | diff")->capture_default_str();
+    sub->add_option("--min-cluster", o.minCluster, "Smallest cluster kept, in functional voxels (26-connected)")->capture_default_str();
+    sub->add_option("--floor", o.floorThreshold, "Cluster-forming floor threshold (default: 2.3 noise sigmas in the units)");
+    sub->add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
+    sub->add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
+    sub->add_option("--struct-window", c->window, "Structural display window LO,HI (default: 0.5 / 99.5 percentiles)");
+    sub->add_option("--brick-size", o.brickSize, "Brick edge in voxels for empty-space skipping")->capture_default_str();
+    sub->add_option("--codec", o.codec, "Activity compression in the .bcv: none | lz4 | zstd")->capture_default_str();
+    sub->add_option("--threads", c->threads, "Worker threads (0: all cores); outputs are identical at any count")->capture_default_str();
+    sub->add_flag("--quiet", o.quiet, "No progress, no warnings on stderr");
+    sub->add_flag("--json", c->json, "Print a JSON summary (stage times, peak memory, sizes)");
+    for (int i = 0; i < argc; ++i) o.commandLine.emplace_back(argv[i]);
+    return [c]() {
+        if (c->threads < 0) throw FormatError("--threads", "", toString(c->threads), "must be >= 0");
+        if (!c->window.empty()) std::tie(c->o.structWindowLo, c->o.structWindowHi) = parsePair(c->window, "--struct-window");
+        std::unique_ptr<tbb::global_control> limit;
+        if (c->threads > 0)
+            limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(c->threads));
+        // The thread count is not an input of the result; keep it out of the provenance.
+        std::vector<std::string> cl;
+        for (size_t i = 0; i < c->o.commandLine.size(); ++i) {
+            if (c->o.commandLine[i] == "--threads") {
+                ++i;
+                continue;
+            }
+            if (c->o.commandLine[i].rfind("--threads=", 0) == 0 || c->o.commandLine[i] == "--quiet" || c->o.commandLine[i] == "--json") continue;
+            cl.push_back(c->o.commandLine[i]);
+        }
+        c->o.commandLine = cl;
+        const Json summary = runPrep(c->o);
+        if (c->json) std::cout << summary.dump(2) << "\n";
+        else if (!c->o.quiet) std::cerr << "prep: wrote " << c->o.output << " in " << summary["seconds"].asNumber() << " s\n";
+        return 0;
+    };
+}
+
+}  // namespace boldcast::cmd

@@ -1,0 +1,83 @@
+// `boldcast prep`: NIfTI in, .bcv (+ .vdb, + activity NIfTI) out.
+//
+// The pipeline (docs/prep.md has the why of every default):
+//   1. drop the first K volumes                       --skip-volumes
+//   2. brain mask: given, or from the functional mean (and the structural)
+//   3. detrend: Legendre polynomial of order 1 + floor(run / 150 s) (AFNI), or --highpass S (FSL)
+//   4. spatial Gaussian smoothing                     --fwhm MM (5)
+//   5. temporal Gaussian smoothing                    --tsigma VOLUMES (1)
+//   6. baseline                                       --baseline median|mean|first:N|rest
+//   7. units                                          --units z|psc|diff
+//   8. cluster-extent cleanup at the floor threshold   --min-cluster N, per time step and sign
+// or, with --events, an OLS fit of HRF-convolved task regressors + drift, displaying the fitted
+// task signal where |t| > --t-threshold in clusters of at least --min-cluster voxels.
+//
+// Memory stays bounded: the functional run is held once (as stored, int16 for
+// most data), per-voxel processing works on slabs of slices, and the results
+// go to a scratch store (a temporary file when large) read back one time step
+// at a time for the cleanup and the writers, which stream.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "boldcast/json.h"
+
+namespace boldcast {
+
+struct PrepOptions {
+    std::string func, structural, events, mask;
+    std::string output;          // .bcv (required)
+    std::string vdb;             // optional .vdb
+    std::string vdbSequence;     // optional directory of per-step .vdb files
+    std::string activityNifti;   // optional float32 4D NIfTI of the displayed activity
+
+    // "events" (an OLS fit; needs --events), "design-free", or "" = events when --events is given.
+    // Design-free runs may still read --events, for --baseline rest.
+    std::string mode;
+    int skipVolumes = 0;
+    double tr = 0.0;             // 0: from the header
+    double highpass = 0.0;       // > 0: FSL-style high-pass with this cutoff (s) instead of the polynomial
+    int polort = -1;             // < 0: AFNI's rule
+    double fwhm = 5.0;           // mm; 0 turns spatial smoothing off
+    double tsigma = 1.0;         // volumes; 0 turns temporal smoothing off (design-free mode only: the
+                                 // events fit models the response itself, and smoothing would bias its t)
+    std::string baseline = "median";  // median | mean | first:N | rest
+    std::string units = "z";          // z | psc | diff
+    int64_t minCluster = 10;     // voxels (functional grid); 0 or 1 turns cleanup off
+    double floorThreshold = -1;  // < 0: 2.3 noise sigmas in the chosen units
+    double tThreshold = 3.1;
+    double powerZ = 3.1;         // design-free significance: robust z of a voxel's mean squared activity
+    double floorSigmas = 1.0;    // design-free floor, in noise sigmas of the units
+    double displaySigmas = 1.0;  // default display threshold, in noise sigmas of the units
+    double structWindowLo = 0, structWindowHi = 0;  // both 0: robust 0.5 % / 99.5 % percentiles
+    int brickSize = 16;
+    std::string codec = "zstd";
+    bool quiet = false;
+    bool progress = true;        // per-stage progress with ETA on stderr (TTY only)
+    std::vector<std::string> commandLine;  // recorded in the provenance
+};
+
+// Checks the options alone (values, combinations); throws boldcast::Error naming the flag.
+void validatePrepOptions(const PrepOptions& options);
+
+// Runs the pipeline; returns the summary `--json` prints (stage times, peak
+// memory, sizes, thresholds, counts).
+Json runPrep(const PrepOptions& options);
+
+// Dice of the displayed activity against a simulator's truth map, over the
+// time steps whose volume lies inside a task block (delayed by `lagSeconds`
+// for the haemodynamic response): 2·Σ|D∩T| / Σ(|D| + |T|), where D is the set of
+// voxels with activity ≥ threshold (positive) or ≤ −threshold (negative), T the
+// truth's +1 / −1 voxels, signs matched. threshold < 0: the file's default.
+struct DiceScore {
+    double dice = 0.0;
+    double threshold = 0.0;
+    uint64_t steps = 0;
+};
+DiceScore scoreAgainstTruth(const std::string& bcvPath, const std::string& truthNifti, const std::string& eventsTsv,
+                            double threshold = -1.0, double lagSeconds = 6.0);
+
+}  // namespace boldcast

@@ -1,0 +1,745 @@
+// The `boldcast prep` pipeline (see boldcast/prep.h and docs/prep.md).
+#include "boldcast/prep.h"
+
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <numeric>
+
+#include "boldcast/bcv.h"
+#include "boldcast/design.h"
+#include "boldcast/error.h"
+#include "boldcast/filters.h"
+#include "boldcast/nifti.h"
+#include "boldcast/vdb_io.h"
+#include "scratch.h"
+
+namespace boldcast {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+namespace fs = std::filesystem;
+
+double seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Per-stage progress on a terminal: "prep: smoothing + temporal model  42%  ETA 3 s".
+class Progress {
+public:
+    explicit Progress(bool enabled) : enabled_(enabled && ::isatty(2)) {}
+    void begin(const std::string& stage, uint64_t total) {
+        stage_ = stage;
+        total_ = std::max<uint64_t>(total, 1);
+        start_ = Clock::now();
+        last_ = -1;
+        update(0);
+    }
+    void update(uint64_t done) {
+        if (!enabled_) return;
+        const int pct = static_cast<int>(100 * done / total_);
+        if (pct == last_) return;
+        last_ = pct;
+        const double el = seconds(start_);
+        const double eta = done ? el * static_cast<double>(total_ - done) / static_cast<double>(done) : 0.0;
+        std::fprintf(stderr, "\rprep: %-34s %3d%%  ETA %.0f s   ", stage_.c_str(), pct, eta);
+        std::fflush(stderr);
+    }
+    void end() {
+        if (enabled_) std::fprintf(stderr, "\rprep: %-34s done in %.1f s          \n", stage_.c_str(), seconds(start_));
+    }
+
+private:
+    bool enabled_;
+    std::string stage_;
+    uint64_t total_ = 1;
+    Clock::time_point start_;
+    int last_ = -1;
+};
+
+std::string boxText(const Grid& g) {
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 p = {c & 1 ? static_cast<double>(g.dims[0]) - 0.5 : -0.5, c & 2 ? static_cast<double>(g.dims[1]) - 0.5 : -0.5,
+                        c & 4 ? static_cast<double>(g.dims[2]) - 0.5 : -0.5};
+        const Vec3 w = transformPoint(g.indexToWorld, p);
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], w[a]);
+            hi[a] = std::max(hi[a], w[a]);
+        }
+    }
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "x %.1f..%.1f, y %.1f..%.1f, z %.1f..%.1f mm", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
+    return buf;
+}
+
+bool boxesOverlap(const Grid& a, const Grid& b) {
+    auto box = [](const Grid& g, double* lo, double* hi) {
+        for (int k = 0; k < 3; ++k) {
+            lo[k] = INFINITY;
+            hi[k] = -INFINITY;
+        }
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p = {c & 1 ? static_cast<double>(g.dims[0]) - 0.5 : -0.5,
+                            c & 2 ? static_cast<double>(g.dims[1]) - 0.5 : -0.5,
+                            c & 4 ? static_cast<double>(g.dims[2]) - 0.5 : -0.5};
+            const Vec3 w = transformPoint(g.indexToWorld, p);
+            for (int k = 0; k < 3; ++k) {
+                lo[k] = std::min(lo[k], w[k]);
+                hi[k] = std::max(hi[k], w[k]);
+            }
+        }
+    };
+    double alo[3], ahi[3], blo[3], bhi[3];
+    box(a, alo, ahi);
+    box(b, blo, bhi);
+    for (int k = 0; k < 3; ++k)
+        if (ahi[k] < blo[k] || bhi[k] < alo[k]) return false;
+    return true;
+}
+
+Grid gridOf(const NiftiHeader& h) {
+    Grid g;
+    g.dims = {h.dims[0], h.dims[1], h.dims[2]};
+    g.indexToWorld = h.bestAffine();
+    return g;
+}
+
+std::array<double, 3> voxelSizes(const Grid& g) {
+    std::array<double, 3> v{};
+    for (int c = 0; c < 3; ++c)
+        v[c] = std::sqrt(g.indexToWorld[0][c] * g.indexToWorld[0][c] + g.indexToWorld[1][c] * g.indexToWorld[1][c] +
+                         g.indexToWorld[2][c] * g.indexToWorld[2][c]);
+    return v;
+}
+
+double percentile(std::vector<float> v, double p) {
+    if (v.empty()) return 0.0;
+    const size_t k = static_cast<size_t>(std::clamp(p / 100.0, 0.0, 1.0) * static_cast<double>(v.size() - 1));
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+    return v[k];
+}
+
+// Nearest-neighbour sample of `v` at a world point (0 outside).
+float sampleNearest(const FloatVolume& v, const Mat4& worldToIndex, const Vec3& world) {
+    const Vec3 p = transformPoint(worldToIndex, world);
+    int64_t idx[3];
+    for (int a = 0; a < 3; ++a) {
+        idx[a] = static_cast<int64_t>(std::lround(p[a]));
+        if (idx[a] < 0 || idx[a] >= v.grid.dims[a]) return 0.0f;
+    }
+    return v.at(idx[0], idx[1], idx[2]);
+}
+
+struct Baseline {
+    enum Kind { Median, Mean, First, Rest } kind = Median;
+    size_t first = 0;
+};
+
+Baseline parseBaseline(const std::string& s) {
+    Baseline b;
+    if (s == "median") b.kind = Baseline::Median;
+    else if (s == "mean") b.kind = Baseline::Mean;
+    else if (s == "rest") b.kind = Baseline::Rest;
+    else if (s.rfind("first:", 0) == 0) {
+        b.kind = Baseline::First;
+        const std::string n = s.substr(6);
+        char* end = nullptr;
+        const long v = std::strtol(n.c_str(), &end, 10);
+        if (n.empty() || *end || v < 1) throw FormatError("--baseline", "N", n, "first:N needs a whole number N >= 1");
+        b.first = static_cast<size_t>(v);
+    } else {
+        throw FormatError("--baseline", "", s, "expected median, mean, first:N or rest");
+    }
+    return b;
+}
+
+void checkWritableTarget(const std::string& path, const char* flag) {
+    if (path.empty()) return;
+    fs::path p(path);
+    const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+    struct stat st {};
+    if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+        throw IoError(path, std::string(flag) + ": the folder " + dir.string() + " does not exist");
+    if (::access(dir.c_str(), W_OK) != 0) throw IoError(path, std::string(flag) + ": the folder " + dir.string() + " is not writable");
+}
+
+uint64_t peakRssBytes() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<uint64_t>(u.ru_maxrss) * 1024u;
+}
+
+uint64_t fileBytes(const std::string& p) {
+    std::error_code ec;
+    const auto n = fs::file_size(p, ec);
+    return ec ? 0 : static_cast<uint64_t>(n);
+}
+
+}  // namespace
+
+void validatePrepOptions(const PrepOptions& o) {
+    if (o.func.empty()) throw Error("--func is required");
+    if (o.output.empty()) throw Error("-o/--output (the .bcv file) is required");
+    if (o.skipVolumes < 0) throw FormatError("--skip-volumes", "", toString(o.skipVolumes), "must be >= 0");
+    if (o.tr < 0 || !std::isfinite(o.tr)) throw FormatError("--tr", "", toString(o.tr), "must be > 0 seconds");
+    if (o.highpass < 0 || !std::isfinite(o.highpass)) throw FormatError("--highpass", "", toString(o.highpass), "must be > 0 seconds");
+    if (o.highpass > 0 && o.polort >= 0) throw Error("--highpass and --polort are alternatives: give one");
+    if (o.polort > 20) throw FormatError("--polort", "", toString(o.polort), "must be 0..20");
+    if (o.fwhm < 0 || o.fwhm > 50 || !std::isfinite(o.fwhm)) throw FormatError("--fwhm", "", toString(o.fwhm), "must be 0..50 mm");
+    if (o.tsigma < 0 || o.tsigma > 50 || !std::isfinite(o.tsigma)) throw FormatError("--tsigma", "", toString(o.tsigma), "must be 0..50 volumes");
+    parseBaseline(o.baseline);
+    if (o.mode != "" && o.mode != "events" && o.mode != "design-free")
+        throw FormatError("--mode", "", o.mode, "expected events or design-free");
+    if (o.mode == "events" && o.events.empty()) throw Error("--mode events needs --events");
+    if (o.baseline == "rest" && o.events.empty()) throw Error("--baseline rest needs --events (rest = outside the task blocks)");
+    if (o.units != "z" && o.units != "psc" && o.units != "diff") throw FormatError("--units", "", o.units, "expected z, psc or diff");
+    if (o.minCluster < 0) throw FormatError("--min-cluster", "", toString(o.minCluster), "must be >= 0");
+    if (o.powerZ < 0 || !std::isfinite(o.powerZ)) throw FormatError("--power-z", "", toString(o.powerZ), "must be >= 0 (0 turns the test off)");
+    if (!(o.tThreshold > 0) || !std::isfinite(o.tThreshold)) throw FormatError("--t-threshold", "", toString(o.tThreshold), "must be > 0");
+    if ((o.structWindowLo != 0 || o.structWindowHi != 0) && !(o.structWindowHi > o.structWindowLo))
+        throw FormatError("--struct-window", "", toString(o.structWindowLo) + "," + toString(o.structWindowHi), "needs LO < HI");
+    if (o.brickSize < 2 || o.brickSize > 256) throw FormatError("--brick-size", "", toString(o.brickSize), "must be 2..256");
+    bcvCodecFromName(o.codec);
+}
+
+Json runPrep(const PrepOptions& o) {
+    validatePrepOptions(o);
+    const auto tStart = Clock::now();
+    Progress progress(o.progress && !o.quiet);
+    Json stages = Json::array();
+    auto stageDone = [&](const char* name, Clock::time_point t0) {
+        Json s = Json::object();
+        s.set("stage", name);
+        s.set("seconds", seconds(t0));
+        stages.push(s);
+    };
+    Json warnings = Json::array();
+    auto warn = [&](const std::string& w) {
+        warnings.push(w);
+        if (!o.quiet) std::fprintf(stderr, "boldcast: warning: %s\n", w.c_str());
+    };
+
+    // Fail before any work when an output cannot be written.
+    checkWritableTarget(o.output, "-o");
+    checkWritableTarget(o.vdb, "--vdb");
+    checkWritableTarget(o.activityNifti, "--activity-nifti");
+    if (!o.vdbSequence.empty()) checkWritableTarget(fs::path(o.vdbSequence).lexically_normal().string(), "--vdb-sequence");
+
+    // ---- read
+    auto t0 = Clock::now();
+    progress.begin("reading", 1);
+    NiftiImage func = readNifti(o.func);
+    const NiftiHeader& fh = func.header;
+    if (fh.ndim < 4 || fh.dims[3] < 2)
+        throw FormatError(o.func, "dim[4]", fh.ndim < 4 ? "absent" : toString(fh.dims[3]), "prep needs a 4D run with at least 2 volumes");
+    for (int i = 4; i < fh.ndim; ++i)
+        if (fh.dims[i] != 1) throw FormatError(o.func, "dim[" + toString(i + 1) + "]", toString(fh.dims[i]), "5D+ runs are not supported");
+    if (isColour(fh.datatype) || isComplex(fh.datatype))
+        throw FormatError(o.func, "datatype", dataTypeName(fh.datatype), "prep needs scalar voxels");
+    double tr = o.tr;
+    if (tr == 0) {
+        tr = fh.trSeconds();
+        if (!(tr > 0)) throw FormatError(o.func, "pixdim[4]", toString(fh.pixdim[4]), "no usable TR in the header: give --tr SECONDS");
+    }
+    const size_t totalT = static_cast<size_t>(fh.dims[3]);
+    if (static_cast<size_t>(o.skipVolumes) + 2 > totalT)
+        throw FormatError("--skip-volumes", "", toString(o.skipVolumes), "leaves fewer than 2 of the " + toString(totalT) + " volumes");
+    const size_t K = static_cast<size_t>(o.skipVolumes);
+    const size_t T = totalT - K;
+    const Grid fgrid = gridOf(fh);
+    const std::array<int64_t, 3> fd = fgrid.dims;
+    const uint64_t V = fgrid.voxelCount();
+
+    FloatVolume structural;
+    bool hasStruct = false;
+    if (!o.structural.empty()) {
+        const NiftiImage s = readNifti(o.structural);
+        if (isColour(s.header.datatype)) throw FormatError(o.structural, "datatype", dataTypeName(s.header.datatype), "a structural volume must be scalar");
+        structural = FloatVolume(gridOf(s.header));
+        s.valuesToFloat(structural.voxels.data(), 0, structural.voxels.size());
+        size_t bad = 0;
+        for (float& v : structural.voxels)
+            if (!std::isfinite(v)) {
+                v = 0.0f;
+                ++bad;
+            }
+        if (bad) warn(o.structural + ": " + toString(bad) + " non-finite voxels set to 0");
+        hasStruct = true;
+        if (!boxesOverlap(structural.grid, fgrid))
+            throw FormatError(o.structural, "affine", "", "the structural (" + boxText(structural.grid) +
+                                                              ") and the functional run " + o.func + " (" + boxText(fgrid) +
+                                                              ") do not overlap in world space");
+    }
+    std::vector<Event> events;
+    Design design;
+    const bool glm = o.mode == "events" || (o.mode.empty() && !o.events.empty());
+    int polort = o.polort >= 0 ? o.polort : afniPolortOrder(T, tr);
+    if (!o.events.empty()) {
+        events = readEventsTsv(o.events);
+        // Onsets are from the start of the run as acquired; the kept run starts K volumes later.
+        for (Event& e : events) e.onset -= static_cast<double>(K) * tr;
+        design = buildDesign(events, T, tr, o.highpass > 0 ? 0 : polort, o.events);
+        for (const auto& w : design.warnings) warn(o.events + ": " + w);
+    }
+    progress.end();
+    stageDone("read", t0);
+
+    // ---- mean volume, non-finite voxels, mask
+    t0 = Clock::now();
+    progress.begin("mask", T);
+    std::vector<double> meanAcc(V, 0.0);
+    std::vector<uint8_t> nonFinite(V, 0);
+    {
+        std::vector<float> vol(V);
+        for (size_t t = 0; t < T; ++t) {
+            func.valuesToFloat(vol.data(), (t + K) * V, V);
+            for (uint64_t i = 0; i < V; ++i) {
+                if (!std::isfinite(vol[i])) nonFinite[i] = 1;
+                else meanAcc[i] += vol[i];
+            }
+            progress.update(t);
+        }
+    }
+    FloatVolume meanVol(fgrid);
+    for (uint64_t i = 0; i < V; ++i) meanVol.voxels[i] = static_cast<float>(meanAcc[i] / static_cast<double>(T));
+    meanAcc = {};
+    const uint64_t nonFiniteCount = static_cast<uint64_t>(std::count(nonFinite.begin(), nonFinite.end(), uint8_t(1)));
+    if (nonFiniteCount) warn(o.func + ": " + toString(nonFiniteCount) + " voxels have NaN/Inf values in some volume; they are masked out");
+
+    std::vector<uint8_t> mask(V, 0);
+    std::string maskSource;
+    double structLo = o.structWindowLo, structHi = o.structWindowHi;
+    if (hasStruct && structLo == 0 && structHi == 0) {
+        std::vector<float> nz;
+        nz.reserve(structural.voxels.size());
+        for (float v : structural.voxels)
+            if (v != 0.0f) nz.push_back(v);
+        structLo = percentile(nz, 0.5);
+        structHi = percentile(std::move(nz), 99.5);
+        if (!(structHi > structLo)) structHi = structLo + 1.0;
+    }
+    if (!o.mask.empty()) {
+        const NiftiImage m = readNifti(o.mask);
+        const Grid mg = gridOf(m.header);
+        FloatVolume mv(mg);
+        m.valuesToFloat(mv.voxels.data(), 0, mv.voxels.size());
+        if (mg.dims == fd) {
+            for (uint64_t i = 0; i < V; ++i) mask[i] = mv.voxels[i] != 0.0f;
+            maskSource = "given (functional grid)";
+        } else if (hasStruct && mg.dims == structural.grid.dims) {
+            const Mat4 w2i = inverseAffine(mg.indexToWorld);
+            for (int64_t k = 0; k < fd[2]; ++k)
+                for (int64_t j = 0; j < fd[1]; ++j)
+                    for (int64_t i = 0; i < fd[0]; ++i) {
+                        const Vec3 w = transformPoint(fgrid.indexToWorld, {double(i), double(j), double(k)});
+                        mask[fgrid.index(i, j, k)] = sampleNearest(mv, w2i, w) != 0.0f;
+                    }
+            maskSource = "given (structural grid, nearest neighbour)";
+        } else {
+            throw FormatError(o.mask, "dim", toString(mg.dims[0]) + "x" + toString(mg.dims[1]) + "x" + toString(mg.dims[2]),
+                              "matches neither the functional grid " + toString(fd[0]) + "x" + toString(fd[1]) + "x" +
+                                  toString(fd[2]) + (hasStruct ? " nor the structural grid" : ""));
+        }
+    } else {
+        // FSL FEAT's rule: 10 % of the robust (98th percentile) mean intensity; with a
+        // structural, the voxel must also lie inside the head there.
+        const double p98 = percentile(meanVol.voxels, 98.0);
+        const float cut = static_cast<float>(0.1 * p98);
+        const Mat4 s2i = hasStruct ? inverseAffine(structural.grid.indexToWorld) : identity4();
+        const float structCut = static_cast<float>(structLo + 0.1 * (structHi - structLo));
+        for (int64_t k = 0; k < fd[2]; ++k)
+            for (int64_t j = 0; j < fd[1]; ++j)
+                for (int64_t i = 0; i < fd[0]; ++i) {
+                    const uint64_t n = fgrid.index(i, j, k);
+                    bool in = meanVol.voxels[n] > cut;
+                    if (in && hasStruct) {
+                        const Vec3 w = transformPoint(fgrid.indexToWorld, {double(i), double(j), double(k)});
+                        in = sampleNearest(structural, s2i, w) > structCut;
+                    }
+                    mask[n] = in;
+                }
+        maskSource = hasStruct ? "auto (functional mean > 10% of its 98th percentile, inside the structural head)"
+                               : "auto (functional mean > 10% of its 98th percentile)";
+    }
+    for (uint64_t i = 0; i < V; ++i)
+        if (nonFinite[i]) mask[i] = 0;
+    const uint64_t maskCount = static_cast<uint64_t>(std::count(mask.begin(), mask.end(), uint8_t(1)));
+    if (maskCount == 0) throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels", "the brain mask is empty");
+    progress.end();
+    stageDone("mask", t0);
+
+    // ---- per-voxel model over slabs of slices
+    t0 = Clock::now();
+    const std::array<double, 3> sigma = o.fwhm > 0 ? fwhmToSigmaVoxels(o.fwhm, voxelSizes(fgrid)) : std::array<double, 3>{0, 0, 0};
+    const int64_t margin = static_cast<int64_t>(std::ceil(3.0 * sigma[2]));
+    const int64_t slice = fd[0] * fd[1];
+    // Slab height: keep the slab's float series around 256 MB.
+    const int64_t slabSlices = std::clamp<int64_t>(static_cast<int64_t>((256ull << 20) / (sizeof(float) * static_cast<uint64_t>(slice) * T)), 1, fd[2]);
+    const std::string scratchDir = fs::path(o.output).has_parent_path() ? fs::path(o.output).parent_path().string() : ".";
+    ScratchVolumes scratch(V, T, scratchDir, 512ull << 20);
+    std::vector<float> noiseUnits(V, 0.0f);  // per-voxel noise σ in the output units, for the thresholds
+    std::vector<float> tmap(glm ? V : 0, 0.0f);
+    std::vector<float> powerMap(glm ? 0 : V, 0.0f);
+    const Baseline baseline = parseBaseline(o.baseline);
+    if (baseline.kind == Baseline::First && baseline.first > T)
+        throw FormatError("--baseline", "N", toString(baseline.first), "more than the " + toString(T) + " kept volumes");
+    std::vector<bool> restVolume(T, true);
+    if (!o.events.empty())
+        for (size_t t = 0; t < T; ++t) restVolume[t] = !design.inTask[t];
+    if (baseline.kind == Baseline::Rest && std::none_of(restVolume.begin(), restVolume.end(), [](bool b) { return b; }))
+        throw FormatError(o.events, "", "", "--baseline rest: every volume lies inside a task block");
+    const PolynomialDetrender detrender(T, o.highpass > 0 ? 0 : polort);
+    const std::vector<float> tkernel = gaussianKernel(o.tsigma);
+    double kernelNorm = 0.0;  // sqrt(Σk²): how temporal smoothing scales white noise
+    for (float k : tkernel) kernelNorm += static_cast<double>(k) * k;
+    kernelNorm = std::sqrt(kernelNorm);
+    std::unique_ptr<OlsFit> ols;
+    if (glm) ols = std::make_unique<OlsFit>(design);
+
+    const uint64_t slabs = static_cast<uint64_t>((fd[2] + slabSlices - 1) / slabSlices);
+    progress.begin(glm ? "smoothing + GLM" : "smoothing + temporal model", slabs);
+    for (int64_t z0 = 0; z0 < fd[2]; z0 += slabSlices) {
+        const int64_t z1 = std::min(fd[2], z0 + slabSlices);
+        const int64_t zm0 = std::max<int64_t>(0, z0 - margin), zm1 = std::min(fd[2], z1 + margin);
+        const std::array<int64_t, 3> subDims = {fd[0], fd[1], zm1 - zm0};
+        const uint64_t subVox = static_cast<uint64_t>(slice * (zm1 - zm0));
+        const uint64_t keepVox = static_cast<uint64_t>(slice * (z1 - z0));
+        const uint64_t keepFrom = static_cast<uint64_t>(slice * (z0 - zm0));
+        std::vector<float> series(keepVox * T);  // voxel-major: series[v * T + t]
+        const uint8_t* subMask = mask.data() + slice * zm0;
+        tbb::enumerable_thread_specific<std::vector<float>> subBuf;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, T, 1), [&](const tbb::blocked_range<size_t>& r) {
+            std::vector<float>& sub = subBuf.local();
+            sub.resize(subVox);
+            for (size_t t = r.begin(); t < r.end(); ++t) {
+                func.valuesToFloat(sub.data(), (t + K) * V + static_cast<uint64_t>(slice * zm0), subVox);
+                for (uint64_t i = 0; i < subVox; ++i)
+                    if (!subMask[i] || !std::isfinite(sub[i])) sub[i] = 0.0f;
+                if (o.fwhm > 0) smoothGaussian3D(sub.data(), subDims, sigma, subMask);
+                for (uint64_t v = 0; v < keepVox; ++v) series[v * T + t] = sub[keepFrom + v];
+            }
+        });
+        tbb::enumerable_thread_specific<std::vector<float>> work;
+        tbb::enumerable_thread_specific<OlsFit::Result> fits;
+        const uint64_t base = static_cast<uint64_t>(slice * z0);
+        tbb::parallel_for(tbb::blocked_range<uint64_t>(0, keepVox, 256), [&](const tbb::blocked_range<uint64_t>& r) {
+            std::vector<float>& w = work.local();
+            w.resize(2 * T + 16);
+            for (uint64_t v = r.begin(); v < r.end(); ++v) {
+                float* x = series.data() + v * T;
+                const uint64_t gv = base + v;
+                if (!mask[gv]) {
+                    std::fill(x, x + T, 0.0f);
+                    continue;
+                }
+                double mean = 0.0;
+                for (size_t t = 0; t < T; ++t) mean += x[t];
+                mean /= static_cast<double>(T);
+                if (glm) {
+                    OlsFit::Result& fit = fits.local();
+                    if (o.highpass > 0) {
+                        highpassFsl(x, T, o.highpass, tr, w);
+                    }
+                    ols->fit(x, fit);
+                    double tbest = 0.0;
+                    for (double tv : fit.t)
+                        if (std::fabs(tv) > std::fabs(tbest)) tbest = tv;
+                    tmap[gv] = static_cast<float>(tbest);
+                    const double sd = std::sqrt(std::max(fit.sigma2, 0.0));
+                    const double unit = o.units == "z" ? (sd > 0 ? 1.0 / sd : 0.0)
+                                        : o.units == "psc" ? (mean > 0 ? 100.0 / mean : 0.0)
+                                                           : 1.0;
+                    noiseUnits[gv] = static_cast<float>(sd * unit);
+                    for (size_t t = 0; t < T; ++t) {
+                        double fitted = 0.0;
+                        for (size_t c = 0; c < design.taskCount; ++c) fitted += fit.beta[c] * design.X[c][t];
+                        x[t] = static_cast<float>(fitted * unit);
+                    }
+                    continue;
+                }
+                // Design-free: detrend, noise, temporal smoothing, baseline, units.
+                if (o.highpass > 0) {
+                    highpassFsl(x, T, o.highpass, tr, w);
+                    for (size_t t = 0; t < T; ++t) x[t] = static_cast<float>(x[t] - mean);
+                } else {
+                    detrender.detrend(x);
+                }
+                const double noise = robustNoiseSigma(x, T, w) * (o.tsigma > 0 ? kernelNorm : 1.0);
+                if (o.tsigma > 0) smoothGaussian1D(x, T, o.tsigma, w);
+                double b = 0.0;
+                switch (baseline.kind) {
+                    case Baseline::Median: b = median(x, T, w); break;
+                    case Baseline::Mean: b = std::accumulate(x, x + T, 0.0) / static_cast<double>(T); break;
+                    case Baseline::First: b = std::accumulate(x, x + baseline.first, 0.0) / static_cast<double>(baseline.first); break;
+                    case Baseline::Rest: {
+                        double s = 0.0;
+                        size_t n = 0;
+                        for (size_t t = 0; t < T; ++t)
+                            if (restVolume[t]) {
+                                s += x[t];
+                                ++n;
+                            }
+                        b = s / static_cast<double>(n);
+                        break;
+                    }
+                }
+                const double unit = o.units == "z" ? (noise > 0 ? 1.0 / noise : 0.0)
+                                    : o.units == "psc" ? (mean > 0 ? 100.0 / mean : 0.0)
+                                                       : 1.0;
+                noiseUnits[gv] = static_cast<float>(noise * unit);
+                double power = 0.0;  // mean squared activity in noise sigmas: ~1 for noise alone
+                for (size_t t = 0; t < T; ++t) {
+                    const double y = (x[t] - b) * unit;
+                    x[t] = static_cast<float>(y);
+                    const double zs = noise > 0 ? (x[t] - 0.0) / (noise * unit) : 0.0;
+                    power += zs * zs;
+                }
+                powerMap[gv] = static_cast<float>(power / static_cast<double>(T));
+            }
+        });
+        std::vector<float> column(keepVox);
+        for (size_t t = 0; t < T; ++t) {
+            for (uint64_t v = 0; v < keepVox; ++v) column[v] = series[v * T + t];
+            scratch.write(t, base, column.data(), keepVox);
+        }
+        progress.update(static_cast<uint64_t>(z1 / slabSlices));
+    }
+    progress.end();
+    stageDone(glm ? "smoothing_glm" : "smoothing_temporal_model", t0);
+
+    // ---- thresholds
+    std::vector<float> maskedNoise;
+    for (uint64_t i = 0; i < V; ++i)
+        if (mask[i] && noiseUnits[i] > 0) maskedNoise.push_back(noiseUnits[i]);
+    const double noiseMedian = o.units == "z" ? 1.0 : percentile(maskedNoise, 50.0);
+    double floorThr = o.floorThreshold >= 0 ? o.floorThreshold : (glm ? 0.0 : o.floorSigmas * noiseMedian);
+    const double defaultThr = std::max(floorThr, o.displaySigmas * noiseMedian);
+    std::vector<uint8_t> significant;
+    uint64_t significantCount = 0;
+    double powerCut = 0.0;
+    if (!glm && o.powerZ > 0) {
+        // Design-free significance: a voxel whose activity carries more power over the run
+        // than the brain's noise voxels (robust z of the mean squared activity > 3.1, FSL's
+        // voxelwise default), in clusters of at least --min-cluster voxels.
+        std::vector<float> p;
+        for (uint64_t i = 0; i < V; ++i)
+            if (mask[i] && noiseUnits[i] > 0) p.push_back(powerMap[i]);
+        const double med = percentile(p, 50.0);
+        for (float& v : p) v = static_cast<float>(std::fabs(v - med));
+        const double mad = 1.4826 * percentile(p, 50.0);
+        powerCut = med + o.powerZ * mad;
+        FloatVolume sig(fgrid);
+        for (uint64_t i = 0; i < V; ++i) sig.voxels[i] = mask[i] && powerMap[i] > powerCut ? powerMap[i] : 0.0f;
+        significantCount = clusterCleanup(sig.voxels.data(), fd, static_cast<float>(powerCut), std::max<int64_t>(o.minCluster, 1));
+        significant.resize(V);
+        for (uint64_t i = 0; i < V; ++i) significant[i] = sig.voxels[i] != 0.0f;
+    }
+    if (glm) {
+        // Significance: |t| above the threshold, in clusters of the same sign.
+        FloatVolume sig(fgrid);
+        for (uint64_t i = 0; i < V; ++i)
+            sig.voxels[i] = mask[i] && std::fabs(tmap[i]) > o.tThreshold ? tmap[i] : 0.0f;
+        significantCount = clusterCleanup(sig.voxels.data(), fd, static_cast<float>(o.tThreshold), std::max<int64_t>(o.minCluster, 1));
+        significant.resize(V);
+        for (uint64_t i = 0; i < V; ++i) significant[i] = sig.voxels[i] != 0.0f;
+    }
+
+    // ---- write: every output under a temporary name until the end
+    t0 = Clock::now();
+    Json provenance = Json::object();
+    provenance.set("tool", "boldcast prep");
+    provenance.set("version", BOLDCAST_VERSION_STRING);
+    Json inputs = Json::object();
+    inputs.set("func", o.func);
+    inputs.set("struct", o.structural.empty() ? Json() : Json(o.structural));
+    inputs.set("events", o.events.empty() ? Json() : Json(o.events));
+    inputs.set("mask", o.mask.empty() ? Json() : Json(o.mask));
+    provenance.set("inputs", inputs);
+    Json params = Json::object();
+    params.set("skip_volumes", o.skipVolumes);
+    params.set("tr_seconds", tr);
+    params.set("tr_source", o.tr > 0 ? "--tr" : "header");
+    params.set("detrend", o.highpass > 0 ? "highpass" : "polynomial");
+    params.set("polort", o.highpass > 0 ? Json() : Json(polort));
+    params.set("highpass_seconds", o.highpass > 0 ? Json(o.highpass) : Json());
+    params.set("fwhm_mm", o.fwhm);
+    params.set("sigma_voxels", Json::arrayOf(sigma));
+    params.set("tsigma_volumes", o.tsigma);
+    params.set("baseline", o.baseline);
+    params.set("units", o.units);
+    params.set("min_cluster", static_cast<long long>(o.minCluster));
+    params.set("floor_threshold", floorThr);
+    params.set("t_threshold", glm ? Json(o.tThreshold) : Json());
+    params.set("power_z", glm ? Json() : Json(o.powerZ));
+    params.set("power_cut", glm || o.powerZ == 0 ? Json() : Json(powerCut));
+    params.set("default_threshold", defaultThr);
+    params.set("mask", maskSource);
+    params.set("mask_voxels", static_cast<unsigned long long>(maskCount));
+    params.set("brick_size", o.brickSize);
+    params.set("codec", o.codec);
+    provenance.set("parameters", params);
+    if (!o.commandLine.empty()) provenance.set("command_line", Json::arrayOf(o.commandLine));
+
+    BcvWriteOptions wo;
+    wo.brickSize = o.brickSize;
+    wo.codec = bcvCodecFromName(o.codec);
+    BcvWriter bcv(o.output, wo);
+    if (hasStruct) bcv.setStructural(structural);
+    bcv.beginActivity(fgrid, static_cast<int64_t>(T), tr);
+    std::unique_ptr<VdbWriter> vdb;
+    if (!o.vdb.empty()) {
+        vdb = std::make_unique<VdbWriter>(o.vdb, provenance);
+        if (hasStruct) vdb->setStructural(structural, static_cast<float>(structLo));
+    }
+    std::unique_ptr<VdbSequenceWriter> seq;
+    std::string seqTmp;
+    if (!o.vdbSequence.empty()) {
+        const fs::path target = fs::path(o.vdbSequence).lexically_normal();
+        seqTmp = (target.has_parent_path() ? target.parent_path() : fs::path(".")).string() + "/." +
+                 target.filename().string() + ".tmp-" + toString(::getpid());
+        fs::remove_all(seqTmp);
+        seq = std::make_unique<VdbSequenceWriter>(seqTmp, provenance);
+        if (hasStruct) seq->writeStructural(structural, static_cast<float>(structLo));
+    }
+    std::unique_ptr<NiftiStreamWriter> actNifti;
+    if (!o.activityNifti.empty()) {
+        NiftiHeader h = makeHeader({fd[0], fd[1], fd[2], static_cast<int64_t>(T)}, DataType::Float32);
+        setAffine(h, fgrid.indexToWorld, fh.sformCode > 0 ? fh.sformCode : 1, fh.qformCode > 0 ? fh.qformCode : 1);
+        h.pixdim[4] = tr;
+        h.xyztUnits = 2 | 8;
+        h.intentName = o.units;
+        h.calMin = static_cast<float>(defaultThr);
+        h.calMax = static_cast<float>(defaultThr * 3);
+        h.description = "boldcast prep activity (" + o.units + ")";
+        actNifti = std::make_unique<NiftiStreamWriter>(o.activityNifti, h);
+    }
+
+    progress.begin("cleanup + writing", T);
+    std::vector<float> vol(V);
+    uint64_t keptTotal = 0;
+    for (size_t t = 0; t < T; ++t) {
+        scratch.read(t, vol.data());
+        if (glm) {
+            for (uint64_t i = 0; i < V; ++i)
+                if (!significant[i] || std::fabs(vol[i]) < floorThr) vol[i] = 0.0f;
+            keptTotal += static_cast<uint64_t>(std::count_if(vol.begin(), vol.end(), [](float f) { return f != 0.0f; }));
+        } else {
+            if (!significant.empty())
+                for (uint64_t i = 0; i < V; ++i)
+                    if (!significant[i]) vol[i] = 0.0f;
+            keptTotal += clusterCleanup(vol.data(), fd, static_cast<float>(floorThr), std::max<int64_t>(o.minCluster, 1));
+        }
+        const double seconds = static_cast<double>(t + K) * tr;
+        bcv.addStep(vol.data(), seconds);
+        FloatVolume step;
+        if (vdb || seq) {
+            step = FloatVolume(fgrid);
+            step.voxels = vol;
+        }
+        if (vdb) vdb->addActivityStep(static_cast<int64_t>(t), seconds, step);
+        if (seq) seq->writeStep(static_cast<int64_t>(t), seconds, step);
+        if (actNifti) actNifti->writeVolume(vol.data());
+        progress.update(t);
+    }
+    progress.end();
+
+    Json extra = Json::object();
+    Json act = Json::object();
+    act.set("mode", glm ? "events" : "design-free");
+    act.set("units", o.units);
+    act.set("default_threshold", defaultThr);
+    act.set("floor_threshold", floorThr);
+    act.set("threshold_rule", "1.0 x the median noise sigma in the units (z: 1.0), at least the floor; shown only in "
+                              "voxels that passed the significance test in clusters");
+    act.set("noise_sigma_median", noiseMedian);
+    extra.set("activity", act);
+    Json display = Json::object();
+    if (hasStruct) display.set("window", Json::arrayOf(std::vector<double>{structLo, structHi}));
+    extra.set("display", display);
+    Json names = Json::object();
+    names.set("functional", fs::path(o.func).filename().string());
+    if (hasStruct) names.set("structural", fs::path(o.structural).filename().string());
+    extra.set("datasets", names);
+    extra.set("provenance", provenance);
+
+    if (vdb) vdb->write();
+    if (actNifti) actNifti->commit();
+    if (seq) {
+        const fs::path target = fs::path(o.vdbSequence).lexically_normal();
+        if (fs::exists(target)) fs::remove_all(target);  // a rerun replaces the previous sequence
+        fs::rename(seqTmp, target);
+    }
+    bcv.finish(extra);
+    stageDone("cleanup_write", t0);
+
+    Json summary = Json::object();
+    summary.set("output", o.output);
+    summary.set("mode", glm ? "events" : "design-free");
+    summary.set("units", o.units);
+    summary.set("timesteps", static_cast<unsigned long long>(T));
+    summary.set("functional_dims", Json::arrayOf(fd));
+    summary.set("mask_voxels", static_cast<unsigned long long>(maskCount));
+    summary.set("nonfinite_voxels", static_cast<unsigned long long>(nonFiniteCount));
+    summary.set("significant_voxels", static_cast<unsigned long long>(significantCount));
+    if (!glm) summary.set("power_cut", powerCut);
+    summary.set("active_voxel_steps", static_cast<unsigned long long>(keptTotal));
+    summary.set("floor_threshold", floorThr);
+    summary.set("default_threshold", defaultThr);
+    summary.set("scratch_on_disk", scratch.onDisk());
+    summary.set("stages", stages);
+    summary.set("seconds", seconds(tStart));
+    summary.set("peak_rss_bytes", static_cast<unsigned long long>(peakRssBytes()));
+    summary.set("functional_bytes", static_cast<unsigned long long>(fh.dataBytes()));
+    Json sizes = Json::object();
+    sizes.set("bcv", static_cast<unsigned long long>(fileBytes(o.output)));
+    if (!o.vdb.empty()) sizes.set("vdb", static_cast<unsigned long long>(fileBytes(o.vdb)));
+    if (!o.activityNifti.empty()) sizes.set("activity_nifti", static_cast<unsigned long long>(fileBytes(o.activityNifti)));
+    summary.set("sizes", sizes);
+    summary.set("warnings", warnings);
+    return summary;
+}
+
+DiceScore scoreAgainstTruth(const std::string& bcvPath, const std::string& truthNifti, const std::string& eventsTsv,
+                            double threshold, double lagSeconds) {
+    const auto f = BcvFile::open(bcvPath);
+    const NiftiImage truthImg = readNifti(truthNifti);
+    const Grid tg = gridOf(truthImg.header);
+    if (tg.dims != f->functionalGrid().dims)
+        throw FormatError(truthNifti, "dim", "", "the truth map's grid differs from " + bcvPath + "'s functional grid");
+    std::vector<float> truth(tg.voxelCount());
+    truthImg.valuesToFloat(truth.data(), 0, truth.size());
+    const std::vector<Event> events = readEventsTsv(eventsTsv);
+    DiceScore s;
+    s.threshold = threshold >= 0 ? threshold : f->metadata()["activity"]["default_threshold"].asNumber();
+    double inter = 0.0, sizes = 0.0;
+    for (int64_t t = 0; t < f->timesteps(); ++t) {
+        const double when = f->stepInfo(t).timeSeconds - lagSeconds;
+        const bool inTask = std::any_of(events.begin(), events.end(), [&](const Event& e) {
+            return when >= e.onset && when < e.onset + e.duration;
+        });
+        if (!inTask) continue;
+        ++s.steps;
+        const FloatVolume a = f->stepActivity(t);
+        for (size_t i = 0; i < truth.size(); ++i) {
+            const int shown = a.voxels[i] >= s.threshold ? 1 : (a.voxels[i] <= -s.threshold ? -1 : 0);
+            const int real = truth[i] > 0.5f ? 1 : (truth[i] < -0.5f ? -1 : 0);
+            sizes += (shown != 0) + (real != 0);
+            inter += shown != 0 && shown == real;
+        }
+    }
+    s.dice = sizes > 0 ? 2.0 * inter / sizes : 0.0;
+    return s;
+}
+
+}  // namespace boldcast
