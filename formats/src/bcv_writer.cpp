@@ -158,16 +158,27 @@ void quantizeStep(const float* a, size_t n, float scale, std::vector<uint8_t>& o
 
 }  // namespace
 
-void BcvWriter::addStep(const float* activity, double timeSeconds) {
-    Impl& w = *impl_;
-    if (!w.begun) throw Error(w.path + ": addStep before beginActivity");
-    if (w.written >= w.timesteps)
-        throw Error(w.path + ": more time steps than the " + toString(w.timesteps) + " declared");
+struct BcvEncodedStep::Data {
+    bcv::StepInfo info{};
+    std::vector<bcv::ActivityBound> bounds;
+    std::vector<uint8_t> stored;  // compressed, or the raw quantized voxels
+    uint64_t rawSize = 0;
+    bcv::Codec codec = bcv::Codec::None;
+};
+
+BcvEncodedStep::BcvEncodedStep() = default;
+BcvEncodedStep::~BcvEncodedStep() = default;
+BcvEncodedStep::BcvEncodedStep(BcvEncodedStep&&) noexcept = default;
+BcvEncodedStep& BcvEncodedStep::operator=(BcvEncodedStep&&) noexcept = default;
+
+BcvEncodedStep BcvWriter::encodeStep(const float* activity) const {
+    const Impl& w = *impl_;
+    if (!w.begun) throw Error(w.path + ": encodeStep before beginActivity");
     const size_t n = w.funcGrid.voxelCount();
     double maxAbs = 0.0;
     for (size_t i = 0; i < n; ++i) {
         if (!std::isfinite(activity[i]))
-            throw Error(w.path + ": activity step " + toString(w.written) + " has a non-finite voxel at index " + toString(i));
+            throw Error(w.path + ": an activity step has a non-finite voxel at index " + toString(i));
         maxAbs = std::max(maxAbs, std::fabs(static_cast<double>(activity[i])));
     }
     const bool wide = w.options.activityType == BcvActivityType::Int16;
@@ -175,44 +186,64 @@ void BcvWriter::addStep(const float* activity, double timeSeconds) {
     // The scale is a float in the file; derive q from that float so that the bounds below are exactly scale·q.
     const float scale = maxAbs > 0 ? static_cast<float>(maxAbs / qmax) * (1.0f + 1e-6f) : 1.0f;
 
+    BcvEncodedStep e;
+    e.data_ = std::make_unique<BcvEncodedStep::Data>();
+    BcvEncodedStep::Data& d = *e.data_;
     std::vector<uint8_t> q;
-    std::vector<uint8_t> info(sizeof(bcv::StepInfo) + w.bricks.count() * sizeof(bcv::ActivityBound), 0);
-    bcv::StepInfo si{};
-    si.timeIndex = static_cast<uint32_t>(w.written);
-    si.brickCount = static_cast<uint32_t>(w.bricks.count());
-    si.timeSeconds = timeSeconds;
-    si.scale = scale;
-    std::vector<bcv::ActivityBound> bounds;
+    d.info.brickCount = static_cast<uint32_t>(w.bricks.count());
+    d.info.scale = scale;
     if (wide) {
-        quantizeStep<int16_t>(activity, n, scale, q, si);
-        bounds = activityBounds(w.footprints, reinterpret_cast<const int16_t*>(q.data()), w.funcGrid.dims, scale);
+        quantizeStep<int16_t>(activity, n, scale, q, d.info);
+        d.bounds = activityBounds(w.footprints, reinterpret_cast<const int16_t*>(q.data()), w.funcGrid.dims, scale);
     } else {
-        quantizeStep<int8_t>(activity, n, scale, q, si);
-        bounds = activityBounds(w.footprints, reinterpret_cast<const int8_t*>(q.data()), w.funcGrid.dims, scale);
+        quantizeStep<int8_t>(activity, n, scale, q, d.info);
+        d.bounds = activityBounds(w.footprints, reinterpret_cast<const int8_t*>(q.data()), w.funcGrid.dims, scale);
     }
-    std::memcpy(info.data(), &si, sizeof si);
-    std::memcpy(info.data() + sizeof si, bounds.data(), bounds.size() * sizeof(bcv::ActivityBound));
-    for (size_t b = 0; b < bounds.size(); ++b) {
-        w.unionBounds[b].posMax = std::max(w.unionBounds[b].posMax, bounds[b].posMax);
-        w.unionBounds[b].negMin = std::min(w.unionBounds[b].negMin, bounds[b].negMin);
-    }
-    w.actMax = std::max(w.actMax, si.maxValue);
-    w.actMin = std::min(w.actMin, si.minValue);
-
-    const uint32_t t = static_cast<uint32_t>(w.written);
-    w.writeSection(bcv::SectionKind::ActivityInfo, t, info.data(), info.size(), info.size(), bcv::Codec::None);
+    d.rawSize = q.size();
     std::vector<uint8_t> z;
     if (w.options.codec != bcv::Codec::None) z = compressBlock(w.options.codec, q.data(), q.size(), w.level());
     if (w.options.codec != bcv::Codec::None && z.size() < q.size()) {
-        w.writeSection(bcv::SectionKind::ActivityVolume, t, z.data(), z.size(), q.size(), w.options.codec);
-        w.storedBytes += z.size();
+        d.stored = std::move(z);
+        d.codec = w.options.codec;
     } else {
         // Incompressible steps (dense noise) are stored raw: zero-copy to read, no larger than the data.
-        w.writeSection(bcv::SectionKind::ActivityVolume, t, q.data(), q.size(), q.size(), bcv::Codec::None);
-        w.storedBytes += q.size();
+        d.stored = std::move(q);
+        d.codec = bcv::Codec::None;
     }
-    w.rawBytes += q.size();
+    return e;
+}
+
+void BcvWriter::addEncodedStep(BcvEncodedStep step, double timeSeconds) {
+    Impl& w = *impl_;
+    if (!w.begun) throw Error(w.path + ": addStep before beginActivity");
+    if (w.written >= w.timesteps)
+        throw Error(w.path + ": more time steps than the " + toString(w.timesteps) + " declared");
+    if (!step.data_) throw Error(w.path + ": an empty encoded step");
+    BcvEncodedStep::Data& d = *step.data_;
+    d.info.timeIndex = static_cast<uint32_t>(w.written);
+    d.info.timeSeconds = timeSeconds;
+    std::vector<uint8_t> info(sizeof(bcv::StepInfo) + d.bounds.size() * sizeof(bcv::ActivityBound), 0);
+    std::memcpy(info.data(), &d.info, sizeof d.info);
+    std::memcpy(info.data() + sizeof d.info, d.bounds.data(), d.bounds.size() * sizeof(bcv::ActivityBound));
+    for (size_t b = 0; b < d.bounds.size(); ++b) {
+        w.unionBounds[b].posMax = std::max(w.unionBounds[b].posMax, d.bounds[b].posMax);
+        w.unionBounds[b].negMin = std::min(w.unionBounds[b].negMin, d.bounds[b].negMin);
+    }
+    w.actMax = std::max(w.actMax, d.info.maxValue);
+    w.actMin = std::min(w.actMin, d.info.minValue);
+    const uint32_t t = static_cast<uint32_t>(w.written);
+    w.writeSection(bcv::SectionKind::ActivityInfo, t, info.data(), info.size(), info.size(), bcv::Codec::None);
+    w.writeSection(bcv::SectionKind::ActivityVolume, t, d.stored.data(), d.stored.size(), d.rawSize, d.codec);
+    w.storedBytes += d.stored.size();
+    w.rawBytes += d.rawSize;
     ++w.written;
+}
+
+void BcvWriter::addStep(const float* activity, double timeSeconds) {
+    Impl& w = *impl_;
+    if (w.begun && w.written >= w.timesteps)
+        throw Error(w.path + ": more time steps than the " + toString(w.timesteps) + " declared");
+    addEncodedStep(encodeStep(activity), timeSeconds);
 }
 
 void BcvWriter::finish(const Json& extra) {

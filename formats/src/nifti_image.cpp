@@ -8,7 +8,7 @@
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
 #include "byteswap.h"
-#include "large_buffer.h"
+#include "boldcast/large_buffer.h"
 
 namespace boldcast {
 

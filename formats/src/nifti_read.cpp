@@ -12,7 +12,7 @@
 #include "boldcast/nifti.h"
 #include "byteswap.h"
 #include "gzip.h"
-#include "large_buffer.h"
+#include "boldcast/large_buffer.h"
 #include "mapped_file.h"
 #include "nifti_layout.h"
 

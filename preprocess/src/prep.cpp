@@ -21,6 +21,7 @@
 #include "boldcast/design.h"
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
+#include "boldcast/large_buffer.h"
 #include "boldcast/nifti.h"
 #include "boldcast/vdb_io.h"
 #include "scratch.h"
@@ -325,8 +326,14 @@ Json runPrep(const PrepOptions& o) {
         nz.reserve(structural.voxels.size());
         for (float v : structural.voxels)
             if (v != 0.0f) nz.push_back(v);
-        structLo = percentile(nz, 0.5);
-        structHi = percentile(std::move(nz), 99.5);
+        if (!nz.empty()) {
+            // Both percentiles from one copy: the high one lies in the partition above the low one.
+            const auto at = [&](double p) { return static_cast<std::ptrdiff_t>(p / 100.0 * static_cast<double>(nz.size() - 1)); };
+            std::nth_element(nz.begin(), nz.begin() + at(0.5), nz.end());
+            structLo = nz[static_cast<size_t>(at(0.5))];
+            std::nth_element(nz.begin() + at(0.5), nz.begin() + at(99.5), nz.end());
+            structHi = nz[static_cast<size_t>(at(99.5))];
+        }
         if (!(structHi > structLo)) structHi = structLo + 1.0;
     }
     if (!o.mask.empty()) {
@@ -416,7 +423,8 @@ Json runPrep(const PrepOptions& o) {
         const uint64_t subVox = static_cast<uint64_t>(slice * (zm1 - zm0));
         const uint64_t keepVox = static_cast<uint64_t>(slice * (z1 - z0));
         const uint64_t keepFrom = static_cast<uint64_t>(slice * (z0 - zm0));
-        std::vector<float> series(keepVox * T);  // voxel-major: series[v * T + t]
+        FloatBuffer series;  // voxel-major: series[v * T + t], every element written below
+        resizeLarge(series, static_cast<size_t>(keepVox * T));
         const uint8_t* subMask = mask.data() + slice * zm0;
         tbb::enumerable_thread_specific<std::vector<float>> subBuf;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, T, 1), [&](const tbb::blocked_range<size_t>& r) {
@@ -626,31 +634,44 @@ Json runPrep(const PrepOptions& o) {
     }
 
     progress.begin("cleanup + writing", T);
-    std::vector<float> vol(V);
+    // Steps are cleaned and encoded in parallel batches, then appended in order.
+    const size_t batch = 16;
+    std::vector<FloatBuffer> vols(batch);
+    std::vector<BcvEncodedStep> encoded(batch);
+    std::vector<uint64_t> kept(batch);
     uint64_t keptTotal = 0;
-    for (size_t t = 0; t < T; ++t) {
-        scratch.read(t, vol.data());
-        if (glm) {
-            for (uint64_t i = 0; i < V; ++i)
-                if (!significant[i] || std::fabs(vol[i]) < floorThr) vol[i] = 0.0f;
-            keptTotal += static_cast<uint64_t>(std::count_if(vol.begin(), vol.end(), [](float f) { return f != 0.0f; }));
-        } else {
-            if (!significant.empty())
+    for (size_t t0b = 0; t0b < T; t0b += batch) {
+        const size_t nb = std::min(batch, T - t0b);
+        tbb::parallel_for(size_t(0), nb, [&](size_t b) {
+            FloatBuffer& vol = vols[b];
+            resizeLarge(vol, static_cast<size_t>(V));
+            scratch.read(t0b + b, vol.data());
+            if (glm) {
                 for (uint64_t i = 0; i < V; ++i)
-                    if (!significant[i]) vol[i] = 0.0f;
-            keptTotal += clusterCleanup(vol.data(), fd, static_cast<float>(floorThr), std::max<int64_t>(o.minCluster, 1));
+                    if (!significant[i] || std::fabs(vol[i]) < floorThr) vol[i] = 0.0f;
+                kept[b] = static_cast<uint64_t>(std::count_if(vol.begin(), vol.end(), [](float f) { return f != 0.0f; }));
+            } else {
+                if (!significant.empty())
+                    for (uint64_t i = 0; i < V; ++i)
+                        if (!significant[i]) vol[i] = 0.0f;
+                kept[b] = clusterCleanup(vol.data(), fd, static_cast<float>(floorThr), std::max<int64_t>(o.minCluster, 1));
+            }
+            encoded[b] = bcv.encodeStep(vol.data());
+        });
+        for (size_t b = 0; b < nb; ++b) {
+            const size_t t = t0b + b;
+            const double seconds = static_cast<double>(t + K) * tr;
+            keptTotal += kept[b];
+            bcv.addEncodedStep(std::move(encoded[b]), seconds);
+            if (vdb || seq) {
+                FloatVolume step(fgrid);
+                std::copy(vols[b].begin(), vols[b].end(), step.voxels.begin());
+                if (vdb) vdb->addActivityStep(static_cast<int64_t>(t), seconds, step);
+                if (seq) seq->writeStep(static_cast<int64_t>(t), seconds, step);
+            }
+            if (actNifti) actNifti->writeVolume(vols[b].data());
+            progress.update(t);
         }
-        const double seconds = static_cast<double>(t + K) * tr;
-        bcv.addStep(vol.data(), seconds);
-        FloatVolume step;
-        if (vdb || seq) {
-            step = FloatVolume(fgrid);
-            step.voxels = vol;
-        }
-        if (vdb) vdb->addActivityStep(static_cast<int64_t>(t), seconds, step);
-        if (seq) seq->writeStep(static_cast<int64_t>(t), seconds, step);
-        if (actNifti) actNifti->writeVolume(vol.data());
-        progress.update(t);
     }
     progress.end();
 

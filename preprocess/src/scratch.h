@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "boldcast/error.h"
+#include "boldcast/large_buffer.h"
+#include "boldcast/nifti.h"
 
 namespace boldcast {
 
@@ -21,7 +23,7 @@ public:
         : voxels_(voxels), volumes_(volumes) {
         const uint64_t bytes = voxels * volumes * sizeof(float);
         if (bytes <= memoryLimitBytes) {
-            memory_.assign(static_cast<size_t>(voxels * volumes), 0.0f);
+            resizeLarge(memory_, static_cast<size_t>(voxels * volumes));  // every element is written before it is read
             return;
         }
         std::string tmpl = directory + "/.boldcast-scratch-XXXXXX";
@@ -75,7 +77,7 @@ private:
     }
 
     uint64_t voxels_, volumes_;
-    std::vector<float> memory_;
+    FloatBuffer memory_;
     int fd_ = -1;
 };
 

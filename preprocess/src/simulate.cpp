@@ -95,7 +95,7 @@ enum Stream : uint64_t {
 };
 
 // ---------------------------------------------------------------------------
-// Small geometry helpers.
+// Small geometry functions.
 
 Mat4 rotationX(double degrees) {
     const double a = degrees * kPi / 180.0, c = std::cos(a), s = std::sin(a);
@@ -1082,10 +1082,11 @@ SimulatedRun simulateRun(const SimulateOptions& options) {
 
 std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::string& directory) {
     namespace fs = std::filesystem;
+    const std::string where = directory.empty() ? std::string(".") : directory;
     std::error_code ec;
-    fs::create_directories(directory, ec);
-    if (ec || !fs::is_directory(directory)) throw IoError(directory, "cannot create the directory: " + ec.message());
-    const std::string dir = directory.empty() || directory.back() == '/' ? directory : directory + "/";
+    fs::create_directories(where, ec);
+    if (ec || !fs::is_directory(where)) throw IoError(where, "cannot create the directory: " + ec.message());
+    const std::string dir = where.back() == '/' ? where : where + "/";
     std::vector<std::string> paths;
 
     const std::string structPath = dir + "struct.nii.gz";

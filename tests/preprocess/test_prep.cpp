@@ -1,5 +1,6 @@
 // boldcast prep end to end: simulate -> prep -> verify, scored against the simulator's truth.
 #include <tbb/global_control.h>
+#include <unistd.h>
 
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -26,7 +27,8 @@ namespace {
 // One seed-size simulated run shared by the tests (simulating takes a few seconds).
 const std::string& simulatedDir() {
     static const std::string dir = [] {
-        const std::string d = test::scratchDir("prep-sim");
+        // Per process: CTest runs test cases as parallel processes, and scratchDir empties its folder.
+        const std::string d = test::scratchDir("prep-sim-" + std::to_string(::getpid()));
         SimulateOptions o;
         o.seed = 7;
         writeSimulatedRun(simulateRun(o), d);

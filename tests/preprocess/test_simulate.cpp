@@ -170,6 +170,9 @@ TEST_CASE("simulate: options.threads gives the same run; another seed a differen
 
     o.threads = -1;
     CHECK_THROWS_AS(boldcast::simulateRun(o), boldcast::Error);
+    o.threads = 0;
+    o.structural = boldcast::test::scratchDir("simulate-missing") + "/no-such-structural.nii.gz";
+    CHECK_THROWS_AS(boldcast::simulateRun(o), boldcast::Error);
 }
 
 TEST_CASE("simulate: the functional header (int16, 4D, TR 3 s, oblique, i flipped, sform and qform)", "[simulate]") {

@@ -34,6 +34,22 @@ struct BcvWriteOptions {
     BcvActivityType activityType = BcvActivityType::Int16;
 };
 
+// One time step quantized, bounded and compressed, ready to append. Encoding
+// is the expensive part and is safe to run on many steps in parallel; the
+// writer appends in order.
+class BcvEncodedStep {
+public:
+    BcvEncodedStep();
+    ~BcvEncodedStep();
+    BcvEncodedStep(BcvEncodedStep&&) noexcept;
+    BcvEncodedStep& operator=(BcvEncodedStep&&) noexcept;
+
+private:
+    friend class BcvWriter;
+    struct Data;
+    std::unique_ptr<Data> data_;
+};
+
 class BcvWriter {
 public:
     BcvWriter(std::string path, BcvWriteOptions options = {});
@@ -51,6 +67,9 @@ public:
     // order t = 0, 1, ... Each step is quantized with its own scale
     // (max |value| / 127 or 32767), so q = round(value / scale).
     void addStep(const float* activity, double timeSeconds);
+    // The two halves of addStep: encodeStep is const and thread-safe.
+    BcvEncodedStep encodeStep(const float* activity) const;
+    void addEncodedStep(BcvEncodedStep step, double timeSeconds);
     // Writes the union bounds, the metadata and the table, and renames the
     // file into place. `extra` is an object whose members join the metadata
     // (an "activity" object is merged into the writer's own).

@@ -13,11 +13,18 @@
 
 namespace boldcast {
 
+// Seed: 64x64x24 voxels of 3.5x3.5x6.5 mm (the slab covers the whole brain),
+// 126 volumes, TR 3 s, 30 s blocks; the structural on its own grid.
+// Hcp: 104x104x72 voxels of 2 mm, 1200 volumes, TR 0.72 s, 21.6 s blocks
+// (30 volumes) from 21.6 s; the structural resampled (trilinear) to 0.7 mm
+// over the same box (260x311x260 for Colin27). About 1.9 GB of int16.
+// Both grids are oblique (12 degrees about left-right, 5 about superior) with
+// i running toward the left (orientation code LAS), sform and qform code 1.
 enum class SimulateSize { Seed, Hcp };
 
 struct SimulateOptions {
     SimulateSize size = SimulateSize::Seed;
-    uint64_t seed = 1;
+    uint64_t seed = 1;  // keys every random number (the noise, the drift, the background, the analytic texture)
     // Structural source: "" = Colin27 (/usr/share/mricron/templates/ch2.nii.gz)
     // when installed, else the analytic head; "analytic" forces the analytic head;
     // any other value is a NIfTI path.
@@ -34,7 +41,8 @@ struct SimulatedRun {
     NiftiImage functional;  // int16, 4D, on an oblique grid of its own (sform and qform set), TR set
     std::vector<Event> events;  // block design, trial_type "task"
     FloatVolume truth;          // functional grid: +1 positive region, -1 negative region, 0 elsewhere
-    Json description;           // grids, TR, regions (world centres, radii), amplitudes, seed
+    Json description;           // grids, TR, regions (world centres, radii), amplitudes, seed;
+                                // also the design's onsets and the noise and drift parameters
 };
 
 SimulatedRun simulateRun(const SimulateOptions& options);
