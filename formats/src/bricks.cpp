@@ -82,7 +82,8 @@ MinMaxOctree buildOctree(const BrickGrid& grid, std::vector<bcv::MinMax16> level
 std::vector<VoxelBox> activityFootprints(const Grid& brickSpace, const BrickGrid& bricks, const Grid& functional) {
     const Mat4 toFunc = multiply(inverseAffine(functional.indexToWorld), brickSpace.indexToWorld);
     std::vector<VoxelBox> out(bricks.count());
-    const double eps = 1e-6;
+    // Generous against float rounding in the renderers: a sample a hair outside a brick is still bounded.
+    const double eps = 1e-3;
     for (int64_t bz = 0; bz < bricks.bricks[2]; ++bz)
         for (int64_t by = 0; by < bricks.bricks[1]; ++by)
             for (int64_t bx = 0; bx < bricks.bricks[0]; ++bx) {

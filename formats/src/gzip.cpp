@@ -1,5 +1,6 @@
 #include "gzip.h"
 
+#include <sys/mman.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -17,8 +18,8 @@ struct GzipReader::State {
     bool initialised = false;
 };
 
-GzipReader::GzipReader(const uint8_t* data, size_t size, std::string name)
-    : state_(std::make_unique<State>()), data_(data), size_(size), name_(std::move(name)) {
+GzipReader::GzipReader(const uint8_t* data, size_t size, std::string name, bool releaseConsumed)
+    : state_(std::make_unique<State>()), data_(data), size_(size), name_(std::move(name)), release_(releaseConsumed) {
     // 15 + 16: gzip wrapper only (a bare zlib stream is not a .gz file).
     if (inflateInit2(&state_->z, 15 + 16) != Z_OK) throw Error(name_ + ": gzip: cannot initialise zlib");
     state_->initialised = true;
@@ -46,6 +47,17 @@ size_t GzipReader::read(uint8_t* out, size_t n) {
         z.next_out = out + done;
         z.avail_out = static_cast<uInt>(want);
         const int rc = inflate(&z, Z_NO_FLUSH);
+        if (release_) {
+            // Drop the compressed pages already inflated (clean file pages: re-read from disk if ever needed).
+            const size_t page = 4096, chunk = size_t(64) << 20;
+            const size_t used = static_cast<size_t>(z.next_in - data_);
+            const auto base = reinterpret_cast<uintptr_t>(data_);
+            const size_t alignedUsed = ((base + used) & ~(page - 1)) - base;
+            if (alignedUsed > released_ + chunk && base % page == 0) {
+                ::madvise(const_cast<uint8_t*>(data_) + released_, alignedUsed - released_, MADV_DONTNEED);
+                released_ = alignedUsed;
+            }
+        }
         const size_t got = want - z.avail_out;
         done += got;
         produced_ += got;

@@ -16,7 +16,9 @@ bool isGzip(const uint8_t* data, size_t size);
 // truncated stream) throw FormatError with field "gzip" naming `name`.
 class GzipReader {
 public:
-    GzipReader(const uint8_t* data, size_t size, std::string name);
+    // releaseConsumed: `data` is a read-only file mapping whose pages may be dropped
+    // once inflated, so a large .nii.gz does not count twice in resident memory.
+    GzipReader(const uint8_t* data, size_t size, std::string name, bool releaseConsumed = false);
     ~GzipReader();
     GzipReader(const GzipReader&) = delete;
     GzipReader& operator=(const GzipReader&) = delete;
@@ -41,6 +43,8 @@ private:
     std::string name_;
     uint64_t produced_ = 0;
     bool finished_ = false;
+    bool release_ = false;
+    size_t released_ = 0;
 };
 
 // gzip-encodes `size` bytes at the given level (1..9) into out (appended).

@@ -23,9 +23,9 @@ namespace {
 // A forward-only byte source over a whole file: plain (mapped or in memory) or gzip.
 class Input {
 public:
-    Input(std::shared_ptr<const void> owner, const uint8_t* data, size_t size, std::string name)
+    Input(std::shared_ptr<const void> owner, const uint8_t* data, size_t size, std::string name, bool mapped)
         : owner_(std::move(owner)), data_(data), size_(size), name_(std::move(name)) {
-        if (isGzip(data_, size_)) gz_ = std::make_unique<GzipReader>(data_, size_, name_);
+        if (isGzip(data_, size_)) gz_ = std::make_unique<GzipReader>(data_, size_, name_, mapped);
     }
 
     const std::string& name() const { return name_; }
@@ -81,7 +81,7 @@ Input openInput(const std::string& path) {
     auto f = MappedFile::open(path);
     const uint8_t* d = f->data();
     const size_t n = f->size();
-    return Input(std::shared_ptr<const void>(f, f.get()), d, n, path);
+    return Input(std::shared_ptr<const void>(f, f.get()), d, n, path, true);
 }
 
 class Fields {
@@ -508,7 +508,7 @@ NiftiHeader readNiftiHeader(const std::string& path) {
 NiftiImage readNiftiFromMemory(const uint8_t* bytes, size_t size, const std::string& name) {
     auto copy = std::make_shared<std::vector<uint8_t>>(bytes, bytes + size);
     const uint8_t* d = copy->data();
-    Input in(std::shared_ptr<const void>(copy, copy.get()), d, copy->size(), name);
+    Input in(std::shared_ptr<const void>(copy, copy.get()), d, copy->size(), name, false);
     return readSingle(in, {}, name);
 }
 
