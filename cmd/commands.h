@@ -13,5 +13,6 @@ Action addVerify(CLI::App& app);
 Action addPrep(CLI::App& app, int argc, char** argv);
 Action addSimulate(CLI::App& app);
 Action addScore(CLI::App& app);
+Action addRender(CLI::App& app);
 
 }  // namespace boldcast::cmd

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
     add([&](CLI::App& a) { return boldcast::cmd::addPrep(a, argc, argv); });
     add(boldcast::cmd::addSimulate);
     add(boldcast::cmd::addScore);
+    add(boldcast::cmd::addRender);
 
     try {
         app.parse(argc, argv);

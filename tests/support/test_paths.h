@@ -8,7 +8,7 @@ namespace boldcast::test {
 std::string sourceDir();   // the repository root
 std::string sharedDir();   // ../shared beside the repository
 std::string mricronDir();  // /usr/share/mricron (Debian's mricron-data)
-// A fresh, empty scratch directory for one test (under the build tree's tmp/).
+// A fresh, empty scratch directory for one test (under $TMPDIR/boldcast-tests/<pid>/).
 std::string scratchDir(const std::string& name);
 
 }  // namespace boldcast::test

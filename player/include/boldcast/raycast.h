@@ -1,0 +1,88 @@
+// The raycasting core: camera, scene settings, per-brick visibility, and the
+// CPU renderer (the fallback on machines without a usable GPU, the batch
+// renderer, and the test oracle for the GL player).
+//
+// World space is the structural grid's (RAS+, mm); rays march in the brick
+// grid's continuous index space (voxel centres at integers). Samples lie at
+// t₀ + k·Δt along each ray (t in voxels from the volume-box entry), whether or
+// not bricks are skipped, and a skipped brick is one where every sample would
+// have zero opacity — so skipping changes no pixel.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "boldcast/bcv.h"
+#include "boldcast/lut.h"
+#include "boldcast/render_shared.h"
+#include "boldcast/transfer.h"
+
+namespace boldcast {
+
+// Orbit camera around the volume's centre. Default view (all zero): the
+// viewer in front of the face, looking toward posterior, superior up, right
+// of the subject on the image's left (radiological would be the mirror).
+// azimuth: degrees about the superior axis, positive turning the viewer
+// toward the subject's right; elevation: degrees above the axial plane.
+// zoom: > 1 magnifies; pan: in units of the view's half height.
+struct Camera {
+    double azimuthDeg = 0.0, elevationDeg = 0.0, zoom = 1.0, panX = 0.0, panY = 0.0;
+    bool perspective = true;
+    double fovDeg = 30.0;
+};
+
+// Half-space kept by a clip plane: points p (world, mm) with dot(normal, p) <= offset.
+struct ClipPlane {
+    Vec3 normal{};
+    double offset = 0.0;
+};
+
+struct RenderSettings {
+    int width = 512, height = 512;
+    int mode = shared::kModeCombined;
+    int blend = shared::kBlendAdditive;
+    double windowLo = 0.0, windowHi = 0.0;  // both 0: the file's display window (else the value range)
+    OpacityTf tf;                           // empty: the "translucent" preset
+    ColourLut lut;                          // empty name: "gray"
+    double thresholdPos = -1.0, thresholdNeg = -1.0;  // < 0: the file's default display threshold
+    ColourLut posLut, negLut;               // empty names: "warm", "cool"
+    double step = 1.0;                      // voxels
+    double ert = shared::kDefaultErt;
+    bool useErt = true;
+    bool skip = true;
+    std::vector<ClipPlane> clips;
+    int64_t time = 0;
+    Camera camera;
+};
+
+struct RenderStats {
+    uint64_t rays = 0;           // rays that hit the volume box
+    uint64_t samples = 0;        // samples classified
+    uint64_t zeroOpacitySamples = 0;  // of those, opacity exactly 0 (what perfect skipping would remove)
+    double bricksVisibleFraction = 0.0;
+    double milliseconds = 0.0;
+};
+
+class CpuRenderer {
+public:
+    explicit CpuRenderer(std::shared_ptr<const BcvFile> file);
+    ~CpuRenderer();
+    CpuRenderer(const CpuRenderer&) = delete;
+    CpuRenderer& operator=(const CpuRenderer&) = delete;
+
+    const BcvFile& file() const { return *file_; }
+    // Renders into rgba (width·height·4 bytes, row 0 at the top); multi-threaded.
+    void render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats = nullptr);
+    // The settings with every default resolved against the file (window, TF, LUTs, thresholds).
+    RenderSettings resolved(const RenderSettings& settings) const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+    std::shared_ptr<const BcvFile> file_;
+};
+
+}  // namespace boldcast

@@ -1,0 +1,61 @@
+// Constants and per-sample formulas shared by the CPU renderer (C++) and the
+// GLSL raycaster: the GL player prepends this file to its shaders, so the two
+// backends classify and composite with the same code and cannot drift.
+// Only the subset common to C++17 and GLSL 3.30 is used: float/int scalars,
+// `const`, functions of scalars, `f`-suffixed literals, no overloading.
+#ifdef __cplusplus
+#pragma once
+#include <cmath>
+namespace boldcast {
+namespace shared {
+#define BC_FN inline
+#define BC_CONST constexpr
+using std::floor;
+using std::pow;
+inline float clamp(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
+#else
+#define BC_FN
+#define BC_CONST const
+#endif
+
+// Transfer-function and colour tables: entries over the window-normalised value.
+BC_CONST int kTfSize = 256;
+// Rendering modes and activity blends (uniform values in GLSL).
+BC_CONST int kModeCombined = 0;
+BC_CONST int kModeStructural = 1;
+BC_CONST int kModeActivity = 2;
+BC_CONST int kModeMip = 3;
+BC_CONST int kModeMinIp = 4;
+BC_CONST int kBlendAdditive = 0;            // the seed's: structural and activity colours added
+BC_CONST int kBlendActivityOverAnatomy = 1;  // activity's colour wins where it is present
+BC_CONST float kDefaultErt = 0.99f;         // early ray termination opacity
+BC_CONST float kActivityMinOpacity = 0.25f;  // opacity just above threshold ...
+BC_CONST float kActivityMaxOpacity = 0.9f;   // ... rising linearly to this at the colour map's top
+BC_CONST float kActivityRangeSigmas = 3.0f;  // colour map top = threshold · (1 + this / 3) (see activityLevel)
+
+// Window: structural intensity -> [0, 1].
+BC_FN float windowValue(float v, float lo, float hi) { return clamp((v - lo) / (hi - lo), 0.0f, 1.0f); }
+
+// Nearest table entry for a normalised value (tables are sampled, never interpolated,
+// so a brick's range test over whole entries is exact).
+BC_FN int tableIndex(float x) { return int(floor(clamp(x, 0.0f, 1.0f) * float(kTfSize - 1) + 0.5f)); }
+
+// Opacity of one table entry corrected for a step of `stepVoxels` (defined for 1 voxel).
+BC_FN float correctOpacity(float alpha, float stepVoxels) { return 1.0f - pow(1.0f - clamp(alpha, 0.0f, 1.0f), stepVoxels); }
+
+// How far an activity value lies above its threshold, 0 at the threshold and 1 at
+// twice the threshold (or more); < 0 when below it.
+BC_FN float activityLevel(float magnitude, float threshold) {
+    if (magnitude < threshold) return -1.0f;
+    return clamp((magnitude - threshold) / threshold, 0.0f, 1.0f);
+}
+
+// Opacity of an activity sample at a given level (before step correction).
+BC_FN float activityOpacity(float level) {
+    return level < 0.0f ? 0.0f : kActivityMinOpacity + (kActivityMaxOpacity - kActivityMinOpacity) * level;
+}
+
+#ifdef __cplusplus
+}  // namespace shared
+}  // namespace boldcast
+#endif

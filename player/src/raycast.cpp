@@ -1,0 +1,522 @@
+// The CPU raycaster: hierarchical brick skipping over the .bcv octree, a fixed
+// sample lattice per ray, front-to-back compositing with the formulas of
+// render_shared.h, early ray termination.
+#include "boldcast/raycast.h"
+
+#include <tbb/blocked_range2d.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+
+#include "boldcast/error.h"
+
+namespace boldcast {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+struct V3 {
+    float x, y, z;
+};
+
+struct Ray {
+    V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
+    V3 fo, fd;      // the same ray in functional index coordinates
+    float t0, t1;   // volume box (the lattice starts at t0)
+    float c0, c1;   // after the clip planes
+};
+
+double dot3(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Vec3 cross3(const Vec3& a, const Vec3& b) {
+    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+Vec3 normalize3(const Vec3& a) {
+    const double n = std::sqrt(dot3(a, a));
+    return {a[0] / n, a[1] / n, a[2] / n};
+}
+Vec3 linear(const Mat4& m, const Vec3& v) {
+    return {m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2], m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+            m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2]};
+}
+
+}  // namespace
+
+struct CpuRenderer::Impl {
+    const BcvFile* f = nullptr;
+    Grid space;  // the brick grid's space: structural, or functional when there is none
+    Mat4 i2w, w2i, toFunc;
+    bool hasStruct = false, hasFunc = false;
+    std::array<int64_t, 3> n{}, fn{};
+    const uint8_t* s8 = nullptr;
+    const uint16_t* s16 = nullptr;
+    float sScale = 1, sOffset = 0;
+    // Activity of the cached time step.
+    int64_t cachedTime = -1;
+    std::vector<uint8_t> scratch;
+    const uint8_t* act = nullptr;
+    bool act16 = true;
+    float actScale = 1;
+    std::mutex cacheMutex;
+    // Display window from the file.
+    double fileLo = 0, fileHi = 1;
+
+    // Per-render state.
+    RenderSettings s;
+    float corrected[shared::kTfSize];
+    float lutRgb[shared::kTfSize][3], posRgb[shared::kTfSize][3], negRgb[shared::kTfSize][3];
+    float winLo = 0, winHi = 1, thrPos = 1, thrNeg = 1, dt = 1;
+    std::vector<std::vector<uint8_t>> vis;  // visibility pyramid, level 0 = bricks
+    std::vector<std::array<int64_t, 3>> visDims;
+    int brick = 16;
+};
+
+CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
+    Impl& m = *impl_;
+    m.f = file_.get();
+    m.hasStruct = file_->hasStructural();
+    m.hasFunc = file_->timesteps() > 0;
+    m.space = file_->brickSpace();
+    m.i2w = m.space.indexToWorld;
+    m.w2i = inverseAffine(m.i2w);
+    m.n = m.space.dims;
+    if (m.hasStruct) {
+        const uint8_t* v = file_->structuralVoxels();
+        if (file_->structuralType() == BcvStructuralType::UInt8) m.s8 = v;
+        else m.s16 = reinterpret_cast<const uint16_t*>(v);
+        m.sScale = static_cast<float>(file_->structuralScale());
+        m.sOffset = static_cast<float>(file_->structuralOffset());
+        const Json& meta = file_->metadata();
+        const Json* w = meta.find("display") ? meta["display"].find("window") : nullptr;
+        if (w && w->isArray() && w->size() == 2) {
+            m.fileLo = (*w)[0].asNumber();
+            m.fileHi = (*w)[1].asNumber();
+        } else {
+            const Json& r = meta["structural"]["value_range"];
+            m.fileLo = r[0].asNumber();
+            m.fileHi = r[1].asNumber();
+        }
+        if (!(m.fileHi > m.fileLo)) m.fileHi = m.fileLo + 1;
+    }
+    if (m.hasFunc) {
+        m.toFunc = multiply(inverseAffine(file_->functionalGrid().indexToWorld), m.i2w);
+        m.fn = file_->functionalGrid().dims;
+        m.act16 = file_->activityType() == BcvActivityType::Int16;
+    }
+    m.brick = file_->bricks().brickSize;
+}
+
+CpuRenderer::~CpuRenderer() = default;
+
+RenderSettings CpuRenderer::resolved(const RenderSettings& in) const {
+    const Impl& m = *impl_;
+    RenderSettings s = in;
+    if (s.width < 1 || s.height < 1 || s.width > 16384 || s.height > 16384)
+        throw FormatError("--size", "", toString(s.width) + "x" + toString(s.height), "each side must be 1..16384 pixels");
+    if (!(s.step > 0.01) || s.step > 16) throw FormatError("--step", "", toString(s.step), "must be 0.01..16 voxels");
+    if (!(s.ert > 0) || s.ert > 1) throw FormatError("--ert", "", toString(s.ert), "must be in (0, 1]");
+    if (s.windowLo == 0 && s.windowHi == 0) {
+        s.windowLo = m.fileLo;
+        s.windowHi = m.fileHi;
+    }
+    if (!(s.windowHi > s.windowLo)) throw FormatError("--window", "", toString(s.windowLo) + "," + toString(s.windowHi), "needs LO < HI");
+    if (s.tf.table.empty()) s.tf = presetTf("translucent");
+    if (s.lut.name.empty()) s.lut = builtinLut("gray");
+    if (s.posLut.name.empty()) s.posLut = builtinLut("warm");
+    if (s.negLut.name.empty()) s.negLut = builtinLut("cool");
+    if (m.hasFunc) {
+        const double def = m.f->metadata()["activity"].find("default_threshold")
+                               ? m.f->metadata()["activity"]["default_threshold"].asNumber()
+                               : 1.0;
+        const double floorThr = m.f->metadata()["activity"].find("floor_threshold")
+                                    ? m.f->metadata()["activity"]["floor_threshold"].asNumber()
+                                    : 0.0;
+        if (s.thresholdPos < 0) s.thresholdPos = def;
+        if (s.thresholdNeg < 0) s.thresholdNeg = s.thresholdPos;
+        // The player never goes below prep's floor: below it, prep zeroed the data anyway.
+        s.thresholdPos = std::max(s.thresholdPos, floorThr);
+        s.thresholdNeg = std::max(s.thresholdNeg, floorThr);
+        if (!(s.thresholdPos > 0) || !(s.thresholdNeg > 0))
+            throw FormatError("--threshold", "", toString(s.thresholdPos) + "," + toString(s.thresholdNeg), "must be > 0");
+        if (s.time < 0 || s.time >= m.f->timesteps())
+            throw FormatError("--time", "", toString(s.time), "outside 0.." + toString(m.f->timesteps() - 1));
+    }
+    if (s.mode < shared::kModeCombined || s.mode > shared::kModeMinIp) throw FormatError("--mode", "", toString(s.mode), "unknown mode");
+    return s;
+}
+
+namespace {
+
+struct Accum {
+    uint64_t rays = 0, samples = 0, zero = 0;
+};
+
+}  // namespace
+
+void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats) {
+    const auto start = std::chrono::steady_clock::now();
+    Impl& m = *impl_;
+    m.s = resolved(settings);
+    const RenderSettings& s = m.s;
+    m.dt = static_cast<float>(s.step);
+    m.winLo = static_cast<float>(s.windowLo);
+    m.winHi = static_cast<float>(s.windowHi);
+    m.thrPos = static_cast<float>(s.thresholdPos);
+    m.thrNeg = static_cast<float>(s.thresholdNeg);
+    for (int i = 0; i < shared::kTfSize; ++i) {
+        m.corrected[i] = shared::correctOpacity(s.tf.table[static_cast<size_t>(i)], m.dt);
+        for (int c = 0; c < 3; ++c) {
+            m.lutRgb[i][c] = s.lut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
+            m.posRgb[i][c] = s.posLut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
+            m.negRgb[i][c] = s.negLut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
+        }
+    }
+    const bool wantStruct = m.hasStruct && s.mode != shared::kModeActivity;
+    const bool wantAct = m.hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    if (wantAct) {
+        std::lock_guard<std::mutex> lock(m.cacheMutex);
+        if (m.cachedTime != s.time) {
+            m.act = m.f->stepVolume(s.time, m.scratch);
+            m.actScale = m.f->stepInfo(s.time).scale;
+            m.cachedTime = s.time;
+        }
+    }
+
+    // Brick visibility for these settings and this time step, then the pyramid above it.
+    const BrickGrid& g = m.f->bricks();
+    const EmptySpaceTable empty(s.tf);
+    const MinMaxOctree* tree = m.hasStruct ? &m.f->structuralOctree() : nullptr;
+    const bcv::ActivityBound* ab = wantAct ? m.f->stepBounds(s.time) : nullptr;
+    m.vis.assign(1, std::vector<uint8_t>(g.count(), 0));
+    m.visDims.assign(1, g.bricks);
+    uint64_t visibleBricks = 0;
+    for (uint64_t b = 0; b < g.count(); ++b) {
+        bool v = false;
+        if (wantStruct) {
+            const float lo = m.sOffset + m.sScale * static_cast<float>(tree->levels[0][b].min);
+            const float hi = m.sOffset + m.sScale * static_cast<float>(tree->levels[0][b].max);
+            if (s.mode == shared::kModeMip) v = hi > m.winLo;
+            else if (s.mode == shared::kModeMinIp) v = lo < m.winHi;
+            else {
+                // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
+                const int i0 = shared::tableIndex(shared::windowValue(lo, m.winLo, m.winHi)) - 1;
+                const int i1 = shared::tableIndex(shared::windowValue(hi, m.winLo, m.winHi)) + 1;
+                v = !empty.allZero(i0, i1);
+            }
+        }
+        if (wantAct && !v) v = ab[b].posMax >= m.thrPos || -ab[b].negMin >= m.thrNeg;
+        if (!s.skip) v = true;
+        m.vis[0][b] = v;
+        visibleBricks += v;
+    }
+    while (m.visDims.back()[0] > 1 || m.visDims.back()[1] > 1 || m.visDims.back()[2] > 1) {
+        const auto cd = m.visDims.back();
+        const std::array<int64_t, 3> pd = {(cd[0] + 1) / 2, (cd[1] + 1) / 2, (cd[2] + 1) / 2};
+        std::vector<uint8_t> parent(static_cast<size_t>(pd[0] * pd[1] * pd[2]), 0);
+        const auto& child = m.vis.back();
+        for (int64_t z = 0; z < cd[2]; ++z)
+            for (int64_t y = 0; y < cd[1]; ++y)
+                for (int64_t x = 0; x < cd[0]; ++x)
+                    if (child[static_cast<size_t>(x + cd[0] * (y + cd[1] * z))])
+                        parent[static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] = 1;
+        m.vis.push_back(std::move(parent));
+        m.visDims.push_back(pd);
+    }
+
+    // Camera.
+    const double nx = static_cast<double>(m.n[0]), ny = static_cast<double>(m.n[1]), nz = static_cast<double>(m.n[2]);
+    const Vec3 centreIdx = {(nx - 1) / 2.0, (ny - 1) / 2.0, (nz - 1) / 2.0};
+    const Vec3 centre = transformPoint(m.i2w, centreIdx);
+    double radius = 0;
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 corner = transformPoint(m.i2w, {c & 1 ? nx - 0.5 : -0.5, c & 2 ? ny - 0.5 : -0.5, c & 4 ? nz - 0.5 : -0.5});
+        const Vec3 d = {corner[0] - centre[0], corner[1] - centre[1], corner[2] - centre[2]};
+        radius = std::max(radius, std::sqrt(dot3(d, d)));
+    }
+    const double az = s.camera.azimuthDeg * kPi / 180.0;
+    const double el = std::clamp(s.camera.elevationDeg, -89.9, 89.9) * kPi / 180.0;
+    const Vec3 back = {std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el)};  // centre -> eye
+    const Vec3 forward = {-back[0], -back[1], -back[2]};
+    const Vec3 right = normalize3(cross3(forward, {0, 0, 1}));
+    const Vec3 up = cross3(right, forward);
+    const double halfFov = s.camera.fovDeg * kPi / 360.0;
+    const double dist = radius / std::sin(halfFov);
+    const Vec3 eye = {centre[0] + back[0] * dist, centre[1] + back[1] * dist, centre[2] + back[2] * dist};
+    const double zoom = s.camera.zoom > 0 ? s.camera.zoom : 1.0;
+    const double halfH = s.camera.perspective ? std::tan(halfFov) / zoom : radius / zoom;
+    const double aspect = static_cast<double>(s.width) / s.height;
+    // Clip planes in brick-index space: (Lᵀn)·p <= offset - n·T.
+    struct IdxPlane {
+        Vec3 n;
+        double c;
+    };
+    std::vector<IdxPlane> planes;
+    for (const ClipPlane& cp : s.clips) {
+        const Vec3 nw = normalize3(cp.normal);
+        Vec3 ni{};
+        for (int a = 0; a < 3; ++a) ni[a] = m.i2w[0][a] * nw[0] + m.i2w[1][a] * nw[1] + m.i2w[2][a] * nw[2];
+        const double c = cp.offset / std::sqrt(dot3(cp.normal, cp.normal)) -
+                         (nw[0] * m.i2w[0][3] + nw[1] * m.i2w[1][3] + nw[2] * m.i2w[2][3]);
+        planes.push_back({ni, c});
+    }
+
+    auto makeRay = [&](int px, int py, Ray& r) -> bool {
+        const double u = ((px + 0.5) / s.width * 2.0 - 1.0) * aspect + s.camera.panX;
+        const double v = 1.0 - (py + 0.5) / s.height * 2.0 + s.camera.panY;
+        Vec3 ow, dw;
+        if (s.camera.perspective) {
+            ow = eye;
+            dw = normalize3({forward[0] + (u * right[0] + v * up[0]) * halfH, forward[1] + (u * right[1] + v * up[1]) * halfH,
+                             forward[2] + (u * right[2] + v * up[2]) * halfH});
+        } else {
+            ow = {eye[0] + (u * right[0] + v * up[0]) * halfH, eye[1] + (u * right[1] + v * up[1]) * halfH,
+                  eye[2] + (u * right[2] + v * up[2]) * halfH};
+            dw = forward;
+        }
+        const Vec3 oi = transformPoint(m.w2i, ow);
+        Vec3 di = linear(m.w2i, dw);
+        di = normalize3(di);  // t in voxels of the brick space
+        double t0 = 0.0, t1 = 1e30;
+        for (int a = 0; a < 3; ++a) {
+            const double lo = -0.5, hi = static_cast<double>(m.n[a]) - 0.5;
+            if (std::fabs(di[a]) < 1e-12) {
+                if (oi[a] < lo || oi[a] > hi) return false;
+                continue;
+            }
+            double ta = (lo - oi[a]) / di[a], tb = (hi - oi[a]) / di[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+        }
+        if (!(t1 > t0)) return false;
+        double c0 = t0, c1 = t1;
+        for (const IdxPlane& p : planes) {
+            const double a = dot3(p.n, oi), b = dot3(p.n, di);
+            if (std::fabs(b) < 1e-12) {
+                if (a > p.c) return false;
+                continue;
+            }
+            const double t = (p.c - a) / b;
+            if (b > 0) c1 = std::min(c1, t);
+            else c0 = std::max(c0, t);
+        }
+        r.o = {static_cast<float>(oi[0]), static_cast<float>(oi[1]), static_cast<float>(oi[2])};
+        r.d = {static_cast<float>(di[0]), static_cast<float>(di[1]), static_cast<float>(di[2])};
+        if (m.hasFunc) {
+            const Vec3 fo = transformPoint(m.toFunc, oi), fd = linear(m.toFunc, di);
+            r.fo = {static_cast<float>(fo[0]), static_cast<float>(fo[1]), static_cast<float>(fo[2])};
+            r.fd = {static_cast<float>(fd[0]), static_cast<float>(fd[1]), static_cast<float>(fd[2])};
+        }
+        r.t0 = static_cast<float>(t0);
+        r.t1 = static_cast<float>(t1);
+        r.c0 = static_cast<float>(c0);
+        r.c1 = static_cast<float>(c1);
+        return c1 > c0;
+    };
+
+    auto structural = [&](float x, float y, float z) -> float {
+        // Trilinear, clamp-to-edge (as GL_CLAMP_TO_EDGE).
+        x = shared::clamp(x, 0.0f, static_cast<float>(m.n[0] - 1));
+        y = shared::clamp(y, 0.0f, static_cast<float>(m.n[1] - 1));
+        z = shared::clamp(z, 0.0f, static_cast<float>(m.n[2] - 1));
+        const int64_t i0 = static_cast<int64_t>(x), j0 = static_cast<int64_t>(y), k0 = static_cast<int64_t>(z);
+        const int64_t i1 = std::min(i0 + 1, m.n[0] - 1), j1 = std::min(j0 + 1, m.n[1] - 1), k1 = std::min(k0 + 1, m.n[2] - 1);
+        const float fx = x - static_cast<float>(i0), fy = y - static_cast<float>(j0), fz = z - static_cast<float>(k0);
+        const int64_t sx = 1, sy = m.n[0], sz = m.n[0] * m.n[1];
+        auto at = [&](int64_t i, int64_t j, int64_t k) -> float {
+            const int64_t idx = i * sx + j * sy + k * sz;
+            return m.s8 ? static_cast<float>(m.s8[idx]) : static_cast<float>(m.s16[idx]);
+        };
+        const float c00 = at(i0, j0, k0) + fx * (at(i1, j0, k0) - at(i0, j0, k0));
+        const float c10 = at(i0, j1, k0) + fx * (at(i1, j1, k0) - at(i0, j1, k0));
+        const float c01 = at(i0, j0, k1) + fx * (at(i1, j0, k1) - at(i0, j0, k1));
+        const float c11 = at(i0, j1, k1) + fx * (at(i1, j1, k1) - at(i0, j1, k1));
+        const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+        return m.sOffset + m.sScale * (c0 + fz * (c1 - c0));
+    };
+    auto activity = [&](float x, float y, float z) -> float {
+        // Trilinear with zero outside the functional grid (as GL_CLAMP_TO_BORDER, border 0).
+        if (x <= -1.0f || y <= -1.0f || z <= -1.0f || x >= static_cast<float>(m.fn[0]) || y >= static_cast<float>(m.fn[1]) ||
+            z >= static_cast<float>(m.fn[2]))
+            return 0.0f;
+        const float flx = std::floor(x), fly = std::floor(y), flz = std::floor(z);
+        const int64_t i0 = static_cast<int64_t>(flx), j0 = static_cast<int64_t>(fly), k0 = static_cast<int64_t>(flz);
+        const float fx = x - flx, fy = y - fly, fz = z - flz;
+        auto at = [&](int64_t i, int64_t j, int64_t k) -> float {
+            if (i < 0 || j < 0 || k < 0 || i >= m.fn[0] || j >= m.fn[1] || k >= m.fn[2]) return 0.0f;
+            const int64_t idx = i + m.fn[0] * (j + m.fn[1] * k);
+            if (m.act16) {
+                int16_t q;
+                std::memcpy(&q, m.act + 2 * idx, 2);
+                return static_cast<float>(q);
+            }
+            return static_cast<float>(static_cast<int8_t>(m.act[idx]));
+        };
+        const float c00 = at(i0, j0, k0) + fx * (at(i0 + 1, j0, k0) - at(i0, j0, k0));
+        const float c10 = at(i0, j0 + 1, k0) + fx * (at(i0 + 1, j0 + 1, k0) - at(i0, j0 + 1, k0));
+        const float c01 = at(i0, j0, k0 + 1) + fx * (at(i0 + 1, j0, k0 + 1) - at(i0, j0, k0 + 1));
+        const float c11 = at(i0, j0 + 1, k0 + 1) + fx * (at(i0 + 1, j0 + 1, k0 + 1) - at(i0, j0 + 1, k0 + 1));
+        const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+        return m.actScale * (c0 + fz * (c1 - c0));
+    };
+
+    const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
+    const float ert = s.useErt ? static_cast<float>(s.ert) : 2.0f;
+    tbb::enumerable_thread_specific<Accum> acc;
+
+    tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
+        Accum& a = acc.local();
+        for (int py = tile.rows().begin(); py < tile.rows().end(); ++py)
+            for (int px = tile.cols().begin(); px < tile.cols().end(); ++px) {
+                uint8_t* out = rgba + (static_cast<size_t>(py) * s.width + px) * 4;
+                Ray r;
+                if (!makeRay(px, py, r)) {
+                    std::memset(out, 0, 4);
+                    continue;
+                }
+                ++a.rays;
+                float C[3] = {0, 0, 0}, A = 0, extreme = minip ? 1.0f : 0.0f;
+                bool done = false;
+                // Samples k with ta <= t0 + k·dt < tb: one lattice for the whole ray.
+                auto samples = [&](float ta, float tb) {
+                    if (done || !(tb > ta)) return;
+                    int64_t k = static_cast<int64_t>(std::ceil((ta - r.t0) / m.dt));
+                    while (k > 0 && r.t0 + static_cast<float>(k - 1) * m.dt >= ta) --k;
+                    while (r.t0 + static_cast<float>(k) * m.dt < ta) ++k;
+                    for (;; ++k) {
+                        const float t = r.t0 + static_cast<float>(k) * m.dt;
+                        if (!(t < tb)) break;
+                        ++a.samples;
+                        const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+                        if (mip || minip) {
+                            const float w = shared::windowValue(structural(x, y, z), m.winLo, m.winHi);
+                            if (mip ? w > extreme : w < extreme) extreme = w;
+                            if (mip ? w <= 0.0f : w >= 1.0f) ++a.zero;
+                            if (mip ? extreme >= 1.0f : extreme <= 0.0f) {
+                                done = true;
+                                return;
+                            }
+                            continue;
+                        }
+                        float sa = 0, sc[3] = {0, 0, 0};
+                        if (wantStruct) {
+                            const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), m.winLo, m.winHi));
+                            sa = m.corrected[idx];
+                            if (sa > 0)
+                                for (int c = 0; c < 3; ++c) sc[c] = m.lutRgb[idx][c];
+                        }
+                        float aa = 0, ac[3] = {0, 0, 0};
+                        if (wantAct) {
+                            const float v = activity(r.fo.x + t * r.fd.x, r.fo.y + t * r.fd.y, r.fo.z + t * r.fd.z);
+                            const float lp = shared::activityLevel(v, m.thrPos), ln = shared::activityLevel(-v, m.thrNeg);
+                            if (lp >= 0.0f || ln >= 0.0f) {
+                                const bool positive = lp >= 0.0f;
+                                const float level = positive ? lp : ln;
+                                aa = shared::correctOpacity(shared::activityOpacity(level), m.dt);
+                                const int li = shared::tableIndex(level);
+                                for (int c = 0; c < 3; ++c) ac[c] = positive ? m.posRgb[li][c] : m.negRgb[li][c];
+                            }
+                        }
+                        float alpha, col[3];
+                        if (aa > 0 && s.blend == shared::kBlendActivityOverAnatomy) {
+                            alpha = std::max(aa, sa);
+                            for (int c = 0; c < 3; ++c) col[c] = alpha * ac[c];
+                        } else {
+                            alpha = std::min(1.0f, sa + aa);
+                            for (int c = 0; c < 3; ++c) col[c] = std::min(1.0f, sa * sc[c] + aa * ac[c]);
+                        }
+                        if (alpha == 0.0f) {
+                            ++a.zero;
+                            continue;
+                        }
+                        const float w = 1.0f - A;
+                        for (int c = 0; c < 3; ++c) C[c] += w * col[c];
+                        A += w * alpha;
+                        if (A >= ert) {
+                            done = true;
+                            return;
+                        }
+                    }
+                };
+                if (!s.skip) {
+                    samples(r.c0, r.c1);
+                } else {
+                    // Hierarchical DDA over the visibility pyramid, from the top level down.
+                    struct Walk {
+                        static void level(const Impl& im, const Ray& ray, int L, float ta, float tb, const std::array<int64_t, 3>& lo,
+                                          const std::array<int64_t, 3>& hi, bool& stop, const decltype(samples)& fn) {
+                            const float size = static_cast<float>(im.brick) * static_cast<float>(int64_t(1) << L);
+                            const auto& dims = im.visDims[static_cast<size_t>(L)];
+                            const auto& vis = im.vis[static_cast<size_t>(L)];
+                            const float o[3] = {ray.o.x, ray.o.y, ray.o.z}, d[3] = {ray.d.x, ray.d.y, ray.d.z};
+                            int64_t c[3], step[3];
+                            for (int a = 0; a < 3; ++a) {
+                                const float p = o[a] + ta * d[a];
+                                c[a] = std::clamp(static_cast<int64_t>(std::floor((p + 0.5f) / size)), lo[a], hi[a]);
+                                step[a] = d[a] > 0 ? 1 : (d[a] < 0 ? -1 : 0);
+                            }
+                            // The cell boundary ahead on each axis, recomputed from the cell index (never
+                            // accumulated), so parent and child levels agree on shared boundaries exactly.
+                            auto boundary = [&](int a) -> float {
+                                if (step[a] == 0) return INFINITY;
+                                const float edge = static_cast<float>(c[a] + (step[a] > 0 ? 1 : 0)) * size - 0.5f;
+                                return (edge - o[a]) / d[a];
+                            };
+                            float t = ta;
+                            while (t < tb && !stop) {
+                                const float tm[3] = {boundary(0), boundary(1), boundary(2)};
+                                const int axis = tm[0] < tm[1] ? (tm[0] < tm[2] ? 0 : 2) : (tm[1] < tm[2] ? 1 : 2);
+                                const bool last = c[axis] + step[axis] < lo[axis] || c[axis] + step[axis] > hi[axis];
+                                // The last cell in range takes the rest of the interval: segments always cover [ta, tb).
+                                const float tNext = last ? tb : std::min(tm[axis], tb);
+                                if (tNext > t && vis[static_cast<size_t>(c[0] + dims[0] * (c[1] + dims[1] * c[2]))]) {
+                                    if (L == 0) {
+                                        fn(t, tNext);
+                                    } else {
+                                        std::array<int64_t, 3> clo, chi;
+                                        const auto& cd = im.visDims[static_cast<size_t>(L - 1)];
+                                        for (int a = 0; a < 3; ++a) {
+                                            clo[a] = 2 * c[a];
+                                            chi[a] = std::min(2 * c[a] + 1, cd[a] - 1);
+                                        }
+                                        level(im, ray, L - 1, t, tNext, clo, chi, stop, fn);
+                                    }
+                                }
+                                t = std::max(t, tNext);
+                                if (last) break;
+                                c[axis] += step[axis];
+                            }
+                        }
+                    };
+                    const int top = static_cast<int>(m.vis.size()) - 1;
+                    Walk::level(m, r, top, r.c0, r.c1, {0, 0, 0}, {0, 0, 0}, done, samples);
+                }
+                if (mip || minip) {
+                    const bool any = mip ? extreme > 0.0f : extreme < 1.0f;
+                    const int idx = shared::tableIndex(extreme);
+                    for (int c = 0; c < 3; ++c) C[c] = any ? m.lutRgb[idx][c] : 0.0f;
+                    A = any ? 1.0f : 0.0f;
+                }
+                for (int c = 0; c < 3; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
+                out[3] = static_cast<uint8_t>(std::lround(shared::clamp(A, 0.0f, 1.0f) * 255.0f));
+            }
+    });
+    if (stats) {
+        RenderStats st;
+        for (const Accum& a : acc) {
+            st.rays += a.rays;
+            st.samples += a.samples;
+            st.zeroOpacitySamples += a.zero;
+        }
+        st.bricksVisibleFraction = g.count() ? static_cast<double>(visibleBricks) / static_cast<double>(g.count()) : 0.0;
+        st.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+        *stats = st;
+    }
+}
+
+}  // namespace boldcast
