@@ -19,6 +19,9 @@ if(NOT BOLDCAST_FORMATS_ONLY)
   list(APPEND CMAKE_MODULE_PATH "/usr/lib/x86_64-linux-gnu/cmake/OpenVDB" "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB")
   find_package(Boost REQUIRED COMPONENTS iostreams)
   find_package(OpenVDB REQUIRED)
+  # Debian's FindOpenVDB sets BUILD_SHARED_LIBS ON for everything after it; our
+  # libraries stay static (faster start-up of the thin executables, no rpaths).
+  set(BUILD_SHARED_LIBS OFF)
 
   find_package(OpenImageIO CONFIG REQUIRED)
   # Debian's OpenImageIO config names /usr/include/opencv4, which is not installed: drop it.

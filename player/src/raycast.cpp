@@ -196,7 +196,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     m.visDims.assign(1, g.bricks);
     uint64_t visibleBricks = 0;
     for (uint64_t b = 0; b < g.count(); ++b) {
-        bool v = false;
+        // bit 0: the structural part can be non-zero; bit 1: the activity part can.
+        bool v = false, va = false;
         if (wantStruct) {
             const float lo = m.sOffset + m.sScale * static_cast<float>(tree->levels[0][b].min);
             const float hi = m.sOffset + m.sScale * static_cast<float>(tree->levels[0][b].max);
@@ -209,10 +210,11 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                 v = !empty.allZero(i0, i1);
             }
         }
-        if (wantAct && !v) v = ab[b].posMax >= m.thrPos || -ab[b].negMin >= m.thrNeg;
-        if (!s.skip) v = true;
-        m.vis[0][b] = v;
-        visibleBricks += v;
+        if (wantAct) va = ab[b].posMax >= m.thrPos || -ab[b].negMin >= m.thrNeg;
+        // Without skipping every sample is classified in full (the brute-force reference).
+        const uint8_t bits = s.skip ? static_cast<uint8_t>((v ? 1 : 0) | (va ? 2 : 0)) : uint8_t(3);
+        m.vis[0][b] = bits;
+        visibleBricks += bits != 0;
     }
     while (m.visDims.back()[0] > 1 || m.visDims.back()[1] > 1 || m.visDims.back()[2] > 1) {
         const auto cd = m.visDims.back();
@@ -319,25 +321,40 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         return c1 > c0;
     };
 
-    auto structural = [&](float x, float y, float z) -> float {
+    const float maxX = static_cast<float>(m.n[0] - 1), maxY = static_cast<float>(m.n[1] - 1), maxZ = static_cast<float>(m.n[2] - 1);
+    const int64_t sy = m.n[0], sz = m.n[0] * m.n[1];
+    auto trilinear = [&](const auto* vox, float x, float y, float z) -> float {
         // Trilinear, clamp-to-edge (as GL_CLAMP_TO_EDGE).
-        x = shared::clamp(x, 0.0f, static_cast<float>(m.n[0] - 1));
-        y = shared::clamp(y, 0.0f, static_cast<float>(m.n[1] - 1));
-        z = shared::clamp(z, 0.0f, static_cast<float>(m.n[2] - 1));
+        x = shared::clamp(x, 0.0f, maxX);
+        y = shared::clamp(y, 0.0f, maxY);
+        z = shared::clamp(z, 0.0f, maxZ);
         const int64_t i0 = static_cast<int64_t>(x), j0 = static_cast<int64_t>(y), k0 = static_cast<int64_t>(z);
-        const int64_t i1 = std::min(i0 + 1, m.n[0] - 1), j1 = std::min(j0 + 1, m.n[1] - 1), k1 = std::min(k0 + 1, m.n[2] - 1);
+        const int64_t di = i0 + 1 < m.n[0] ? 1 : 0, dj = j0 + 1 < m.n[1] ? sy : 0, dk = k0 + 1 < m.n[2] ? sz : 0;
         const float fx = x - static_cast<float>(i0), fy = y - static_cast<float>(j0), fz = z - static_cast<float>(k0);
-        const int64_t sx = 1, sy = m.n[0], sz = m.n[0] * m.n[1];
-        auto at = [&](int64_t i, int64_t j, int64_t k) -> float {
-            const int64_t idx = i * sx + j * sy + k * sz;
-            return m.s8 ? static_cast<float>(m.s8[idx]) : static_cast<float>(m.s16[idx]);
-        };
-        const float c00 = at(i0, j0, k0) + fx * (at(i1, j0, k0) - at(i0, j0, k0));
-        const float c10 = at(i0, j1, k0) + fx * (at(i1, j1, k0) - at(i0, j1, k0));
-        const float c01 = at(i0, j0, k1) + fx * (at(i1, j0, k1) - at(i0, j0, k1));
-        const float c11 = at(i0, j1, k1) + fx * (at(i1, j1, k1) - at(i0, j1, k1));
+        const auto* p = vox + i0 + j0 * sy + k0 * sz;
+        const float v000 = static_cast<float>(p[0]), v100 = static_cast<float>(p[di]);
+        const float v010 = static_cast<float>(p[dj]), v110 = static_cast<float>(p[dj + di]);
+        const float v001 = static_cast<float>(p[dk]), v101 = static_cast<float>(p[dk + di]);
+        const float v011 = static_cast<float>(p[dk + dj]), v111 = static_cast<float>(p[dk + dj + di]);
+        const float c00 = v000 + fx * (v100 - v000), c10 = v010 + fx * (v110 - v010);
+        const float c01 = v001 + fx * (v101 - v001), c11 = v011 + fx * (v111 - v011);
         const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
-        return m.sOffset + m.sScale * (c0 + fz * (c1 - c0));
+        return c0 + fz * (c1 - c0);
+    };
+    auto structural = [&](float x, float y, float z) -> float {
+        const float q = m.s8 ? trilinear(m.s8, x, y, z) : trilinear(m.s16, x, y, z);
+        return m.sOffset + m.sScale * q;
+    };
+    const int64_t fsy = m.fn[0], fsz = m.fn[0] * m.fn[1];
+    auto actAt = [&](int64_t i, int64_t j, int64_t k) -> float {
+        if (i < 0 || j < 0 || k < 0 || i >= m.fn[0] || j >= m.fn[1] || k >= m.fn[2]) return 0.0f;
+        const int64_t idx = i + fsy * j + fsz * k;
+        if (m.act16) {
+            int16_t q;
+            std::memcpy(&q, m.act + 2 * idx, 2);
+            return static_cast<float>(q);
+        }
+        return static_cast<float>(static_cast<int8_t>(m.act[idx]));
     };
     auto activity = [&](float x, float y, float z) -> float {
         // Trilinear with zero outside the functional grid (as GL_CLAMP_TO_BORDER, border 0).
@@ -347,20 +364,20 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         const float flx = std::floor(x), fly = std::floor(y), flz = std::floor(z);
         const int64_t i0 = static_cast<int64_t>(flx), j0 = static_cast<int64_t>(fly), k0 = static_cast<int64_t>(flz);
         const float fx = x - flx, fy = y - fly, fz = z - flz;
-        auto at = [&](int64_t i, int64_t j, int64_t k) -> float {
-            if (i < 0 || j < 0 || k < 0 || i >= m.fn[0] || j >= m.fn[1] || k >= m.fn[2]) return 0.0f;
-            const int64_t idx = i + m.fn[0] * (j + m.fn[1] * k);
-            if (m.act16) {
+        float v[8];
+        if (i0 >= 0 && j0 >= 0 && k0 >= 0 && i0 + 1 < m.fn[0] && j0 + 1 < m.fn[1] && k0 + 1 < m.fn[2] && m.act16) {
+            const int64_t base = i0 + fsy * j0 + fsz * k0;
+            const int64_t off[8] = {0, 1, fsy, fsy + 1, fsz, fsz + 1, fsz + fsy, fsz + fsy + 1};
+            for (int c = 0; c < 8; ++c) {
                 int16_t q;
-                std::memcpy(&q, m.act + 2 * idx, 2);
-                return static_cast<float>(q);
+                std::memcpy(&q, m.act + 2 * (base + off[c]), 2);
+                v[c] = static_cast<float>(q);
             }
-            return static_cast<float>(static_cast<int8_t>(m.act[idx]));
-        };
-        const float c00 = at(i0, j0, k0) + fx * (at(i0 + 1, j0, k0) - at(i0, j0, k0));
-        const float c10 = at(i0, j0 + 1, k0) + fx * (at(i0 + 1, j0 + 1, k0) - at(i0, j0 + 1, k0));
-        const float c01 = at(i0, j0, k0 + 1) + fx * (at(i0 + 1, j0, k0 + 1) - at(i0, j0, k0 + 1));
-        const float c11 = at(i0, j0 + 1, k0 + 1) + fx * (at(i0 + 1, j0 + 1, k0 + 1) - at(i0, j0 + 1, k0 + 1));
+        } else {
+            for (int c = 0; c < 8; ++c) v[c] = actAt(i0 + (c & 1), j0 + ((c >> 1) & 1), k0 + ((c >> 2) & 1));
+        }
+        const float c00 = v[0] + fx * (v[1] - v[0]), c10 = v[2] + fx * (v[3] - v[2]);
+        const float c01 = v[4] + fx * (v[5] - v[4]), c11 = v[6] + fx * (v[7] - v[6]);
         const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
         return m.actScale * (c0 + fz * (c1 - c0));
     };
@@ -383,8 +400,10 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                 float C[3] = {0, 0, 0}, A = 0, extreme = minip ? 1.0f : 0.0f;
                 bool done = false;
                 // Samples k with ta <= t0 + k·dt < tb: one lattice for the whole ray.
-                auto samples = [&](float ta, float tb) {
+                auto samples = [&](float ta, float tb, uint8_t bits) {
                     if (done || !(tb > ta)) return;
+                    // Parts a brick's bounds rule out are exactly zero there: not evaluated.
+                    const bool doStruct = wantStruct && (bits & 1), doAct = wantAct && (bits & 2);
                     int64_t k = static_cast<int64_t>(std::ceil((ta - r.t0) / m.dt));
                     while (k > 0 && r.t0 + static_cast<float>(k - 1) * m.dt >= ta) --k;
                     while (r.t0 + static_cast<float>(k) * m.dt < ta) ++k;
@@ -404,14 +423,14 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                             continue;
                         }
                         float sa = 0, sc[3] = {0, 0, 0};
-                        if (wantStruct) {
+                        if (doStruct) {
                             const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), m.winLo, m.winHi));
                             sa = m.corrected[idx];
                             if (sa > 0)
                                 for (int c = 0; c < 3; ++c) sc[c] = m.lutRgb[idx][c];
                         }
                         float aa = 0, ac[3] = {0, 0, 0};
-                        if (wantAct) {
+                        if (doAct) {
                             const float v = activity(r.fo.x + t * r.fd.x, r.fo.y + t * r.fd.y, r.fo.z + t * r.fd.z);
                             const float lp = shared::activityLevel(v, m.thrPos), ln = shared::activityLevel(-v, m.thrNeg);
                             if (lp >= 0.0f || ln >= 0.0f) {
@@ -444,7 +463,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                     }
                 };
                 if (!s.skip) {
-                    samples(r.c0, r.c1);
+                    samples(r.c0, r.c1, uint8_t(3));
                 } else {
                     // Hierarchical DDA over the visibility pyramid, from the top level down.
                     struct Walk {
@@ -474,9 +493,10 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                                 const bool last = c[axis] + step[axis] < lo[axis] || c[axis] + step[axis] > hi[axis];
                                 // The last cell in range takes the rest of the interval: segments always cover [ta, tb).
                                 const float tNext = last ? tb : std::min(tm[axis], tb);
-                                if (tNext > t && vis[static_cast<size_t>(c[0] + dims[0] * (c[1] + dims[1] * c[2]))]) {
+                                const uint8_t bits = vis[static_cast<size_t>(c[0] + dims[0] * (c[1] + dims[1] * c[2]))];
+                                if (tNext > t && bits) {
                                     if (L == 0) {
-                                        fn(t, tNext);
+                                        fn(t, tNext, bits);
                                     } else {
                                         std::array<int64_t, 3> clo, chi;
                                         const auto& cd = im.visDims[static_cast<size_t>(L - 1)];
