@@ -323,7 +323,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
 
     const float maxX = static_cast<float>(m.n[0] - 1), maxY = static_cast<float>(m.n[1] - 1), maxZ = static_cast<float>(m.n[2] - 1);
     const int64_t sy = m.n[0], sz = m.n[0] * m.n[1];
-    auto trilinear = [&](const auto* vox, float x, float y, float z) -> float {
+    // always_inline: these run once per sample; a call per sample costs a third of the frame.
+    auto trilinear = [&](const auto* vox, float x, float y, float z) __attribute__((always_inline)) -> float {
         // Trilinear, clamp-to-edge (as GL_CLAMP_TO_EDGE).
         x = shared::clamp(x, 0.0f, maxX);
         y = shared::clamp(y, 0.0f, maxY);
@@ -341,7 +342,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
         return c0 + fz * (c1 - c0);
     };
-    auto structural = [&](float x, float y, float z) -> float {
+    auto structural = [&](float x, float y, float z) __attribute__((always_inline)) -> float {
         const float q = m.s8 ? trilinear(m.s8, x, y, z) : trilinear(m.s16, x, y, z);
         return m.sOffset + m.sScale * q;
     };
@@ -356,13 +357,15 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         }
         return static_cast<float>(static_cast<int8_t>(m.act[idx]));
     };
-    auto activity = [&](float x, float y, float z) -> float {
+    auto activity = [&](float x, float y, float z) __attribute__((always_inline)) -> float {
         // Trilinear with zero outside the functional grid (as GL_CLAMP_TO_BORDER, border 0).
         if (x <= -1.0f || y <= -1.0f || z <= -1.0f || x >= static_cast<float>(m.fn[0]) || y >= static_cast<float>(m.fn[1]) ||
             z >= static_cast<float>(m.fn[2]))
             return 0.0f;
-        const float flx = std::floor(x), fly = std::floor(y), flz = std::floor(z);
-        const int64_t i0 = static_cast<int64_t>(flx), j0 = static_cast<int64_t>(fly), k0 = static_cast<int64_t>(flz);
+        // x > -1 here, so truncating x + 1 is floor(x) + 1 (no libm floor call in the loop).
+        const int64_t i0 = static_cast<int64_t>(x + 1.0f) - 1, j0 = static_cast<int64_t>(y + 1.0f) - 1,
+                      k0 = static_cast<int64_t>(z + 1.0f) - 1;
+        const float flx = static_cast<float>(i0), fly = static_cast<float>(j0), flz = static_cast<float>(k0);
         const float fx = x - flx, fy = y - fly, fz = z - flz;
         float v[8];
         if (i0 >= 0 && j0 >= 0 && k0 >= 0 && i0 + 1 < m.fn[0] && j0 + 1 < m.fn[1] && k0 + 1 < m.fn[2] && m.act16) {
@@ -399,6 +402,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                 ++a.rays;
                 float C[3] = {0, 0, 0}, A = 0, extreme = minip ? 1.0f : 0.0f;
                 bool done = false;
+                uint64_t raySamples = 0, rayZero = 0;
                 // Samples k with ta <= t0 + k·dt < tb: one lattice for the whole ray.
                 auto samples = [&](float ta, float tb, uint8_t bits) {
                     if (done || !(tb > ta)) return;
@@ -410,12 +414,12 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                     for (;; ++k) {
                         const float t = r.t0 + static_cast<float>(k) * m.dt;
                         if (!(t < tb)) break;
-                        ++a.samples;
+                        ++raySamples;
                         const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
                         if (mip || minip) {
                             const float w = shared::windowValue(structural(x, y, z), m.winLo, m.winHi);
                             if (mip ? w > extreme : w < extreme) extreme = w;
-                            if (mip ? w <= 0.0f : w >= 1.0f) ++a.zero;
+                            if (mip ? w <= 0.0f : w >= 1.0f) ++rayZero;
                             if (mip ? extreme >= 1.0f : extreme <= 0.0f) {
                                 done = true;
                                 return;
@@ -450,7 +454,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                             for (int c = 0; c < 3; ++c) col[c] = std::min(1.0f, sa * sc[c] + aa * ac[c]);
                         }
                         if (alpha == 0.0f) {
-                            ++a.zero;
+                            ++rayZero;
                             continue;
                         }
                         const float w = 1.0f - A;
@@ -516,6 +520,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                     const int top = static_cast<int>(m.vis.size()) - 1;
                     Walk::level(m, r, top, r.c0, r.c1, {0, 0, 0}, {0, 0, 0}, done, samples);
                 }
+                a.samples += raySamples;
+                a.zero += rayZero;
                 if (mip || minip) {
                     const bool any = mip ? extreme > 0.0f : extreme < 1.0f;
                     const int idx = shared::tableIndex(extreme);

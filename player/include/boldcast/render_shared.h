@@ -38,7 +38,8 @@ BC_FN float windowValue(float v, float lo, float hi) { return clamp((v - lo) / (
 
 // Nearest table entry for a normalised value (tables are sampled, never interpolated,
 // so a brick's range test over whole entries is exact).
-BC_FN int tableIndex(float x) { return int(floor(clamp(x, 0.0f, 1.0f) * float(kTfSize - 1) + 0.5f)); }
+// (int() truncates, which is floor for the non-negative argument, in C++ and GLSL alike.)
+BC_FN int tableIndex(float x) { return int(clamp(x, 0.0f, 1.0f) * float(kTfSize - 1) + 0.5f); }
 
 // Opacity of one table entry corrected for a step of `stepVoxels` (defined for 1 voxel).
 BC_FN float correctOpacity(float alpha, float stepVoxels) { return 1.0f - pow(1.0f - clamp(alpha, 0.0f, 1.0f), stepVoxels); }
