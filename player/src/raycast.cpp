@@ -408,63 +408,88 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                     if (done || !(tb > ta)) return;
                     // Parts a brick's bounds rule out are exactly zero there: not evaluated.
                     const bool doStruct = wantStruct && (bits & 1), doAct = wantAct && (bits & 2);
-                    int64_t k = static_cast<int64_t>(std::ceil((ta - r.t0) / m.dt));
-                    while (k > 0 && r.t0 + static_cast<float>(k - 1) * m.dt >= ta) --k;
-                    while (r.t0 + static_cast<float>(k) * m.dt < ta) ++k;
+                    // The ray's accumulators and the tables in locals: stores to captured floats would
+                    // otherwise force the compiler to reload every table after each sample.
+                    float c0 = C[0], c1 = C[1], c2 = C[2], opacity = A, ext = extreme;
+                    uint64_t nSamples = 0, nZero = 0;
+                    const float dt = m.dt, tBase = r.t0, winLo = m.winLo, winHi = m.winHi, thrP = m.thrPos, thrN = m.thrNeg;
+                    const float* corr = m.corrected;
+                    const float(*lut)[3] = m.lutRgb;
+                    const bool over = s.blend == shared::kBlendActivityOverAnatomy;
+                    int64_t k = static_cast<int64_t>(std::ceil((ta - tBase) / dt));
+                    while (k > 0 && tBase + static_cast<float>(k - 1) * dt >= ta) --k;
+                    while (tBase + static_cast<float>(k) * dt < ta) ++k;
                     for (;; ++k) {
-                        const float t = r.t0 + static_cast<float>(k) * m.dt;
+                        const float t = tBase + static_cast<float>(k) * dt;
                         if (!(t < tb)) break;
-                        ++raySamples;
+                        ++nSamples;
                         const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
                         if (mip || minip) {
-                            const float w = shared::windowValue(structural(x, y, z), m.winLo, m.winHi);
-                            if (mip ? w > extreme : w < extreme) extreme = w;
-                            if (mip ? w <= 0.0f : w >= 1.0f) ++rayZero;
-                            if (mip ? extreme >= 1.0f : extreme <= 0.0f) {
+                            const float w = shared::windowValue(structural(x, y, z), winLo, winHi);
+                            if (mip ? w > ext : w < ext) ext = w;
+                            if (mip ? w <= 0.0f : w >= 1.0f) ++nZero;
+                            if (mip ? ext >= 1.0f : ext <= 0.0f) {
                                 done = true;
-                                return;
+                                break;
                             }
                             continue;
                         }
-                        float sa = 0, sc[3] = {0, 0, 0};
+                        float sa = 0, s0 = 0, s1 = 0, s2 = 0;
                         if (doStruct) {
-                            const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), m.winLo, m.winHi));
-                            sa = m.corrected[idx];
-                            if (sa > 0)
-                                for (int c = 0; c < 3; ++c) sc[c] = m.lutRgb[idx][c];
+                            const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), winLo, winHi));
+                            sa = corr[idx];
+                            s0 = lut[idx][0];
+                            s1 = lut[idx][1];
+                            s2 = lut[idx][2];
                         }
-                        float aa = 0, ac[3] = {0, 0, 0};
+                        float aa = 0, a0 = 0, a1 = 0, a2 = 0;
                         if (doAct) {
                             const float v = activity(r.fo.x + t * r.fd.x, r.fo.y + t * r.fd.y, r.fo.z + t * r.fd.z);
-                            const float lp = shared::activityLevel(v, m.thrPos), ln = shared::activityLevel(-v, m.thrNeg);
+                            const float lp = shared::activityLevel(v, thrP), ln = shared::activityLevel(-v, thrN);
                             if (lp >= 0.0f || ln >= 0.0f) {
                                 const bool positive = lp >= 0.0f;
                                 const float level = positive ? lp : ln;
-                                aa = shared::correctOpacity(shared::activityOpacity(level), m.dt);
+                                aa = shared::correctOpacity(shared::activityOpacity(level), dt);
                                 const int li = shared::tableIndex(level);
-                                for (int c = 0; c < 3; ++c) ac[c] = positive ? m.posRgb[li][c] : m.negRgb[li][c];
+                                const float* rgb = positive ? m.posRgb[li] : m.negRgb[li];
+                                a0 = rgb[0];
+                                a1 = rgb[1];
+                                a2 = rgb[2];
                             }
                         }
-                        float alpha, col[3];
-                        if (aa > 0 && s.blend == shared::kBlendActivityOverAnatomy) {
+                        float alpha, k0, k1, k2;
+                        if (aa > 0 && over) {
                             alpha = std::max(aa, sa);
-                            for (int c = 0; c < 3; ++c) col[c] = alpha * ac[c];
+                            k0 = alpha * a0;
+                            k1 = alpha * a1;
+                            k2 = alpha * a2;
                         } else {
                             alpha = std::min(1.0f, sa + aa);
-                            for (int c = 0; c < 3; ++c) col[c] = std::min(1.0f, sa * sc[c] + aa * ac[c]);
+                            k0 = std::min(1.0f, sa * s0 + aa * a0);
+                            k1 = std::min(1.0f, sa * s1 + aa * a1);
+                            k2 = std::min(1.0f, sa * s2 + aa * a2);
                         }
                         if (alpha == 0.0f) {
-                            ++rayZero;
+                            ++nZero;
                             continue;
                         }
-                        const float w = 1.0f - A;
-                        for (int c = 0; c < 3; ++c) C[c] += w * col[c];
-                        A += w * alpha;
-                        if (A >= ert) {
+                        const float w = 1.0f - opacity;
+                        c0 += w * k0;
+                        c1 += w * k1;
+                        c2 += w * k2;
+                        opacity += w * alpha;
+                        if (opacity >= ert) {
                             done = true;
-                            return;
+                            break;
                         }
                     }
+                    C[0] = c0;
+                    C[1] = c1;
+                    C[2] = c2;
+                    A = opacity;
+                    extreme = ext;
+                    raySamples += nSamples;
+                    rayZero += nZero;
                 };
                 if (!s.skip) {
                     samples(r.c0, r.c1, uint8_t(3));
