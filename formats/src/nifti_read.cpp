@@ -10,6 +10,7 @@
 
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
+#include "boldcast/text.h"
 #include "byteswap.h"
 #include "gzip.h"
 #include "boldcast/large_buffer.h"
@@ -122,12 +123,6 @@ std::string quoted(const uint8_t* p, size_t n) {
     return s + "'";
 }
 
-bool endsWith(const std::string& s, const std::string& suffix) {
-    if (s.size() < suffix.size()) return false;
-    for (size_t i = 0; i < suffix.size(); ++i)
-        if (std::tolower(static_cast<unsigned char>(s[s.size() - suffix.size() + i])) != suffix[i]) return false;
-    return true;
-}
 
 enum class Role { Single, Header, Image };
 
@@ -140,7 +135,7 @@ struct Names {
 Names classify(const std::string& path) {
     Names n;
     for (const char* ext : {".hdr.gz", ".img.gz", ".hdr", ".img"}) {
-        if (endsWith(path, ext)) {
+        if (endsWithNoCase(path, ext)) {
             const size_t len = std::strlen(ext);
             n.role = ext[1] == 'h' ? Role::Header : Role::Image;
             n.stem = path.substr(0, path.size() - len);

@@ -9,6 +9,7 @@
 
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
+#include "boldcast/text.h"
 #include "atomic_file.h"
 #include "byteswap.h"
 #include "gzip.h"
@@ -18,13 +19,6 @@ namespace boldcast {
 
 namespace {
 
-bool endsWith(const std::string& s, const char* suffix) {
-    const size_t n = std::strlen(suffix);
-    if (s.size() < n) return false;
-    for (size_t i = 0; i < n; ++i)
-        if (std::tolower(static_cast<unsigned char>(s[s.size() - n + i])) != suffix[i]) return false;
-    return true;
-}
 
 class HeaderBytes {
 public:
@@ -228,9 +222,9 @@ struct NiftiStreamWriter::Impl {
 NiftiStreamWriter::NiftiStreamWriter(const std::string& path, const NiftiHeader& header, const NiftiWriteOptions& options)
     : impl_(std::make_unique<Impl>()) {
     if (header.ndim < 1 || header.ndim > 7) throw FormatError(path, "dim[0]", toString(header.ndim), "must be 1..7");
-    const bool gz = endsWith(path, ".gz");
+    const bool gz = endsWithNoCase(path, ".gz");
     const std::string base = gz ? path.substr(0, path.size() - 3) : path;
-    if (endsWith(base, ".hdr") || endsWith(base, ".img"))
+    if (endsWithNoCase(base, ".hdr") || endsWithNoCase(base, ".img"))
         throw Error(path + ": streamed writing supports single files (.nii, .nii.gz), not .hdr/.img pairs");
     Impl& w = *impl_;
     w.path = path;
@@ -279,9 +273,9 @@ void writeNifti(const std::string& path, const NiftiImage& image, const NiftiWri
                     toString(h.dataBytes()));
     if (h.ndim < 1 || h.ndim > 7) throw FormatError(path, "dim[0]", toString(h.ndim), "must be 1..7");
 
-    const bool gz = endsWith(path, ".gz");
+    const bool gz = endsWithNoCase(path, ".gz");
     const std::string base = gz ? path.substr(0, path.size() - 3) : path;
-    const bool pair = endsWith(base, ".hdr") || endsWith(base, ".img");
+    const bool pair = endsWithNoCase(base, ".hdr") || endsWithNoCase(base, ".img");
     const std::string stem = pair ? base.substr(0, base.size() - 4) : base;
     const std::string gzs = gz ? path.substr(path.size() - 3) : "";
     const bool upper = pair && std::isupper(static_cast<unsigned char>(base[base.size() - 3]));

@@ -1,6 +1,7 @@
 // Colour lookup tables: the built-in maps and the .lut reader (ImageJ / MRIcron
 // binary and text layouts).
 #include "boldcast/lut.h"
+#include "boldcast/text.h"
 
 #include <algorithm>
 #include <cctype>
@@ -133,21 +134,6 @@ constexpr uint8_t kBlueGrn[256][3] = {
 
 const char* const kMricronLutDir = "/usr/share/mricron/lut";
 
-std::string lower(std::string s) {
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
-std::string trim(const std::string& s) {
-    const char* ws = " \t\r\n\f\v";
-    const size_t b = s.find_first_not_of(ws);
-    if (b == std::string::npos) return "";
-    return s.substr(b, s.find_last_not_of(ws) - b + 1);
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
 
 uint8_t toByte(double v01) {
     const double v = std::clamp(v01, 0.0, 1.0) * 255.0;
@@ -271,7 +257,7 @@ ColourLut parseTextLut(const std::string& path, const std::string& text) {
             for (size_t k = firstIsWord ? 1 : 0; numbers && k < tok.size(); ++k) numbers = isInteger(tok[k]);
             if (firstNonBlank && firstIsWord && !numbers) continue;  // a header line
             if (n != 3 && n != 4)
-                throw FormatError(path, field, trim(line),
+                throw FormatError(path, field, trimmed(line),
                                   "expected 3 values (R G B) or 4 (index R G B), integers 0..255; found " +
                                       std::to_string(n));
             layoutKnown = true;
@@ -285,7 +271,7 @@ ColourLut parseTextLut(const std::string& path, const std::string& text) {
                                      : "not an integer (colour values are whole numbers 0..255)");
         const size_t off = tagged ? 1 : 0;
         if (tok.size() - off != nValues)
-            throw FormatError(path, field, trim(line),
+            throw FormatError(path, field, trimmed(line),
                               "has " + std::to_string(tok.size() - off) + " values; line " +
                                   std::to_string(layoutLine) + " has " + std::to_string(nValues) +
                                   (nValues == 3 ? " (R G B)" : " (index R G B)"));
@@ -299,7 +285,7 @@ ColourLut parseTextLut(const std::string& path, const std::string& text) {
                 throw FormatError(path, field, t, k == 0 && nValues == 4 ? "index must be 0..255" : "must be 0..255");
             v[k] = static_cast<int>(std::stol(digits));
         }
-        if (entries >= 256) throw FormatError(path, field, trim(line), "more than 256 colour entries");
+        if (entries >= 256) throw FormatError(path, field, trimmed(line), "more than 256 colour entries");
         if (nValues == 4 && v[0] != static_cast<int>(entries))
             throw FormatError(path, field, tok[off],
                               "index out of sequence: expected " + std::to_string(entries));
@@ -322,7 +308,7 @@ std::vector<std::string> builtinLutNames() {
 }
 
 ColourLut builtinLut(const std::string& name) {
-    const std::string key = lower(trim(name));
+    const std::string key = toLower(trimmed(name));
     if (key == "gray")
         return fromFormula("gray", [](double x, double& r, double& g, double& b) { r = g = b = x; });
     if (key == "nih") return fromTriples("nih", kNih);
@@ -391,12 +377,12 @@ ColourLut readLutFile(const std::string& path) {
 }
 
 ColourLut resolveLut(const std::string& nameOrPath) {
-    const std::string name = trim(nameOrPath);
-    const std::string key = lower(name);
+    const std::string name = trimmed(nameOrPath);
+    const std::string key = toLower(name);
     if (key.empty()) throw Error("colour table: empty name; the built-in tables are " + joinedBuiltinNames());
     for (const std::string& b : builtinLutNames())
         if (key == b) return builtinLut(b);
-    if (name.find('/') != std::string::npos || endsWith(key, ".lut")) return readLutFile(name);
+    if (name.find('/') != std::string::npos || endsWithNoCase(key, ".lut")) return readLutFile(name);
 
     // MRIcron's tables by name: exactly NAME.lut, else a case-insensitive match.
     const std::filesystem::path dir(kMricronLutDir);
@@ -405,7 +391,7 @@ ColourLut resolveLut(const std::string& nameOrPath) {
     if (std::filesystem::is_regular_file(exact, ec)) return readLutFile(exact.string());
     std::filesystem::directory_iterator it(dir, ec), end;
     for (; !ec && it != end; it.increment(ec)) {
-        if (lower(it->path().filename().string()) == key + ".lut" && it->is_regular_file(ec))
+        if (toLower(it->path().filename().string()) == key + ".lut" && it->is_regular_file(ec))
             return readLutFile(it->path().string());
     }
     throw Error("unknown colour table '" + name + "': the built-in tables are " + joinedBuiltinNames() +

@@ -1,6 +1,7 @@
 // Opacity transfer functions: the seed's Gaussian, piecewise-linear tables,
 // the presets, the --tf grammar, and the prefix-count table for empty-space skipping.
 #include "boldcast/transfer.h"
+#include "boldcast/text.h"
 
 #include <algorithm>
 #include <cctype>
@@ -18,17 +19,6 @@ using shared::kTfSize;
 // x of table entry i (entry 0 at the window's low end, the last at its high end).
 double entryX(int i) { return static_cast<double>(i) / static_cast<double>(kTfSize - 1); }
 
-std::string lower(std::string s) {
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
-std::string trim(const std::string& s) {
-    const char* ws = " \t\r\n\f\v";
-    const size_t b = s.find_first_not_of(ws);
-    if (b == std::string::npos) return "";
-    return s.substr(b, s.find_last_not_of(ws) - b + 1);
-}
 
 std::vector<std::string> split(const std::string& s, char sep) {
     std::vector<std::string> out;
@@ -44,7 +34,7 @@ std::vector<std::string> split(const std::string& s, char sep) {
 
 // A finite number filling the whole of `t` (surrounding blanks allowed).
 bool parseNumber(const std::string& t, double& out) {
-    const std::string s = trim(t);
+    const std::string s = trimmed(t);
     if (s.empty()) return false;
     char* end = nullptr;
     errno = 0;
@@ -140,7 +130,7 @@ OpacityTf piecewiseTf(const std::vector<std::pair<double, double>>& points) {
 }
 
 OpacityTf presetTf(const std::string& name) {
-    const std::string key = lower(trim(name));
+    const std::string key = toLower(trimmed(name));
     OpacityTf tf;
     if (key == "skin") {
         // Background transparent, a steep ramp just above it, then an opaque plateau:
@@ -164,12 +154,12 @@ OpacityTf presetTf(const std::string& name) {
 }
 
 OpacityTf parseTf(const std::string& spec) {
-    const std::string s = trim(spec);
+    const std::string s = trimmed(spec);
     const std::string what = "transfer function '" + spec + "'";
     const std::string grammar = "expected a preset (" + presetList() +
                                 "), gauss:MU,SIGMA[,PEAK], or points X:OPACITY,X:OPACITY,...";
     if (s.empty()) throw FormatError(what, "", "", "empty; " + grammar);
-    const std::string key = lower(s);
+    const std::string key = toLower(s);
     for (const char* n : kPresetNames)
         if (key == n) return presetTf(key);
 
@@ -180,7 +170,7 @@ OpacityTf parseTf(const std::string& spec) {
         const char* names[] = {"mu", "sigma", "peak"};
         double v[3] = {0.0, 0.0, 1.0};
         for (size_t k = 0; k < parts.size(); ++k)
-            if (!parseNumber(parts[k], v[k])) throw FormatError(what, names[k], trim(parts[k]), "not a number");
+            if (!parseNumber(parts[k], v[k])) throw FormatError(what, names[k], trimmed(parts[k]), "not a number");
         checkGaussian(v[0], v[1], v[2], what);
         return gaussianUnchecked(v[0], v[1], v[2]);
     }
@@ -190,7 +180,7 @@ OpacityTf parseTf(const std::string& spec) {
     std::vector<std::pair<double, double>> points;
     std::vector<std::string> labels;
     for (size_t k = 0; k < parts.size(); ++k) {
-        const std::string part = trim(parts[k]);
+        const std::string part = trimmed(parts[k]);
         const std::vector<std::string> xa = split(part, ':');
         double x = 0, a = 0;
         if (xa.size() != 2 || !parseNumber(xa[0], x) || !parseNumber(xa[1], a))
