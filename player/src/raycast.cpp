@@ -168,6 +168,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     m.winHi = static_cast<float>(s.windowHi);
     m.thrPos = static_cast<float>(s.thresholdPos);
     m.thrNeg = static_cast<float>(s.thresholdNeg);
+    const float winInv = shared::windowInverse(m.winLo, m.winHi);
     for (int i = 0; i < shared::kTfSize; ++i) {
         m.corrected[i] = shared::correctOpacity(s.tf.table[static_cast<size_t>(i)], m.dt);
         for (int c = 0; c < 3; ++c) {
@@ -205,8 +206,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
             else if (s.mode == shared::kModeMinIp) v = lo < m.winHi;
             else {
                 // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
-                const int i0 = shared::tableIndex(shared::windowValue(lo, m.winLo, m.winHi)) - 1;
-                const int i1 = shared::tableIndex(shared::windowValue(hi, m.winLo, m.winHi)) + 1;
+                const int i0 = shared::tableIndex(shared::windowValue(lo, m.winLo, winInv)) - 1;
+                const int i1 = shared::tableIndex(shared::windowValue(hi, m.winLo, winInv)) + 1;
                 v = !empty.allZero(i0, i1);
             }
         }
@@ -412,7 +413,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                     // otherwise force the compiler to reload every table after each sample.
                     float c0 = C[0], c1 = C[1], c2 = C[2], opacity = A, ext = extreme;
                     uint64_t nSamples = 0, nZero = 0;
-                    const float dt = m.dt, tBase = r.t0, winLo = m.winLo, winHi = m.winHi, thrP = m.thrPos, thrN = m.thrNeg;
+                    const float dt = m.dt, tBase = r.t0, winLo = m.winLo, thrP = m.thrPos, thrN = m.thrNeg;
                     const float* corr = m.corrected;
                     const float(*lut)[3] = m.lutRgb;
                     const bool over = s.blend == shared::kBlendActivityOverAnatomy;
@@ -425,7 +426,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                         ++nSamples;
                         const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
                         if (mip || minip) {
-                            const float w = shared::windowValue(structural(x, y, z), winLo, winHi);
+                            const float w = shared::windowValue(structural(x, y, z), winLo, winInv);
                             if (mip ? w > ext : w < ext) ext = w;
                             if (mip ? w <= 0.0f : w >= 1.0f) ++nZero;
                             if (mip ? ext >= 1.0f : ext <= 0.0f) {
@@ -436,7 +437,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                         }
                         float sa = 0, s0 = 0, s1 = 0, s2 = 0;
                         if (doStruct) {
-                            const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), winLo, winHi));
+                            const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), winLo, winInv));
                             sa = corr[idx];
                             s0 = lut[idx][0];
                             s1 = lut[idx][1];

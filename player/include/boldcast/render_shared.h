@@ -33,8 +33,10 @@ BC_CONST float kActivityMinOpacity = 0.25f;  // opacity just above threshold ...
 BC_CONST float kActivityMaxOpacity = 0.9f;   // ... rising linearly to this at the colour map's top
 BC_CONST float kActivityRangeSigmas = 3.0f;  // colour map top = threshold · (1 + this / 3) (see activityLevel)
 
-// Window: structural intensity -> [0, 1].
-BC_FN float windowValue(float v, float lo, float hi) { return clamp((v - lo) / (hi - lo), 0.0f, 1.0f); }
+// Window: structural intensity -> [0, 1]. invWidth = 1 / (hi - lo), computed once per
+// frame (a multiply per sample instead of a divide).
+BC_FN float windowInverse(float lo, float hi) { return 1.0f / (hi - lo); }
+BC_FN float windowValue(float v, float lo, float invWidth) { return clamp((v - lo) * invWidth, 0.0f, 1.0f); }
 
 // Nearest table entry for a normalised value (tables are sampled, never interpolated,
 // so a brick's range test over whole entries is exact).
