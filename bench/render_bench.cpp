@@ -11,6 +11,7 @@
 // fraction of zero-opacity samples that skipping removed, and whether skip/no-skip images
 // are identical. Prints a markdown table.
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -106,6 +107,17 @@ int main(int argc, char** argv) {
         s.tf = parseTf("0:0,0.2:0,0.55:0.8,0.8:0,1:0");
         row("ch2 opaque (VTK peer's bump)", ch2r, s, frames, false);
         if (!combined.empty()) {
+            // First frame: from opening the file (mapping, table, metadata) to the first image done.
+            const auto t0 = std::chrono::steady_clock::now();
+            {
+                CpuRenderer first(BcvFile::open(combined));
+                RenderSettings f;
+                f.width = f.height = size;
+                std::vector<uint8_t> img(static_cast<size_t>(size) * size * 4);
+                first.render(f, img.data());
+            }
+            std::printf("\nfirst frame of %s (open + checksums + render): %.0f ms\n\n", combined.c_str(),
+                        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
             CpuRenderer cr(BcvFile::open(combined));
             RenderSettings c;
             c.width = c.height = size;
