@@ -27,6 +27,7 @@ struct V3 {
 
 struct Ray {
     V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
+    float invD[3];  // 1 / d per axis (infinite where d is 0), for the DDA
     V3 fo, fd;      // the same ray in functional index coordinates
     float t0, t1;   // volume box (the lattice starts at t0)
     float c0, c1;   // after the clip planes
@@ -310,6 +311,9 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         }
         r.o = {static_cast<float>(oi[0]), static_cast<float>(oi[1]), static_cast<float>(oi[2])};
         r.d = {static_cast<float>(di[0]), static_cast<float>(di[1]), static_cast<float>(di[2])};
+        r.invD[0] = 1.0f / r.d.x;
+        r.invD[1] = 1.0f / r.d.y;
+        r.invD[2] = 1.0f / r.d.z;
         if (m.hasFunc) {
             const Vec3 fo = transformPoint(m.toFunc, oi), fd = linear(m.toFunc, di);
             r.fo = {static_cast<float>(fo[0]), static_cast<float>(fo[1]), static_cast<float>(fo[2])};
@@ -500,13 +504,14 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                         static void level(const Impl& im, const Ray& ray, int L, float ta, float tb, const std::array<int64_t, 3>& lo,
                                           const std::array<int64_t, 3>& hi, bool& stop, const decltype(samples)& fn) {
                             const float size = static_cast<float>(im.brick) * static_cast<float>(int64_t(1) << L);
+                            const float invSize = 1.0f / size;  // a power of two times 1/brick
                             const auto& dims = im.visDims[static_cast<size_t>(L)];
                             const auto& vis = im.vis[static_cast<size_t>(L)];
                             const float o[3] = {ray.o.x, ray.o.y, ray.o.z}, d[3] = {ray.d.x, ray.d.y, ray.d.z};
                             int64_t c[3], step[3];
                             for (int a = 0; a < 3; ++a) {
                                 const float p = o[a] + ta * d[a];
-                                c[a] = std::clamp(static_cast<int64_t>(std::floor((p + 0.5f) / size)), lo[a], hi[a]);
+                                c[a] = std::clamp(static_cast<int64_t>(std::floor((p + 0.5f) * invSize)), lo[a], hi[a]);
                                 step[a] = d[a] > 0 ? 1 : (d[a] < 0 ? -1 : 0);
                             }
                             // The cell boundary ahead on each axis, recomputed from the cell index (never
@@ -514,11 +519,11 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                             auto boundary = [&](int a) -> float {
                                 if (step[a] == 0) return INFINITY;
                                 const float edge = static_cast<float>(c[a] + (step[a] > 0 ? 1 : 0)) * size - 0.5f;
-                                return (edge - o[a]) / d[a];
+                                return (edge - o[a]) * ray.invD[a];
                             };
+                            float tm[3] = {boundary(0), boundary(1), boundary(2)};
                             float t = ta;
                             while (t < tb && !stop) {
-                                const float tm[3] = {boundary(0), boundary(1), boundary(2)};
                                 const int axis = tm[0] < tm[1] ? (tm[0] < tm[2] ? 0 : 2) : (tm[1] < tm[2] ? 1 : 2);
                                 const bool last = c[axis] + step[axis] < lo[axis] || c[axis] + step[axis] > hi[axis];
                                 // The last cell in range takes the rest of the interval: segments always cover [ta, tb).
@@ -540,6 +545,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                                 t = std::max(t, tNext);
                                 if (last) break;
                                 c[axis] += step[axis];
+                                tm[axis] = boundary(axis);  // only the crossed axis's boundary moves
                             }
                         }
                     };
