@@ -53,7 +53,7 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
     sub->add_option("--baseline", o.baseline, "median | mean | first:N | rest")->capture_default_str();
     sub->add_option("--units", o.units, "z | psc | diff")->capture_default_str();
     sub->add_option("--min-cluster", o.minCluster, "Smallest cluster kept, in functional voxels (26-connected)")->capture_default_str();
-    sub->add_option("--floor", o.floorThreshold, "Cluster-forming floor threshold (default: 2.3 noise sigmas in the units)");
+    sub->add_option("--floor", o.floorThreshold, "Per-step floor threshold (default: 1 noise sigma in the units; events mode 0)");
     sub->add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
     sub->add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
     sub->add_option("--struct-window", c->window, "Structural display window LO,HI (default: 0.5 / 99.5 percentiles)");

@@ -510,7 +510,7 @@ Json runPrep(const PrepOptions& o) {
                 for (size_t t = 0; t < T; ++t) {
                     const double y = (x[t] - b) * unit;
                     x[t] = static_cast<float>(y);
-                    const double zs = noise > 0 ? (x[t] - 0.0) / (noise * unit) : 0.0;
+                    const double zs = noise > 0 ? x[t] / (noise * unit) : 0.0;
                     power += zs * zs;
                 }
                 powerMap[gv] = static_cast<float>(power / static_cast<double>(T));

@@ -8,7 +8,8 @@
 //   5. temporal Gaussian smoothing                    --tsigma VOLUMES (1)
 //   6. baseline                                       --baseline median|mean|first:N|rest
 //   7. units                                          --units z|psc|diff
-//   8. cluster-extent cleanup at the floor threshold   --min-cluster N, per time step and sign
+//   8. significance: a voxel's mean squared activity over the run, robust z > --power-z (3.1), in clusters
+//   9. cluster-extent cleanup at the floor threshold   --min-cluster N, per time step and sign
 // or, with --events, an OLS fit of HRF-convolved task regressors + drift, displaying the fitted
 // task signal where |t| > --t-threshold in clusters of at least --min-cluster voxels.
 //
@@ -47,7 +48,7 @@ struct PrepOptions {
     std::string baseline = "median";  // median | mean | first:N | rest
     std::string units = "z";          // z | psc | diff
     int64_t minCluster = 10;     // voxels (functional grid); 0 or 1 turns cleanup off
-    double floorThreshold = -1;  // < 0: 2.3 noise sigmas in the chosen units
+    double floorThreshold = -1;  // < 0: floorSigmas noise sigmas in the chosen units (events mode: 0)
     double tThreshold = 3.1;
     double powerZ = 3.1;         // design-free significance: robust z of a voxel's mean squared activity
     double floorSigmas = 1.0;    // design-free floor, in noise sigmas of the units
