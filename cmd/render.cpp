@@ -64,13 +64,23 @@ std::string framePath(const std::string& pattern, int frame, int frames) {
     return buf;
 }
 
-void writeImage(const std::string& path, const std::vector<uint8_t>& rgba, int w, int h) {
+bool isFloatFormat(const std::string& path) {
+    const auto dot = path.find_last_of('.');
+    std::string ext = dot == std::string::npos ? "" : path.substr(dot);
+    for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    return ext == ".exr" || ext == ".hdr" || ext == ".tif" || ext == ".tiff";
+}
+
+// Written under a temporary name and renamed; float formats (EXR, ...) get the unquantized image.
+void writeImage(const std::string& path, const std::vector<uint8_t>& rgba, const std::vector<float>& rgbaFloat, int w, int h) {
     const std::string tmp = path + ".tmp-render" + path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw IoError(path, "no image writer for this file type (" + OIIO::geterror() + ")");
-    OIIO::ImageSpec spec(w, h, 4, OIIO::TypeDesc::UINT8);
+    const bool asFloat = isFloatFormat(path) && !rgbaFloat.empty();
+    OIIO::ImageSpec spec(w, h, 4, asFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
     if (!out->open(tmp, spec)) throw IoError(path, "cannot write: " + out->geterror());
-    const bool ok = out->write_image(OIIO::TypeDesc::UINT8, rgba.data());
+    const bool ok = asFloat ? out->write_image(OIIO::TypeDesc::FLOAT, rgbaFloat.data())
+                            : out->write_image(OIIO::TypeDesc::UINT8, rgba.data());
     out->close();
     if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
         std::remove(tmp.c_str());
@@ -90,7 +100,7 @@ Action addRender(CLI::App& app) {
     RenderSettings& s = c->s;
     CLI::App* sub = app.add_subcommand("render", "Render a .bcv with the CPU raycaster to PNG (or any OpenImageIO format)");
     sub->add_option("input", c->input, "The .bcv from prep")->required();
-    sub->add_option("-o,--output", c->output, "Image file, or a printf pattern (frame_%04d.png) for sequences")->required();
+    sub->add_option("-o,--output", c->output, "Image file (.png 8-bit; .exr/.tif float), or a printf pattern (frame_%04d.png) for sequences")->required();
     sub->add_option("--size", c->size, "WIDTHxHEIGHT")->capture_default_str();
     sub->add_option("--time", s.time, "Time step")->capture_default_str();
     sub->add_option("--azimuth", s.camera.azimuthDeg, "Degrees about the superior axis (0: facing the face)")->capture_default_str();
@@ -155,20 +165,26 @@ Action addRender(CLI::App& app) {
         const auto file = BcvFile::open(c->input);
         CpuRenderer renderer(file);
         const int64_t steps = std::max<int64_t>(file->timesteps(), 1);
+        // The start time must exist; only the frames of a sequence wrap around the run.
+        if (st.time < 0 || st.time >= steps)
+            throw FormatError("--time", "", toString(st.time), "outside 0.." + toString(steps - 1) + " of " + c->input);
         std::vector<double> ms;
         RenderStats total;
         double visible = 0;
         const int W = st.width, H = st.height;
         std::vector<uint8_t> frame(static_cast<size_t>(W) * H * 4);
+        const bool floatOut = isFloatFormat(c->output);
+        std::vector<float> frameF(floatOut ? frame.size() : 0);
         const int cols = c->contactSheet ? static_cast<int>(std::ceil(std::sqrt(static_cast<double>(c->frames)))) : 1;
         const int rows = c->contactSheet ? (c->frames + cols - 1) / cols : 1;
         std::vector<uint8_t> sheet(c->contactSheet ? static_cast<size_t>(W) * cols * H * rows * 4 : 0, 0);
+        std::vector<float> sheetF(c->contactSheet && floatOut ? sheet.size() : 0, 0.0f);
         for (int f = 0; f < c->frames; ++f) {
             RenderSettings fs = st;
             fs.time = (st.time + static_cast<int64_t>(f) * c->timeStep) % steps;
             fs.camera.azimuthDeg = st.camera.azimuthDeg + (c->frames > 1 ? c->orbit * f / c->frames : 0.0);
             RenderStats rs;
-            renderer.render(fs, frame.data(), &rs);
+            renderer.render(fs, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
             ms.push_back(rs.milliseconds);
             total.rays += rs.rays;
             total.samples += rs.samples;
@@ -176,14 +192,17 @@ Action addRender(CLI::App& app) {
             visible += rs.bricksVisibleFraction;
             if (c->contactSheet) {
                 const int cx = f % cols, cy = f / cols;
-                for (int y = 0; y < H; ++y)
-                    std::copy(frame.begin() + static_cast<std::ptrdiff_t>(y) * W * 4, frame.begin() + static_cast<std::ptrdiff_t>(y + 1) * W * 4,
-                              sheet.begin() + ((static_cast<std::ptrdiff_t>(cy) * H + y) * W * cols + static_cast<std::ptrdiff_t>(cx) * W) * 4);
+                for (int y = 0; y < H; ++y) {
+                    const std::ptrdiff_t from = static_cast<std::ptrdiff_t>(y) * W * 4;
+                    const std::ptrdiff_t to = ((static_cast<std::ptrdiff_t>(cy) * H + y) * W * cols + static_cast<std::ptrdiff_t>(cx) * W) * 4;
+                    std::copy(frame.begin() + from, frame.begin() + from + W * 4, sheet.begin() + to);
+                    if (floatOut) std::copy(frameF.begin() + from, frameF.begin() + from + W * 4, sheetF.begin() + to);
+                }
             } else {
-                writeImage(framePath(c->output, f, c->frames), frame, W, H);
+                writeImage(framePath(c->output, f, c->frames), frame, frameF, W, H);
             }
         }
-        if (c->contactSheet) writeImage(c->output, sheet, W * cols, H * rows);
+        if (c->contactSheet) writeImage(c->output, sheet, sheetF, W * cols, H * rows);
         if (!c->statsJson.empty()) {
             Json j = Json::object();
             j.set("frames", c->frames);

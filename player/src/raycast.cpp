@@ -159,7 +159,7 @@ struct Accum {
 
 }  // namespace
 
-void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats) {
+void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats, float* rgbaFloat) {
     const auto start = std::chrono::steady_clock::now();
     Impl& m = *impl_;
     m.s = resolved(settings);
@@ -400,8 +400,10 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
             for (int px = tile.cols().begin(); px < tile.cols().end(); ++px) {
                 uint8_t* out = rgba + (static_cast<size_t>(py) * s.width + px) * 4;
                 Ray r;
+                float* outF = rgbaFloat ? rgbaFloat + (static_cast<size_t>(py) * s.width + px) * 4 : nullptr;
                 if (!makeRay(px, py, r)) {
                     std::memset(out, 0, 4);
+                    if (outF) std::fill(outF, outF + 4, 0.0f);
                     continue;
                 }
                 ++a.rays;
@@ -562,6 +564,10 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                 }
                 for (int c = 0; c < 3; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
                 out[3] = static_cast<uint8_t>(std::lround(shared::clamp(A, 0.0f, 1.0f) * 255.0f));
+                if (outF) {
+                    for (int c = 0; c < 3; ++c) outF[c] = C[c];
+                    outF[3] = A;
+                }
             }
     });
     if (stats) {

@@ -1,10 +1,13 @@
 // The boldcast command line, run as a user would: exit codes, one-line errors, JSON output.
 #include <sys/wait.h>
 
+#include <OpenImageIO/imageio.h>
+
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -181,4 +184,66 @@ TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
     CHECK(r.code == 1);
     CHECK(r.err.find("ACTIVITY_VOLUME[2]") != std::string::npos);
     CHECK(r.err.find(bcvPath) != std::string::npos);
+}
+
+TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats; bad flags name themselves", "[cli][render]") {
+    const std::string dir = test::scratchDir("cli-render");
+    const std::string bcvPath = dir + "/scene.bcv", vdbPath = dir + "/scene.vdb";
+    writeScene(bcvPath, vdbPath);
+    auto sizeOf = [](const std::string& p, int& w, int& h, std::string& type) {
+        auto in = OIIO::ImageInput::open(p);
+        if (!in) return false;
+        w = in->spec().width;
+        h = in->spec().height;
+        type = in->spec().format.c_str();
+        return true;
+    };
+    int w = 0, h = 0;
+    std::string type;
+    Result r = run({"render", bcvPath, "-o", dir + "/one.png", "--size", "64x48", "--time", "1", "--stats-json", dir + "/s.json"}, dir);
+    REQUIRE(r.code == 0);
+    REQUIRE(sizeOf(dir + "/one.png", w, h, type));
+    CHECK(w == 64);
+    CHECK(h == 48);
+    CHECK(type == "uint8");
+    std::ifstream sj(dir + "/s.json");
+    const Json stats = Json::parse(std::string(std::istreambuf_iterator<char>(sj), {}));
+    for (const char* key : {"frames", "width", "height", "fps_median", "ms_per_frame", "rays", "samples_total",
+                            "samples_per_ray_mean", "bricks_visible_fraction", "zero_opacity_samples", "skip", "ert"})
+        CHECK(stats.has(key));
+    CHECK(stats["width"].asInt() == 64);
+
+    r = run({"render", bcvPath, "-o", dir + "/f.exr", "--size", "32x32"}, dir);
+    REQUIRE(r.code == 0);
+    REQUIRE(sizeOf(dir + "/f.exr", w, h, type));
+    CHECK(type == "float");
+
+    r = run({"render", bcvPath, "-o", dir + "/seq_%03d.png", "--size", "16x16", "--frames", "3", "--orbit", "90", "--time-step", "1"}, dir);
+    REQUIRE(r.code == 0);
+    for (const char* f : {"/seq_000.png", "/seq_001.png", "/seq_002.png"}) CHECK(sizeOf(dir + f, w, h, type));
+
+    r = run({"render", bcvPath, "-o", dir + "/sheet.png", "--size", "20x10", "--frames", "3", "--time-step", "1", "--contact-sheet"}, dir);
+    REQUIRE(r.code == 0);
+    REQUIRE(sizeOf(dir + "/sheet.png", w, h, type));
+    CHECK(w == 40);  // 2 columns x 20
+    CHECK(h == 20);  // 2 rows x 10
+
+    for (const auto& bad : std::vector<std::pair<std::vector<std::string>, std::string>>{
+             {{"--size", "0x10"}, "--size"},
+             {{"--mode", "xray"}, "--mode"},
+             {{"--window", "5"}, "--window"},
+             {{"--threshold", "a"}, "--threshold"},
+             {{"--opacity", "gauss:0.5"}, "gauss"},
+             {{"--lut", "no-such-table"}, "no-such-table"},
+             {{"--clip", "0,0,0,1"}, "--clip"},
+             {{"--time", "99"}, "--time"},
+             {{"--frames", "2"}, "-o"}}) {
+        std::vector<std::string> args = {"render", bcvPath, "-o", dir + "/bad.png"};
+        args.insert(args.end(), bad.first.begin(), bad.first.end());
+        r = run(args, dir);
+        INFO(bad.second);
+        CHECK(r.code == 1);
+        CHECK(r.err.find(bad.second) != std::string::npos);
+    }
+    CHECK_FALSE(std::ifstream(dir + "/bad.png").good());
 }

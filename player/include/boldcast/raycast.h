@@ -75,7 +75,9 @@ public:
 
     const BcvFile& file() const { return *file_; }
     // Renders into rgba (width·height·4 bytes, row 0 at the top); multi-threaded.
-    void render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats = nullptr);
+    // rgbaFloat, when given (width·height·4 floats), receives the same image before
+    // 8-bit quantization (premultiplied colour and opacity in [0, 1]), for EXR output.
+    void render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats = nullptr, float* rgbaFloat = nullptr);
     // The settings with every default resolved against the file (window, TF, LUTs, thresholds).
     RenderSettings resolved(const RenderSettings& settings) const;
 
