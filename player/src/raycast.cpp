@@ -148,6 +148,12 @@ RenderSettings CpuRenderer::resolved(const RenderSettings& in) const {
             throw FormatError("--time", "", toString(s.time), "outside 0.." + toString(m.f->timesteps() - 1));
     }
     if (s.mode < shared::kModeCombined || s.mode > shared::kModeMinIp) throw FormatError("--mode", "", toString(s.mode), "unknown mode");
+    if (!m.hasStruct && (s.mode == shared::kModeStructural || s.mode == shared::kModeMip || s.mode == shared::kModeMinIp))
+        throw FormatError(m.f->path(), "--mode",
+                          s.mode == shared::kModeStructural ? "structural" : (s.mode == shared::kModeMip ? "mip" : "minip"),
+                          "needs a structural volume, and this file has none (functional only)");
+    if (!m.hasFunc && s.mode == shared::kModeActivity)
+        throw FormatError(m.f->path(), "--mode", "activity", "needs activity, and this file has none (structural only)");
     return s;
 }
 
