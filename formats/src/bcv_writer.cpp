@@ -240,7 +240,8 @@ void BcvWriter::addEncodedStep(BcvEncodedStep step, double timeSeconds) {
 }
 
 void BcvWriter::addStep(const float* activity, double timeSeconds) {
-    Impl& w = *impl_;
+    const Impl& w = *impl_;
+    // Checked before encoding too, so an extra step fails fast rather than after the work.
     if (w.begun && w.written >= w.timesteps)
         throw Error(w.path + ": more time steps than the " + toString(w.timesteps) + " declared");
     addEncodedStep(encodeStep(activity), timeSeconds);
