@@ -3,10 +3,15 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
+#include <vector>
 
 namespace boldcast::cmd {
 
 using Action = std::function<int()>;
+
+// "A,B,C" -> numbers; errors name the flag and the part that is not a finite number or the wrong count.
+std::vector<double> parseNumbers(const std::string& text, const char* flag, size_t minCount, size_t maxCount);
 
 Action addInfo(CLI::App& app);
 Action addVerify(CLI::App& app);

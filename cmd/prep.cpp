@@ -18,17 +18,6 @@ struct PrepCli {
     std::string window;
 };
 
-std::pair<double, double> parsePair(const std::string& s, const char* flag) {
-    const size_t comma = s.find(',');
-    char* end = nullptr;
-    if (comma == std::string::npos) throw FormatError(flag, "", s, "expected LO,HI");
-    const std::string a = s.substr(0, comma), b = s.substr(comma + 1);
-    const double lo = std::strtod(a.c_str(), &end);
-    if (a.empty() || *end) throw FormatError(flag, "LO", a, "not a number");
-    const double hi = std::strtod(b.c_str(), &end);
-    if (b.empty() || *end) throw FormatError(flag, "HI", b, "not a number");
-    return {lo, hi};
-}
 }  // namespace
 
 Action addPrep(CLI::App& app, int argc, char** argv) {
@@ -65,7 +54,11 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
     for (int i = 0; i < argc; ++i) o.commandLine.emplace_back(argv[i]);
     return [c]() {
         if (c->threads < 0) throw FormatError("--threads", "", toString(c->threads), "must be >= 0");
-        if (!c->window.empty()) std::tie(c->o.structWindowLo, c->o.structWindowHi) = parsePair(c->window, "--struct-window");
+        if (!c->window.empty()) {
+            const std::vector<double> w = parseNumbers(c->window, "--struct-window", 2, 2);
+            c->o.structWindowLo = w[0];
+            c->o.structWindowHi = w[1];
+        }
         std::unique_ptr<tbb::global_control> limit;
         if (c->threads > 0)
             limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(c->threads));

@@ -26,24 +26,6 @@ struct RenderCli {
     bool noErt = false, noSkip = false, ortho = false, contactSheet = false;
 };
 
-std::vector<double> numbers(const std::string& text, const char* flag, size_t minCount, size_t maxCount) {
-    std::vector<double> v;
-    size_t at = 0;
-    while (at <= text.size()) {
-        const size_t comma = text.find(',', at);
-        const std::string part = text.substr(at, comma == std::string::npos ? std::string::npos : comma - at);
-        char* end = nullptr;
-        const double x = std::strtod(part.c_str(), &end);
-        if (part.empty() || *end || !std::isfinite(x)) throw FormatError(flag, "", text, "'" + part + "' is not a number");
-        v.push_back(x);
-        if (comma == std::string::npos) break;
-        at = comma + 1;
-    }
-    if (v.size() < minCount || v.size() > maxCount)
-        throw FormatError(flag, "", text, "expected " + toString(minCount) + (minCount == maxCount ? "" : ".." + toString(maxCount)) + " comma-separated numbers");
-    return v;
-}
-
 int modeFromName(const std::string& m) {
     if (m == "combined") return shared::kModeCombined;
     if (m == "structural") return shared::kModeStructural;
@@ -129,7 +111,7 @@ Action addRender(CLI::App& app) {
         RenderSettings& st = c->s;
         const auto x = c->size.find('x');
         if (x == std::string::npos) throw FormatError("--size", "", c->size, "expected WIDTHxHEIGHT");
-        const std::vector<double> wh = numbers(c->size.substr(0, x) + "," + c->size.substr(x + 1), "--size", 2, 2);
+        const std::vector<double> wh = parseNumbers(c->size.substr(0, x) + "," + c->size.substr(x + 1), "--size", 2, 2);
         st.width = static_cast<int>(wh[0]);
         st.height = static_cast<int>(wh[1]);
         if (wh[0] != st.width || wh[1] != st.height) throw FormatError("--size", "", c->size, "needs whole numbers");
@@ -138,7 +120,7 @@ Action addRender(CLI::App& app) {
         else if (c->blend == "over") st.blend = shared::kBlendActivityOverAnatomy;
         else throw FormatError("--blend", "", c->blend, "expected additive or over");
         if (!c->window.empty()) {
-            const auto w = numbers(c->window, "--window", 2, 2);
+            const auto w = parseNumbers(c->window, "--window", 2, 2);
             st.windowLo = w[0];
             st.windowHi = w[1];
         }
@@ -147,12 +129,12 @@ Action addRender(CLI::App& app) {
         if (!c->posLut.empty()) st.posLut = resolveLut(c->posLut);
         if (!c->negLut.empty()) st.negLut = resolveLut(c->negLut);
         if (!c->threshold.empty()) {
-            const auto t = numbers(c->threshold, "--threshold", 1, 2);
+            const auto t = parseNumbers(c->threshold, "--threshold", 1, 2);
             st.thresholdPos = t[0];
             st.thresholdNeg = t.size() > 1 ? t[1] : t[0];
         }
         for (const std::string& cp : c->clips) {
-            const auto v = numbers(cp, "--clip", 4, 4);
+            const auto v = parseNumbers(cp, "--clip", 4, 4);
             if (v[0] == 0 && v[1] == 0 && v[2] == 0) throw FormatError("--clip", "", cp, "the normal must not be zero");
             st.clips.push_back({{v[0], v[1], v[2]}, v[3]});
         }

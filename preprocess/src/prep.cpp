@@ -68,44 +68,37 @@ private:
     int last_ = -1;
 };
 
-std::string boxText(const Grid& g) {
+// The world-space bounding box of a grid's voxel cells (RAS+, mm).
+struct WorldBox {
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+};
+
+WorldBox worldBox(const Grid& g) {
+    WorldBox box;
     for (int c = 0; c < 8; ++c) {
         const Vec3 p = {c & 1 ? static_cast<double>(g.dims[0]) - 0.5 : -0.5, c & 2 ? static_cast<double>(g.dims[1]) - 0.5 : -0.5,
                         c & 4 ? static_cast<double>(g.dims[2]) - 0.5 : -0.5};
         const Vec3 w = transformPoint(g.indexToWorld, p);
         for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], w[a]);
-            hi[a] = std::max(hi[a], w[a]);
+            box.lo[a] = std::min(box.lo[a], w[a]);
+            box.hi[a] = std::max(box.hi[a], w[a]);
         }
     }
+    return box;
+}
+
+std::string boxText(const Grid& g) {
+    const WorldBox b = worldBox(g);
     char buf[200];
-    std::snprintf(buf, sizeof buf, "x %.1f..%.1f, y %.1f..%.1f, z %.1f..%.1f mm", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
+    std::snprintf(buf, sizeof buf, "x %.1f..%.1f, y %.1f..%.1f, z %.1f..%.1f mm", b.lo[0], b.hi[0], b.lo[1], b.hi[1], b.lo[2],
+                  b.hi[2]);
     return buf;
 }
 
 bool boxesOverlap(const Grid& a, const Grid& b) {
-    auto box = [](const Grid& g, double* lo, double* hi) {
-        for (int k = 0; k < 3; ++k) {
-            lo[k] = INFINITY;
-            hi[k] = -INFINITY;
-        }
-        for (int c = 0; c < 8; ++c) {
-            const Vec3 p = {c & 1 ? static_cast<double>(g.dims[0]) - 0.5 : -0.5,
-                            c & 2 ? static_cast<double>(g.dims[1]) - 0.5 : -0.5,
-                            c & 4 ? static_cast<double>(g.dims[2]) - 0.5 : -0.5};
-            const Vec3 w = transformPoint(g.indexToWorld, p);
-            for (int k = 0; k < 3; ++k) {
-                lo[k] = std::min(lo[k], w[k]);
-                hi[k] = std::max(hi[k], w[k]);
-            }
-        }
-    };
-    double alo[3], ahi[3], blo[3], bhi[3];
-    box(a, alo, ahi);
-    box(b, blo, bhi);
+    const WorldBox p = worldBox(a), q = worldBox(b);
     for (int k = 0; k < 3; ++k)
-        if (ahi[k] < blo[k] || bhi[k] < alo[k]) return false;
+        if (p.hi[k] < q.lo[k] || q.hi[k] < p.lo[k]) return false;
     return true;
 }
 

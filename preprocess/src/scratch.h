@@ -20,7 +20,7 @@ namespace boldcast {
 class ScratchVolumes {
 public:
     ScratchVolumes(uint64_t voxels, uint64_t volumes, const std::string& directory, uint64_t memoryLimitBytes)
-        : voxels_(voxels), volumes_(volumes) {
+        : voxels_(voxels) {
         const uint64_t bytes = voxels * volumes * sizeof(float);
         if (bytes <= memoryLimitBytes) {
             resizeLarge(memory_, static_cast<size_t>(voxels * volumes));  // every element is written before it is read
@@ -76,7 +76,7 @@ private:
         }
     }
 
-    uint64_t voxels_, volumes_;
+    uint64_t voxels_;
     FloatBuffer memory_;
     int fd_ = -1;
 };
