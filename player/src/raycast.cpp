@@ -165,6 +165,40 @@ struct Accum {
 
 }  // namespace
 
+std::vector<uint8_t> brickFlags(const BcvFile& f, const RenderSettings& s) {
+    const bool hasStruct = f.hasStructural(), hasFunc = f.timesteps() > 0;
+    const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
+    const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    const BrickGrid& g = f.bricks();
+    std::vector<uint8_t> flags(g.count(), 0);
+    const EmptySpaceTable empty(s.tf);
+    const MinMaxOctree* tree = wantStruct ? &f.structuralOctree() : nullptr;
+    const bcv::ActivityBound* ab = wantAct ? f.stepBounds(s.time) : nullptr;
+    const float sScale = static_cast<float>(f.structuralScale()), sOffset = static_cast<float>(f.structuralOffset());
+    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
+    const float winInv = shared::windowInverse(winLo, winHi);
+    const float thrPos = static_cast<float>(s.thresholdPos), thrNeg = static_cast<float>(s.thresholdNeg);
+    for (uint64_t b = 0; b < g.count(); ++b) {
+        bool v = false, va = false;
+        if (wantStruct) {
+            const float lo = sOffset + sScale * static_cast<float>(tree->levels[0][b].min);
+            const float hi = sOffset + sScale * static_cast<float>(tree->levels[0][b].max);
+            if (s.mode == shared::kModeMip) v = hi > winLo;
+            else if (s.mode == shared::kModeMinIp) v = lo < winHi;
+            else {
+                // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
+                const int i0 = shared::tableIndex(shared::windowValue(lo, winLo, winInv)) - 1;
+                const int i1 = shared::tableIndex(shared::windowValue(hi, winLo, winInv)) + 1;
+                v = !empty.allZero(i0, i1);
+            }
+        }
+        if (wantAct) va = ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg;
+        // Without skipping every sample is classified in full (the brute-force reference).
+        flags[b] = s.skip ? static_cast<uint8_t>((v ? 1 : 0) | (va ? 2 : 0)) : uint8_t(3);
+    }
+    return flags;
+}
+
 void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats, float* rgbaFloat) {
     const auto start = std::chrono::steady_clock::now();
     Impl& m = *impl_;
@@ -197,33 +231,10 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
 
     // Brick visibility for these settings and this time step, then the pyramid above it.
     const BrickGrid& g = m.f->bricks();
-    const EmptySpaceTable empty(s.tf);
-    const MinMaxOctree* tree = m.hasStruct ? &m.f->structuralOctree() : nullptr;
-    const bcv::ActivityBound* ab = wantAct ? m.f->stepBounds(s.time) : nullptr;
-    m.vis.assign(1, std::vector<uint8_t>(g.count(), 0));
+    m.vis.assign(1, brickFlags(*m.f, s));
     m.visDims.assign(1, g.bricks);
-    uint64_t visibleBricks = 0;
-    for (uint64_t b = 0; b < g.count(); ++b) {
-        // bit 0: the structural part can be non-zero; bit 1: the activity part can.
-        bool v = false, va = false;
-        if (wantStruct) {
-            const float lo = m.sOffset + m.sScale * static_cast<float>(tree->levels[0][b].min);
-            const float hi = m.sOffset + m.sScale * static_cast<float>(tree->levels[0][b].max);
-            if (s.mode == shared::kModeMip) v = hi > m.winLo;
-            else if (s.mode == shared::kModeMinIp) v = lo < m.winHi;
-            else {
-                // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
-                const int i0 = shared::tableIndex(shared::windowValue(lo, m.winLo, winInv)) - 1;
-                const int i1 = shared::tableIndex(shared::windowValue(hi, m.winLo, winInv)) + 1;
-                v = !empty.allZero(i0, i1);
-            }
-        }
-        if (wantAct) va = ab[b].posMax >= m.thrPos || -ab[b].negMin >= m.thrNeg;
-        // Without skipping every sample is classified in full (the brute-force reference).
-        const uint8_t bits = s.skip ? static_cast<uint8_t>((v ? 1 : 0) | (va ? 2 : 0)) : uint8_t(3);
-        m.vis[0][b] = bits;
-        visibleBricks += bits != 0;
-    }
+    const uint64_t visibleBricks =
+        static_cast<uint64_t>(std::count_if(m.vis[0].begin(), m.vis[0].end(), [](uint8_t b) { return b != 0; }));
     while (m.visDims.back()[0] > 1 || m.visDims.back()[1] > 1 || m.visDims.back()[2] > 1) {
         const auto cd = m.visDims.back();
         const std::array<int64_t, 3> pd = {(cd[0] + 1) / 2, (cd[1] + 1) / 2, (cd[2] + 1) / 2};

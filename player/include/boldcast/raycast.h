@@ -66,6 +66,12 @@ struct RenderStats {
     double milliseconds = 0.0;
 };
 
+// Per brick of the file, for resolved settings: bit 0 set when the structural part
+// of a sample in the brick can be non-zero, bit 1 when the activity part can (all
+// bits set when skipping is off). One rule for every backend, so that the CPU
+// renderer and the GL player skip exactly the same bricks.
+std::vector<uint8_t> brickFlags(const BcvFile& file, const RenderSettings& resolvedSettings);
+
 class CpuRenderer {
 public:
     explicit CpuRenderer(std::shared_ptr<const BcvFile> file);
