@@ -7,13 +7,16 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <mutex>
+#include <type_traits>
 
 #include "boldcast/error.h"
+#include "boldcast/skip_grid.h"
+#include "samplers.h"
 
 namespace boldcast {
 
@@ -46,6 +49,206 @@ Vec3 linear(const Mat4& m, const Vec3& v) {
             m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2]};
 }
 
+using cpu::ActivitySampler;
+using cpu::F4;
+using cpu::I4;
+using cpu::StructuralSampler;
+
+struct Accum {
+    uint64_t rays = 0, samples = 0, zero = 0;
+};
+
+// Classification tables and scalars of one frame.
+struct Frame {
+    const F4* structural;  // per table entry: step-corrected opacity α and colour premultiplied by it (αr, αg, αb, α)
+    const float (*lut)[3];
+    const float (*pos)[3];
+    const float (*neg)[3];
+    float winLo, winInv, thrPos, thrNeg, dt, ert;
+};
+
+// The skip levels of the frame as plain arrays (see SkipGrid).
+constexpr int kMaxSkipLevels = 32;
+struct SkipView {
+    int levels = 0;
+    int64_t cell = 4;
+    float invCell = 0.25f;
+    const uint8_t* flags[kMaxSkipLevels] = {};
+    int64_t dims[kMaxSkipLevels][3] = {};
+
+    BC_INLINE uint8_t at(int L, int64_t cx, int64_t cy, int64_t cz) const {
+        return flags[L][cx + dims[L][0] * (cy + dims[L][1] * cz)];
+    }
+};
+
+// A ray's running state.
+struct RayAcc {
+    F4 c = {0, 0, 0, 0};  // premultiplied colour and opacity
+    float extreme = 0;
+    uint64_t samples = 0, zero = 0;
+};
+
+// The first lattice index k with t0 + k·dt >= ta, in the float arithmetic the
+// loops use (so a leap never drops a sample it should keep).
+BC_INLINE int64_t firstSample(float t0, float dt, float ta) {
+    int64_t k = static_cast<int64_t>(std::ceil((ta - t0) / dt));
+    if (k < 0) k = 0;
+    while (k > 0 && t0 + static_cast<float>(k - 1) * dt >= ta) --k;
+    while (t0 + static_cast<float>(k) * dt < ta) ++k;
+    return k;
+}
+
+// Empty-space leaping. The sample at (x, y, z) lies in level-0 cell (cx, cy, cz),
+// whose flags rule it out: climb to the largest empty cell containing it and
+// return the ray parameter where the ray leaves that cell. Every sample before
+// it lies inside the empty cell (to rounding, far inside the cell's 1-voxel
+// apron), so its opacity is exactly zero: skipping changes no pixel.
+BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t cy, int64_t cz) {
+    int L = 0;
+    while (L + 1 < sk.levels && sk.at(L + 1, cx >> (L + 1), cy >> (L + 1), cz >> (L + 1)) == 0) ++L;
+    const float size = static_cast<float>(sk.cell << L);
+    const int64_t c[3] = {cx >> L, cy >> L, cz >> L};
+    const float o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
+    float t = INFINITY;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] > 0) t = std::min(t, (static_cast<float>(c[a] + 1) * size - 0.5f - o[a]) * r.invD[a]);
+        else if (d[a] < 0) t = std::min(t, (static_cast<float>(c[a]) * size - 0.5f - o[a]) * r.invD[a]);
+    }
+    return t;
+}
+
+// The level-0 cell of a sample position (index space; inside the volume box, so
+// x + 0.5 > -1 and truncation is floor; clamped against rounding at the far faces).
+BC_INLINE void cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx, int64_t& cy, int64_t& cz) {
+    cx = std::clamp<int64_t>(static_cast<int64_t>((x + 0.5f) * sk.invCell), 0, sk.dims[0][0] - 1);
+    cy = std::clamp<int64_t>(static_cast<int64_t>((y + 0.5f) * sk.invCell), 0, sk.dims[0][1] - 1);
+    cz = std::clamp<int64_t>(static_cast<int64_t>((z + 0.5f) * sk.invCell), 0, sk.dims[0][2] - 1);
+}
+
+// Front-to-back compositing of one ray's samples t0 + k·dt in [c0, c1), four
+// lattice samples per step: positions, cell flags, trilinear fetches and
+// classification run four-wide, then the samples are composited one by one in
+// order (so early termination stops at the same sample as a one-at-a-time loop).
+// With kSkip, each sample's cell flags say which parts (structural, activity)
+// can be non-zero there; a step takes the leading samples whose cells have any,
+// and a sample in a cell with none is leapt over with its whole empty
+// neighbourhood. Without, every sample classifies the parts in `want`: the
+// brute-force reference, the same arithmetic sample for sample.
+template <class Vox, bool kSkip, bool kOver>
+void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
+               uint8_t want, const Ray& r, RayAcc& acc) {
+    const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
+                ert = fr.ert;
+    const F4* table = fr.structural;
+    const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
+    const uint8_t* flags0 = sk.flags[0];
+    const float cellMaxX = static_cast<float>(sk.dims[0][0] - 1), cellMaxY = static_cast<float>(sk.dims[0][1] - 1),
+                cellMaxZ = static_cast<float>(sk.dims[0][2] - 1);
+    const int32_t cellRowY = static_cast<int32_t>(sk.dims[0][0]), cellRowZ = static_cast<int32_t>(sk.dims[0][0] * sk.dims[0][1]);
+    const F4 lane = {0.0f, 1.0f, 2.0f, 3.0f};
+    F4 C = acc.c;
+    uint64_t nSamples = 0, nZero = 0;
+    for (int64_t k = firstSample(t0, dt, r.c0);;) {
+        // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
+        const F4 t = t0 + (static_cast<float>(k) + lane) * dt;
+        if (!(t[0] < tEnd)) break;
+        const F4 x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
+        uint8_t bits[4] = {want, want, want, want};
+        int n = 4;
+        if constexpr (kSkip) {
+            // Level-0 cells (inside the volume box x + 0.5 > -1, so truncation is floor;
+            // clamped against rounding at the far faces).
+            const I4 cx = __builtin_convertvector(cpu::clamp4((x + 0.5f) * sk.invCell, 0.0f, cellMaxX), I4);
+            const I4 cy = __builtin_convertvector(cpu::clamp4((y + 0.5f) * sk.invCell, 0.0f, cellMaxY), I4);
+            const I4 cz = __builtin_convertvector(cpu::clamp4((z + 0.5f) * sk.invCell, 0.0f, cellMaxZ), I4);
+            const I4 cell = cx + cy * cellRowY + cz * cellRowZ;
+            for (int l = 0; l < 4; ++l) bits[l] = flags0[cell[l]];
+            if (!bits[0]) {
+                k = std::max(k + 1, firstSample(t0, dt, leapExit(sk, r, cx[0], cy[0], cz[0])));
+                continue;
+            }
+            n = 1;
+            while (n < 4 && bits[n]) ++n;
+        }
+        while (n > 1 && !(t[n - 1] < tEnd)) --n;
+        uint8_t any = 0;
+        for (int l = 0; l < n; ++l) any |= bits[l];
+        I4 idx = {0, 0, 0, 0};
+        if (any & kCellStructural) idx = cpu::tableIndex4(cpu::windowValue4(structural.sample4(x, y, z), winLo, winInv));
+        bool done = false;
+        for (int l = 0; l < n; ++l) {
+            F4 K = (bits[l] & kCellStructural) ? table[idx[l]] : F4{0, 0, 0, 0};
+            if (bits[l] & kCellActivity) {
+                const float tl = t[l];
+                const float v = activity(r.fo.x + tl * r.fd.x, r.fo.y + tl * r.fd.y, r.fo.z + tl * r.fd.z);
+                const float lp = shared::activityLevel(v, thrP), ln = shared::activityLevel(-v, thrN);
+                if (lp >= 0.0f || ln >= 0.0f) {
+                    const bool positive = lp >= 0.0f;
+                    const float level = positive ? lp : ln;
+                    const float aa = shared::correctOpacity(shared::activityOpacity(level), dt);
+                    const float* rgb = positive ? fr.pos[shared::tableIndex(level)] : fr.neg[shared::tableIndex(level)];
+                    if (kOver) {
+                        // Activity over anatomy: the activity colour, at the larger opacity.
+                        const float alpha = std::max(aa, K[3]);
+                        K = F4{alpha * rgb[0], alpha * rgb[1], alpha * rgb[2], alpha};
+                    } else {
+                        // The seed's additive mix.
+                        K = F4{std::min(1.0f, K[0] + aa * rgb[0]), std::min(1.0f, K[1] + aa * rgb[1]),
+                               std::min(1.0f, K[2] + aa * rgb[2]), std::min(1.0f, K[3] + aa)};
+                    }
+                }
+            }
+            ++nSamples;
+            // No branch on zero opacity (it mispredicts at every tissue boundary): adding
+            // (1 - A)·0 leaves the colour and opacity exactly as they were.
+            nZero += K[3] == 0.0f;
+            C += (1.0f - C[3]) * K;
+            if (C[3] >= ert) {
+                done = true;
+                break;
+            }
+        }
+        if (done) break;
+        k += n;
+    }
+    acc.c = C;
+    acc.samples += nSamples;
+    acc.zero += nZero;
+}
+
+// MIP (kMax) or MinIP of the window-normalised structural value along one ray;
+// stops once the extreme reaches the window's end (nothing can pass it).
+template <class Vox, bool kSkip, bool kMax>
+void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler&, const SkipView& sk, uint8_t,
+              const Ray& r, RayAcc& acc) {
+    const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
+    const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
+    float ext = acc.extreme;
+    uint64_t nSamples = 0, nZero = 0;
+    for (int64_t k = firstSample(t0, dt, r.c0);;) {
+        const float t = t0 + static_cast<float>(k) * dt;
+        if (!(t < tEnd)) break;
+        const float x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
+        if constexpr (kSkip) {
+            int64_t cx, cy, cz;
+            cellOf(sk, x, y, z, cx, cy, cz);
+            if (!sk.at(0, cx, cy, cz)) {
+                k = std::max(k + 1, firstSample(t0, dt, leapExit(sk, r, cx, cy, cz)));
+                continue;
+            }
+        }
+        ++k;
+        ++nSamples;
+        const float w = shared::windowValue(structural(x, y, z), winLo, winInv);
+        if (kMax ? w > ext : w < ext) ext = w;
+        if (kMax ? w <= 0.0f : w >= 1.0f) ++nZero;
+        if (kMax ? ext >= 1.0f : ext <= 0.0f) break;
+    }
+    acc.extreme = ext;
+    acc.samples += nSamples;
+    acc.zero += nZero;
+}
+
 }  // namespace
 
 struct CpuRenderer::Impl {
@@ -63,18 +266,13 @@ struct CpuRenderer::Impl {
     const uint8_t* act = nullptr;
     bool act16 = true;
     float actScale = 1;
-    std::mutex cacheMutex;
     // Display window from the file.
     double fileLo = 0, fileHi = 1;
+    std::unique_ptr<SkipGrid> skip;
 
-    // Per-render state.
-    RenderSettings s;
+    // Per-render tables.
     float corrected[shared::kTfSize];
     float lutRgb[shared::kTfSize][3], posRgb[shared::kTfSize][3], negRgb[shared::kTfSize][3];
-    float winLo = 0, winHi = 1, thrPos = 1, thrNeg = 1, dt = 1;
-    std::vector<std::vector<uint8_t>> vis;  // visibility pyramid, level 0 = bricks
-    std::vector<std::array<int64_t, 3>> visDims;
-    int brick = 16;
 };
 
 CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
@@ -109,7 +307,13 @@ CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_
         m.fn = file_->functionalGrid().dims;
         m.act16 = file_->activityType() == BcvActivityType::Int16;
     }
-    m.brick = file_->bricks().brickSize;
+    // The CPU renderer's index arithmetic is 32-bit (a quarter of the work of 64-bit in its
+    // four-wide loops); a structural volume of 2³¹ voxels would be 2 GiB even at 8 bits.
+    if (m.space.voxelCount() >= (uint64_t(1) << 31))
+        throw FormatError(file_->path(), "brick space dims",
+                          toString(m.n[0]) + "x" + toString(m.n[1]) + "x" + toString(m.n[2]),
+                          "2^31 voxels or more: too large for the CPU renderer");
+    m.skip = std::make_unique<SkipGrid>(*file_);
 }
 
 CpuRenderer::~CpuRenderer() = default;
@@ -157,97 +361,28 @@ RenderSettings CpuRenderer::resolved(const RenderSettings& in) const {
     return s;
 }
 
-namespace {
-
-struct Accum {
-    uint64_t rays = 0, samples = 0, zero = 0;
-};
-
-}  // namespace
-
-std::vector<uint8_t> brickFlags(const BcvFile& f, const RenderSettings& s) {
-    const bool hasStruct = f.hasStructural(), hasFunc = f.timesteps() > 0;
-    const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
-    const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
-    const BrickGrid& g = f.bricks();
-    std::vector<uint8_t> flags(g.count(), 0);
-    const EmptySpaceTable empty(s.tf);
-    const MinMaxOctree* tree = wantStruct ? &f.structuralOctree() : nullptr;
-    const bcv::ActivityBound* ab = wantAct ? f.stepBounds(s.time) : nullptr;
-    const float sScale = static_cast<float>(f.structuralScale()), sOffset = static_cast<float>(f.structuralOffset());
-    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
-    const float winInv = shared::windowInverse(winLo, winHi);
-    const float thrPos = static_cast<float>(s.thresholdPos), thrNeg = static_cast<float>(s.thresholdNeg);
-    for (uint64_t b = 0; b < g.count(); ++b) {
-        bool v = false, va = false;
-        if (wantStruct) {
-            const float lo = sOffset + sScale * static_cast<float>(tree->levels[0][b].min);
-            const float hi = sOffset + sScale * static_cast<float>(tree->levels[0][b].max);
-            if (s.mode == shared::kModeMip) v = hi > winLo;
-            else if (s.mode == shared::kModeMinIp) v = lo < winHi;
-            else {
-                // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
-                const int i0 = shared::tableIndex(shared::windowValue(lo, winLo, winInv)) - 1;
-                const int i1 = shared::tableIndex(shared::windowValue(hi, winLo, winInv)) + 1;
-                v = !empty.allZero(i0, i1);
-            }
-        }
-        if (wantAct) va = ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg;
-        // Without skipping every sample is classified in full (the brute-force reference).
-        flags[b] = s.skip ? static_cast<uint8_t>((v ? 1 : 0) | (va ? 2 : 0)) : uint8_t(3);
-    }
-    return flags;
-}
-
 void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats, float* rgbaFloat) {
     const auto start = std::chrono::steady_clock::now();
     Impl& m = *impl_;
-    m.s = resolved(settings);
-    const RenderSettings& s = m.s;
-    m.dt = static_cast<float>(s.step);
-    m.winLo = static_cast<float>(s.windowLo);
-    m.winHi = static_cast<float>(s.windowHi);
-    m.thrPos = static_cast<float>(s.thresholdPos);
-    m.thrNeg = static_cast<float>(s.thresholdNeg);
-    const float winInv = shared::windowInverse(m.winLo, m.winHi);
+    const RenderSettings s = resolved(settings);
+    const float dt = static_cast<float>(s.step);
+    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
     for (int i = 0; i < shared::kTfSize; ++i) {
-        m.corrected[i] = shared::correctOpacity(s.tf.table[static_cast<size_t>(i)], m.dt);
+        m.corrected[i] = shared::correctOpacity(s.tf.table[static_cast<size_t>(i)], dt);
         for (int c = 0; c < 3; ++c) {
             m.lutRgb[i][c] = s.lut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
             m.posRgb[i][c] = s.posLut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
             m.negRgb[i][c] = s.negLut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
         }
     }
-    const bool wantStruct = m.hasStruct && s.mode != shared::kModeActivity;
     const bool wantAct = m.hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
-    if (wantAct) {
-        std::lock_guard<std::mutex> lock(m.cacheMutex);
-        if (m.cachedTime != s.time) {
-            m.act = m.f->stepVolume(s.time, m.scratch);
-            m.actScale = m.f->stepInfo(s.time).scale;
-            m.cachedTime = s.time;
-        }
+    if (wantAct && m.cachedTime != s.time) {
+        m.act = m.f->stepVolume(s.time, m.scratch);
+        m.actScale = m.f->stepInfo(s.time).scale;
+        m.cachedTime = s.time;
     }
-
-    // Brick visibility for these settings and this time step, then the pyramid above it.
-    const BrickGrid& g = m.f->bricks();
-    m.vis.assign(1, brickFlags(*m.f, s));
-    m.visDims.assign(1, g.bricks);
-    const uint64_t visibleBricks =
-        static_cast<uint64_t>(std::count_if(m.vis[0].begin(), m.vis[0].end(), [](uint8_t b) { return b != 0; }));
-    while (m.visDims.back()[0] > 1 || m.visDims.back()[1] > 1 || m.visDims.back()[2] > 1) {
-        const auto cd = m.visDims.back();
-        const std::array<int64_t, 3> pd = {(cd[0] + 1) / 2, (cd[1] + 1) / 2, (cd[2] + 1) / 2};
-        std::vector<uint8_t> parent(static_cast<size_t>(pd[0] * pd[1] * pd[2]), 0);
-        const auto& child = m.vis.back();
-        for (int64_t z = 0; z < cd[2]; ++z)
-            for (int64_t y = 0; y < cd[1]; ++y)
-                for (int64_t x = 0; x < cd[0]; ++x)
-                    if (child[static_cast<size_t>(x + cd[0] * (y + cd[1] * z))])
-                        parent[static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] = 1;
-        m.vis.push_back(std::move(parent));
-        m.visDims.push_back(pd);
-    }
+    // Which cells can hold non-zero samples, for these settings and this time step.
+    m.skip->update(s);
 
     // Camera.
     const double nx = static_cast<double>(m.n[0]), ny = static_cast<double>(m.n[1]), nz = static_cast<double>(m.n[2]);
@@ -343,258 +478,104 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         return c1 > c0;
     };
 
-    const float maxX = static_cast<float>(m.n[0] - 1), maxY = static_cast<float>(m.n[1] - 1), maxZ = static_cast<float>(m.n[2] - 1);
-    const int64_t sy = m.n[0], sz = m.n[0] * m.n[1];
-    // always_inline: these run once per sample; a call per sample costs a third of the frame.
-    auto trilinear = [&](const auto* vox, float x, float y, float z) __attribute__((always_inline)) -> float {
-        // Trilinear, clamp-to-edge (as GL_CLAMP_TO_EDGE).
-        x = shared::clamp(x, 0.0f, maxX);
-        y = shared::clamp(y, 0.0f, maxY);
-        z = shared::clamp(z, 0.0f, maxZ);
-        const int64_t i0 = static_cast<int64_t>(x), j0 = static_cast<int64_t>(y), k0 = static_cast<int64_t>(z);
-        const int64_t di = i0 + 1 < m.n[0] ? 1 : 0, dj = j0 + 1 < m.n[1] ? sy : 0, dk = k0 + 1 < m.n[2] ? sz : 0;
-        const float fx = x - static_cast<float>(i0), fy = y - static_cast<float>(j0), fz = z - static_cast<float>(k0);
-        const auto* p = vox + i0 + j0 * sy + k0 * sz;
-        const float v000 = static_cast<float>(p[0]), v100 = static_cast<float>(p[di]);
-        const float v010 = static_cast<float>(p[dj]), v110 = static_cast<float>(p[dj + di]);
-        const float v001 = static_cast<float>(p[dk]), v101 = static_cast<float>(p[dk + di]);
-        const float v011 = static_cast<float>(p[dk + dj]), v111 = static_cast<float>(p[dk + dj + di]);
-        const float c00 = v000 + fx * (v100 - v000), c10 = v010 + fx * (v110 - v010);
-        const float c01 = v001 + fx * (v101 - v001), c11 = v011 + fx * (v111 - v011);
-        const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
-        return c0 + fz * (c1 - c0);
-    };
-    auto structural = [&](float x, float y, float z) __attribute__((always_inline)) -> float {
-        const float q = m.s8 ? trilinear(m.s8, x, y, z) : trilinear(m.s16, x, y, z);
-        return m.sOffset + m.sScale * q;
-    };
-    const int64_t fsy = m.fn[0], fsz = m.fn[0] * m.fn[1];
-    auto actAt = [&](int64_t i, int64_t j, int64_t k) -> float {
-        if (i < 0 || j < 0 || k < 0 || i >= m.fn[0] || j >= m.fn[1] || k >= m.fn[2]) return 0.0f;
-        const int64_t idx = i + fsy * j + fsz * k;
-        if (m.act16) {
-            int16_t q;
-            std::memcpy(&q, m.act + 2 * idx, 2);
-            return static_cast<float>(q);
-        }
-        return static_cast<float>(static_cast<int8_t>(m.act[idx]));
-    };
-    auto activity = [&](float x, float y, float z) __attribute__((always_inline)) -> float {
-        // Trilinear with zero outside the functional grid (as GL_CLAMP_TO_BORDER, border 0).
-        if (x <= -1.0f || y <= -1.0f || z <= -1.0f || x >= static_cast<float>(m.fn[0]) || y >= static_cast<float>(m.fn[1]) ||
-            z >= static_cast<float>(m.fn[2]))
-            return 0.0f;
-        // x > -1 here, so truncating x + 1 is floor(x) + 1 (no libm floor call in the loop).
-        const int64_t i0 = static_cast<int64_t>(x + 1.0f) - 1, j0 = static_cast<int64_t>(y + 1.0f) - 1,
-                      k0 = static_cast<int64_t>(z + 1.0f) - 1;
-        const float flx = static_cast<float>(i0), fly = static_cast<float>(j0), flz = static_cast<float>(k0);
-        const float fx = x - flx, fy = y - fly, fz = z - flz;
-        float v[8];
-        if (i0 >= 0 && j0 >= 0 && k0 >= 0 && i0 + 1 < m.fn[0] && j0 + 1 < m.fn[1] && k0 + 1 < m.fn[2] && m.act16) {
-            const int64_t base = i0 + fsy * j0 + fsz * k0;
-            const int64_t off[8] = {0, 1, fsy, fsy + 1, fsz, fsz + 1, fsz + fsy, fsz + fsy + 1};
-            for (int c = 0; c < 8; ++c) {
-                int16_t q;
-                std::memcpy(&q, m.act + 2 * (base + off[c]), 2);
-                v[c] = static_cast<float>(q);
-            }
-        } else {
-            for (int c = 0; c < 8; ++c) v[c] = actAt(i0 + (c & 1), j0 + ((c >> 1) & 1), k0 + ((c >> 2) & 1));
-        }
-        const float c00 = v[0] + fx * (v[1] - v[0]), c10 = v[2] + fx * (v[3] - v[2]);
-        const float c01 = v[4] + fx * (v[5] - v[4]), c11 = v[6] + fx * (v[7] - v[6]);
-        const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
-        return m.actScale * (c0 + fz * (c1 - c0));
-    };
-
+    // The structural table: step-corrected opacity and the colour premultiplied by it.
+    alignas(16) F4 structuralTable[shared::kTfSize];
+    for (int i = 0; i < shared::kTfSize; ++i) {
+        const float alpha = m.corrected[i];
+        structuralTable[i] = F4{alpha * m.lutRgb[i][0], alpha * m.lutRgb[i][1], alpha * m.lutRgb[i][2], alpha};
+    }
+    const Frame fr{structuralTable, m.lutRgb, m.posRgb, m.negRgb, winLo, shared::windowInverse(winLo, winHi),
+                   static_cast<float>(s.thresholdPos), static_cast<float>(s.thresholdNeg), dt,
+                   s.useErt ? static_cast<float>(s.ert) : 2.0f};
+    const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
+    SkipView sk;
+    const SkipGrid& grid = *m.skip;
+    if (grid.levels() > kMaxSkipLevels) throw Error("internal: more skip levels than the renderer's limit");
+    sk.levels = grid.levels();
+    sk.cell = grid.cellSize();
+    sk.invCell = 1.0f / static_cast<float>(grid.cellSize());
+    for (int L = 0; L < sk.levels; ++L) {
+        sk.flags[L] = grid.flags(L).data();
+        for (int a = 0; a < 3; ++a) sk.dims[L][a] = grid.dims(L)[a];
+    }
+    const bool wantStruct = m.hasStruct && s.mode != shared::kModeActivity;
+    // Without skipping, every sample classifies the parts the mode uses.
+    const uint8_t want = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
-    const float ert = s.useErt ? static_cast<float>(s.ert) : 2.0f;
-    tbb::enumerable_thread_specific<Accum> acc;
-
-    tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
-        Accum& a = acc.local();
-        for (int py = tile.rows().begin(); py < tile.rows().end(); ++py)
-            for (int px = tile.cols().begin(); px < tile.cols().end(); ++px) {
-                uint8_t* out = rgba + (static_cast<size_t>(py) * s.width + px) * 4;
-                Ray r;
-                float* outF = rgbaFloat ? rgbaFloat + (static_cast<size_t>(py) * s.width + px) * 4 : nullptr;
-                if (!makeRay(px, py, r)) {
-                    std::memset(out, 0, 4);
-                    if (outF) std::fill(outF, outF + 4, 0.0f);
-                    continue;
-                }
-                ++a.rays;
-                float C[3] = {0, 0, 0}, A = 0, extreme = minip ? 1.0f : 0.0f;
-                bool done = false;
-                uint64_t raySamples = 0, rayZero = 0;
-                // Samples k with ta <= t0 + k·dt < tb: one lattice for the whole ray.
-                auto samples = [&](float ta, float tb, uint8_t bits) {
-                    if (done || !(tb > ta)) return;
-                    // Parts a brick's bounds rule out are exactly zero there: not evaluated.
-                    const bool doStruct = wantStruct && (bits & 1), doAct = wantAct && (bits & 2);
-                    // The ray's accumulators and the tables in locals: stores to captured floats would
-                    // otherwise force the compiler to reload every table after each sample.
-                    float c0 = C[0], c1 = C[1], c2 = C[2], opacity = A, ext = extreme;
-                    uint64_t nSamples = 0, nZero = 0;
-                    const float dt = m.dt, tBase = r.t0, winLo = m.winLo, thrP = m.thrPos, thrN = m.thrNeg;
-                    const float* corr = m.corrected;
-                    const float(*lut)[3] = m.lutRgb;
-                    const bool over = s.blend == shared::kBlendActivityOverAnatomy;
-                    int64_t k = static_cast<int64_t>(std::ceil((ta - tBase) / dt));
-                    while (k > 0 && tBase + static_cast<float>(k - 1) * dt >= ta) --k;
-                    while (tBase + static_cast<float>(k) * dt < ta) ++k;
-                    for (;; ++k) {
-                        const float t = tBase + static_cast<float>(k) * dt;
-                        if (!(t < tb)) break;
-                        ++nSamples;
-                        const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-                        if (mip || minip) {
-                            const float w = shared::windowValue(structural(x, y, z), winLo, winInv);
-                            if (mip ? w > ext : w < ext) ext = w;
-                            if (mip ? w <= 0.0f : w >= 1.0f) ++nZero;
-                            if (mip ? ext >= 1.0f : ext <= 0.0f) {
-                                done = true;
-                                break;
-                            }
-                            continue;
-                        }
-                        float sa = 0, s0 = 0, s1 = 0, s2 = 0;
-                        if (doStruct) {
-                            const int idx = shared::tableIndex(shared::windowValue(structural(x, y, z), winLo, winInv));
-                            sa = corr[idx];
-                            s0 = lut[idx][0];
-                            s1 = lut[idx][1];
-                            s2 = lut[idx][2];
-                        }
-                        float aa = 0, a0 = 0, a1 = 0, a2 = 0;
-                        if (doAct) {
-                            const float v = activity(r.fo.x + t * r.fd.x, r.fo.y + t * r.fd.y, r.fo.z + t * r.fd.z);
-                            const float lp = shared::activityLevel(v, thrP), ln = shared::activityLevel(-v, thrN);
-                            if (lp >= 0.0f || ln >= 0.0f) {
-                                const bool positive = lp >= 0.0f;
-                                const float level = positive ? lp : ln;
-                                aa = shared::correctOpacity(shared::activityOpacity(level), dt);
-                                const int li = shared::tableIndex(level);
-                                const float* rgb = positive ? m.posRgb[li] : m.negRgb[li];
-                                a0 = rgb[0];
-                                a1 = rgb[1];
-                                a2 = rgb[2];
-                            }
-                        }
-                        float alpha, k0, k1, k2;
-                        if (aa > 0 && over) {
-                            alpha = std::max(aa, sa);
-                            k0 = alpha * a0;
-                            k1 = alpha * a1;
-                            k2 = alpha * a2;
-                        } else {
-                            alpha = std::min(1.0f, sa + aa);
-                            k0 = std::min(1.0f, sa * s0 + aa * a0);
-                            k1 = std::min(1.0f, sa * s1 + aa * a1);
-                            k2 = std::min(1.0f, sa * s2 + aa * a2);
-                        }
-                        if (alpha == 0.0f) {
-                            ++nZero;
-                            continue;
-                        }
-                        const float w = 1.0f - opacity;
-                        c0 += w * k0;
-                        c1 += w * k1;
-                        c2 += w * k2;
-                        opacity += w * alpha;
-                        if (opacity >= ert) {
-                            done = true;
-                            break;
-                        }
+    const bool over = s.blend == shared::kBlendActivityOverAnatomy;
+    tbb::enumerable_thread_specific<Accum> accum;
+    // The frame for one structural voxel type (uint8 or uint16; uint8 with no voxels when
+    // the file has no structural volume, whose loops then never sample it), one loop per
+    // mode, skipping and blend, chosen once per frame.
+    auto frame = [&](const auto& structural) {
+        using Vox = std::remove_cv_t<std::remove_pointer_t<decltype(structural.vox)>>;
+        using March = void (*)(const Frame&, const StructuralSampler<Vox>, const ActivitySampler&, const SkipView&, uint8_t,
+                               const Ray&, RayAcc&);
+        March march;
+        if (mip) march = s.skip ? &extremum<Vox, true, true> : &extremum<Vox, false, true>;
+        else if (minip) march = s.skip ? &extremum<Vox, true, false> : &extremum<Vox, false, false>;
+        else if (over) march = s.skip ? &composite<Vox, true, true> : &composite<Vox, false, true>;
+        else march = s.skip ? &composite<Vox, true, false> : &composite<Vox, false, false>;
+        tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
+            Accum& a = accum.local();
+            for (int py = tile.rows().begin(); py < tile.rows().end(); ++py)
+                for (int px = tile.cols().begin(); px < tile.cols().end(); ++px) {
+                    uint8_t* out = rgba + (static_cast<size_t>(py) * s.width + px) * 4;
+                    float* outF = rgbaFloat ? rgbaFloat + (static_cast<size_t>(py) * s.width + px) * 4 : nullptr;
+                    Ray r;
+                    if (!makeRay(px, py, r)) {
+                        std::memset(out, 0, 4);
+                        if (outF) std::fill(outF, outF + 4, 0.0f);
+                        continue;
                     }
-                    C[0] = c0;
-                    C[1] = c1;
-                    C[2] = c2;
-                    A = opacity;
-                    extreme = ext;
-                    raySamples += nSamples;
-                    rayZero += nZero;
-                };
-                if (!s.skip) {
-                    samples(r.c0, r.c1, uint8_t(3));
-                } else {
-                    // Hierarchical DDA over the visibility pyramid, from the top level down.
-                    struct Walk {
-                        static void level(const Impl& im, const Ray& ray, int L, float ta, float tb, const std::array<int64_t, 3>& lo,
-                                          const std::array<int64_t, 3>& hi, bool& stop, const decltype(samples)& fn) {
-                            const float size = static_cast<float>(im.brick) * static_cast<float>(int64_t(1) << L);
-                            const float invSize = 1.0f / size;  // a power of two times 1/brick
-                            const auto& dims = im.visDims[static_cast<size_t>(L)];
-                            const auto& vis = im.vis[static_cast<size_t>(L)];
-                            const float o[3] = {ray.o.x, ray.o.y, ray.o.z}, d[3] = {ray.d.x, ray.d.y, ray.d.z};
-                            int64_t c[3], step[3];
-                            for (int a = 0; a < 3; ++a) {
-                                const float p = o[a] + ta * d[a];
-                                c[a] = std::clamp(static_cast<int64_t>(std::floor((p + 0.5f) * invSize)), lo[a], hi[a]);
-                                step[a] = d[a] > 0 ? 1 : (d[a] < 0 ? -1 : 0);
-                            }
-                            // The cell boundary ahead on each axis, recomputed from the cell index (never
-                            // accumulated), so parent and child levels agree on shared boundaries exactly.
-                            auto boundary = [&](int a) -> float {
-                                if (step[a] == 0) return INFINITY;
-                                const float edge = static_cast<float>(c[a] + (step[a] > 0 ? 1 : 0)) * size - 0.5f;
-                                return (edge - o[a]) * ray.invD[a];
-                            };
-                            float tm[3] = {boundary(0), boundary(1), boundary(2)};
-                            float t = ta;
-                            while (t < tb && !stop) {
-                                const int axis = tm[0] < tm[1] ? (tm[0] < tm[2] ? 0 : 2) : (tm[1] < tm[2] ? 1 : 2);
-                                const bool last = c[axis] + step[axis] < lo[axis] || c[axis] + step[axis] > hi[axis];
-                                // The last cell in range takes the rest of the interval: segments always cover [ta, tb).
-                                const float tNext = last ? tb : std::min(tm[axis], tb);
-                                const uint8_t bits = vis[static_cast<size_t>(c[0] + dims[0] * (c[1] + dims[1] * c[2]))];
-                                if (tNext > t && bits) {
-                                    if (L == 0) {
-                                        fn(t, tNext, bits);
-                                    } else {
-                                        std::array<int64_t, 3> clo, chi;
-                                        const auto& cd = im.visDims[static_cast<size_t>(L - 1)];
-                                        for (int a = 0; a < 3; ++a) {
-                                            clo[a] = 2 * c[a];
-                                            chi[a] = std::min(2 * c[a] + 1, cd[a] - 1);
-                                        }
-                                        level(im, ray, L - 1, t, tNext, clo, chi, stop, fn);
-                                    }
-                                }
-                                t = std::max(t, tNext);
-                                if (last) break;
-                                c[axis] += step[axis];
-                                tm[axis] = boundary(axis);  // only the crossed axis's boundary moves
-                            }
-                        }
-                    };
-                    const int top = static_cast<int>(m.vis.size()) - 1;
-                    Walk::level(m, r, top, r.c0, r.c1, {0, 0, 0}, {0, 0, 0}, done, samples);
+                    ++a.rays;
+                    RayAcc ray;
+                    ray.extreme = minip ? 1.0f : 0.0f;
+                    march(fr, structural, activity, sk, want, r, ray);
+                    a.samples += ray.samples;
+                    a.zero += ray.zero;
+                    float C[4] = {ray.c[0], ray.c[1], ray.c[2], ray.c[3]};
+                    if (mip || minip) {
+                        const bool any = mip ? ray.extreme > 0.0f : ray.extreme < 1.0f;
+                        const int idx = shared::tableIndex(ray.extreme);
+                        for (int c = 0; c < 3; ++c) C[c] = any ? fr.lut[idx][c] : 0.0f;
+                        C[3] = any ? 1.0f : 0.0f;
+                    }
+                    for (int c = 0; c < 4; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
+                    if (outF) std::copy(C, C + 4, outF);
                 }
-                a.samples += raySamples;
-                a.zero += rayZero;
-                if (mip || minip) {
-                    const bool any = mip ? extreme > 0.0f : extreme < 1.0f;
-                    const int idx = shared::tableIndex(extreme);
-                    for (int c = 0; c < 3; ++c) C[c] = any ? m.lutRgb[idx][c] : 0.0f;
-                    A = any ? 1.0f : 0.0f;
-                }
-                for (int c = 0; c < 3; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
-                out[3] = static_cast<uint8_t>(std::lround(shared::clamp(A, 0.0f, 1.0f) * 255.0f));
-                if (outF) {
-                    for (int c = 0; c < 3; ++c) outF[c] = C[c];
-                    outF[3] = A;
-                }
-            }
-    });
+        });
+    };
+    auto sampler = [&](const auto* vox) {
+        using Vox = std::remove_cv_t<std::remove_pointer_t<decltype(vox)>>;
+        const auto n32 = [](int64_t v) { return static_cast<int32_t>(v); };  // the constructor checked the sizes
+        const int64_t sx = m.n[0], sy = m.n[1], sz = m.n[2];
+        return StructuralSampler<Vox>{vox,
+                                      n32(std::max<int64_t>(sx - 2, 0)),
+                                      n32(std::max<int64_t>(sy - 2, 0)),
+                                      n32(std::max<int64_t>(sz - 2, 0)),
+                                      n32(sx),
+                                      n32(sx * sy),
+                                      sx > 1 ? 1 : 0,
+                                      sy > 1 ? n32(sx) : 0,
+                                      sz > 1 ? n32(sx * sy) : 0,
+                                      static_cast<float>(sx - 1),
+                                      static_cast<float>(sy - 1),
+                                      static_cast<float>(sz - 1),
+                                      m.sScale,
+                                      m.sOffset};
+    };
+    if (m.s16) frame(sampler(m.s16));
+    else frame(sampler(m.s8));
+
     if (stats) {
         RenderStats st;
-        for (const Accum& a : acc) {
+        for (const Accum& a : accum) {
             st.rays += a.rays;
             st.samples += a.samples;
             st.zeroOpacitySamples += a.zero;
         }
-        st.bricksVisibleFraction = g.count() ? static_cast<double>(visibleBricks) / static_cast<double>(g.count()) : 0.0;
+        st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
         st.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         *stats = st;
     }

@@ -62,15 +62,9 @@ struct RenderStats {
     uint64_t rays = 0;           // rays that hit the volume box
     uint64_t samples = 0;        // samples classified
     uint64_t zeroOpacitySamples = 0;  // of those, opacity exactly 0 (what perfect skipping would remove)
-    double bricksVisibleFraction = 0.0;
+    double bricksVisibleFraction = 0.0;  // of the file's bricks, those with a cell to sample (see SkipGrid)
     double milliseconds = 0.0;
 };
-
-// Per brick of the file, for resolved settings: bit 0 set when the structural part
-// of a sample in the brick can be non-zero, bit 1 when the activity part can (all
-// bits set when skipping is off). One rule for every backend, so that the CPU
-// renderer and the GL player skip exactly the same bricks.
-std::vector<uint8_t> brickFlags(const BcvFile& file, const RenderSettings& resolvedSettings);
 
 class CpuRenderer {
 public:

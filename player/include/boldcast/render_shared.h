@@ -5,6 +5,7 @@
 // `const`, functions of scalars, `f`-suffixed literals, no overloading.
 #ifdef __cplusplus
 #pragma once
+#include <algorithm>
 #include <cmath>
 namespace boldcast {
 namespace shared {
@@ -12,7 +13,9 @@ namespace shared {
 #define BC_CONST constexpr
 using std::floor;
 using std::pow;
-inline float clamp(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
+// In the operand order of x86's maxss/minss, so that compilers emit them instead of
+// a branch (which mispredicts at every tissue boundary the window cuts).
+inline float clamp(float x, float lo, float hi) { return std::min(hi, std::max(lo, x)); }
 #else
 #define BC_FN
 #define BC_CONST const

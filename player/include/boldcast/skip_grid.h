@@ -1,0 +1,62 @@
+// Empty-space skipping for one .bcv file, shared by every backend: which cells
+// of the brick space can hold a sample of non-zero opacity under given render
+// settings, from fine cells up through the file's bricks to one root cell.
+//
+// The file's bricks (16³ voxels by default) are too coarse to skip the air and
+// scalp-to-brain gaps of a head: a 16³ brick with one bright voxel in its apron
+// is visible everywhere. The renderer therefore keeps its own finer min-max
+// cells, computed once when the file is opened (one pass over the mapped
+// structural voxels, a few milliseconds for Colin27), with the same 1-voxel
+// apron as the file's bricks so that a cell's range bounds every trilinear
+// sample inside it. Cells nest in the file's bricks (the cell edge divides the
+// brick edge), so a cell's activity bit is its brick's, from the file's
+// per-step bounds.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "boldcast/bcv.h"
+#include "boldcast/raycast.h"
+
+namespace boldcast {
+
+// Flags of one cell: bit 0 when the structural part of a sample in it can be
+// non-zero, bit 1 when the activity part can.
+constexpr uint8_t kCellStructural = 1, kCellActivity = 2;
+
+class SkipGrid {
+public:
+    explicit SkipGrid(const BcvFile& file);
+
+    // Voxels per cell edge at level 0; level L cells have cellSize() << L.
+    // Cell c of a level spans [c·size - 0.5, (c + 1)·size - 0.5) in index space.
+    int cellSize() const { return cell_; }
+    // Recomputes the flags for resolved settings (every bit set everywhere when
+    // skipping is off: the brute-force reference classifies every sample). The
+    // structural part is recomputed only when mode, window or TF change.
+    void update(const RenderSettings& resolvedSettings);
+
+    int levels() const { return static_cast<int>(flags_.size()); }
+    const std::array<int64_t, 3>& dims(int level) const { return dims_[static_cast<size_t>(level)]; }
+    const std::vector<uint8_t>& flags(int level) const { return flags_[static_cast<size_t>(level)]; }
+    // Fraction of the file's bricks holding at least one flagged cell.
+    double bricksVisibleFraction() const { return bricksVisible_; }
+
+private:
+    const BcvFile& f_;
+    int cell_ = 4, perBrick_ = 4;  // cell edge; cells per brick edge
+    std::vector<bcv::MinMax16> cellRange_;  // level-0 structural min/max (quantized), apron included
+    std::vector<uint8_t> structFlags_;      // cached bit 0 per level-0 cell
+    // Key of the cached structural flags.
+    bool haveKey_ = false, keySkip = false;
+    int keyMode = -1;
+    double keyLo = 0, keyHi = 0;
+    std::vector<float> keyTf;
+    std::vector<std::array<int64_t, 3>> dims_;
+    std::vector<std::vector<uint8_t>> flags_;
+    double bricksVisible_ = 0.0;
+};
+
+}  // namespace boldcast

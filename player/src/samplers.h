@@ -1,0 +1,172 @@
+// The CPU renderer's volume samplers and the four-wide forms of the shared
+// classification formulas (render_shared.h). Internal to the player core; the
+// tests include it to pin every four-wide form to its scalar original, lane for
+// lane and bit for bit.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+#include "boldcast/render_shared.h"
+
+namespace boldcast {
+namespace cpu {
+
+#define BC_INLINE inline __attribute__((always_inline))
+
+// GCC/Clang vector extensions: SSE on x86, NEON on ARM, scalar code elsewhere.
+typedef float F4 __attribute__((vector_size(16)));
+typedef int32_t I4 __attribute__((vector_size(16)));
+
+// shared::clamp lane by lane, in the operand order of maxps/minps (see there).
+BC_INLINE F4 clamp4(F4 x, float lo, float hi) {
+    const F4 l = F4{lo, lo, lo, lo}, h = F4{hi, hi, hi, hi};
+    x = l < x ? x : l;
+    return x < h ? x : h;
+}
+BC_INLINE F4 min4(F4 x, float hi) {
+    const F4 h = F4{hi, hi, hi, hi};
+    return x < h ? x : h;
+}
+// shared::windowValue and shared::tableIndex, four lanes at once.
+BC_INLINE F4 windowValue4(F4 v, float lo, float invWidth) { return clamp4((v - lo) * invWidth, 0.0f, 1.0f); }
+BC_INLINE I4 tableIndex4(F4 x) {
+    return __builtin_convertvector(clamp4(x, 0.0f, 1.0f) * static_cast<float>(shared::kTfSize - 1) + 0.5f, I4);
+}
+
+// A voxel and its +x neighbour in one unaligned load (the bytes are assembled in
+// order, which compilers fuse into one load on little-endian machines).
+BC_INLINE int load2(const uint8_t* p) { return p[0] | (p[1] << 8); }
+BC_INLINE int load4(const uint16_t* p) { return static_cast<int>(p[0] | (static_cast<uint32_t>(p[1]) << 16)); }
+
+// Trilinear structural sample, clamp-to-edge (as GL_CLAMP_TO_EDGE), then the
+// file's dequantization. The cell's low corner is clamped to the second-last
+// voxel, so the far face is reached with a weight of exactly 1 on the last voxel
+// and no read leaves the volume; an axis of one voxel has a neighbour stride of 0.
+// Each voxel and its +x neighbour are adjacent in memory: one 16-bit (uint8
+// voxels) or 32-bit (uint16) load fetches both, and the four x-interpolations of
+// a sample run as one vector operation. Copied by value into each kernel so that
+// its fields live in registers. Index arithmetic is 32-bit: the renderer refuses
+// volumes of 2³¹ voxels or more.
+template <class Vox>
+struct StructuralSampler {
+    const Vox* vox;
+    int32_t lastX, lastY, lastZ;  // max(n - 2, 0): the highest low corner per axis
+    int32_t rowY, rowZ;           // index strides
+    int32_t dX, dY, dZ;           // +1-neighbour strides (0 on an axis of one voxel)
+    float maxX, maxY, maxZ, scale, offset;
+
+    // The four x-interpolations of the cell at p: (c00, c10, c01, c11) for the rows
+    // (j, k) = (0,0), (1,0), (0,1), (1,1).
+    BC_INLINE F4 xLerp(const Vox* p, float fx) const {
+#if defined(__SSE2__)
+        if (dX == 1) {
+            __m128i w;  // 32-bit lane per row: the voxel in the low half, its +x neighbour above
+            if constexpr (sizeof(Vox) == 1) {
+                w = _mm_cvtsi32_si128(load2(p));
+                w = _mm_insert_epi16(w, load2(p + dY), 2);
+                w = _mm_insert_epi16(w, load2(p + dZ), 4);
+                w = _mm_insert_epi16(w, load2(p + dY + dZ), 6);
+            } else {
+                w = _mm_set_epi32(load4(p + dY + dZ), load4(p + dZ), load4(p + dY), load4(p));
+            }
+            constexpr int kBits = 8 * sizeof(Vox);
+            const F4 lo = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_and_si128(w, _mm_set1_epi32((1 << kBits) - 1))));
+            const F4 hi = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_srli_epi32(w, kBits)));
+            return lo + fx * (hi - lo);
+        }
+#endif
+        const F4 lo = {static_cast<float>(p[0]), static_cast<float>(p[dY]), static_cast<float>(p[dZ]), static_cast<float>(p[dY + dZ])};
+        const F4 hi = {static_cast<float>(p[dX]), static_cast<float>(p[dY + dX]), static_cast<float>(p[dZ + dX]),
+                       static_cast<float>(p[dY + dZ + dX])};
+        return lo + fx * (hi - lo);
+    }
+
+    BC_INLINE float operator()(float x, float y, float z) const {
+        x = shared::clamp(x, 0.0f, maxX);
+        y = shared::clamp(y, 0.0f, maxY);
+        z = shared::clamp(z, 0.0f, maxZ);
+        const int32_t i0 = std::min(static_cast<int32_t>(x), lastX), j0 = std::min(static_cast<int32_t>(y), lastY),
+                      k0 = std::min(static_cast<int32_t>(z), lastZ);
+        const float fx = x - static_cast<float>(i0), fy = y - static_cast<float>(j0), fz = z - static_cast<float>(k0);
+        const F4 c = xLerp(vox + i0 + j0 * rowY + k0 * rowZ, fx);
+        const float c0 = c[0] + fy * (c[1] - c[0]), c1 = c[2] + fy * (c[3] - c[2]);
+        return offset + scale * (c0 + fz * (c1 - c0));
+    }
+
+    // Four samples (one per lane of x, y, z): operator() lane by lane, with the
+    // position arithmetic and the y and z interpolations four-wide.
+    BC_INLINE F4 sample4(F4 x, F4 y, F4 z) const {
+        x = clamp4(x, 0.0f, maxX);
+        y = clamp4(y, 0.0f, maxY);
+        z = clamp4(z, 0.0f, maxZ);
+        // min before truncating equals truncating before min (both non-negative).
+        const I4 i0 = __builtin_convertvector(min4(x, static_cast<float>(lastX)), I4);
+        const I4 j0 = __builtin_convertvector(min4(y, static_cast<float>(lastY)), I4);
+        const I4 k0 = __builtin_convertvector(min4(z, static_cast<float>(lastZ)), I4);
+        const F4 fx = x - __builtin_convertvector(i0, F4), fy = y - __builtin_convertvector(j0, F4),
+                 fz = z - __builtin_convertvector(k0, F4);
+        const I4 base = i0 + j0 * rowY + k0 * rowZ;
+        const F4 a = xLerp(vox + base[0], fx[0]), b = xLerp(vox + base[1], fx[1]), c = xLerp(vox + base[2], fx[2]),
+                 d = xLerp(vox + base[3], fx[3]);
+        // Transposed: one vector per row, one lane per sample.
+        const F4 c00 = {a[0], b[0], c[0], d[0]}, c10 = {a[1], b[1], c[1], d[1]};
+        const F4 c01 = {a[2], b[2], c[2], d[2]}, c11 = {a[3], b[3], c[3], d[3]};
+        const F4 c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+        return offset + scale * (c0 + fz * (c1 - c0));
+    }
+};
+
+// Trilinear activity sample, zero outside the functional grid (as
+// GL_CLAMP_TO_BORDER with border 0). Rarely on the hot path: only cells whose
+// bounds reach a threshold sample it.
+struct ActivitySampler {
+    const uint8_t* act;
+    bool act16;
+    int64_t nx, ny, nz, sy, sz;
+    float scale;
+
+    float at(int64_t i, int64_t j, int64_t k) const {
+        if (i < 0 || j < 0 || k < 0 || i >= nx || j >= ny || k >= nz) return 0.0f;
+        const int64_t idx = i + sy * j + sz * k;
+        if (act16) {
+            int16_t q;
+            std::memcpy(&q, act + 2 * idx, 2);
+            return static_cast<float>(q);
+        }
+        return static_cast<float>(static_cast<int8_t>(act[idx]));
+    }
+    float operator()(float x, float y, float z) const {
+        if (x <= -1.0f || y <= -1.0f || z <= -1.0f || x >= static_cast<float>(nx) || y >= static_cast<float>(ny) ||
+            z >= static_cast<float>(nz))
+            return 0.0f;
+        // x > -1 here, so truncating x + 1 is floor(x) + 1 (no libm floor call in the loop).
+        const int64_t i0 = static_cast<int64_t>(x + 1.0f) - 1, j0 = static_cast<int64_t>(y + 1.0f) - 1,
+                      k0 = static_cast<int64_t>(z + 1.0f) - 1;
+        const float fx = x - static_cast<float>(i0), fy = y - static_cast<float>(j0), fz = z - static_cast<float>(k0);
+        float v[8];
+        if (act16 && i0 >= 0 && j0 >= 0 && k0 >= 0 && i0 + 1 < nx && j0 + 1 < ny && k0 + 1 < nz) {
+            const int64_t base = i0 + sy * j0 + sz * k0;
+            const int64_t off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1};
+            for (int c = 0; c < 8; ++c) {
+                int16_t q;
+                std::memcpy(&q, act + 2 * (base + off[c]), 2);
+                v[c] = static_cast<float>(q);
+            }
+        } else {
+            for (int c = 0; c < 8; ++c) v[c] = at(i0 + (c & 1), j0 + ((c >> 1) & 1), k0 + ((c >> 2) & 1));
+        }
+        const float c00 = v[0] + fx * (v[1] - v[0]), c10 = v[2] + fx * (v[3] - v[2]);
+        const float c01 = v[4] + fx * (v[5] - v[4]), c11 = v[6] + fx * (v[7] - v[6]);
+        const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+        return scale * (c0 + fz * (c1 - c0));
+    }
+};
+
+}  // namespace cpu
+}  // namespace boldcast

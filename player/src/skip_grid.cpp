@@ -1,0 +1,186 @@
+#include "boldcast/skip_grid.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+
+#include "boldcast/transfer.h"
+
+namespace boldcast {
+
+namespace {
+
+// Per level-0 cell, min/max of the voxels a trilinear sample inside it can read
+// (the cell plus one voxel each side, clamped): three separable passes, each a
+// 1-D windowed min/max along one axis, parallel over slices.
+template <class Q>
+std::vector<bcv::MinMax16> cellMinMax(const Q* v, const std::array<int64_t, 3>& n, int cell, const std::array<int64_t, 3>& c) {
+    auto window = [&](int64_t ci, int64_t len, int64_t& lo, int64_t& hi) {
+        lo = std::max<int64_t>(0, ci * cell - 1);
+        hi = std::min<int64_t>(len - 1, (ci + 1) * cell);
+    };
+    // x: (n0, n1, n2) -> (c0, n1, n2)
+    std::vector<bcv::MinMax16> ax(static_cast<size_t>(c[0] * n[1] * n[2]));
+    tbb::parallel_for(int64_t(0), n[2], [&](int64_t z) {
+        for (int64_t y = 0; y < n[1]; ++y) {
+            const Q* row = v + n[0] * (y + n[1] * z);
+            for (int64_t cx = 0; cx < c[0]; ++cx) {
+                int64_t lo, hi;
+                window(cx, n[0], lo, hi);
+                uint16_t mn = 0xffff, mx = 0;
+                for (int64_t x = lo; x <= hi; ++x) {
+                    mn = std::min<uint16_t>(mn, row[x]);
+                    mx = std::max<uint16_t>(mx, row[x]);
+                }
+                ax[static_cast<size_t>(cx + c[0] * (y + n[1] * z))] = {mn, mx};
+            }
+        }
+    });
+    // y: (c0, n1, n2) -> (c0, c1, n2)
+    std::vector<bcv::MinMax16> ay(static_cast<size_t>(c[0] * c[1] * n[2]));
+    tbb::parallel_for(int64_t(0), n[2], [&](int64_t z) {
+        for (int64_t cy = 0; cy < c[1]; ++cy) {
+            int64_t lo, hi;
+            window(cy, n[1], lo, hi);
+            for (int64_t cx = 0; cx < c[0]; ++cx) {
+                bcv::MinMax16 r{0xffff, 0};
+                for (int64_t y = lo; y <= hi; ++y) {
+                    const bcv::MinMax16 a = ax[static_cast<size_t>(cx + c[0] * (y + n[1] * z))];
+                    r.min = std::min(r.min, a.min);
+                    r.max = std::max(r.max, a.max);
+                }
+                ay[static_cast<size_t>(cx + c[0] * (cy + c[1] * z))] = r;
+            }
+        }
+    });
+    // z: (c0, c1, n2) -> (c0, c1, c2)
+    std::vector<bcv::MinMax16> out(static_cast<size_t>(c[0] * c[1] * c[2]));
+    tbb::parallel_for(int64_t(0), c[2], [&](int64_t cz) {
+        int64_t lo, hi;
+        window(cz, n[2], lo, hi);
+        for (int64_t cy = 0; cy < c[1]; ++cy)
+            for (int64_t cx = 0; cx < c[0]; ++cx) {
+                bcv::MinMax16 r{0xffff, 0};
+                for (int64_t z = lo; z <= hi; ++z) {
+                    const bcv::MinMax16 a = ay[static_cast<size_t>(cx + c[0] * (cy + c[1] * z))];
+                    r.min = std::min(r.min, a.min);
+                    r.max = std::max(r.max, a.max);
+                }
+                out[static_cast<size_t>(cx + c[0] * (cy + c[1] * cz))] = r;
+            }
+    });
+    return out;
+}
+
+}  // namespace
+
+SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
+    const BrickGrid& g = f.bricks();
+    // The finest cell edge of at least 4 voxels that divides the brick edge by a power of
+    // two (16 -> 4): finer cells skip more but cost the ray walk more steps.
+    cell_ = g.brickSize;
+    while (cell_ % 2 == 0 && cell_ / 2 >= 4) cell_ /= 2;
+    perBrick_ = g.brickSize / cell_;
+    const std::array<int64_t, 3>& n = g.volumeDims;
+    std::array<int64_t, 3> c{};
+    for (int a = 0; a < 3; ++a) c[a] = (n[a] + cell_ - 1) / cell_;
+    dims_.push_back(c);
+    while (dims_.back()[0] > 1 || dims_.back()[1] > 1 || dims_.back()[2] > 1) {
+        const auto& d = dims_.back();
+        dims_.push_back({(d[0] + 1) / 2, (d[1] + 1) / 2, (d[2] + 1) / 2});
+    }
+    flags_.resize(dims_.size());
+    for (size_t L = 0; L < dims_.size(); ++L) flags_[L].assign(static_cast<size_t>(dims_[L][0] * dims_[L][1] * dims_[L][2]), 0);
+    if (f.hasStructural()) {
+        const uint8_t* v = f.structuralVoxels();
+        cellRange_ = f.structuralType() == BcvStructuralType::UInt8 ? cellMinMax(v, n, cell_, c)
+                                                                     : cellMinMax(reinterpret_cast<const uint16_t*>(v), n, cell_, c);
+    }
+}
+
+void SkipGrid::update(const RenderSettings& s) {
+    const bool hasStruct = f_.hasStructural(), hasFunc = f_.timesteps() > 0;
+    const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
+    const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    const std::array<int64_t, 3> c = dims_[0];
+    const size_t cells = flags_[0].size();
+
+    // Structural bit per cell, cached across time steps.
+    if (!haveKey_ || keySkip != s.skip || keyMode != s.mode || keyLo != s.windowLo || keyHi != s.windowHi || keyTf != s.tf.table) {
+        structFlags_.assign(cells, 0);
+        if (wantStruct) {
+            const EmptySpaceTable empty(s.tf);
+            const float sScale = static_cast<float>(f_.structuralScale()), sOffset = static_cast<float>(f_.structuralOffset());
+            const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
+            const float winInv = shared::windowInverse(winLo, winHi);
+            tbb::parallel_for(size_t(0), cells, [&](size_t i) {
+                const float lo = sOffset + sScale * static_cast<float>(cellRange_[i].min);
+                const float hi = sOffset + sScale * static_cast<float>(cellRange_[i].max);
+                bool v;
+                if (!s.skip) v = true;
+                else if (s.mode == shared::kModeMip) v = hi > winLo;
+                else if (s.mode == shared::kModeMinIp) v = lo < winHi;
+                else {
+                    // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
+                    const int i0 = shared::tableIndex(shared::windowValue(lo, winLo, winInv)) - 1;
+                    const int i1 = shared::tableIndex(shared::windowValue(hi, winLo, winInv)) + 1;
+                    v = !empty.allZero(i0, i1);
+                }
+                structFlags_[i] = v ? kCellStructural : 0;
+            });
+        }
+        haveKey_ = true;
+        keySkip = s.skip;
+        keyMode = s.mode;
+        keyLo = s.windowLo;
+        keyHi = s.windowHi;
+        keyTf = s.tf.table;
+    }
+
+    // Activity bit from the cell's brick, then level 0.
+    const BrickGrid& g = f_.bricks();
+    const bcv::ActivityBound* ab = wantAct ? f_.stepBounds(s.time) : nullptr;
+    std::vector<uint8_t> brickAct;
+    if (wantAct) {
+        const float thrPos = static_cast<float>(s.thresholdPos), thrNeg = static_cast<float>(s.thresholdNeg);
+        brickAct.resize(g.count());
+        for (uint64_t b = 0; b < g.count(); ++b)
+            brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
+    }
+    std::vector<uint8_t>& f0 = flags_[0];
+    const int pb = perBrick_;
+    tbb::parallel_for(int64_t(0), c[2], [&](int64_t z) {
+        for (int64_t y = 0; y < c[1]; ++y)
+            for (int64_t x = 0; x < c[0]; ++x) {
+                const size_t i = static_cast<size_t>(x + c[0] * (y + c[1] * z));
+                uint8_t b = structFlags_[i];
+                if (wantAct) b |= brickAct[g.index(x / pb, y / pb, z / pb)];
+                f0[i] = b;
+            }
+    });
+
+    // The levels above: a cell is flagged when any of its (up to) 8 children is.
+    for (size_t L = 1; L < flags_.size(); ++L) {
+        const auto& cd = dims_[L - 1];
+        const auto& pd = dims_[L];
+        std::vector<uint8_t>& parent = flags_[L];
+        std::fill(parent.begin(), parent.end(), uint8_t(0));
+        const std::vector<uint8_t>& child = flags_[L - 1];
+        for (int64_t z = 0; z < cd[2]; ++z)
+            for (int64_t y = 0; y < cd[1]; ++y)
+                for (int64_t x = 0; x < cd[0]; ++x)
+                    parent[static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] |=
+                        child[static_cast<size_t>(x + cd[0] * (y + cd[1] * z))];
+    }
+
+    // Bricks with any flagged cell.
+    std::vector<uint8_t> brickAny(g.count(), 0);
+    for (int64_t z = 0; z < c[2]; ++z)
+        for (int64_t y = 0; y < c[1]; ++y)
+            for (int64_t x = 0; x < c[0]; ++x)
+                if (f0[static_cast<size_t>(x + c[0] * (y + c[1] * z))]) brickAny[g.index(x / pb, y / pb, z / pb)] = 1;
+    const auto visible = std::count(brickAny.begin(), brickAny.end(), uint8_t(1));
+    bricksVisible_ = g.count() ? static_cast<double>(visible) / static_cast<double>(g.count()) : 0.0;
+}
+
+}  // namespace boldcast
