@@ -64,7 +64,7 @@ struct Frame {
     const float (*lut)[3];
     const float (*pos)[3];
     const float (*neg)[3];
-    float winLo, winInv, thrPos, thrNeg, dt, ert;
+    float winLo, winInv, thrPos, thrNeg, dt, invDt, ert;
 };
 
 // The skip levels of the frame as plain arrays (see SkipGrid).
@@ -90,9 +90,9 @@ struct RayAcc {
 
 // The first lattice index k with t0 + k·dt >= ta, in the float arithmetic the
 // loops use (so a leap never drops a sample it should keep).
-BC_INLINE int64_t firstSample(float t0, float dt, float ta) {
-    int64_t k = static_cast<int64_t>(std::ceil((ta - t0) / dt));
-    if (k < 0) k = 0;
+BC_INLINE int64_t firstSample(float t0, float dt, float invDt, float ta) {
+    const float u = (ta - t0) * invDt;  // an estimate, corrected below
+    int64_t k = u > 0.0f ? static_cast<int64_t>(u) : 0;
     while (k > 0 && t0 + static_cast<float>(k - 1) * dt >= ta) --k;
     while (t0 + static_cast<float>(k) * dt < ta) ++k;
     return k;
@@ -130,14 +130,13 @@ BC_INLINE void cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx
 // classification run four-wide, then the samples are composited one by one in
 // order (so early termination stops at the same sample as a one-at-a-time loop).
 // With kSkip, each sample's cell flags say which parts (structural, activity)
-// can be non-zero there; a step takes the leading samples whose cells have any,
-// and a sample in a cell with none is leapt over with its whole empty
-// neighbourhood. Without, every sample classifies the parts in `want`: the
+// can be non-zero there; samples in cells with none are skipped, and a step
+// that begins in such a cell leaps over its whole empty neighbourhood. Without, every sample classifies the parts in `want`: the
 // brute-force reference, the same arithmetic sample for sample.
 template <class Vox, bool kSkip, bool kOver>
 void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
                uint8_t want, const Ray& r, RayAcc& acc) {
-    const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
+    const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
                 ert = fr.ert;
     const F4* table = fr.structural;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
@@ -148,7 +147,7 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
     const F4 lane = {0.0f, 1.0f, 2.0f, 3.0f};
     F4 C = acc.c;
     uint64_t nSamples = 0, nZero = 0;
-    for (int64_t k = firstSample(t0, dt, r.c0);;) {
+    for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
         // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
         const F4 t = t0 + (static_cast<float>(k) + lane) * dt;
         if (!(t[0] < tEnd)) break;
@@ -164,11 +163,11 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
             const I4 cell = cx + cy * cellRowY + cz * cellRowZ;
             for (int l = 0; l < 4; ++l) bits[l] = flags0[cell[l]];
             if (!bits[0]) {
-                k = std::max(k + 1, firstSample(t0, dt, leapExit(sk, r, cx[0], cy[0], cz[0])));
+                const float tLeap = leapExit(sk, r, cx[0], cy[0], cz[0]);
+                if (!(tLeap < tEnd)) break;
+                k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
                 continue;
             }
-            n = 1;
-            while (n < 4 && bits[n]) ++n;
         }
         while (n > 1 && !(t[n - 1] < tEnd)) --n;
         uint8_t any = 0;
@@ -177,6 +176,9 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
         if (any & kCellStructural) idx = cpu::tableIndex4(cpu::windowValue4(structural.sample4(x, y, z), winLo, winInv));
         bool done = false;
         for (int l = 0; l < n; ++l) {
+            // A later lane in an empty cell is skipped like any leapt-over sample (its
+            // four-wide fetch came free with the others'); the next step leaps from it.
+            if (kSkip && !bits[l]) continue;
             F4 K = (bits[l] & kCellStructural) ? table[idx[l]] : F4{0, 0, 0, 0};
             if (bits[l] & kCellActivity) {
                 const float tl = t[l];
@@ -221,11 +223,11 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
 template <class Vox, bool kSkip, bool kMax>
 void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler&, const SkipView& sk, uint8_t,
               const Ray& r, RayAcc& acc) {
-    const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
+    const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
     float ext = acc.extreme;
     uint64_t nSamples = 0, nZero = 0;
-    for (int64_t k = firstSample(t0, dt, r.c0);;) {
+    for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
         const float t = t0 + static_cast<float>(k) * dt;
         if (!(t < tEnd)) break;
         const float x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
@@ -233,7 +235,9 @@ void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const Ac
             int64_t cx, cy, cz;
             cellOf(sk, x, y, z, cx, cy, cz);
             if (!sk.at(0, cx, cy, cz)) {
-                k = std::max(k + 1, firstSample(t0, dt, leapExit(sk, r, cx, cy, cz)));
+                const float tLeap = leapExit(sk, r, cx, cy, cz);
+                if (!(tLeap < tEnd)) break;
+                k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
                 continue;
             }
         }
@@ -485,7 +489,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         structuralTable[i] = F4{alpha * m.lutRgb[i][0], alpha * m.lutRgb[i][1], alpha * m.lutRgb[i][2], alpha};
     }
     const Frame fr{structuralTable, m.lutRgb, m.posRgb, m.negRgb, winLo, shared::windowInverse(winLo, winHi),
-                   static_cast<float>(s.thresholdPos), static_cast<float>(s.thresholdNeg), dt,
+                   static_cast<float>(s.thresholdPos), static_cast<float>(s.thresholdNeg), dt, 1.0f / dt,
                    s.useErt ? static_cast<float>(s.ert) : 2.0f};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
     SkipView sk;

@@ -90,7 +90,11 @@ SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
         dims_.push_back({(d[0] + 1) / 2, (d[1] + 1) / 2, (d[2] + 1) / 2});
     }
     flags_.resize(dims_.size());
-    for (size_t L = 0; L < dims_.size(); ++L) flags_[L].assign(static_cast<size_t>(dims_[L][0] * dims_[L][1] * dims_[L][2]), 0);
+    structFlags_.resize(dims_.size());
+    for (size_t L = 0; L < dims_.size(); ++L) {
+        flags_[L].assign(static_cast<size_t>(dims_[L][0] * dims_[L][1] * dims_[L][2]), 0);
+        structFlags_[L] = flags_[L];
+    }
     if (f.hasStructural()) {
         const uint8_t* v = f.structuralVoxels();
         cellRange_ = f.structuralType() == BcvStructuralType::UInt8 ? cellMinMax(v, n, cell_, c)
@@ -104,10 +108,14 @@ void SkipGrid::update(const RenderSettings& s) {
     const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
     const std::array<int64_t, 3> c = dims_[0];
     const size_t cells = flags_[0].size();
+    const BrickGrid& g = f_.bricks();
+    bool changed = false;
 
-    // Structural bit per cell, cached across time steps.
+    // Structural bits, level 0 and the levels above (a cell is flagged when any child is),
+    // cached across time steps: they change only with mode, window or TF.
     if (!haveKey_ || keySkip != s.skip || keyMode != s.mode || keyLo != s.windowLo || keyHi != s.windowHi || keyTf != s.tf.table) {
-        structFlags_.assign(cells, 0);
+        std::vector<uint8_t>& s0 = structFlags_[0];
+        std::fill(s0.begin(), s0.end(), uint8_t(0));
         if (wantStruct) {
             const EmptySpaceTable empty(s.tf);
             const float sScale = static_cast<float>(f_.structuralScale()), sOffset = static_cast<float>(f_.structuralOffset());
@@ -126,7 +134,24 @@ void SkipGrid::update(const RenderSettings& s) {
                     const int i1 = shared::tableIndex(shared::windowValue(hi, winLo, winInv)) + 1;
                     v = !empty.allZero(i0, i1);
                 }
-                structFlags_[i] = v ? kCellStructural : 0;
+                s0[i] = v ? kCellStructural : 0;
+            });
+        }
+        for (size_t L = 1; L < dims_.size(); ++L) {
+            const auto& cd = dims_[L - 1];
+            const auto& pd = dims_[L];
+            std::vector<uint8_t>& parent = structFlags_[L];
+            const std::vector<uint8_t>& child = structFlags_[L - 1];
+            tbb::parallel_for(int64_t(0), pd[2], [&](int64_t z) {
+                for (int64_t y = 0; y < pd[1]; ++y)
+                    for (int64_t x = 0; x < pd[0]; ++x) {
+                        uint8_t b = 0;
+                        for (int64_t zz = 2 * z; zz <= std::min(2 * z + 1, cd[2] - 1); ++zz)
+                            for (int64_t yy = 2 * y; yy <= std::min(2 * y + 1, cd[1] - 1); ++yy)
+                                for (int64_t xx = 2 * x; xx <= std::min(2 * x + 1, cd[0] - 1); ++xx)
+                                    b |= child[static_cast<size_t>(xx + cd[0] * (yy + cd[1] * zz))];
+                        parent[static_cast<size_t>(x + pd[0] * (y + pd[1] * z))] = b;
+                    }
             });
         }
         haveKey_ = true;
@@ -135,46 +160,55 @@ void SkipGrid::update(const RenderSettings& s) {
         keyLo = s.windowLo;
         keyHi = s.windowHi;
         keyTf = s.tf.table;
+        changed = true;
     }
 
-    // Activity bit from the cell's brick, then level 0.
-    const BrickGrid& g = f_.bricks();
-    const bcv::ActivityBound* ab = wantAct ? f_.stepBounds(s.time) : nullptr;
-    std::vector<uint8_t> brickAct;
+    // Activity bits per brick of the file, from the step's bounds.
+    std::vector<uint8_t> brickAct(g.count(), 0);
     if (wantAct) {
+        const bcv::ActivityBound* ab = f_.stepBounds(s.time);
         const float thrPos = static_cast<float>(s.thresholdPos), thrNeg = static_cast<float>(s.thresholdNeg);
-        brickAct.resize(g.count());
         for (uint64_t b = 0; b < g.count(); ++b)
             brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
     }
-    std::vector<uint8_t>& f0 = flags_[0];
-    const int pb = perBrick_;
-    tbb::parallel_for(int64_t(0), c[2], [&](int64_t z) {
-        for (int64_t y = 0; y < c[1]; ++y)
-            for (int64_t x = 0; x < c[0]; ++x) {
-                const size_t i = static_cast<size_t>(x + c[0] * (y + c[1] * z));
-                uint8_t b = structFlags_[i];
-                if (wantAct) b |= brickAct[g.index(x / pb, y / pb, z / pb)];
-                f0[i] = b;
-            }
-    });
+    if (brickAct != brickAct_) {
+        brickAct_ = std::move(brickAct);
+        changed = true;
+    }
+    if (!changed) return;
 
-    // The levels above: a cell is flagged when any of its (up to) 8 children is.
-    for (size_t L = 1; L < flags_.size(); ++L) {
-        const auto& cd = dims_[L - 1];
-        const auto& pd = dims_[L];
-        std::vector<uint8_t>& parent = flags_[L];
-        std::fill(parent.begin(), parent.end(), uint8_t(0));
-        const std::vector<uint8_t>& child = flags_[L - 1];
-        for (int64_t z = 0; z < cd[2]; ++z)
-            for (int64_t y = 0; y < cd[1]; ++y)
-                for (int64_t x = 0; x < cd[0]; ++x)
-                    parent[static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] |=
-                        child[static_cast<size_t>(x + cd[0] * (y + cd[1] * z))];
+    // Every level: its structural bits, and the activity bits of the bricks it overlaps.
+    for (size_t L = 0; L < dims_.size(); ++L) {
+        const auto& d = dims_[L];
+        const int64_t span = int64_t(1) << L;  // level-0 cells per cell edge
+        const std::vector<uint8_t>& sf = structFlags_[L];
+        std::vector<uint8_t>& out = flags_[L];
+        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            std::array<int64_t, 3> blo{}, bhi{};
+            const auto range = [&](int a, int64_t ci) {
+                blo[a] = (ci * span) / perBrick_;
+                bhi[a] = std::min((ci * span + span - 1) / perBrick_, g.bricks[a] - 1);
+            };
+            range(2, z);
+            for (int64_t y = 0; y < d[1]; ++y) {
+                range(1, y);
+                for (int64_t x = 0; x < d[0]; ++x) {
+                    range(0, x);
+                    uint8_t b = sf[static_cast<size_t>(x + d[0] * (y + d[1] * z))];
+                    if (wantAct)
+                        for (int64_t bz = blo[2]; bz <= bhi[2] && !(b & kCellActivity); ++bz)
+                            for (int64_t by = blo[1]; by <= bhi[1]; ++by)
+                                for (int64_t bx = blo[0]; bx <= bhi[0]; ++bx) b |= brickAct_[g.index(bx, by, bz)];
+                    out[static_cast<size_t>(x + d[0] * (y + d[1] * z))] = b;
+                }
+            }
+        });
     }
 
     // Bricks with any flagged cell.
     std::vector<uint8_t> brickAny(g.count(), 0);
+    const std::vector<uint8_t>& f0 = flags_[0];
+    const int pb = perBrick_;
     for (int64_t z = 0; z < c[2]; ++z)
         for (int64_t y = 0; y < c[1]; ++y)
             for (int64_t x = 0; x < c[0]; ++x)

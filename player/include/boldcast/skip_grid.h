@@ -35,7 +35,8 @@ public:
     int cellSize() const { return cell_; }
     // Recomputes the flags for resolved settings (every bit set everywhere when
     // skipping is off: the brute-force reference classifies every sample). The
-    // structural part is recomputed only when mode, window or TF change.
+    // structural part is recomputed only when mode, window or TF change, the rest
+    // only when the activity bits of the bricks change.
     void update(const RenderSettings& resolvedSettings);
 
     int levels() const { return static_cast<int>(flags_.size()); }
@@ -48,7 +49,8 @@ private:
     const BcvFile& f_;
     int cell_ = 4, perBrick_ = 4;  // cell edge; cells per brick edge
     std::vector<bcv::MinMax16> cellRange_;  // level-0 structural min/max (quantized), apron included
-    std::vector<uint8_t> structFlags_;      // cached bit 0 per level-0 cell
+    std::vector<std::vector<uint8_t>> structFlags_;  // cached structural bits per level
+    std::vector<uint8_t> brickAct_;                  // cached activity bit per file brick
     // Key of the cached structural flags.
     bool haveKey_ = false, keySkip = false;
     int keyMode = -1;
