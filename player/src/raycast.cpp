@@ -44,6 +44,7 @@ Vec3 normalize3(const Vec3& a) {
     const double n = std::sqrt(dot3(a, a));
     return {a[0] / n, a[1] / n, a[2] / n};
 }
+V3 toV3(const Vec3& v) { return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])}; }
 Vec3 linear(const Mat4& m, const Vec3& v) {
     return {m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2], m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
             m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2]};
@@ -84,6 +85,7 @@ struct SkipView {
 // A ray's running state.
 struct RayAcc {
     F4 c = {0, 0, 0, 0};  // premultiplied colour and opacity
+    float transmittance = 1.0f;
     float extreme = 0;
     uint64_t samples = 0, zero = 0;
 };
@@ -146,6 +148,7 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
     const int32_t cellRowY = static_cast<int32_t>(sk.dims[0][0]), cellRowZ = static_cast<int32_t>(sk.dims[0][0] * sk.dims[0][1]);
     const F4 lane = {0.0f, 1.0f, 2.0f, 3.0f};
     F4 C = acc.c;
+    float T = acc.transmittance;
     uint64_t nSamples = 0, nZero = 0;
     for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
         // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
@@ -173,7 +176,7 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
         uint8_t any = 0;
         for (int l = 0; l < n; ++l) any |= bits[l];
         I4 idx = {0, 0, 0, 0};
-        if (any & kCellStructural) idx = cpu::tableIndex4(cpu::windowValue4(structural.sample4(x, y, z), winLo, winInv));
+        if (any & kCellStructural) idx = cpu::windowedIndex4(structural.sample4(x, y, z), winLo, winInv);
         bool done = false;
         for (int l = 0; l < n; ++l) {
             // A later lane in an empty cell is skipped like any leapt-over sample (its
@@ -204,7 +207,10 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
             // No branch on zero opacity (it mispredicts at every tissue boundary): adding
             // (1 - A)·0 leaves the colour and opacity exactly as they were.
             nZero += K[3] == 0.0f;
-            C += (1.0f - C[3]) * K;
+            // Front to back in transmittance form (render_shared.h): one multiply carries
+            // from sample to sample, so the four samples' additions overlap.
+            C += T * K;
+            T *= 1.0f - K[3];
             if (C[3] >= ert) {
                 done = true;
                 break;
@@ -214,6 +220,7 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
         k += n;
     }
     acc.c = C;
+    acc.transmittance = T;
     acc.samples += nSamples;
     acc.zero += nZero;
 }
@@ -412,8 +419,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const double aspect = static_cast<double>(s.width) / s.height;
     // Clip planes in brick-index space: (Lᵀn)·p <= offset - n·T.
     struct IdxPlane {
-        Vec3 n;
-        double c;
+        V3 n;
+        float c;
     };
     std::vector<IdxPlane> planes;
     for (const ClipPlane& cp : s.clips) {
@@ -422,63 +429,78 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         for (int a = 0; a < 3; ++a) ni[a] = m.i2w[0][a] * nw[0] + m.i2w[1][a] * nw[1] + m.i2w[2][a] * nw[2];
         const double c = cp.offset / std::sqrt(dot3(cp.normal, cp.normal)) -
                          (nw[0] * m.i2w[0][3] + nw[1] * m.i2w[1][3] + nw[2] * m.i2w[2][3]);
-        planes.push_back({ni, c});
+        planes.push_back({toV3(ni), static_cast<float>(c)});
     }
 
+    // Rays in brick-index space, affine in the pixel: with u, v the image-plane
+    // coordinates, the direction (perspective) or the origin (orthographic) is
+    // base + u·du + v·dv. Set up once per frame in double, per pixel in float.
+    const Vec3 eyeIdx = transformPoint(m.w2i, eye);
+    const Vec3 fwdIdx = linear(m.w2i, forward);
+    const Vec3 duIdx = linear(m.w2i, {right[0] * halfH, right[1] * halfH, right[2] * halfH});
+    const Vec3 dvIdx = linear(m.w2i, {up[0] * halfH, up[1] * halfH, up[2] * halfH});
+    const V3 base = toV3(s.camera.perspective ? fwdIdx : eyeIdx), du = toV3(duIdx), dv = toV3(dvIdx);
+    const V3 fixedO = toV3(eyeIdx), fixedD = toV3(normalize3(fwdIdx));
+    const bool perspective = s.camera.perspective;
+    const float uScale = static_cast<float>(2.0 / s.width * aspect), uOffset = static_cast<float>((1.0 / s.width - 1.0) * aspect + s.camera.panX);
+    const float vScale = static_cast<float>(-2.0 / s.height), vOffset = static_cast<float>(1.0 - 1.0 / s.height + s.camera.panY);
+    const float boxHi[3] = {static_cast<float>(m.n[0]) - 0.5f, static_cast<float>(m.n[1]) - 0.5f, static_cast<float>(m.n[2]) - 0.5f};
+    float toFunc[3][4] = {};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 4; ++j) toFunc[i][j] = static_cast<float>(m.toFunc[i][j]);
+    const bool hasFunc = m.hasFunc;
+
     auto makeRay = [&](int px, int py, Ray& r) -> bool {
-        const double u = ((px + 0.5) / s.width * 2.0 - 1.0) * aspect + s.camera.panX;
-        const double v = 1.0 - (py + 0.5) / s.height * 2.0 + s.camera.panY;
-        Vec3 ow, dw;
-        if (s.camera.perspective) {
-            ow = eye;
-            dw = normalize3({forward[0] + (u * right[0] + v * up[0]) * halfH, forward[1] + (u * right[1] + v * up[1]) * halfH,
-                             forward[2] + (u * right[2] + v * up[2]) * halfH});
+        const float u = static_cast<float>(px) * uScale + uOffset, v = static_cast<float>(py) * vScale + vOffset;
+        const V3 q = {base.x + u * du.x + v * dv.x, base.y + u * du.y + v * dv.y, base.z + u * du.z + v * dv.z};
+        V3 o, d;
+        if (perspective) {
+            o = fixedO;
+            const float inv = 1.0f / std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);  // t in voxels of the brick space
+            d = {q.x * inv, q.y * inv, q.z * inv};
         } else {
-            ow = {eye[0] + (u * right[0] + v * up[0]) * halfH, eye[1] + (u * right[1] + v * up[1]) * halfH,
-                  eye[2] + (u * right[2] + v * up[2]) * halfH};
-            dw = forward;
+            o = q;
+            d = fixedD;
         }
-        const Vec3 oi = transformPoint(m.w2i, ow);
-        Vec3 di = linear(m.w2i, dw);
-        di = normalize3(di);  // t in voxels of the brick space
-        double t0 = 0.0, t1 = 1e30;
+        const float oa[3] = {o.x, o.y, o.z}, da[3] = {d.x, d.y, d.z};
+        float t0 = 0.0f, t1 = INFINITY;
         for (int a = 0; a < 3; ++a) {
-            const double lo = -0.5, hi = static_cast<double>(m.n[a]) - 0.5;
-            if (std::fabs(di[a]) < 1e-12) {
-                if (oi[a] < lo || oi[a] > hi) return false;
+            if (std::fabs(da[a]) < 1e-12f) {
+                if (oa[a] < -0.5f || oa[a] > boxHi[a]) return false;
+                r.invD[a] = INFINITY;
                 continue;
             }
-            double ta = (lo - oi[a]) / di[a], tb = (hi - oi[a]) / di[a];
+            r.invD[a] = 1.0f / da[a];
+            float ta = (-0.5f - oa[a]) * r.invD[a], tb = (boxHi[a] - oa[a]) * r.invD[a];
             if (ta > tb) std::swap(ta, tb);
             t0 = std::max(t0, ta);
             t1 = std::min(t1, tb);
         }
         if (!(t1 > t0)) return false;
-        double c0 = t0, c1 = t1;
+        float c0 = t0, c1 = t1;
         for (const IdxPlane& p : planes) {
-            const double a = dot3(p.n, oi), b = dot3(p.n, di);
-            if (std::fabs(b) < 1e-12) {
+            const float a = p.n.x * o.x + p.n.y * o.y + p.n.z * o.z, b = p.n.x * d.x + p.n.y * d.y + p.n.z * d.z;
+            if (std::fabs(b) < 1e-12f) {
                 if (a > p.c) return false;
                 continue;
             }
-            const double t = (p.c - a) / b;
+            const float t = (p.c - a) / b;
             if (b > 0) c1 = std::min(c1, t);
             else c0 = std::max(c0, t);
         }
-        r.o = {static_cast<float>(oi[0]), static_cast<float>(oi[1]), static_cast<float>(oi[2])};
-        r.d = {static_cast<float>(di[0]), static_cast<float>(di[1]), static_cast<float>(di[2])};
-        r.invD[0] = 1.0f / r.d.x;
-        r.invD[1] = 1.0f / r.d.y;
-        r.invD[2] = 1.0f / r.d.z;
-        if (m.hasFunc) {
-            const Vec3 fo = transformPoint(m.toFunc, oi), fd = linear(m.toFunc, di);
-            r.fo = {static_cast<float>(fo[0]), static_cast<float>(fo[1]), static_cast<float>(fo[2])};
-            r.fd = {static_cast<float>(fd[0]), static_cast<float>(fd[1]), static_cast<float>(fd[2])};
+        r.o = o;
+        r.d = d;
+        if (hasFunc) {
+            r.fo = {toFunc[0][0] * o.x + toFunc[0][1] * o.y + toFunc[0][2] * o.z + toFunc[0][3],
+                    toFunc[1][0] * o.x + toFunc[1][1] * o.y + toFunc[1][2] * o.z + toFunc[1][3],
+                    toFunc[2][0] * o.x + toFunc[2][1] * o.y + toFunc[2][2] * o.z + toFunc[2][3]};
+            r.fd = {toFunc[0][0] * d.x + toFunc[0][1] * d.y + toFunc[0][2] * d.z, toFunc[1][0] * d.x + toFunc[1][1] * d.y + toFunc[1][2] * d.z,
+                    toFunc[2][0] * d.x + toFunc[2][1] * d.y + toFunc[2][2] * d.z};
         }
-        r.t0 = static_cast<float>(t0);
-        r.t1 = static_cast<float>(t1);
-        r.c0 = static_cast<float>(c0);
-        r.c1 = static_cast<float>(c1);
+        r.t0 = t0;
+        r.t1 = t1;
+        r.c0 = c0;
+        r.c1 = c1;
         return c1 > c0;
     };
 

@@ -38,6 +38,11 @@ BC_INLINE F4 windowValue4(F4 v, float lo, float invWidth) { return clamp4((v - l
 BC_INLINE I4 tableIndex4(F4 x) {
     return __builtin_convertvector(clamp4(x, 0.0f, 1.0f) * static_cast<float>(shared::kTfSize - 1) + 0.5f, I4);
 }
+// shared::tableIndex(shared::windowValue(v, lo, invWidth)): tableIndex's own clamp is
+// the identity on windowValue's output, so it is left out.
+BC_INLINE I4 windowedIndex4(F4 v, float lo, float invWidth) {
+    return __builtin_convertvector(windowValue4(v, lo, invWidth) * static_cast<float>(shared::kTfSize - 1) + 0.5f, I4);
+}
 
 // A voxel and its +x neighbour in one unaligned load (the bytes are assembled in
 // order, which compilers fuse into one load on little-endian machines).

@@ -46,6 +46,11 @@ BC_FN float windowValue(float v, float lo, float invWidth) { return clamp((v - l
 // (int() truncates, which is floor for the non-negative argument, in C++ and GLSL alike.)
 BC_FN int tableIndex(float x) { return int(clamp(x, 0.0f, 1.0f) * float(kTfSize - 1) + 0.5f); }
 
+// Compositing, front to back, with premultiplied sample colour K = (α·rgb, α) and
+// the transmittance T (1 at the eye): C += T·K, then T *= 1 − α; a ray stops once
+// C.a >= the early-termination opacity. A sample of α = 0 leaves C and T exactly as
+// they were, which is why skipping such samples changes no pixel.
+
 // Opacity of one table entry corrected for a step of `stepVoxels` (defined for 1 voxel).
 BC_FN float correctOpacity(float alpha, float stepVoxels) { return 1.0f - pow(1.0f - clamp(alpha, 0.0f, 1.0f), stepVoxels); }
 
