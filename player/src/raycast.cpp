@@ -166,9 +166,26 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
             const I4 cell = cx + cy * cellRowY + cz * cellRowZ;
             for (int l = 0; l < 4; ++l) bits[l] = flags0[cell[l]];
             if (!bits[0]) {
-                const float tLeap = leapExit(sk, r, cx[0], cy[0], cz[0]);
-                if (!(tLeap < tEnd)) break;
-                k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
+                // Leap from empty cell to empty cell (one position each, not four) until a
+                // sample lands in a flagged cell; the step then restarts there.
+                int64_t lx = cx[0], ly = cy[0], lz = cz[0];
+                bool end = false;
+                for (;;) {
+                    const float tLeap = leapExit(sk, r, lx, ly, lz);
+                    if (!(tLeap < tEnd)) {
+                        end = true;
+                        break;
+                    }
+                    k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
+                    const float tk = t0 + static_cast<float>(k) * dt;
+                    if (!(tk < tEnd)) {
+                        end = true;
+                        break;
+                    }
+                    cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, lx, ly, lz);
+                    if (sk.at(0, lx, ly, lz)) break;
+                }
+                if (end) break;
                 continue;
             }
         }
