@@ -31,7 +31,7 @@ struct V3 {
 struct Ray {
     V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
     float invD[3];  // 1 / d per axis (infinite where d is 0), for the DDA
-    V3 fo, fd;      // the same ray in functional index coordinates
+    V3 fo{}, fd{};  // the same ray in functional index coordinates (zero without activity)
     float t0, t1;   // volume box (the lattice starts at t0)
     float c0, c1;   // after the clip planes
 };
@@ -136,7 +136,7 @@ BC_INLINE void cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx
 // that begins in such a cell leaps over its whole empty neighbourhood. Without, every sample classifies the parts in `want`: the
 // brute-force reference, the same arithmetic sample for sample.
 template <class Vox, bool kSkip, bool kOver>
-void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
+BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
                uint8_t want, const Ray& r, RayAcc& acc) {
     const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
                 ert = fr.ert;
@@ -245,7 +245,7 @@ void composite(const Frame& fr, const StructuralSampler<Vox> structural, const A
 // MIP (kMax) or MinIP of the window-normalised structural value along one ray;
 // stops once the extreme reaches the window's end (nothing can pass it).
 template <class Vox, bool kSkip, bool kMax>
-void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler&, const SkipView& sk, uint8_t,
+BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler&, const SkipView& sk, uint8_t,
               const Ray& r, RayAcc& acc) {
     const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
@@ -275,6 +275,159 @@ void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const Ac
     acc.extreme = ext;
     acc.samples += nSamples;
     acc.zero += nZero;
+}
+
+// Clip plane in brick-index space: points p with dot(n, p) <= c are kept.
+struct IdxPlane {
+    V3 n;
+    float c;
+};
+
+// Rays in brick-index space, affine in the pixel: with u, v the image-plane
+// coordinates, the direction (perspective) or the origin (orthographic) is
+// base + u·du + v·dv. Set up once per frame in double, per pixel in float.
+struct RayGen {
+    V3 base, du, dv, fixedO, fixedD;
+    bool perspective;
+    float uScale, uOffset, vScale, vOffset;
+    float boxHi[3];
+    const IdxPlane* planes;
+    size_t planeCount;
+    bool hasFunc;
+    float toFunc[3][4];
+
+    BC_INLINE bool operator()(int px, int py, Ray& r) const {
+        const float u = static_cast<float>(px) * uScale + uOffset, v = static_cast<float>(py) * vScale + vOffset;
+        const V3 q = {base.x + u * du.x + v * dv.x, base.y + u * du.y + v * dv.y, base.z + u * du.z + v * dv.z};
+        V3 o, d;
+        if (perspective) {
+            o = fixedO;
+            const float inv = 1.0f / std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);  // t in voxels of the brick space
+            d = {q.x * inv, q.y * inv, q.z * inv};
+        } else {
+            o = q;
+            d = fixedD;
+        }
+        const float oa[3] = {o.x, o.y, o.z}, da[3] = {d.x, d.y, d.z};
+        float t0 = 0.0f, t1 = INFINITY;
+        for (int a = 0; a < 3; ++a) {
+            if (std::fabs(da[a]) < 1e-12f) {
+                if (oa[a] < -0.5f || oa[a] > boxHi[a]) return false;
+                r.invD[a] = INFINITY;
+                continue;
+            }
+            r.invD[a] = 1.0f / da[a];
+            float ta = (-0.5f - oa[a]) * r.invD[a], tb = (boxHi[a] - oa[a]) * r.invD[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+        }
+        if (!(t1 > t0)) return false;
+        float c0 = t0, c1 = t1;
+        for (size_t i = 0; i < planeCount; ++i) {
+            const IdxPlane& p = planes[i];
+            const float a = p.n.x * o.x + p.n.y * o.y + p.n.z * o.z, b = p.n.x * d.x + p.n.y * d.y + p.n.z * d.z;
+            if (std::fabs(b) < 1e-12f) {
+                if (a > p.c) return false;
+                continue;
+            }
+            const float t = (p.c - a) / b;
+            if (b > 0) c1 = std::min(c1, t);
+            else c0 = std::max(c0, t);
+        }
+        r.o = o;
+        r.d = d;
+        if (hasFunc) {
+            r.fo = {toFunc[0][0] * o.x + toFunc[0][1] * o.y + toFunc[0][2] * o.z + toFunc[0][3],
+                    toFunc[1][0] * o.x + toFunc[1][1] * o.y + toFunc[1][2] * o.z + toFunc[1][3],
+                    toFunc[2][0] * o.x + toFunc[2][1] * o.y + toFunc[2][2] * o.z + toFunc[2][3]};
+            r.fd = {toFunc[0][0] * d.x + toFunc[0][1] * d.y + toFunc[0][2] * d.z, toFunc[1][0] * d.x + toFunc[1][1] * d.y + toFunc[1][2] * d.z,
+                    toFunc[2][0] * d.x + toFunc[2][1] * d.y + toFunc[2][2] * d.z};
+        }
+        r.t0 = t0;
+        r.t1 = t1;
+        r.c0 = c0;
+        r.c1 = c1;
+        return c1 > c0;
+    }
+};
+
+// Everything one frame's tiles read.
+struct TileJob {
+    RayGen rays;
+    Frame fr;
+    SkipView sk;
+    ActivitySampler activity;
+    StructuralSampler<uint8_t> s8;
+    StructuralSampler<uint16_t> s16;
+    bool use16, skip, over, mip, minip;
+    uint8_t want;
+    int width;
+    uint8_t* rgba;
+    float* rgbaFloat;
+};
+
+// The pixels of one tile with one march: kKind 0 additive compositing, 1 activity
+// over anatomy, 2 MIP, 3 MinIP; with or without skipping.
+template <class Vox, int kKind, bool kSkip>
+BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& structural, int y0, int y1, int x0, int x1, Accum& a) {
+    for (int py = y0; py < y1; ++py)
+        for (int px = x0; px < x1; ++px) {
+            const size_t pixel = static_cast<size_t>(py) * static_cast<size_t>(j.width) + static_cast<size_t>(px);
+            uint8_t* out = j.rgba + pixel * 4;
+            float* outF = j.rgbaFloat ? j.rgbaFloat + pixel * 4 : nullptr;
+            Ray r;
+            if (!j.rays(px, py, r)) {
+                std::memset(out, 0, 4);
+                if (outF) std::fill(outF, outF + 4, 0.0f);
+                continue;
+            }
+            ++a.rays;
+            RayAcc ray;
+            float C[4];
+            if constexpr (kKind >= 2) {
+                ray.extreme = kKind == 3 ? 1.0f : 0.0f;
+                extremum<Vox, kSkip, kKind == 2>(j.fr, structural, j.activity, j.sk, j.want, r, ray);
+                const bool any = kKind == 2 ? ray.extreme > 0.0f : ray.extreme < 1.0f;
+                const int idx = shared::tableIndex(ray.extreme);
+                for (int c = 0; c < 3; ++c) C[c] = any ? j.fr.lut[idx][c] : 0.0f;
+                C[3] = any ? 1.0f : 0.0f;
+            } else {
+                composite<Vox, kSkip, kKind == 1>(j.fr, structural, j.activity, j.sk, j.want, r, ray);
+                for (int c = 0; c < 4; ++c) C[c] = ray.c[c];
+            }
+            a.samples += ray.samples;
+            a.zero += ray.zero;
+            for (int c = 0; c < 4; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
+            if (outF) std::copy(C, C + 4, outF);
+        }
+}
+
+template <class Vox>
+BC_INLINE void tileFor(const TileJob& j, const StructuralSampler<Vox>& st, int y0, int y1, int x0, int x1, Accum& a) {
+    const int kind = j.mip ? 2 : (j.minip ? 3 : (j.over ? 1 : 0));
+    switch (kind * 2 + (j.skip ? 1 : 0)) {
+    case 0: return tilePixels<Vox, 0, false>(j, st, y0, y1, x0, x1, a);
+    case 1: return tilePixels<Vox, 0, true>(j, st, y0, y1, x0, x1, a);
+    case 2: return tilePixels<Vox, 1, false>(j, st, y0, y1, x0, x1, a);
+    case 3: return tilePixels<Vox, 1, true>(j, st, y0, y1, x0, x1, a);
+    case 4: return tilePixels<Vox, 2, false>(j, st, y0, y1, x0, x1, a);
+    case 5: return tilePixels<Vox, 2, true>(j, st, y0, y1, x0, x1, a);
+    case 6: return tilePixels<Vox, 3, false>(j, st, y0, y1, x0, x1, a);
+    default: return tilePixels<Vox, 3, true>(j, st, y0, y1, x0, x1, a);
+    }
+}
+
+// One tile, every loop inlined. On x86-64 with GCC it is compiled twice, for the
+// baseline and for x86-64-v3 (AVX2, FMA: about 15 % faster here), the copy chosen
+// once at load time by the CPU; only this function and what it inlines are
+// cloned, so no baseline code path can reach an AVX2 instruction.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(BOLDCAST_NO_CPU_CLONES)
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
+void renderTile(const TileJob& j, int y0, int y1, int x0, int x1, Accum& a) {
+    if (j.use16) tileFor(j, j.s16, y0, y1, x0, x1, a);
+    else tileFor(j, j.s8, y0, y1, x0, x1, a);
 }
 
 }  // namespace
@@ -435,10 +588,6 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const double halfH = s.camera.perspective ? std::tan(halfFov) / zoom : radius / zoom;
     const double aspect = static_cast<double>(s.width) / s.height;
     // Clip planes in brick-index space: (Lᵀn)·p <= offset - n·T.
-    struct IdxPlane {
-        V3 n;
-        float c;
-    };
     std::vector<IdxPlane> planes;
     for (const ClipPlane& cp : s.clips) {
         const Vec3 nw = normalize3(cp.normal);
@@ -448,78 +597,25 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                          (nw[0] * m.i2w[0][3] + nw[1] * m.i2w[1][3] + nw[2] * m.i2w[2][3]);
         planes.push_back({toV3(ni), static_cast<float>(c)});
     }
-
-    // Rays in brick-index space, affine in the pixel: with u, v the image-plane
-    // coordinates, the direction (perspective) or the origin (orthographic) is
-    // base + u·du + v·dv. Set up once per frame in double, per pixel in float.
+    RayGen gen;
     const Vec3 eyeIdx = transformPoint(m.w2i, eye);
     const Vec3 fwdIdx = linear(m.w2i, forward);
-    const Vec3 duIdx = linear(m.w2i, {right[0] * halfH, right[1] * halfH, right[2] * halfH});
-    const Vec3 dvIdx = linear(m.w2i, {up[0] * halfH, up[1] * halfH, up[2] * halfH});
-    const V3 base = toV3(s.camera.perspective ? fwdIdx : eyeIdx), du = toV3(duIdx), dv = toV3(dvIdx);
-    const V3 fixedO = toV3(eyeIdx), fixedD = toV3(normalize3(fwdIdx));
-    const bool perspective = s.camera.perspective;
-    const float uScale = static_cast<float>(2.0 / s.width * aspect), uOffset = static_cast<float>((1.0 / s.width - 1.0) * aspect + s.camera.panX);
-    const float vScale = static_cast<float>(-2.0 / s.height), vOffset = static_cast<float>(1.0 - 1.0 / s.height + s.camera.panY);
-    const float boxHi[3] = {static_cast<float>(m.n[0]) - 0.5f, static_cast<float>(m.n[1]) - 0.5f, static_cast<float>(m.n[2]) - 0.5f};
-    float toFunc[3][4] = {};
+    gen.base = toV3(s.camera.perspective ? fwdIdx : eyeIdx);
+    gen.du = toV3(linear(m.w2i, {right[0] * halfH, right[1] * halfH, right[2] * halfH}));
+    gen.dv = toV3(linear(m.w2i, {up[0] * halfH, up[1] * halfH, up[2] * halfH}));
+    gen.fixedO = toV3(eyeIdx);
+    gen.fixedD = toV3(normalize3(fwdIdx));
+    gen.perspective = s.camera.perspective;
+    gen.uScale = static_cast<float>(2.0 / s.width * aspect);
+    gen.uOffset = static_cast<float>((1.0 / s.width - 1.0) * aspect + s.camera.panX);
+    gen.vScale = static_cast<float>(-2.0 / s.height);
+    gen.vOffset = static_cast<float>(1.0 - 1.0 / s.height + s.camera.panY);
+    for (int a = 0; a < 3; ++a) gen.boxHi[a] = static_cast<float>(m.n[a]) - 0.5f;
+    gen.planes = planes.data();
+    gen.planeCount = planes.size();
+    gen.hasFunc = m.hasFunc;
     for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 4; ++j) toFunc[i][j] = static_cast<float>(m.toFunc[i][j]);
-    const bool hasFunc = m.hasFunc;
-
-    auto makeRay = [&](int px, int py, Ray& r) -> bool {
-        const float u = static_cast<float>(px) * uScale + uOffset, v = static_cast<float>(py) * vScale + vOffset;
-        const V3 q = {base.x + u * du.x + v * dv.x, base.y + u * du.y + v * dv.y, base.z + u * du.z + v * dv.z};
-        V3 o, d;
-        if (perspective) {
-            o = fixedO;
-            const float inv = 1.0f / std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);  // t in voxels of the brick space
-            d = {q.x * inv, q.y * inv, q.z * inv};
-        } else {
-            o = q;
-            d = fixedD;
-        }
-        const float oa[3] = {o.x, o.y, o.z}, da[3] = {d.x, d.y, d.z};
-        float t0 = 0.0f, t1 = INFINITY;
-        for (int a = 0; a < 3; ++a) {
-            if (std::fabs(da[a]) < 1e-12f) {
-                if (oa[a] < -0.5f || oa[a] > boxHi[a]) return false;
-                r.invD[a] = INFINITY;
-                continue;
-            }
-            r.invD[a] = 1.0f / da[a];
-            float ta = (-0.5f - oa[a]) * r.invD[a], tb = (boxHi[a] - oa[a]) * r.invD[a];
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::max(t0, ta);
-            t1 = std::min(t1, tb);
-        }
-        if (!(t1 > t0)) return false;
-        float c0 = t0, c1 = t1;
-        for (const IdxPlane& p : planes) {
-            const float a = p.n.x * o.x + p.n.y * o.y + p.n.z * o.z, b = p.n.x * d.x + p.n.y * d.y + p.n.z * d.z;
-            if (std::fabs(b) < 1e-12f) {
-                if (a > p.c) return false;
-                continue;
-            }
-            const float t = (p.c - a) / b;
-            if (b > 0) c1 = std::min(c1, t);
-            else c0 = std::max(c0, t);
-        }
-        r.o = o;
-        r.d = d;
-        if (hasFunc) {
-            r.fo = {toFunc[0][0] * o.x + toFunc[0][1] * o.y + toFunc[0][2] * o.z + toFunc[0][3],
-                    toFunc[1][0] * o.x + toFunc[1][1] * o.y + toFunc[1][2] * o.z + toFunc[1][3],
-                    toFunc[2][0] * o.x + toFunc[2][1] * o.y + toFunc[2][2] * o.z + toFunc[2][3]};
-            r.fd = {toFunc[0][0] * d.x + toFunc[0][1] * d.y + toFunc[0][2] * d.z, toFunc[1][0] * d.x + toFunc[1][1] * d.y + toFunc[1][2] * d.z,
-                    toFunc[2][0] * d.x + toFunc[2][1] * d.y + toFunc[2][2] * d.z};
-        }
-        r.t0 = t0;
-        r.t1 = t1;
-        r.c0 = c0;
-        r.c1 = c1;
-        return c1 > c0;
-    };
+        for (int j = 0; j < 4; ++j) gen.toFunc[i][j] = static_cast<float>(m.toFunc[i][j]);
 
     // The structural table: step-corrected opacity and the colour premultiplied by it.
     alignas(16) F4 structuralTable[shared::kTfSize];
@@ -546,49 +642,6 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const uint8_t want = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
     const bool over = s.blend == shared::kBlendActivityOverAnatomy;
-    tbb::enumerable_thread_specific<Accum> accum;
-    // The frame for one structural voxel type (uint8 or uint16; uint8 with no voxels when
-    // the file has no structural volume, whose loops then never sample it), one loop per
-    // mode, skipping and blend, chosen once per frame.
-    auto frame = [&](const auto& structural) {
-        using Vox = std::remove_cv_t<std::remove_pointer_t<decltype(structural.vox)>>;
-        using March = void (*)(const Frame&, const StructuralSampler<Vox>, const ActivitySampler&, const SkipView&, uint8_t,
-                               const Ray&, RayAcc&);
-        March march;
-        if (mip) march = s.skip ? &extremum<Vox, true, true> : &extremum<Vox, false, true>;
-        else if (minip) march = s.skip ? &extremum<Vox, true, false> : &extremum<Vox, false, false>;
-        else if (over) march = s.skip ? &composite<Vox, true, true> : &composite<Vox, false, true>;
-        else march = s.skip ? &composite<Vox, true, false> : &composite<Vox, false, false>;
-        tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
-            Accum& a = accum.local();
-            for (int py = tile.rows().begin(); py < tile.rows().end(); ++py)
-                for (int px = tile.cols().begin(); px < tile.cols().end(); ++px) {
-                    uint8_t* out = rgba + (static_cast<size_t>(py) * s.width + px) * 4;
-                    float* outF = rgbaFloat ? rgbaFloat + (static_cast<size_t>(py) * s.width + px) * 4 : nullptr;
-                    Ray r;
-                    if (!makeRay(px, py, r)) {
-                        std::memset(out, 0, 4);
-                        if (outF) std::fill(outF, outF + 4, 0.0f);
-                        continue;
-                    }
-                    ++a.rays;
-                    RayAcc ray;
-                    ray.extreme = minip ? 1.0f : 0.0f;
-                    march(fr, structural, activity, sk, want, r, ray);
-                    a.samples += ray.samples;
-                    a.zero += ray.zero;
-                    float C[4] = {ray.c[0], ray.c[1], ray.c[2], ray.c[3]};
-                    if (mip || minip) {
-                        const bool any = mip ? ray.extreme > 0.0f : ray.extreme < 1.0f;
-                        const int idx = shared::tableIndex(ray.extreme);
-                        for (int c = 0; c < 3; ++c) C[c] = any ? fr.lut[idx][c] : 0.0f;
-                        C[3] = any ? 1.0f : 0.0f;
-                    }
-                    for (int c = 0; c < 4; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
-                    if (outF) std::copy(C, C + 4, outF);
-                }
-        });
-    };
     auto sampler = [&](const auto* vox) {
         using Vox = std::remove_cv_t<std::remove_pointer_t<decltype(vox)>>;
         const auto n32 = [](int64_t v) { return static_cast<int32_t>(v); };  // the constructor checked the sizes
@@ -608,8 +661,14 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                                       m.sScale,
                                       m.sOffset};
     };
-    if (m.s16) frame(sampler(m.s16));
-    else frame(sampler(m.s8));
+    // The structural sampler for the file's voxel type (uint8 with no voxels when the file
+    // has no structural volume: its loops then never sample it).
+    const TileJob job{gen,  fr,   sk,   activity, sampler(m.s8), sampler(m.s16), m.s16 != nullptr, s.skip, over, mip, minip,
+                      want, s.width, rgba, rgbaFloat};
+    tbb::enumerable_thread_specific<Accum> accum;
+    tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
+        renderTile(job, tile.rows().begin(), tile.rows().end(), tile.cols().begin(), tile.cols().end(), accum.local());
+    });
 
     if (stats) {
         RenderStats st;
