@@ -64,6 +64,8 @@ if(TARGET boldcast_player_core)
   if(player_test_sources)
     add_executable(player_tests ${player_test_sources})
     target_link_libraries(player_tests PRIVATE boldcast_test_support boldcast_player_core boldcast_preprocess)
+    # The renderer's internal samplers, pinned to their scalar forms.
+    target_include_directories(player_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
     boldcast_warnings(player_tests)
     catch_discover_tests(player_tests TEST_PREFIX "player/" PROPERTIES TIMEOUT 900)
   endif()

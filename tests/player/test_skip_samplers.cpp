@@ -1,0 +1,239 @@
+// The CPU renderer's pieces below the image: the four-wide samplers against
+// their scalar forms and closed-form trilinear interpolation, and the skip
+// cells against the samples they let the renderer leave out.
+#include <catch2/catch.hpp>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "boldcast/bcv.h"
+#include "boldcast/json.h"
+#include "boldcast/raycast.h"
+#include "boldcast/render_shared.h"
+#include "boldcast/skip_grid.h"
+#include "boldcast/transfer.h"
+#include "samplers.h"
+#include "test_paths.h"
+
+using namespace boldcast;
+
+namespace {
+
+template <class Vox>
+cpu::StructuralSampler<Vox> makeSampler(const Vox* v, const std::array<int32_t, 3>& n, float scale, float offset) {
+    return {v,
+            std::max(n[0] - 2, 0),
+            std::max(n[1] - 2, 0),
+            std::max(n[2] - 2, 0),
+            n[0],
+            n[0] * n[1],
+            n[0] > 1 ? 1 : 0,
+            n[1] > 1 ? n[0] : 0,
+            n[2] > 1 ? n[0] * n[1] : 0,
+            static_cast<float>(n[0] - 1),
+            static_cast<float>(n[1] - 1),
+            static_cast<float>(n[2] - 1),
+            scale,
+            offset};
+}
+
+// Clamp-to-edge trilinear interpolation in double, from the definition.
+template <class Vox>
+double trilinearReference(const std::vector<Vox>& v, const std::array<int32_t, 3>& n, double x, double y, double z) {
+    const double p[3] = {x, y, z};
+    int lo[3], hi[3];
+    double f[3];
+    for (int a = 0; a < 3; ++a) {
+        const double c = std::min(std::max(p[a], 0.0), static_cast<double>(n[a] - 1));
+        lo[a] = static_cast<int>(std::floor(c));
+        hi[a] = std::min(lo[a] + 1, n[a] - 1);
+        f[a] = c - lo[a];
+    }
+    double sum = 0;
+    for (int c = 0; c < 8; ++c) {
+        const int i = c & 1 ? hi[0] : lo[0], j = c & 2 ? hi[1] : lo[1], k = c & 4 ? hi[2] : lo[2];
+        const double w = (c & 1 ? f[0] : 1 - f[0]) * (c & 2 ? f[1] : 1 - f[1]) * (c & 4 ? f[2] : 1 - f[2]);
+        sum += w * static_cast<double>(v[static_cast<size_t>(i + n[0] * (j + n[1] * k))]);
+    }
+    return sum;
+}
+
+template <class Vox>
+void checkSampler(const std::array<int32_t, 3>& n, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::vector<Vox> v(static_cast<size_t>(n[0]) * static_cast<size_t>(n[1]) * static_cast<size_t>(n[2]));
+    std::uniform_int_distribution<int> value(0, sizeof(Vox) == 1 ? 255 : 65535);
+    for (Vox& q : v) q = static_cast<Vox>(value(rng));
+    const float scale = 0.5f, offset = -3.0f;
+    const auto s = makeSampler(v.data(), n, scale, offset);
+    // Positions from a voxel outside each face to a voxel beyond it, and the exact faces.
+    std::uniform_real_distribution<float> px(-1.0f, static_cast<float>(n[0])), py(-1.0f, static_cast<float>(n[1])),
+        pz(-1.0f, static_cast<float>(n[2]));
+    for (int trial = 0; trial < 2000; ++trial) {
+        cpu::F4 x, y, z;
+        for (int l = 0; l < 4; ++l) {
+            x[l] = trial % 7 == 0 ? static_cast<float>(n[0] - 1) : px(rng);
+            y[l] = trial % 11 == 0 ? 0.0f : py(rng);
+            z[l] = pz(rng);
+        }
+        const cpu::F4 four = s.sample4(x, y, z);
+        for (int l = 0; l < 4; ++l) {
+            const float one = s(x[l], y[l], z[l]);
+            INFO("dims " << n[0] << "x" << n[1] << "x" << n[2] << " at (" << x[l] << ", " << y[l] << ", " << z[l] << ")");
+            CHECK(std::memcmp(&one, &four[l], sizeof(float)) == 0);
+            const double ref = offset + scale * trilinearReference(v, n, x[l], y[l], z[l]);
+            CHECK(std::fabs(static_cast<double>(one) - ref) <= 1e-5 * (sizeof(Vox) == 1 ? 255.0 : 65535.0));
+        }
+    }
+}
+
+}  // namespace
+
+TEST_CASE("samplers: four-wide structural sampling equals the scalar sampler and closed-form trilinear", "[render][samplers]") {
+    SECTION("uint8") {
+        checkSampler<uint8_t>({7, 5, 6}, 1);
+        checkSampler<uint8_t>({2, 2, 2}, 2);
+    }
+    SECTION("uint16") { checkSampler<uint16_t>({9, 4, 3}, 3); }
+    SECTION("axes of one voxel") {
+        checkSampler<uint8_t>({1, 5, 6}, 4);
+        checkSampler<uint8_t>({7, 1, 1}, 5);
+        checkSampler<uint16_t>({1, 1, 4}, 6);
+    }
+}
+
+TEST_CASE("samplers: the four-wide window and table index equal the shared formulas", "[render][samplers]") {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> value(-50.0f, 350.0f);
+    const float lo = 12.5f, hi = 240.0f, inv = shared::windowInverse(lo, hi);
+    for (int trial = 0; trial < 5000; ++trial) {
+        cpu::F4 v;
+        for (int l = 0; l < 4; ++l) v[l] = trial % 13 == 0 ? (l % 2 ? lo : hi) : value(rng);
+        const cpu::I4 fused = cpu::windowedIndex4(v, lo, inv);
+        const cpu::I4 plain = cpu::tableIndex4(cpu::windowValue4(v, lo, inv));
+        for (int l = 0; l < 4; ++l) {
+            INFO("value " << v[l]);
+            CHECK(fused[l] == shared::tableIndex(shared::windowValue(v[l], lo, inv)));
+            CHECK(plain[l] == fused[l]);
+        }
+    }
+}
+
+namespace {
+
+std::shared_ptr<const BcvFile> structuralFile(const std::string& name, const std::array<int64_t, 3>& dims, int brick,
+                                              std::vector<float>& values, uint32_t seed) {
+    FloatVolume v;
+    v.grid.dims = dims;
+    v.grid.indexToWorld = identity4();
+    v.voxels.assign(v.grid.voxelCount(), 0.0f);
+    // Mostly zero, with sparse bright voxels and a few one-voxel walls: many cells empty,
+    // and flagged cells next to empty ones everywhere.
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int64_t k = 0; k < dims[2]; ++k)
+        for (int64_t j = 0; j < dims[1]; ++j)
+            for (int64_t i = 0; i < dims[0]; ++i) {
+                float& q = v.voxels[static_cast<size_t>(v.grid.index(i, j, k))];
+                if (u(rng) < 0.01f) q = 255.0f;
+                if (i == 11 || j == 6) q = 200.0f;
+            }
+    v.voxels[0] = 0.0f;  // the value range starts at 0
+    values.assign(v.voxels.begin(), v.voxels.end());
+    BcvWriteOptions o;
+    o.brickSize = brick;
+    const std::string path = test::scratchDir("skip_grid") + "/" + name + ".bcv";
+    {
+        BcvWriter w(path, o);
+        w.setStructural(v);
+        w.finish(Json::object());
+    }
+    return BcvFile::open(path);
+}
+
+}  // namespace
+
+TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
+    std::vector<float> values;
+    for (const auto& [brick, cell] : std::vector<std::pair<int, int>>{{16, 4}, {8, 4}, {32, 4}, {12, 6}, {7, 7}, {2, 2}}) {
+        const auto f = structuralFile("nest" + std::to_string(brick), {30, 17, 9}, brick, values, 1);
+        const SkipGrid g(*f);
+        INFO("brick " << brick);
+        CHECK(g.cellSize() == cell);
+        CHECK(f->bricks().brickSize % g.cellSize() == 0);
+        CHECK(g.dims(0)[0] == (30 + cell - 1) / cell);
+        CHECK(g.dims(g.levels() - 1) == std::array<int64_t, 3>{1, 1, 1});
+    }
+}
+
+TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and levels are the union of their children",
+          "[render][skip]") {
+    std::vector<float> values;
+    const std::array<int64_t, 3> n = {29, 22, 19};
+    const auto f = structuralFile("cells", n, 8, values, 3);
+    SkipGrid g(*f);
+    CpuRenderer renderer(f);
+    RenderSettings s;
+    s.mode = shared::kModeStructural;
+    s.windowLo = 0;
+    s.windowHi = 255;
+    for (const std::string tf : {"0:0,0.5:0,0.51:0.4,1:0.4", "0:0,0.7:0,0.9:1,0.95:0,1:0", "translucent"}) {
+        s.tf = parseTf(tf);
+        const RenderSettings r = renderer.resolved(s);
+        g.update(r);
+        const float inv = shared::windowInverse(0.0f, 255.0f);
+        // Sample positions inside each unflagged cell and up to 0.45 voxel beyond its faces
+        // (rounding never carries a sample that far), with the renderer's own sampler.
+        REQUIRE(f->structuralType() == BcvStructuralType::UInt8);
+        const std::array<int32_t, 3> n32 = {static_cast<int32_t>(n[0]), static_cast<int32_t>(n[1]), static_cast<int32_t>(n[2])};
+        const auto sampler = makeSampler(f->structuralVoxels(), n32, static_cast<float>(f->structuralScale()),
+                                         static_cast<float>(f->structuralOffset()));
+        std::mt19937 rng(11);
+        const auto& d = g.dims(0);
+        const float size = static_cast<float>(g.cellSize());
+        std::uniform_real_distribution<float> u(-0.45f, size + 0.45f);
+        uint64_t unflagged = 0, flagged = 0;
+        for (int64_t cz = 0; cz < d[2]; ++cz)
+            for (int64_t cy = 0; cy < d[1]; ++cy)
+                for (int64_t cx = 0; cx < d[0]; ++cx) {
+                    if (g.flags(0)[static_cast<size_t>(cx + d[0] * (cy + d[1] * cz))]) {
+                        ++flagged;
+                        continue;
+                    }
+                    ++unflagged;
+                    for (int trial = 0; trial < 40; ++trial) {
+                        const float x = static_cast<float>(cx) * size - 0.5f + u(rng);
+                        const float y = static_cast<float>(cy) * size - 0.5f + u(rng);
+                        const float z = static_cast<float>(cz) * size - 0.5f + u(rng);
+                        const int idx = shared::tableIndex(shared::windowValue(sampler(x, y, z), 0.0f, inv));
+                        INFO("tf " << tf << " cell (" << cx << ", " << cy << ", " << cz << ") at (" << x << ", " << y << ", " << z << ")");
+                        REQUIRE(r.tf.table[static_cast<size_t>(idx)] == 0.0f);
+                    }
+                }
+        INFO("tf " << tf);
+        CHECK(unflagged > 0);
+        CHECK(flagged > 0);
+        for (int L = 1; L < g.levels(); ++L) {
+            const auto& cd = g.dims(L - 1);
+            const auto& pd = g.dims(L);
+            std::vector<uint8_t> expect(g.flags(L).size(), 0);
+            for (int64_t z = 0; z < cd[2]; ++z)
+                for (int64_t y = 0; y < cd[1]; ++y)
+                    for (int64_t x = 0; x < cd[0]; ++x)
+                        expect[static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] |=
+                            g.flags(L - 1)[static_cast<size_t>(x + cd[0] * (y + cd[1] * z))];
+            CHECK(expect == g.flags(L));
+        }
+    }
+    // Without skipping every cell is flagged.
+    s.skip = false;
+    g.update(renderer.resolved(s));
+    for (int L = 0; L < g.levels(); ++L)
+        for (uint8_t b : g.flags(L)) REQUIRE(b == kCellStructural);
+    CHECK(g.bricksVisibleFraction() == 1.0);
+}
