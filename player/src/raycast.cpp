@@ -1,12 +1,11 @@
-// The CPU raycaster: hierarchical brick skipping over the .bcv octree, a fixed
-// sample lattice per ray, front-to-back compositing with the formulas of
-// render_shared.h, early ray termination.
+// The CPU raycaster: leaps over the skip cells (SkipGrid) on a fixed sample
+// lattice per ray, four samples per step, front-to-back compositing with the
+// formulas of render_shared.h, early ray termination.
 #include "boldcast/raycast.h"
 
 #include <tbb/blocked_range2d.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-
 
 #include <algorithm>
 #include <chrono>
@@ -30,7 +29,7 @@ struct V3 {
 
 struct Ray {
     V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
-    float invD[3];  // 1 / d per axis (infinite where d is 0), for the DDA
+    float invD[3];  // 1 / d per axis (infinite where d is 0), for the leaps
     V3 fo{}, fd{};  // the same ray in functional index coordinates (zero without activity)
     float t0, t1;   // volume box (the lattice starts at t0)
     float c0, c1;   // after the clip planes

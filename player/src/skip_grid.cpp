@@ -77,7 +77,7 @@ std::vector<bcv::MinMax16> cellMinMax(const Q* v, const std::array<int64_t, 3>& 
 SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
     const BrickGrid& g = f.bricks();
     // The finest cell edge of at least 4 voxels that divides the brick edge by a power of
-    // two (16 -> 4): finer cells skip more but cost the ray walk more steps.
+    // two (16 -> 4): finer cells skip more but cost the rays more leaps (2³ measured slower).
     cell_ = g.brickSize;
     while (cell_ % 2 == 0 && cell_ / 2 >= 4) cell_ /= 2;
     perBrick_ = g.brickSize / cell_;

@@ -1,11 +1,11 @@
-// The raycasting core: camera, scene settings, per-brick visibility, and the
-// CPU renderer (the fallback on machines without a usable GPU, the batch
-// renderer, and the test oracle for the GL player).
+// The raycasting core: camera, scene settings, and the CPU renderer (the
+// fallback on machines without a usable GPU, the batch renderer, and the test
+// oracle for the GL player); which cells can be skipped is SkipGrid's.
 //
 // World space is the structural grid's (RAS+, mm); rays march in the brick
 // grid's continuous index space (voxel centres at integers). Samples lie at
 // t₀ + k·Δt along each ray (t in voxels from the volume-box entry), whether or
-// not bricks are skipped, and a skipped brick is one where every sample would
+// not cells are skipped, and a skipped cell is one where every sample would
 // have zero opacity — so skipping changes no pixel.
 #pragma once
 
