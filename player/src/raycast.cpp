@@ -75,6 +75,8 @@ struct SkipView {
     float invCell = 0.25f;
     const uint8_t* flags[kMaxSkipLevels] = {};
     int64_t dims[kMaxSkipLevels][3] = {};
+    const uint8_t* padded = nullptr;  // level 0, padded (SkipGrid::paddedLevel0)
+    int shiftY = 0, shiftZ = 0;
 
     BC_INLINE uint8_t at(int L, int64_t cx, int64_t cy, int64_t cz) const {
         return flags[L][cx + dims[L][0] * (cy + dims[L][1] * cz)];
@@ -118,12 +120,14 @@ BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t c
     return t;
 }
 
-// The level-0 cell of a sample position (index space; inside the volume box, so
-// x + 0.5 > -1 and truncation is floor; clamped against rounding at the far faces).
-BC_INLINE void cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx, int64_t& cy, int64_t& cz) {
-    cx = std::clamp<int64_t>(static_cast<int64_t>((x + 0.5f) * sk.invCell), 0, sk.dims[0][0] - 1);
-    cy = std::clamp<int64_t>(static_cast<int64_t>((y + 0.5f) * sk.invCell), 0, sk.dims[0][1] - 1);
-    cz = std::clamp<int64_t>(static_cast<int64_t>((z + 0.5f) * sk.invCell), 0, sk.dims[0][2] - 1);
+// The level-0 cell of a sample position (index space, inside the volume box: x + 0.5
+// > -1, so truncation is floor; a rounding step past the far faces lands in a
+// flagged pad cell of the padded level 0).
+BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx, int64_t& cy, int64_t& cz) {
+    cx = static_cast<int32_t>((x + 0.5f) * sk.invCell);
+    cy = static_cast<int32_t>((y + 0.5f) * sk.invCell);
+    cz = static_cast<int32_t>((z + 0.5f) * sk.invCell);
+    return sk.padded[cx | (cy << sk.shiftY) | (cz << sk.shiftZ)];
 }
 
 // Front-to-back compositing of one ray's samples t0 + k·dt in [c0, c1), four
@@ -141,10 +145,9 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
                 ert = fr.ert;
     const F4* table = fr.structural;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
-    const uint8_t* flags0 = sk.flags[0];
-    const float cellMaxX = static_cast<float>(sk.dims[0][0] - 1), cellMaxY = static_cast<float>(sk.dims[0][1] - 1),
-                cellMaxZ = static_cast<float>(sk.dims[0][2] - 1);
-    const int32_t cellRowY = static_cast<int32_t>(sk.dims[0][0]), cellRowZ = static_cast<int32_t>(sk.dims[0][0] * sk.dims[0][1]);
+    const uint8_t* padded = sk.padded;
+    const int shiftY = sk.shiftY, shiftZ = sk.shiftZ;
+    const float invCell = sk.invCell;
     const F4 lane = {0.0f, 1.0f, 2.0f, 3.0f};
     F4 C = acc.c;
     float T = acc.transmittance;
@@ -157,13 +160,12 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
         uint8_t bits[4] = {want, want, want, want};
         int n = 4;
         if constexpr (kSkip) {
-            // Level-0 cells (inside the volume box x + 0.5 > -1, so truncation is floor;
-            // clamped against rounding at the far faces).
-            const I4 cx = __builtin_convertvector(cpu::clamp4((x + 0.5f) * sk.invCell, 0.0f, cellMaxX), I4);
-            const I4 cy = __builtin_convertvector(cpu::clamp4((y + 0.5f) * sk.invCell, 0.0f, cellMaxY), I4);
-            const I4 cz = __builtin_convertvector(cpu::clamp4((z + 0.5f) * sk.invCell, 0.0f, cellMaxZ), I4);
-            const I4 cell = cx + cy * cellRowY + cz * cellRowZ;
-            for (int l = 0; l < 4; ++l) bits[l] = flags0[cell[l]];
+            // Level-0 cells, as cellOf does it, four at once.
+            const I4 cx = __builtin_convertvector((x + 0.5f) * invCell, I4);
+            const I4 cy = __builtin_convertvector((y + 0.5f) * invCell, I4);
+            const I4 cz = __builtin_convertvector((z + 0.5f) * invCell, I4);
+            const I4 cell = cx | (cy << shiftY) | (cz << shiftZ);
+            for (int l = 0; l < 4; ++l) bits[l] = padded[cell[l]];
             if (!bits[0]) {
                 // Leap from empty cell to empty cell (one position each, not four) until a
                 // sample lands in a flagged cell; the step then restarts there.
@@ -181,8 +183,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
                         end = true;
                         break;
                     }
-                    cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, lx, ly, lz);
-                    if (sk.at(0, lx, ly, lz)) break;
+                    if (cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, lx, ly, lz)) break;
                 }
                 if (end) break;
                 continue;
@@ -256,8 +257,7 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
         const float x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
         if constexpr (kSkip) {
             int64_t cx, cy, cz;
-            cellOf(sk, x, y, z, cx, cy, cz);
-            if (!sk.at(0, cx, cy, cz)) {
+            if (!cellOf(sk, x, y, z, cx, cy, cz)) {
                 const float tLeap = leapExit(sk, r, cx, cy, cz);
                 if (!(tLeap < tEnd)) break;
                 k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
@@ -632,6 +632,9 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     sk.levels = grid.levels();
     sk.cell = grid.cellSize();
     sk.invCell = 1.0f / static_cast<float>(grid.cellSize());
+    sk.padded = grid.paddedLevel0();
+    sk.shiftY = grid.paddedShiftY();
+    sk.shiftZ = grid.paddedShiftZ();
     for (int L = 0; L < sk.levels; ++L) {
         sk.flags[L] = grid.flags(L).data();
         for (int a = 0; a < 3; ++a) sk.dims[L][a] = grid.dims(L)[a];

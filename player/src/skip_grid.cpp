@@ -205,6 +205,26 @@ void SkipGrid::update(const RenderSettings& s) {
         });
     }
 
+    // The padded copy of level 0 the CPU renderer indexes.
+    {
+        const auto pow2 = [](int64_t v) {
+            int b = 0;
+            while ((int64_t(1) << b) < v) ++b;
+            return b;
+        };
+        const int bx = pow2(c[0] + 1), by = pow2(c[1] + 1), bz = pow2(c[2] + 1);
+        padShiftY_ = bx;
+        padShiftZ_ = bx + by;
+        // Pad cells carry exactly the parts the settings sample (never a part the file lacks).
+        const uint8_t pad = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
+        padded0_.assign(size_t(1) << (bx + by + bz), pad);
+        const std::vector<uint8_t>& l0 = flags_[0];
+        for (int64_t z = 0; z < c[2]; ++z)
+            for (int64_t y = 0; y < c[1]; ++y)
+                std::copy_n(l0.begin() + static_cast<std::ptrdiff_t>(c[0] * (y + c[1] * z)), c[0],
+                            padded0_.begin() + static_cast<std::ptrdiff_t>((y << padShiftY_) | (z << padShiftZ_)));
+    }
+
     // Bricks with any flagged cell.
     std::vector<uint8_t> brickAny(g.count(), 0);
     const std::vector<uint8_t>& f0 = flags_[0];

@@ -44,6 +44,14 @@ public:
     const std::vector<uint8_t>& flags(int level) const { return flags_[static_cast<size_t>(level)]; }
     // Fraction of the file's bricks holding at least one flagged cell.
     double bricksVisibleFraction() const { return bricksVisible_; }
+    // Level 0 again, padded to power-of-two dims with cells beyond the volume's flagged
+    // for every part the settings sample,
+    // so that a sample's cell index is (cx | cy << shiftY | cz << shiftZ) with no
+    // clamping: a sample inside the volume box, off by rounding, lands in a flagged
+    // pad cell and is classified normally.
+    const uint8_t* paddedLevel0() const { return padded0_.data(); }
+    int paddedShiftY() const { return padShiftY_; }
+    int paddedShiftZ() const { return padShiftZ_; }
 
 private:
     const BcvFile& f_;
@@ -59,6 +67,8 @@ private:
     std::vector<std::array<int64_t, 3>> dims_;
     std::vector<std::vector<uint8_t>> flags_;
     double bricksVisible_ = 0.0;
+    std::vector<uint8_t> padded0_;
+    int padShiftY_ = 0, padShiftZ_ = 0;
 };
 
 }  // namespace boldcast
