@@ -397,7 +397,8 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
             }
             a.samples += ray.samples;
             a.zero += ray.zero;
-            for (int c = 0; c < 4; ++c) out[c] = static_cast<uint8_t>(std::lround(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f));
+            // Rounded to nearest (the value is non-negative, so + 0.5 and truncation is lround).
+            for (int c = 0; c < 4; ++c) out[c] = static_cast<uint8_t>(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f + 0.5f);
             if (outF) std::copy(C, C + 4, outF);
         }
 }
