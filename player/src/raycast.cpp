@@ -29,7 +29,8 @@ struct V3 {
 
 struct Ray {
     V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
-    float invD[3];  // 1 / d per axis (infinite where d is 0), for the leaps
+    float invD[3];  // 1 / d per axis (+infinite where d is 0), for the leaps
+    float ahead[3]; // 1 where invD > 0, else 0: which face of a cell the ray leaves by
     V3 fo{}, fd{};  // the same ray in functional index coordinates (zero without activity)
     float t0, t1;   // volume box (the lattice starts at t0)
     float c0, c1;   // after the clip planes
@@ -110,14 +111,12 @@ BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t c
     int L = 0;
     while (L + 1 < sk.levels && sk.at(L + 1, cx >> (L + 1), cy >> (L + 1), cz >> (L + 1)) == 0) ++L;
     const float size = static_cast<float>(sk.cell << L);
-    const int64_t c[3] = {cx >> L, cy >> L, cz >> L};
-    const float o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
-    float t = INFINITY;
-    for (int a = 0; a < 3; ++a) {
-        if (d[a] > 0) t = std::min(t, (static_cast<float>(c[a] + 1) * size - 0.5f - o[a]) * r.invD[a]);
-        else if (d[a] < 0) t = std::min(t, (static_cast<float>(c[a]) * size - 0.5f - o[a]) * r.invD[a]);
-    }
-    return t;
+    // The far face on each axis. An axis the ray runs parallel to has invD = +inf and
+    // counts as ascending: its far face lies strictly ahead, so its t is +inf.
+    const float tx = ((static_cast<float>(cx >> L) + r.ahead[0]) * size - 0.5f - r.o.x) * r.invD[0];
+    const float ty = ((static_cast<float>(cy >> L) + r.ahead[1]) * size - 0.5f - r.o.y) * r.invD[1];
+    const float tz = ((static_cast<float>(cz >> L) + r.ahead[2]) * size - 0.5f - r.o.z) * r.invD[2];
+    return std::min(tx, std::min(ty, tz));
 }
 
 // The level-0 cell of a sample position (index space, inside the volume box: x + 0.5
@@ -313,9 +312,11 @@ struct RayGen {
             if (std::fabs(da[a]) < 1e-12f) {
                 if (oa[a] < -0.5f || oa[a] > boxHi[a]) return false;
                 r.invD[a] = INFINITY;
+                r.ahead[a] = 1.0f;
                 continue;
             }
             r.invD[a] = 1.0f / da[a];
+            r.ahead[a] = r.invD[a] > 0.0f ? 1.0f : 0.0f;
             float ta = (-0.5f - oa[a]) * r.invD[a], tb = (boxHi[a] - oa[a]) * r.invD[a];
             if (ta > tb) std::swap(ta, tb);
             t0 = std::max(t0, ta);
