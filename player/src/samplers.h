@@ -117,6 +117,54 @@ struct StructuralSampler {
         const F4 fx = x - __builtin_convertvector(i0, F4), fy = y - __builtin_convertvector(j0, F4),
                  fz = z - __builtin_convertvector(k0, F4);
         const I4 base = i0 + j0 * rowY + k0 * rowZ;
+#if defined(__SSE2__)
+        if (dX == 1) {
+            // The 16 (voxel, +x neighbour) pairs of the four samples, loaded lane-major per
+            // row (j, k) = (0,0), (1,0), (0,1), (1,1), so that each row's four samples come
+            // out as one vector: no transposing.
+            const Vox* p0 = vox + base[0];
+            const Vox* p1 = vox + base[1];
+            const Vox* p2 = vox + base[2];
+            const Vox* p3 = vox + base[3];
+            F4 lo[4], hi[4];
+            if constexpr (sizeof(Vox) == 1) {
+                // 16-bit pairs: rows (0,0) and (1,0) in one register, (0,1) and (1,1) in the other.
+                auto rows = [&](int32_t a, int32_t b) {
+                    __m128i w = _mm_cvtsi32_si128(load2(p0 + a));
+                    w = _mm_insert_epi16(w, load2(p1 + a), 1);
+                    w = _mm_insert_epi16(w, load2(p2 + a), 2);
+                    w = _mm_insert_epi16(w, load2(p3 + a), 3);
+                    w = _mm_insert_epi16(w, load2(p0 + b), 4);
+                    w = _mm_insert_epi16(w, load2(p1 + b), 5);
+                    w = _mm_insert_epi16(w, load2(p2 + b), 6);
+                    return _mm_insert_epi16(w, load2(p3 + b), 7);
+                };
+                const __m128i zero = _mm_setzero_si128(), mask = _mm_set1_epi16(0xff);
+                const __m128i w01 = rows(0, dY), w23 = rows(dZ, dY + dZ);
+                const __m128i l01 = _mm_and_si128(w01, mask), h01 = _mm_srli_epi16(w01, 8);
+                const __m128i l23 = _mm_and_si128(w23, mask), h23 = _mm_srli_epi16(w23, 8);
+                lo[0] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(l01, zero)));
+                lo[1] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(l01, zero)));
+                lo[2] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(l23, zero)));
+                lo[3] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(l23, zero)));
+                hi[0] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(h01, zero)));
+                hi[1] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(h01, zero)));
+                hi[2] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(h23, zero)));
+                hi[3] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(h23, zero)));
+            } else {
+                const int32_t off[4] = {0, dY, dZ, dY + dZ};
+                for (int r = 0; r < 4; ++r) {
+                    const __m128i w = _mm_set_epi32(load4(p3 + off[r]), load4(p2 + off[r]), load4(p1 + off[r]), load4(p0 + off[r]));
+                    lo[r] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_and_si128(w, _mm_set1_epi32(0xffff))));
+                    hi[r] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_srli_epi32(w, 16)));
+                }
+            }
+            const F4 c00 = lo[0] + fx * (hi[0] - lo[0]), c10 = lo[1] + fx * (hi[1] - lo[1]);
+            const F4 c01 = lo[2] + fx * (hi[2] - lo[2]), c11 = lo[3] + fx * (hi[3] - lo[3]);
+            const F4 c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+            return offset + scale * (c0 + fz * (c1 - c0));
+        }
+#endif
         const F4 a = xLerp(vox + base[0], fx[0]), b = xLerp(vox + base[1], fx[1]), c = xLerp(vox + base[2], fx[2]),
                  d = xLerp(vox + base[3], fx[3]);
         // Transposed: one vector per row, one lane per sample.
