@@ -178,29 +178,38 @@ void SkipGrid::update(const RenderSettings& s) {
     if (!changed) return;
 
     // Every level: its structural bits, and the activity bits of the bricks it overlaps.
+    // Level lb's cells are the bricks (cells per brick edge = 2^lb); below it a cell lies
+    // in one brick, above it a cell's activity bit is the union of its children's.
+    // (A volume smaller than a brick runs out of levels first: its top cell is its one brick.)
+    int lb = 0;
+    while ((1 << lb) < perBrick_ && lb + 1 < levels()) ++lb;
+    std::vector<std::vector<uint8_t>> act(dims_.size());
+    act[static_cast<size_t>(lb)] = brickAct_;
+    for (size_t L = static_cast<size_t>(lb) + 1; L < dims_.size(); ++L) {
+        const auto& cd = dims_[L - 1];
+        const auto& pd = dims_[L];
+        act[L].assign(static_cast<size_t>(pd[0] * pd[1] * pd[2]), 0);
+        for (int64_t z = 0; z < cd[2]; ++z)
+            for (int64_t y = 0; y < cd[1]; ++y)
+                for (int64_t x = 0; x < cd[0]; ++x)
+                    act[L][static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] |=
+                        act[L - 1][static_cast<size_t>(x + cd[0] * (y + cd[1] * z))];
+    }
     for (size_t L = 0; L < dims_.size(); ++L) {
         const auto& d = dims_[L];
-        const int64_t span = int64_t(1) << L;  // level-0 cells per cell edge
+        const size_t La = std::max(L, static_cast<size_t>(lb));
+        const int shift = static_cast<int>(La - L);  // this level's cells per activity cell edge: 2^shift
+        const auto& ad = dims_[La];
+        const std::vector<uint8_t>& a = act[La];
         const std::vector<uint8_t>& sf = structFlags_[L];
         std::vector<uint8_t>& out = flags_[L];
         tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
-            std::array<int64_t, 3> blo{}, bhi{};
-            const auto range = [&](int a, int64_t ci) {
-                blo[a] = (ci * span) / perBrick_;
-                bhi[a] = std::min((ci * span + span - 1) / perBrick_, g.bricks[a] - 1);
-            };
-            range(2, z);
             for (int64_t y = 0; y < d[1]; ++y) {
-                range(1, y);
-                for (int64_t x = 0; x < d[0]; ++x) {
-                    range(0, x);
-                    uint8_t b = sf[static_cast<size_t>(x + d[0] * (y + d[1] * z))];
-                    if (wantAct)
-                        for (int64_t bz = blo[2]; bz <= bhi[2] && !(b & kCellActivity); ++bz)
-                            for (int64_t by = blo[1]; by <= bhi[1]; ++by)
-                                for (int64_t bx = blo[0]; bx <= bhi[0]; ++bx) b |= brickAct_[g.index(bx, by, bz)];
-                    out[static_cast<size_t>(x + d[0] * (y + d[1] * z))] = b;
-                }
+                const size_t row = static_cast<size_t>(d[0] * (y + d[1] * z));
+                const size_t arow = static_cast<size_t>(ad[0] * ((y >> shift) + ad[1] * (z >> shift)));
+                for (int64_t x = 0; x < d[0]; ++x)
+                    out[row + static_cast<size_t>(x)] =
+                        static_cast<uint8_t>(sf[row + static_cast<size_t>(x)] | (wantAct ? a[arow + static_cast<size_t>(x >> shift)] : 0));
             }
         });
     }
@@ -225,15 +234,9 @@ void SkipGrid::update(const RenderSettings& s) {
                             padded0_.begin() + static_cast<std::ptrdiff_t>((y << padShiftY_) | (z << padShiftZ_)));
     }
 
-    // Bricks with any flagged cell.
-    std::vector<uint8_t> brickAny(g.count(), 0);
-    const std::vector<uint8_t>& f0 = flags_[0];
-    const int pb = perBrick_;
-    for (int64_t z = 0; z < c[2]; ++z)
-        for (int64_t y = 0; y < c[1]; ++y)
-            for (int64_t x = 0; x < c[0]; ++x)
-                if (f0[static_cast<size_t>(x + c[0] * (y + c[1] * z))]) brickAny[g.index(x / pb, y / pb, z / pb)] = 1;
-    const auto visible = std::count(brickAny.begin(), brickAny.end(), uint8_t(1));
+    // Bricks with any flagged cell: the flagged cells of level lb.
+    const auto visible = std::count_if(flags_[static_cast<size_t>(lb)].begin(), flags_[static_cast<size_t>(lb)].end(),
+                                       [](uint8_t b) { return b != 0; });
     bricksVisible_ = g.count() ? static_cast<double>(visible) / static_cast<double>(g.count()) : 0.0;
 }
 

@@ -3,6 +3,7 @@
 // cells against the samples they let the renderer leave out.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -169,6 +170,25 @@ TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
         CHECK(g.dims(0)[0] == (30 + cell - 1) / cell);
         CHECK(g.dims(g.levels() - 1) == std::array<int64_t, 3>{1, 1, 1});
     }
+    // A volume smaller than one brick (fewer cell levels than cells per brick edge).
+    const auto tiny = structuralFile("tiny", {6, 5, 3}, 32, values, 2);
+    SkipGrid g(*tiny);
+    CHECK(g.cellSize() == 4);
+    CHECK(g.levels() == 2);
+    CpuRenderer renderer(tiny);
+    RenderSettings s;
+    s.mode = shared::kModeStructural;
+    s.windowLo = 0;
+    s.windowHi = 255;
+    s.tf = parseTf("0:0.5,1:0.5");  // every value visible
+    g.update(renderer.resolved(s));
+    CHECK(g.bricksVisibleFraction() == 1.0);
+    CHECK(g.flags(1)[0] == kCellStructural);
+    s.tf = parseTf("0:0,0.99:0,1:0.5");  // nothing below the top entry: the mostly-zero volume hides
+    g.update(renderer.resolved(s));
+    const bool anyBright = std::count(values.begin(), values.end(), 255.0f) > 0;
+    CHECK(g.bricksVisibleFraction() == (anyBright ? 1.0 : 0.0));
+    CHECK(g.flags(1)[0] == (anyBright ? kCellStructural : 0));
 }
 
 TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and levels are the union of their children",
