@@ -68,6 +68,9 @@ struct Frame {
     float winLo, winInv, thrPos, thrNeg, dt, invDt, ert;
 };
 
+// Lattice samples per step of the compositing loop.
+constexpr int kBatch = 8;
+
 // The skip levels of the frame as plain arrays (see SkipGrid).
 constexpr int kMaxSkipLevels = 32;
 struct SkipView {
@@ -137,7 +140,7 @@ BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t&
 // can be non-zero there; samples in cells with none are skipped, and a step
 // that begins in such a cell leaps over its whole empty neighbourhood. Without, every sample classifies the parts in `want`: the
 // brute-force reference, the same arithmetic sample for sample.
-template <class Vox, bool kSkip, bool kOver>
+template <class Vox, bool kSkip, bool kOver, int W = kBatch>
 BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
                uint8_t want, const Ray& r, RayAcc& acc) {
     const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
@@ -147,24 +150,28 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     const uint8_t* padded = sk.padded;
     const int shiftY = sk.shiftY, shiftZ = sk.shiftZ;
     const float invCell = sk.invCell;
-    const F4 lane = {0.0f, 1.0f, 2.0f, 3.0f};
+    typedef typename cpu::Lanes<W>::F FW;
+    typedef typename cpu::Lanes<W>::I IW;
+    FW lane;
+    for (int l = 0; l < W; ++l) lane[l] = static_cast<float>(l);
     F4 C = acc.c;
     float T = acc.transmittance;
     uint64_t nSamples = 0, nZero = 0;
     for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
         // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
-        const F4 t = t0 + (static_cast<float>(k) + lane) * dt;
+        const FW t = t0 + (static_cast<float>(k) + lane) * dt;
         if (!(t[0] < tEnd)) break;
-        const F4 x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
-        uint8_t bits[4] = {want, want, want, want};
-        int n = 4;
+        const FW x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
+        uint8_t bits[W];
+        for (int l = 0; l < W; ++l) bits[l] = want;
+        int n = W;
         if constexpr (kSkip) {
-            // Level-0 cells, as cellOf does it, four at once.
-            const I4 cx = __builtin_convertvector((x + 0.5f) * invCell, I4);
-            const I4 cy = __builtin_convertvector((y + 0.5f) * invCell, I4);
-            const I4 cz = __builtin_convertvector((z + 0.5f) * invCell, I4);
-            const I4 cell = cx | (cy << shiftY) | (cz << shiftZ);
-            for (int l = 0; l < 4; ++l) bits[l] = padded[cell[l]];
+            // Level-0 cells, as cellOf does it, W at once.
+            const IW cx = __builtin_convertvector((x + 0.5f) * invCell, IW);
+            const IW cy = __builtin_convertvector((y + 0.5f) * invCell, IW);
+            const IW cz = __builtin_convertvector((z + 0.5f) * invCell, IW);
+            const IW cell = cx | (cy << shiftY) | (cz << shiftZ);
+            for (int l = 0; l < W; ++l) bits[l] = padded[cell[l]];
             if (!bits[0]) {
                 // Leap from empty cell to empty cell (one position each, not four) until a
                 // sample lands in a flagged cell; the step then restarts there.
@@ -191,8 +198,8 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
         while (n > 1 && !(t[n - 1] < tEnd)) --n;
         uint8_t any = 0;
         for (int l = 0; l < n; ++l) any |= bits[l];
-        I4 idx = {0, 0, 0, 0};
-        if (any & kCellStructural) idx = cpu::windowedIndex4(structural.sample4(x, y, z), winLo, winInv);
+        IW idx = IW{};
+        if (any & kCellStructural) idx = cpu::windowedIndex<W>(structural.template sampleN<W>(x, y, z), winLo, winInv);
         bool done = false;
         for (int l = 0; l < n; ++l) {
             // A later lane in an empty cell is skipped like any leapt-over sample (its

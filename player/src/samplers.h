@@ -19,30 +19,47 @@ namespace cpu {
 
 #define BC_INLINE inline __attribute__((always_inline))
 
-// GCC/Clang vector extensions: SSE on x86, NEON on ARM, scalar code elsewhere.
+// GCC/Clang vector extensions: SSE on x86 (AVX in the x86-64-v3 copy of the tile
+// loop), NEON on ARM, scalar code elsewhere. Everything here is inlined into its
+// caller, so the vectors never cross a call (no ABI concerns).
 typedef float F4 __attribute__((vector_size(16)));
 typedef int32_t I4 __attribute__((vector_size(16)));
+template <int W>
+struct Lanes {
+    typedef float F __attribute__((vector_size(4 * W)));
+    typedef int32_t I __attribute__((vector_size(4 * W)));
+};
 
 // shared::clamp lane by lane, in the operand order of maxps/minps (see there).
-BC_INLINE F4 clamp4(F4 x, float lo, float hi) {
-    const F4 l = F4{lo, lo, lo, lo}, h = F4{hi, hi, hi, hi};
+template <class V>
+BC_INLINE V clampV(V x, float lo, float hi) {
+    const V l = V{} + lo, h = V{} + hi;
     x = l < x ? x : l;
     return x < h ? x : h;
 }
-BC_INLINE F4 min4(F4 x, float hi) {
-    const F4 h = F4{hi, hi, hi, hi};
+template <class V>
+BC_INLINE V minV(V x, float hi) {
+    const V h = V{} + hi;
     return x < h ? x : h;
 }
-// shared::windowValue and shared::tableIndex, four lanes at once.
-BC_INLINE F4 windowValue4(F4 v, float lo, float invWidth) { return clamp4((v - lo) * invWidth, 0.0f, 1.0f); }
+BC_INLINE F4 clamp4(F4 x, float lo, float hi) { return clampV(x, lo, hi); }
+// shared::windowValue and shared::tableIndex, lane by lane.
+template <class V>
+BC_INLINE V windowValueV(V v, float lo, float invWidth) {
+    return clampV((v - lo) * invWidth, 0.0f, 1.0f);
+}
+BC_INLINE F4 windowValue4(F4 v, float lo, float invWidth) { return windowValueV(v, lo, invWidth); }
 BC_INLINE I4 tableIndex4(F4 x) {
     return __builtin_convertvector(clamp4(x, 0.0f, 1.0f) * static_cast<float>(shared::kTfSize - 1) + 0.5f, I4);
 }
 // shared::tableIndex(shared::windowValue(v, lo, invWidth)): tableIndex's own clamp is
 // the identity on windowValue's output, so it is left out.
-BC_INLINE I4 windowedIndex4(F4 v, float lo, float invWidth) {
-    return __builtin_convertvector(windowValue4(v, lo, invWidth) * static_cast<float>(shared::kTfSize - 1) + 0.5f, I4);
+template <int W>
+BC_INLINE typename Lanes<W>::I windowedIndex(typename Lanes<W>::F v, float lo, float invWidth) {
+    return __builtin_convertvector(windowValueV(v, lo, invWidth) * static_cast<float>(shared::kTfSize - 1) + 0.5f,
+                                   typename Lanes<W>::I);
 }
+BC_INLINE I4 windowedIndex4(F4 v, float lo, float invWidth) { return windowedIndex<4>(v, lo, invWidth); }
 
 // A voxel and its +x neighbour in one unaligned load (the bytes are assembled in
 // order, which compilers fuse into one load on little-endian machines).
@@ -104,75 +121,92 @@ struct StructuralSampler {
         return offset + scale * (c0 + fz * (c1 - c0));
     }
 
-    // Four samples (one per lane of x, y, z): operator() lane by lane, with the
-    // position arithmetic and the y and z interpolations four-wide.
-    BC_INLINE F4 sample4(F4 x, F4 y, F4 z) const {
-        x = clamp4(x, 0.0f, maxX);
-        y = clamp4(y, 0.0f, maxY);
-        z = clamp4(z, 0.0f, maxZ);
+    // W samples (one per lane of x, y, z; W = 4 or 8): operator() lane by lane, with
+    // the position arithmetic and the interpolations W-wide.
+    template <int W>
+    BC_INLINE typename Lanes<W>::F sampleN(typename Lanes<W>::F x, typename Lanes<W>::F y, typename Lanes<W>::F z) const {
+        typedef typename Lanes<W>::F FW;
+        typedef typename Lanes<W>::I IW;
+        x = clampV(x, 0.0f, maxX);
+        y = clampV(y, 0.0f, maxY);
+        z = clampV(z, 0.0f, maxZ);
         // min before truncating equals truncating before min (both non-negative).
-        const I4 i0 = __builtin_convertvector(min4(x, static_cast<float>(lastX)), I4);
-        const I4 j0 = __builtin_convertvector(min4(y, static_cast<float>(lastY)), I4);
-        const I4 k0 = __builtin_convertvector(min4(z, static_cast<float>(lastZ)), I4);
-        const F4 fx = x - __builtin_convertvector(i0, F4), fy = y - __builtin_convertvector(j0, F4),
-                 fz = z - __builtin_convertvector(k0, F4);
-        const I4 base = i0 + j0 * rowY + k0 * rowZ;
+        const IW i0 = __builtin_convertvector(minV(x, static_cast<float>(lastX)), IW);
+        const IW j0 = __builtin_convertvector(minV(y, static_cast<float>(lastY)), IW);
+        const IW k0 = __builtin_convertvector(minV(z, static_cast<float>(lastZ)), IW);
+        const FW fx = x - __builtin_convertvector(i0, FW), fy = y - __builtin_convertvector(j0, FW),
+                 fz = z - __builtin_convertvector(k0, FW);
+        const IW base = i0 + j0 * rowY + k0 * rowZ;
+        // Per row (j, k) = (0,0), (1,0), (0,1), (1,1): each sample's voxel (lo) and its +x
+        // neighbour (hi), W-wide, then the x, y and z interpolations.
+        FW lo[4] = {}, hi[4] = {};
 #if defined(__SSE2__)
         if (dX == 1) {
-            // The 16 (voxel, +x neighbour) pairs of the four samples, loaded lane-major per
-            // row (j, k) = (0,0), (1,0), (0,1), (1,1), so that each row's four samples come
-            // out as one vector: no transposing.
-            const Vox* p0 = vox + base[0];
-            const Vox* p1 = vox + base[1];
-            const Vox* p2 = vox + base[2];
-            const Vox* p3 = vox + base[3];
-            F4 lo[4], hi[4];
-            if constexpr (sizeof(Vox) == 1) {
-                // 16-bit pairs: rows (0,0) and (1,0) in one register, (0,1) and (1,1) in the other.
-                auto rows = [&](int32_t a, int32_t b) {
-                    __m128i w = _mm_cvtsi32_si128(load2(p0 + a));
-                    w = _mm_insert_epi16(w, load2(p1 + a), 1);
-                    w = _mm_insert_epi16(w, load2(p2 + a), 2);
-                    w = _mm_insert_epi16(w, load2(p3 + a), 3);
-                    w = _mm_insert_epi16(w, load2(p0 + b), 4);
-                    w = _mm_insert_epi16(w, load2(p1 + b), 5);
-                    w = _mm_insert_epi16(w, load2(p2 + b), 6);
-                    return _mm_insert_epi16(w, load2(p3 + b), 7);
-                };
-                const __m128i zero = _mm_setzero_si128(), mask = _mm_set1_epi16(0xff);
-                const __m128i w01 = rows(0, dY), w23 = rows(dZ, dY + dZ);
-                const __m128i l01 = _mm_and_si128(w01, mask), h01 = _mm_srli_epi16(w01, 8);
-                const __m128i l23 = _mm_and_si128(w23, mask), h23 = _mm_srli_epi16(w23, 8);
-                lo[0] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(l01, zero)));
-                lo[1] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(l01, zero)));
-                lo[2] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(l23, zero)));
-                lo[3] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(l23, zero)));
-                hi[0] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(h01, zero)));
-                hi[1] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(h01, zero)));
-                hi[2] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(h23, zero)));
-                hi[3] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(h23, zero)));
-            } else {
+            // The (voxel, +x neighbour) pairs, one load each, four samples per group,
+            // loaded lane-major per row so that each row's samples come out as one vector.
+            for (int g = 0; g < W / 4; ++g) {
+                const Vox* p0 = vox + base[4 * g];
+                const Vox* p1 = vox + base[4 * g + 1];
+                const Vox* p2 = vox + base[4 * g + 2];
+                const Vox* p3 = vox + base[4 * g + 3];
+                F4 l4[4], h4[4];
+                if constexpr (sizeof(Vox) == 1) {
+                    // 16-bit pairs: rows (0,0) and (1,0) in one register, (0,1) and (1,1) in the other.
+                    auto rows = [&](int32_t a, int32_t b) {
+                        __m128i w = _mm_cvtsi32_si128(load2(p0 + a));
+                        w = _mm_insert_epi16(w, load2(p1 + a), 1);
+                        w = _mm_insert_epi16(w, load2(p2 + a), 2);
+                        w = _mm_insert_epi16(w, load2(p3 + a), 3);
+                        w = _mm_insert_epi16(w, load2(p0 + b), 4);
+                        w = _mm_insert_epi16(w, load2(p1 + b), 5);
+                        w = _mm_insert_epi16(w, load2(p2 + b), 6);
+                        return _mm_insert_epi16(w, load2(p3 + b), 7);
+                    };
+                    const __m128i zero = _mm_setzero_si128(), mask = _mm_set1_epi16(0xff);
+                    const __m128i w01 = rows(0, dY), w23 = rows(dZ, dY + dZ);
+                    const __m128i l01 = _mm_and_si128(w01, mask), h01 = _mm_srli_epi16(w01, 8);
+                    const __m128i l23 = _mm_and_si128(w23, mask), h23 = _mm_srli_epi16(w23, 8);
+                    l4[0] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(l01, zero)));
+                    l4[1] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(l01, zero)));
+                    l4[2] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(l23, zero)));
+                    l4[3] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(l23, zero)));
+                    h4[0] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(h01, zero)));
+                    h4[1] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(h01, zero)));
+                    h4[2] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(h23, zero)));
+                    h4[3] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_unpackhi_epi16(h23, zero)));
+                } else {
+                    const int32_t off[4] = {0, dY, dZ, dY + dZ};
+                    for (int r = 0; r < 4; ++r) {
+                        const __m128i w =
+                            _mm_set_epi32(load4(p3 + off[r]), load4(p2 + off[r]), load4(p1 + off[r]), load4(p0 + off[r]));
+                        l4[r] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_and_si128(w, _mm_set1_epi32(0xffff))));
+                        h4[r] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_srli_epi32(w, 16)));
+                    }
+                }
+                for (int r = 0; r < 4; ++r)
+                    for (int l = 0; l < 4; ++l) {
+                        lo[r][4 * g + l] = l4[r][l];
+                        hi[r][4 * g + l] = h4[r][l];
+                    }
+            }
+        } else
+#endif
+        {
+            for (int l = 0; l < W; ++l) {
+                const Vox* p = vox + base[l];
                 const int32_t off[4] = {0, dY, dZ, dY + dZ};
                 for (int r = 0; r < 4; ++r) {
-                    const __m128i w = _mm_set_epi32(load4(p3 + off[r]), load4(p2 + off[r]), load4(p1 + off[r]), load4(p0 + off[r]));
-                    lo[r] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_and_si128(w, _mm_set1_epi32(0xffff))));
-                    hi[r] = reinterpret_cast<F4>(_mm_cvtepi32_ps(_mm_srli_epi32(w, 16)));
+                    lo[r][l] = static_cast<float>(p[off[r]]);
+                    hi[r][l] = static_cast<float>(p[off[r] + dX]);
                 }
             }
-            const F4 c00 = lo[0] + fx * (hi[0] - lo[0]), c10 = lo[1] + fx * (hi[1] - lo[1]);
-            const F4 c01 = lo[2] + fx * (hi[2] - lo[2]), c11 = lo[3] + fx * (hi[3] - lo[3]);
-            const F4 c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
-            return offset + scale * (c0 + fz * (c1 - c0));
         }
-#endif
-        const F4 a = xLerp(vox + base[0], fx[0]), b = xLerp(vox + base[1], fx[1]), c = xLerp(vox + base[2], fx[2]),
-                 d = xLerp(vox + base[3], fx[3]);
-        // Transposed: one vector per row, one lane per sample.
-        const F4 c00 = {a[0], b[0], c[0], d[0]}, c10 = {a[1], b[1], c[1], d[1]};
-        const F4 c01 = {a[2], b[2], c[2], d[2]}, c11 = {a[3], b[3], c[3], d[3]};
-        const F4 c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+        const FW c00 = lo[0] + fx * (hi[0] - lo[0]), c10 = lo[1] + fx * (hi[1] - lo[1]);
+        const FW c01 = lo[2] + fx * (hi[2] - lo[2]), c11 = lo[3] + fx * (hi[3] - lo[3]);
+        const FW c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
         return offset + scale * (c0 + fz * (c1 - c0));
     }
+    BC_INLINE F4 sample4(F4 x, F4 y, F4 z) const { return sampleN<4>(x, y, z); }
 };
 
 // Trilinear activity sample, zero outside the functional grid (as
