@@ -66,7 +66,13 @@ if(TARGET boldcast_player_core)
     target_link_libraries(player_tests PRIVATE boldcast_test_support boldcast_player_core boldcast_preprocess)
     # The renderer's internal samplers, pinned to their scalar forms.
     target_include_directories(player_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
+    # Eight-lane vectors in the sampler tests are inlined, never passed (see player/).
+    target_compile_options(player_tests PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
     boldcast_warnings(player_tests)
     catch_discover_tests(player_tests TEST_PREFIX "player/" PROPERTIES TIMEOUT 900)
+    # The baseline (SSE2/NEON, four samples per step) loop too, where the CPU would pick
+    # the x86-64-v3 one: the same closed forms, skip identity and golden images.
+    add_test(NAME player/baseline_loop COMMAND player_tests "[render],[golden]")
+    set_tests_properties(player/baseline_loop PROPERTIES ENVIRONMENT BOLDCAST_CPU_BASELINE=1 TIMEOUT 900)
   endif()
 endif()

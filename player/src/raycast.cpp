@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <type_traits>
 
@@ -67,9 +68,6 @@ struct Frame {
     const float (*neg)[3];
     float winLo, winInv, thrPos, thrNeg, dt, invDt, ert;
 };
-
-// Lattice samples per step of the compositing loop.
-constexpr int kBatch = 8;
 
 // The skip levels of the frame as plain arrays (see SkipGrid).
 constexpr int kMaxSkipLevels = 32;
@@ -140,7 +138,7 @@ BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t&
 // can be non-zero there; samples in cells with none are skipped, and a step
 // that begins in such a cell leaps over its whole empty neighbourhood. Without, every sample classifies the parts in `want`: the
 // brute-force reference, the same arithmetic sample for sample.
-template <class Vox, bool kSkip, bool kOver, int W = kBatch>
+template <class Vox, bool kSkip, bool kOver, int W>
 BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
                uint8_t want, const Ray& r, RayAcc& acc) {
     const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
@@ -376,7 +374,7 @@ struct TileJob {
 
 // The pixels of one tile with one march: kKind 0 additive compositing, 1 activity
 // over anatomy, 2 MIP, 3 MinIP; with or without skipping.
-template <class Vox, int kKind, bool kSkip>
+template <class Vox, int kKind, bool kSkip, int W>
 BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& structural, int y0, int y1, int x0, int x1, Accum& a) {
     for (int py = y0; py < y1; ++py)
         for (int px = x0; px < x1; ++px) {
@@ -400,7 +398,7 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
                 for (int c = 0; c < 3; ++c) C[c] = any ? j.fr.lut[idx][c] : 0.0f;
                 C[3] = any ? 1.0f : 0.0f;
             } else {
-                composite<Vox, kSkip, kKind == 1>(j.fr, structural, j.activity, j.sk, j.want, r, ray);
+                composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray);
                 for (int c = 0; c < 4; ++c) C[c] = ray.c[c];
             }
             a.samples += ray.samples;
@@ -411,32 +409,51 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
         }
 }
 
-template <class Vox>
+template <class Vox, int W>
 BC_INLINE void tileFor(const TileJob& j, const StructuralSampler<Vox>& st, int y0, int y1, int x0, int x1, Accum& a) {
     const int kind = j.mip ? 2 : (j.minip ? 3 : (j.over ? 1 : 0));
     switch (kind * 2 + (j.skip ? 1 : 0)) {
-    case 0: return tilePixels<Vox, 0, false>(j, st, y0, y1, x0, x1, a);
-    case 1: return tilePixels<Vox, 0, true>(j, st, y0, y1, x0, x1, a);
-    case 2: return tilePixels<Vox, 1, false>(j, st, y0, y1, x0, x1, a);
-    case 3: return tilePixels<Vox, 1, true>(j, st, y0, y1, x0, x1, a);
-    case 4: return tilePixels<Vox, 2, false>(j, st, y0, y1, x0, x1, a);
-    case 5: return tilePixels<Vox, 2, true>(j, st, y0, y1, x0, x1, a);
-    case 6: return tilePixels<Vox, 3, false>(j, st, y0, y1, x0, x1, a);
-    default: return tilePixels<Vox, 3, true>(j, st, y0, y1, x0, x1, a);
+    case 0: return tilePixels<Vox, 0, false, W>(j, st, y0, y1, x0, x1, a);
+    case 1: return tilePixels<Vox, 0, true, W>(j, st, y0, y1, x0, x1, a);
+    case 2: return tilePixels<Vox, 1, false, W>(j, st, y0, y1, x0, x1, a);
+    case 3: return tilePixels<Vox, 1, true, W>(j, st, y0, y1, x0, x1, a);
+    case 4: return tilePixels<Vox, 2, false, W>(j, st, y0, y1, x0, x1, a);
+    case 5: return tilePixels<Vox, 2, true, W>(j, st, y0, y1, x0, x1, a);
+    case 6: return tilePixels<Vox, 3, false, W>(j, st, y0, y1, x0, x1, a);
+    default: return tilePixels<Vox, 3, true, W>(j, st, y0, y1, x0, x1, a);
     }
 }
 
-// One tile, every loop inlined. On x86-64 with GCC it is compiled twice, for the
-// baseline and for x86-64-v3 (AVX2, FMA: about 15 % faster here), the copy chosen
-// once at load time by the CPU; only this function and what it inlines are
-// cloned, so no baseline code path can reach an AVX2 instruction.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(BOLDCAST_NO_CPU_CLONES)
-__attribute__((target_clones("arch=x86-64-v3", "default")))
-#endif
-void renderTile(const TileJob& j, int y0, int y1, int x0, int x1, Accum& a) {
-    if (j.use16) tileFor(j, j.s16, y0, y1, x0, x1, a);
-    else tileFor(j, j.s8, y0, y1, x0, x1, a);
+// One tile, every loop inlined: four samples per step with the baseline instruction
+// set (SSE2 on x86-64, NEON on ARM).
+void renderTileBaseline(const TileJob& j, int y0, int y1, int x0, int x1, Accum& a) {
+    if (j.use16) tileFor<uint16_t, 4>(j, j.s16, y0, y1, x0, x1, a);
+    else tileFor<uint8_t, 4>(j, j.s8, y0, y1, x0, x1, a);
 }
+
+using TileFn = void (*)(const TileJob&, int, int, int, int, Accum&);
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(BOLDCAST_NO_CPU_DISPATCH)
+// The same with x86-64-v3 (AVX2, FMA) and eight samples per step: about 1.4x the
+// baseline's frame rate here. Only this function and what it inlines are compiled
+// for v3, so no baseline path can reach an AVX instruction.
+__attribute__((target("arch=x86-64-v3"))) void renderTileV3(const TileJob& j, int y0, int y1, int x0, int x1, Accum& a) {
+    if (j.use16) tileFor<uint16_t, 8>(j, j.s16, y0, y1, x0, x1, a);
+    else tileFor<uint8_t, 8>(j, j.s8, y0, y1, x0, x1, a);
+}
+// BOLDCAST_CPU_BASELINE=1 in the environment keeps the baseline loop (for tests of
+// that path, and for comparing the two).
+TileFn tileFunction() {
+    static const TileFn fn = [] {
+        const char* forced = std::getenv("BOLDCAST_CPU_BASELINE");
+        if (forced && *forced && std::strcmp(forced, "0") != 0) return &renderTileBaseline;
+        return __builtin_cpu_supports("x86-64-v3") ? &renderTileV3 : &renderTileBaseline;
+    }();
+    return fn;
+}
+#else
+TileFn tileFunction() { return &renderTileBaseline; }
+#endif
 
 }  // namespace
 
@@ -677,6 +694,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const TileJob job{gen,  fr,   sk,   activity, sampler(m.s8), sampler(m.s16), m.s16 != nullptr, s.skip, over, mip, minip,
                       want, s.width, rgba, rgbaFloat};
     tbb::enumerable_thread_specific<Accum> accum;
+    const TileFn renderTile = tileFunction();
     tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
         renderTile(job, tile.rows().begin(), tile.rows().end(), tile.cols().begin(), tile.cols().end(), accum.local());
     });

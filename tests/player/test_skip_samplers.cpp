@@ -83,10 +83,20 @@ void checkSampler(const std::array<int32_t, 3>& n, uint32_t seed) {
             z[l] = pz(rng);
         }
         const cpu::F4 four = s.sample4(x, y, z);
+        // Eight lanes: these four, then the same positions reversed.
+        cpu::Lanes<8>::F x8, y8, z8;
+        for (int l = 0; l < 4; ++l) {
+            x8[l] = x8[7 - l] = x[l];
+            y8[l] = y8[7 - l] = y[l];
+            z8[l] = z8[7 - l] = z[l];
+        }
+        const cpu::Lanes<8>::F eight = s.template sampleN<8>(x8, y8, z8);
         for (int l = 0; l < 4; ++l) {
             const float one = s(x[l], y[l], z[l]);
             INFO("dims " << n[0] << "x" << n[1] << "x" << n[2] << " at (" << x[l] << ", " << y[l] << ", " << z[l] << ")");
             CHECK(std::memcmp(&one, &four[l], sizeof(float)) == 0);
+            CHECK(std::memcmp(&one, &eight[l], sizeof(float)) == 0);
+            CHECK(std::memcmp(&one, &eight[7 - l], sizeof(float)) == 0);
             const double ref = offset + scale * trilinearReference(v, n, x[l], y[l], z[l]);
             CHECK(std::fabs(static_cast<double>(one) - ref) <= 1e-5 * (sizeof(Vox) == 1 ? 255.0 : 65535.0));
         }
@@ -95,7 +105,7 @@ void checkSampler(const std::array<int32_t, 3>& n, uint32_t seed) {
 
 }  // namespace
 
-TEST_CASE("samplers: four-wide structural sampling equals the scalar sampler and closed-form trilinear", "[render][samplers]") {
+TEST_CASE("samplers: four- and eight-wide structural sampling equal the scalar sampler and closed-form trilinear", "[render][samplers]") {
     SECTION("uint8") {
         checkSampler<uint8_t>({7, 5, 6}, 1);
         checkSampler<uint8_t>({2, 2, 2}, 2);
@@ -116,6 +126,10 @@ TEST_CASE("samplers: the four-wide window and table index equal the shared formu
         cpu::F4 v;
         for (int l = 0; l < 4; ++l) v[l] = trial % 13 == 0 ? (l % 2 ? lo : hi) : value(rng);
         const cpu::I4 fused = cpu::windowedIndex4(v, lo, inv);
+        cpu::Lanes<8>::F v8;
+        for (int l = 0; l < 8; ++l) v8[l] = v[l % 4];
+        const cpu::Lanes<8>::I fused8 = cpu::windowedIndex<8>(v8, lo, inv);
+        for (int l = 0; l < 8; ++l) CHECK(fused8[l] == fused[l % 4]);
         const cpu::I4 plain = cpu::tableIndex4(cpu::windowValue4(v, lo, inv));
         for (int l = 0; l < 4; ++l) {
             INFO("value " << v[l]);
