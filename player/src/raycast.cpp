@@ -71,6 +71,9 @@ struct Frame {
 
 // The skip levels of the frame as plain arrays (see SkipGrid).
 constexpr int kMaxSkipLevels = 32;
+// Leaps start only where the empty space around a sample spans a cell of at least this
+// many voxels (measured: stepping through smaller gaps is cheaper than leaping them).
+constexpr int kLeapVoxels = 16;
 struct SkipView {
     int levels = 0;
     int64_t cell = 4;
@@ -79,6 +82,7 @@ struct SkipView {
     int64_t dims[kMaxSkipLevels][3] = {};
     const uint8_t* padded = nullptr;  // level 0, padded (SkipGrid::paddedLevel0)
     int shiftY = 0, shiftZ = 0;
+    int leapLevel = 0;  // the level whose cells first span kLeapVoxels (or the top)
 
     BC_INLINE uint8_t at(int L, int64_t cx, int64_t cy, int64_t cz) const {
         return flags[L][cx + dims[L][0] * (cy + dims[L][1] * cz)];
@@ -170,8 +174,12 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             const IW cz = __builtin_convertvector((z + 0.5f) * invCell, IW);
             const IW cell = cx | (cy << shiftY) | (cz << shiftZ);
             for (int l = 0; l < W; ++l) bits[l] = padded[cell[l]];
-            if (!bits[0]) {
-                // Leap from empty cell to empty cell (one position each, not four) until a
+            // Empty cells inside a non-empty region of kLeapVoxels are stepped through (their
+            // samples skipped lane by lane, nothing fetched when a whole step is empty); a
+            // leap costs more than the few steps it would save there.
+            const int lv = sk.leapLevel;
+            if (!bits[0] && !sk.at(lv, cx[0] >> lv, cy[0] >> lv, cz[0] >> lv)) {
+                // Leap from empty cell to empty cell (one position each, not W) until a
                 // sample lands in a flagged cell; the step then restarts there.
                 int64_t lx = cx[0], ly = cy[0], lz = cz[0];
                 bool end = false;
@@ -200,8 +208,8 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
         if (any & kCellStructural) idx = cpu::windowedIndex<W>(structural.template sampleN<W>(x, y, z), winLo, winInv);
         bool done = false;
         for (int l = 0; l < n; ++l) {
-            // A later lane in an empty cell is skipped like any leapt-over sample (its
-            // four-wide fetch came free with the others'); the next step leaps from it.
+            // A lane in an empty cell is skipped like any leapt-over sample (its fetch, if
+            // another lane needed one, came free in the same vector operations).
             if (kSkip && !bits[l]) continue;
             F4 K = (bits[l] & kCellStructural) ? table[idx[l]] : F4{0, 0, 0, 0};
             if (bits[l] & kCellActivity) {
@@ -658,6 +666,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     sk.levels = grid.levels();
     sk.cell = grid.cellSize();
     sk.invCell = 1.0f / static_cast<float>(grid.cellSize());
+    while (sk.leapLevel + 1 < sk.levels && (sk.cell << sk.leapLevel) < kLeapVoxels) ++sk.leapLevel;
     sk.padded = grid.paddedLevel0();
     sk.shiftY = grid.paddedShiftY();
     sk.shiftZ = grid.paddedShiftZ();

@@ -76,10 +76,11 @@ std::vector<bcv::MinMax16> cellMinMax(const Q* v, const std::array<int64_t, 3>& 
 
 SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
     const BrickGrid& g = f.bricks();
-    // The finest cell edge of at least 4 voxels that divides the brick edge by a power of
-    // two (16 -> 4): finer cells skip more but cost the rays more leaps (2³ measured slower).
+    // The finest cell edge of at least 2 voxels that divides the brick edge by a power of
+    // two (16 -> 2). Fine cells skip the most samples; the renderer leaps only over wide
+    // empty regions (kLeapVoxels) and steps through the narrow ones.
     cell_ = g.brickSize;
-    while (cell_ % 2 == 0 && cell_ / 2 >= 4) cell_ /= 2;
+    while (cell_ % 2 == 0 && cell_ / 2 >= 2) cell_ /= 2;
     perBrick_ = g.brickSize / cell_;
     const std::array<int64_t, 3>& n = g.volumeDims;
     std::array<int64_t, 3> c{};
@@ -95,6 +96,15 @@ SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
         flags_[L].assign(static_cast<size_t>(dims_[L][0] * dims_[L][1] * dims_[L][2]), 0);
         structFlags_[L] = flags_[L];
     }
+    const auto bitsFor = [](int64_t v) {
+        int b = 0;
+        while ((int64_t(1) << b) < v) ++b;
+        return b;
+    };
+    const int px = bitsFor(c[0] + 1), py = bitsFor(c[1] + 1), pz = bitsFor(c[2] + 1);
+    padShiftY_ = px;
+    padShiftZ_ = px + py;
+    padded0_.assign(size_t(1) << (px + py + pz), 0);
     if (f.hasStructural()) {
         const uint8_t* v = f.structuralVoxels();
         cellRange_ = f.structuralType() == BcvStructuralType::UInt8 ? cellMinMax(v, n, cell_, c)
@@ -106,7 +116,6 @@ void SkipGrid::update(const RenderSettings& s) {
     const bool hasStruct = f_.hasStructural(), hasFunc = f_.timesteps() > 0;
     const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
     const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
-    const std::array<int64_t, 3> c = dims_[0];
     const size_t cells = flags_[0].size();
     const BrickGrid& g = f_.bricks();
     bool changed = false;
@@ -171,11 +180,16 @@ void SkipGrid::update(const RenderSettings& s) {
         for (uint64_t b = 0; b < g.count(); ++b)
             brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
     }
-    if (brickAct != brickAct_) {
-        brickAct_ = std::move(brickAct);
-        changed = true;
+    // Without a structural change, only the bricks whose activity bit flipped (a few per
+    // time step) need their cells recomposed below the brick level.
+    const bool full = changed;
+    std::vector<uint64_t> flipped;
+    if (!full) {
+        for (uint64_t b = 0; b < g.count(); ++b)
+            if (brickAct[b] != brickAct_[b]) flipped.push_back(b);
+        if (flipped.empty()) return;
     }
-    if (!changed) return;
+    brickAct_ = std::move(brickAct);
 
     // Every level: its structural bits, and the activity bits of the bricks it overlaps.
     // Level lb's cells are the bricks (cells per brick edge = 2^lb); below it a cell lies
@@ -195,6 +209,11 @@ void SkipGrid::update(const RenderSettings& s) {
                     act[L][static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] |=
                         act[L - 1][static_cast<size_t>(x + cd[0] * (y + cd[1] * z))];
     }
+    // Pad cells of the padded level 0 carry exactly the parts the settings sample (never a
+    // part the file lacks).
+    const uint8_t pad = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
+    if (full) padded0_.assign(padded0_.size(), pad);
+    auto padIndex = [&](int64_t x, int64_t y, int64_t z) { return static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_)); };
     for (size_t L = 0; L < dims_.size(); ++L) {
         const auto& d = dims_[L];
         const size_t La = std::max(L, static_cast<size_t>(lb));
@@ -203,35 +222,29 @@ void SkipGrid::update(const RenderSettings& s) {
         const std::vector<uint8_t>& a = act[La];
         const std::vector<uint8_t>& sf = structFlags_[L];
         std::vector<uint8_t>& out = flags_[L];
-        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
-            for (int64_t y = 0; y < d[1]; ++y) {
-                const size_t row = static_cast<size_t>(d[0] * (y + d[1] * z));
-                const size_t arow = static_cast<size_t>(ad[0] * ((y >> shift) + ad[1] * (z >> shift)));
-                for (int64_t x = 0; x < d[0]; ++x)
-                    out[row + static_cast<size_t>(x)] =
-                        static_cast<uint8_t>(sf[row + static_cast<size_t>(x)] | (wantAct ? a[arow + static_cast<size_t>(x >> shift)] : 0));
-            }
-        });
-    }
-
-    // The padded copy of level 0 the CPU renderer indexes.
-    {
-        const auto pow2 = [](int64_t v) {
-            int b = 0;
-            while ((int64_t(1) << b) < v) ++b;
-            return b;
+        auto compose = [&](int64_t x, int64_t y, int64_t z) {
+            const size_t i = static_cast<size_t>(x + d[0] * (y + d[1] * z));
+            const uint8_t b = static_cast<uint8_t>(
+                sf[i] | (wantAct ? a[static_cast<size_t>((x >> shift) + ad[0] * ((y >> shift) + ad[1] * (z >> shift)))] : 0));
+            out[i] = b;
+            if (L == 0) padded0_[padIndex(x, y, z)] = b;
         };
-        const int bx = pow2(c[0] + 1), by = pow2(c[1] + 1), bz = pow2(c[2] + 1);
-        padShiftY_ = bx;
-        padShiftZ_ = bx + by;
-        // Pad cells carry exactly the parts the settings sample (never a part the file lacks).
-        const uint8_t pad = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
-        padded0_.assign(size_t(1) << (bx + by + bz), pad);
-        const std::vector<uint8_t>& l0 = flags_[0];
-        for (int64_t z = 0; z < c[2]; ++z)
-            for (int64_t y = 0; y < c[1]; ++y)
-                std::copy_n(l0.begin() + static_cast<std::ptrdiff_t>(c[0] * (y + c[1] * z)), c[0],
-                            padded0_.begin() + static_cast<std::ptrdiff_t>((y << padShiftY_) | (z << padShiftZ_)));
+        if (full || L >= static_cast<size_t>(lb)) {
+            tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+                for (int64_t y = 0; y < d[1]; ++y)
+                    for (int64_t x = 0; x < d[0]; ++x) compose(x, y, z);
+            });
+        } else {
+            const int64_t span = int64_t(1) << shift;  // cells of this level per brick edge
+            for (const uint64_t b : flipped) {
+                const int64_t bx = static_cast<int64_t>(b % static_cast<uint64_t>(g.bricks[0]));
+                const int64_t by = static_cast<int64_t>((b / static_cast<uint64_t>(g.bricks[0])) % static_cast<uint64_t>(g.bricks[1]));
+                const int64_t bz = static_cast<int64_t>(b / static_cast<uint64_t>(g.bricks[0] * g.bricks[1]));
+                for (int64_t z = bz * span; z < std::min((bz + 1) * span, d[2]); ++z)
+                    for (int64_t y = by * span; y < std::min((by + 1) * span, d[1]); ++y)
+                        for (int64_t x = bx * span; x < std::min((bx + 1) * span, d[0]); ++x) compose(x, y, z);
+            }
+        }
     }
 
     // Bricks with any flagged cell: the flagged cells of level lb.

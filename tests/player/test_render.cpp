@@ -870,8 +870,8 @@ TEST_CASE("render: statistics count zero-opacity samples", "[render]") {
             const double N = static_cast<double>(opaque / rays);
             CHECK(N * dt >= 20.0 - dt);
             CHECK(N * dt <= 20.0 + dt);
-            // Skipping drops the zero skip cells (4 voxels for brick size 8) j = 0..11 and 36..47 only
-            // (cells 3 and 8 reach rows 14 and 33 through their 1-voxel aprons): the opaque count is
+            // Skipping drops the zero skip cells (2 voxels for brick size 8) j = 0..11 and 36..47 only
+            // (cells 6 and 17 reach rows 14 and 33 through their 1-voxel aprons): the opaque count is
             // unchanged, and the visible rows [11.5, 35.5) hold 24/Δt ± 1 samples per ray.
             CHECK(on.stats.samples - on.stats.zeroOpacitySamples == opaque);
             REQUIRE(on.stats.samples % rays == 0);

@@ -175,7 +175,7 @@ std::shared_ptr<const BcvFile> structuralFile(const std::string& name, const std
 
 TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
     std::vector<float> values;
-    for (const auto& [brick, cell] : std::vector<std::pair<int, int>>{{16, 4}, {8, 4}, {32, 4}, {12, 6}, {7, 7}, {2, 2}}) {
+    for (const auto& [brick, cell] : std::vector<std::pair<int, int>>{{16, 2}, {8, 2}, {32, 2}, {12, 3}, {7, 7}, {2, 2}, {3, 3}}) {
         const auto f = structuralFile("nest" + std::to_string(brick), {30, 17, 9}, brick, values, 1);
         const SkipGrid g(*f);
         INFO("brick " << brick);
@@ -187,8 +187,8 @@ TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
     // A volume smaller than one brick (fewer cell levels than cells per brick edge).
     const auto tiny = structuralFile("tiny", {6, 5, 3}, 32, values, 2);
     SkipGrid g(*tiny);
-    CHECK(g.cellSize() == 4);
-    CHECK(g.levels() == 2);
+    CHECK(g.cellSize() == 2);
+    CHECK(g.levels() == 3);  // 3x3x2 cells, then 2x2x1, then 1
     CpuRenderer renderer(tiny);
     RenderSettings s;
     s.mode = shared::kModeStructural;
@@ -197,12 +197,12 @@ TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
     s.tf = parseTf("0:0.5,1:0.5");  // every value visible
     g.update(renderer.resolved(s));
     CHECK(g.bricksVisibleFraction() == 1.0);
-    CHECK(g.flags(1)[0] == kCellStructural);
+    CHECK(g.flags(2)[0] == kCellStructural);
     s.tf = parseTf("0:0,0.99:0,1:0.5");  // nothing below the top entry: the mostly-zero volume hides
     g.update(renderer.resolved(s));
     const bool anyBright = std::count(values.begin(), values.end(), 255.0f) > 0;
     CHECK(g.bricksVisibleFraction() == (anyBright ? 1.0 : 0.0));
-    CHECK(g.flags(1)[0] == (anyBright ? kCellStructural : 0));
+    CHECK(g.flags(2)[0] == (anyBright ? kCellStructural : 0));
 }
 
 TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and levels are the union of their children",
