@@ -24,6 +24,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// How far inside a cell's face a leap ends (voxels): several times the float rounding
+// of sample positions even at 16384 voxels a side (an ulp there is 0.002).
+constexpr float kLeapMargin = 1e-2f;
+
 struct V3 {
     float x, y, z;
 };
@@ -32,6 +36,7 @@ struct Ray {
     V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
     float invD[3];  // 1 / d per axis (+infinite where d is 0), for the leaps
     float ahead[3]; // 1 where invD > 0, else 0: which face of a cell the ray leaves by
+    float inward[3];  // ±kLeapMargin: that face moved back inside the cell
     V3 fo{}, fd{};  // the same ray in functional index coordinates (zero without activity)
     float t0, t1;   // volume box (the lattice starts at t0)
     float c0, c1;   // after the clip planes
@@ -116,21 +121,26 @@ BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t c
     int L = 0;
     while (L + 1 < sk.levels && sk.at(L + 1, cx >> (L + 1), cy >> (L + 1), cz >> (L + 1)) == 0) ++L;
     const float size = static_cast<float>(sk.cell << L);
-    // The far face on each axis. An axis the ray runs parallel to has invD = +inf and
-    // counts as ascending: its far face lies strictly ahead, so its t is +inf.
-    const float tx = ((static_cast<float>(cx >> L) + r.ahead[0]) * size - 0.5f - r.o.x) * r.invD[0];
-    const float ty = ((static_cast<float>(cy >> L) + r.ahead[1]) * size - 0.5f - r.o.y) * r.invD[1];
-    const float tz = ((static_cast<float>(cz >> L) + r.ahead[2]) * size - 0.5f - r.o.z) * r.invD[2];
+    // The far face on each axis, moved kLeapMargin voxels back inside the cell: a
+    // sample's footprint stays in the cell's range only while its computed position
+    // does, and rounding could carry one a hair past the face. An axis the ray runs
+    // parallel to has invD = +inf and counts as ascending: its face lies strictly
+    // ahead, so its t is +inf.
+    const auto face = [&](int64_t c, int a) { return (static_cast<float>(c >> L) + r.ahead[a]) * size - r.inward[a]; };
+    const float tx = (face(cx, 0) - r.o.x) * r.invD[0];
+    const float ty = (face(cy, 1) - r.o.y) * r.invD[1];
+    const float tz = (face(cz, 2) - r.o.z) * r.invD[2];
     return std::min(tx, std::min(ty, tz));
 }
 
-// The level-0 cell of a sample position (index space, inside the volume box: x + 0.5
-// > -1, so truncation is floor; a rounding step past the far faces lands in a
+// The level-0 cell of a sample position (index space; cell c spans [c·S, (c+1)·S),
+// and cell 0 also the half voxel [−½, 0) of the volume box below it, where
+// truncation toward zero gives 0; a rounding step past the far faces lands in a
 // flagged pad cell of the padded level 0).
 BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx, int64_t& cy, int64_t& cz) {
-    cx = static_cast<int32_t>((x + 0.5f) * sk.invCell);
-    cy = static_cast<int32_t>((y + 0.5f) * sk.invCell);
-    cz = static_cast<int32_t>((z + 0.5f) * sk.invCell);
+    cx = static_cast<int32_t>(x * sk.invCell);
+    cy = static_cast<int32_t>(y * sk.invCell);
+    cz = static_cast<int32_t>(z * sk.invCell);
     return sk.padded[cx | (cy << sk.shiftY) | (cz << sk.shiftZ)];
 }
 
@@ -169,9 +179,9 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
         int n = W;
         if constexpr (kSkip) {
             // Level-0 cells, as cellOf does it, W at once.
-            const IW cx = __builtin_convertvector((x + 0.5f) * invCell, IW);
-            const IW cy = __builtin_convertvector((y + 0.5f) * invCell, IW);
-            const IW cz = __builtin_convertvector((z + 0.5f) * invCell, IW);
+            const IW cx = __builtin_convertvector(x * invCell, IW);
+            const IW cy = __builtin_convertvector(y * invCell, IW);
+            const IW cz = __builtin_convertvector(z * invCell, IW);
             const IW cell = cx | (cy << shiftY) | (cz << shiftZ);
             for (int l = 0; l < W; ++l) bits[l] = padded[cell[l]];
             // Empty cells inside a non-empty region of kLeapVoxels are stepped through (their
@@ -326,10 +336,12 @@ struct RayGen {
                 if (oa[a] < -0.5f || oa[a] > boxHi[a]) return false;
                 r.invD[a] = INFINITY;
                 r.ahead[a] = 1.0f;
+                r.inward[a] = kLeapMargin;
                 continue;
             }
             r.invD[a] = 1.0f / da[a];
             r.ahead[a] = r.invD[a] > 0.0f ? 1.0f : 0.0f;
+            r.inward[a] = r.invD[a] > 0.0f ? kLeapMargin : -kLeapMargin;
             float ta = (-0.5f - oa[a]) * r.invD[a], tb = (boxHi[a] - oa[a]) * r.invD[a];
             if (ta > tb) std::swap(ta, tb);
             t0 = std::max(t0, ta);

@@ -11,12 +11,14 @@ namespace boldcast {
 namespace {
 
 // Per level-0 cell, min/max of the voxels a trilinear sample inside it can read
-// (the cell plus one voxel each side, clamped): three separable passes, each a
-// 1-D windowed min/max along one axis, parallel over slices.
+// (the cell's voxels and the next one up, clamped): three separable passes, each
+// a 1-D windowed min/max along one axis, parallel over slices.
 template <class Q>
 std::vector<bcv::MinMax16> cellMinMax(const Q* v, const std::array<int64_t, 3>& n, int cell, const std::array<int64_t, 3>& c) {
+    // Cell ci spans [ci·cell, (ci + 1)·cell) in index space: a trilinear sample there
+    // reads voxels ci·cell .. (ci + 1)·cell.
     auto window = [&](int64_t ci, int64_t len, int64_t& lo, int64_t& hi) {
-        lo = std::max<int64_t>(0, ci * cell - 1);
+        lo = ci * cell;
         hi = std::min<int64_t>(len - 1, (ci + 1) * cell);
     };
     // x: (n0, n1, n2) -> (c0, n1, n2)
@@ -192,23 +194,17 @@ void SkipGrid::update(const RenderSettings& s) {
     brickAct_ = std::move(brickAct);
 
     // Every level: its structural bits, and the activity bits of the bricks it overlaps.
-    // Level lb's cells are the bricks (cells per brick edge = 2^lb); below it a cell lies
-    // in one brick, above it a cell's activity bit is the union of its children's.
-    // (A volume smaller than a brick runs out of levels first: its top cell is its one brick.)
+    // A level-L cell spans 2^L level-0 cells; the file's bricks are voxel-centred
+    // ([b·B − ½, (b+1)·B − ½)), so a cell ending on a brick boundary also reaches half
+    // a voxel into the next brick, whose bit it takes too. Level lb's cells are as large
+    // as bricks (a volume smaller than a brick runs out of levels first).
     int lb = 0;
     while ((1 << lb) < perBrick_ && lb + 1 < levels()) ++lb;
-    std::vector<std::vector<uint8_t>> act(dims_.size());
-    act[static_cast<size_t>(lb)] = brickAct_;
-    for (size_t L = static_cast<size_t>(lb) + 1; L < dims_.size(); ++L) {
-        const auto& cd = dims_[L - 1];
-        const auto& pd = dims_[L];
-        act[L].assign(static_cast<size_t>(pd[0] * pd[1] * pd[2]), 0);
-        for (int64_t z = 0; z < cd[2]; ++z)
-            for (int64_t y = 0; y < cd[1]; ++y)
-                for (int64_t x = 0; x < cd[0]; ++x)
-                    act[L][static_cast<size_t>(x / 2 + pd[0] * (y / 2 + pd[1] * (z / 2)))] |=
-                        act[L - 1][static_cast<size_t>(x + cd[0] * (y + cd[1] * z))];
-    }
+    const auto brickRange = [&](int a, int64_t ci, int L, int64_t& lo, int64_t& hi) {
+        const int64_t first = ci << L, end = (ci + 1) << L;  // level-0 cells [first, end)
+        lo = first / perBrick_;
+        hi = std::min((end % perBrick_ == 0 ? end / perBrick_ : (end - 1) / perBrick_), g.bricks[a] - 1);
+    };
     // Pad cells of the padded level 0 carry exactly the parts the settings sample (never a
     // part the file lacks).
     const uint8_t pad = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
@@ -216,33 +212,40 @@ void SkipGrid::update(const RenderSettings& s) {
     auto padIndex = [&](int64_t x, int64_t y, int64_t z) { return static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_)); };
     for (size_t L = 0; L < dims_.size(); ++L) {
         const auto& d = dims_[L];
-        const size_t La = std::max(L, static_cast<size_t>(lb));
-        const int shift = static_cast<int>(La - L);  // this level's cells per activity cell edge: 2^shift
-        const auto& ad = dims_[La];
-        const std::vector<uint8_t>& a = act[La];
+        const int Li = static_cast<int>(L);
         const std::vector<uint8_t>& sf = structFlags_[L];
         std::vector<uint8_t>& out = flags_[L];
         auto compose = [&](int64_t x, int64_t y, int64_t z) {
             const size_t i = static_cast<size_t>(x + d[0] * (y + d[1] * z));
-            const uint8_t b = static_cast<uint8_t>(
-                sf[i] | (wantAct ? a[static_cast<size_t>((x >> shift) + ad[0] * ((y >> shift) + ad[1] * (z >> shift)))] : 0));
+            uint8_t b = sf[i];
+            if (wantAct) {
+                int64_t lo[3], hi[3];
+                brickRange(0, x, Li, lo[0], hi[0]);
+                brickRange(1, y, Li, lo[1], hi[1]);
+                brickRange(2, z, Li, lo[2], hi[2]);
+                for (int64_t bz = lo[2]; bz <= hi[2] && !(b & kCellActivity); ++bz)
+                    for (int64_t by = lo[1]; by <= hi[1]; ++by)
+                        for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) b |= brickAct_[g.index(bx, by, bz)];
+            }
             out[i] = b;
             if (L == 0) padded0_[padIndex(x, y, z)] = b;
         };
-        if (full || L >= static_cast<size_t>(lb)) {
+        if (full || Li >= lb) {
             tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
                 for (int64_t y = 0; y < d[1]; ++y)
                     for (int64_t x = 0; x < d[0]; ++x) compose(x, y, z);
             });
         } else {
-            const int64_t span = int64_t(1) << shift;  // cells of this level per brick edge
-            for (const uint64_t b : flipped) {
-                const int64_t bx = static_cast<int64_t>(b % static_cast<uint64_t>(g.bricks[0]));
-                const int64_t by = static_cast<int64_t>((b / static_cast<uint64_t>(g.bricks[0])) % static_cast<uint64_t>(g.bricks[1]));
-                const int64_t bz = static_cast<int64_t>(b / static_cast<uint64_t>(g.bricks[0] * g.bricks[1]));
-                for (int64_t z = bz * span; z < std::min((bz + 1) * span, d[2]); ++z)
-                    for (int64_t y = by * span; y < std::min((by + 1) * span, d[1]); ++y)
-                        for (int64_t x = bx * span; x < std::min((bx + 1) * span, d[0]); ++x) compose(x, y, z);
+            // The cells of each flipped brick, and those of the bricks just below it on each
+            // axis (their last cells reach into it).
+            const int64_t span = int64_t(1) << (lb - Li);  // cells of this level per brick edge
+            for (const uint64_t fb : flipped) {
+                const int64_t bx = static_cast<int64_t>(fb % static_cast<uint64_t>(g.bricks[0]));
+                const int64_t by = static_cast<int64_t>((fb / static_cast<uint64_t>(g.bricks[0])) % static_cast<uint64_t>(g.bricks[1]));
+                const int64_t bz = static_cast<int64_t>(fb / static_cast<uint64_t>(g.bricks[0] * g.bricks[1]));
+                for (int64_t z = std::max<int64_t>(0, bz * span - 1); z < std::min((bz + 1) * span, d[2]); ++z)
+                    for (int64_t y = std::max<int64_t>(0, by * span - 1); y < std::min((by + 1) * span, d[1]); ++y)
+                        for (int64_t x = std::max<int64_t>(0, bx * span - 1); x < std::min((bx + 1) * span, d[0]); ++x) compose(x, y, z);
             }
         }
     }

@@ -870,13 +870,13 @@ TEST_CASE("render: statistics count zero-opacity samples", "[render]") {
             const double N = static_cast<double>(opaque / rays);
             CHECK(N * dt >= 20.0 - dt);
             CHECK(N * dt <= 20.0 + dt);
-            // Skipping drops the zero skip cells (2 voxels for brick size 8) j = 0..11 and 36..47 only
-            // (cells 6 and 17 reach rows 14 and 33 through their 1-voxel aprons): the opaque count is
-            // unchanged, and the visible rows [11.5, 35.5) hold 24/Δt ± 1 samples per ray.
+            // Skipping drops the zero skip cells (2 voxels, cell c spanning [2c, 2c + 2) and reading
+            // voxels 2c..2c + 2) below 12 and from 34 only (cell 6 reaches row 14): the opaque count
+            // is unchanged, and the visible rows [12, 34) hold 22/Δt ± 1 samples per ray.
             CHECK(on.stats.samples - on.stats.zeroOpacitySamples == opaque);
             REQUIRE(on.stats.samples % rays == 0);
             const double perRaySkip = static_cast<double>(on.stats.samples / rays);
-            CHECK(std::fabs(perRaySkip - 24.0 / dt) <= 1.0);
+            CHECK(std::fabs(perRaySkip - 22.0 / dt) <= 1.0);
             CHECK(off.stats.zeroOpacitySamples >= off.stats.samples - on.stats.samples);
             CHECK(off.stats.zeroOpacitySamples - on.stats.zeroOpacitySamples == off.stats.samples - on.stats.samples);
             // The image agrees with the counted opaque samples.

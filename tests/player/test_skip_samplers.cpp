@@ -221,8 +221,8 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
         const RenderSettings r = renderer.resolved(s);
         g.update(r);
         const float inv = shared::windowInverse(0.0f, 255.0f);
-        // Sample positions inside each unflagged cell and up to 0.45 voxel beyond its faces
-        // (rounding never carries a sample that far), with the renderer's own sampler.
+        // Sample positions inside each unflagged cell ([c·S, (c+1)·S) per axis, with the volume
+        // box's outer half voxel in the first and last cells), with the renderer's own sampler.
         REQUIRE(f->structuralType() == BcvStructuralType::UInt8);
         const std::array<int32_t, 3> n32 = {static_cast<int32_t>(n[0]), static_cast<int32_t>(n[1]), static_cast<int32_t>(n[2])};
         const auto sampler = makeSampler(f->structuralVoxels(), n32, static_cast<float>(f->structuralScale()),
@@ -230,7 +230,12 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
         std::mt19937 rng(11);
         const auto& d = g.dims(0);
         const float size = static_cast<float>(g.cellSize());
-        std::uniform_real_distribution<float> u(-0.45f, size + 0.45f);
+        std::uniform_real_distribution<float> u(0.0f, 1.0f);
+        const auto position = [&](int a, int64_t ci) {
+            const float lo = ci == 0 ? -0.5f : static_cast<float>(ci) * size;
+            const float hi = std::min(static_cast<float>(ci + 1) * size, static_cast<float>(n[a]) - 0.5f);
+            return std::min(lo + u(rng) * (hi - lo), std::nextafter(hi, lo));
+        };
         uint64_t unflagged = 0, flagged = 0;
         for (int64_t cz = 0; cz < d[2]; ++cz)
             for (int64_t cy = 0; cy < d[1]; ++cy)
@@ -241,9 +246,7 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
                     }
                     ++unflagged;
                     for (int trial = 0; trial < 40; ++trial) {
-                        const float x = static_cast<float>(cx) * size - 0.5f + u(rng);
-                        const float y = static_cast<float>(cy) * size - 0.5f + u(rng);
-                        const float z = static_cast<float>(cz) * size - 0.5f + u(rng);
+                        const float x = position(0, cx), y = position(1, cy), z = position(2, cz);
                         const int idx = shared::tableIndex(shared::windowValue(sampler(x, y, z), 0.0f, inv));
                         INFO("tf " << tf << " cell (" << cx << ", " << cy << ", " << cz << ") at (" << x << ", " << y << ", " << z << ")");
                         REQUIRE(r.tf.table[static_cast<size_t>(idx)] == 0.0f);
@@ -270,4 +273,70 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
     for (int L = 0; L < g.levels(); ++L)
         for (uint8_t b : g.flags(L)) REQUIRE(b == kCellStructural);
     CHECK(g.bricksVisibleFraction() == 1.0);
+}
+
+TEST_CASE("skip grid: a cell takes the activity bit of every brick its region reaches", "[render][skip]") {
+    // Structural 40x36x20 (brick 8: 5x5x3 bricks, cells of 2), a functional grid of the same
+    // size with sparse activity; per step, every level-0 cell's activity bit must cover each
+    // brick whose voxel-centred box [b·8 − ½, (b+1)·8 − ½) meets the cell's [c·2, (c+1)·2).
+    const std::array<int64_t, 3> n = {40, 36, 20};
+    FloatVolume v;
+    v.grid.dims = n;
+    v.grid.indexToWorld = identity4();
+    v.voxels.assign(v.grid.voxelCount(), 100.0f);
+    v.voxels[0] = 0.0f;
+    std::vector<std::vector<float>> steps(3, std::vector<float>(v.grid.voxelCount(), 0.0f));
+    std::mt19937 rng(5);
+    std::uniform_int_distribution<size_t> where(0, v.grid.voxelCount() - 1);
+    for (auto& st : steps)
+        for (int i = 0; i < 12; ++i) st[where(rng)] = (i % 2 ? 9.0f : -9.0f);
+    BcvWriteOptions o;
+    o.brickSize = 8;
+    const std::string path = test::scratchDir("skip_grid") + "/act.bcv";
+    {
+        BcvWriter w(path, o);
+        w.setStructural(v);
+        w.beginActivity(v.grid, static_cast<int64_t>(steps.size()), 2.0);
+        for (size_t t = 0; t < steps.size(); ++t) w.addStep(steps[t].data(), 2.0 * static_cast<double>(t));
+        w.finish(Json::object());
+    }
+    const auto f = BcvFile::open(path);
+    SkipGrid g(*f);
+    CpuRenderer renderer(f);
+    REQUIRE(g.cellSize() == 2);
+    RenderSettings s;
+    s.mode = shared::kModeActivity;
+    s.thresholdPos = s.thresholdNeg = 3.0;
+    const auto& d = g.dims(0);
+    const BrickGrid& bricks = f->bricks();
+    uint64_t lit = 0;
+    for (int64_t t : {0, 1, 2, 1, 0}) {  // forwards and back: the per-step partial rebuild
+        s.time = t;
+        const RenderSettings r = renderer.resolved(s);
+        g.update(r);
+        const bcv::ActivityBound* ab = f->stepBounds(t);
+        for (int64_t cz = 0; cz < d[2]; ++cz)
+            for (int64_t cy = 0; cy < d[1]; ++cy)
+                for (int64_t cx = 0; cx < d[0]; ++cx) {
+                    bool expect = false;
+                    const int64_t c[3] = {cx, cy, cz};
+                    int64_t lo[3], hi[3];
+                    for (int a = 0; a < 3; ++a) {
+                        // Bricks whose box meets [2c, 2c + 2): b·8 − ½ < 2c + 2 and (b+1)·8 − ½ > 2c.
+                        lo[a] = (2 * c[a] + 1) / 8;  // smallest b with (b+1)·8 − ½ > 2c
+                        hi[a] = std::min<int64_t>((2 * c[a] + 2) / 8, bricks.bricks[a] - 1);  // largest b with b·8 − ½ < 2c + 2
+                    }
+                    for (int64_t bz = lo[2]; bz <= hi[2]; ++bz)
+                        for (int64_t by = lo[1]; by <= hi[1]; ++by)
+                            for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) {
+                                const bcv::ActivityBound& b = ab[bricks.index(bx, by, bz)];
+                                expect = expect || b.posMax >= r.thresholdPos || -b.negMin >= r.thresholdNeg;
+                            }
+                    const bool got = g.flags(0)[static_cast<size_t>(cx + d[0] * (cy + d[1] * cz))] & kCellActivity;
+                    INFO("time " << t << " cell (" << cx << ", " << cy << ", " << cz << ")");
+                    REQUIRE(got == expect);
+                    lit += got;
+                }
+    }
+    CHECK(lit > 0);
 }
