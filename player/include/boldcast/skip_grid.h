@@ -1,16 +1,18 @@
 // Empty-space skipping for one .bcv file, shared by every backend: which cells
 // of the brick space can hold a sample of non-zero opacity under given render
-// settings, from fine cells up through the file's bricks to one root cell.
+// settings, from fine cells up to one root cell.
 //
 // The file's bricks (16³ voxels by default) are too coarse to skip the air and
 // scalp-to-brain gaps of a head: a 16³ brick with one bright voxel in its apron
 // is visible everywhere. The renderer therefore keeps its own finer min-max
 // cells, computed once when the file is opened (one pass over the mapped
-// structural voxels, a few milliseconds for Colin27), with the same 1-voxel
-// apron as the file's bricks so that a cell's range bounds every trilinear
-// sample inside it. Cells nest in the file's bricks (the cell edge divides the
-// brick edge), so a cell's activity bit is its brick's, from the file's
-// per-step bounds.
+// structural voxels, a few milliseconds for Colin27). Cells are aligned to voxel
+// indices: cell c spans [c·S, (c+1)·S) of index space on each axis (cell 0 also
+// the volume box's outer half voxel below 0), where a trilinear sample reads
+// voxels c·S .. (c+1)·S, so a cell's range over those bounds every sample whose
+// position lies in the cell. The cell edge divides the brick edge; a cell's
+// activity bit covers every brick whose voxel-centred box it reaches (its own,
+// and the next one up when the cell ends on a brick boundary).
 #pragma once
 
 #include <array>
@@ -31,7 +33,7 @@ public:
     explicit SkipGrid(const BcvFile& file);
 
     // Voxels per cell edge at level 0; level L cells have cellSize() << L.
-    // Cell c of a level spans [c·size - 0.5, (c + 1)·size - 0.5) in index space.
+    // Cell c of a level spans [c·size, (c + 1)·size) in index space.
     int cellSize() const { return cell_; }
     // Recomputes the flags for resolved settings (every bit set everywhere when
     // skipping is off: the brute-force reference classifies every sample). The
@@ -56,7 +58,7 @@ public:
 private:
     const BcvFile& f_;
     int cell_ = 4, perBrick_ = 4;  // cell edge; cells per brick edge
-    std::vector<bcv::MinMax16> cellRange_;  // level-0 structural min/max (quantized), apron included
+    std::vector<bcv::MinMax16> cellRange_;  // level-0 structural min/max (quantized) of the voxels a sample reads
     std::vector<std::vector<uint8_t>> structFlags_;  // cached structural bits per level
     std::vector<uint8_t> brickAct_;                  // cached activity bit per file brick
     // Key of the cached structural flags.
