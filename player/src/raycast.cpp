@@ -87,6 +87,7 @@ struct SkipView {
     int64_t dims[kMaxSkipLevels][3] = {};
     const uint8_t* padded = nullptr;  // level 0, padded (SkipGrid::paddedLevel0)
     int shiftY = 0, shiftZ = 0;
+    int64_t padDimZ = 1;
     int leapLevel = 0;  // the level whose cells first span kLeapVoxels (or the top)
 
     BC_INLINE uint8_t at(int L, int64_t cx, int64_t cy, int64_t cz) const {
@@ -162,6 +163,8 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     const uint8_t* padded = sk.padded;
     const int shiftY = sk.shiftY, shiftZ = sk.shiftZ;
     const float invCell = sk.invCell;
+    const float padMaxX = static_cast<float>((1 << shiftY) - 1), padMaxY = static_cast<float>((1 << (shiftZ - shiftY)) - 1),
+                padMaxZ = static_cast<float>(sk.padDimZ - 1);
     typedef typename cpu::Lanes<W>::F FW;
     typedef typename cpu::Lanes<W>::I IW;
     FW lane;
@@ -178,10 +181,12 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
         for (int l = 0; l < W; ++l) bits[l] = want;
         int n = W;
         if constexpr (kSkip) {
-            // Level-0 cells, as cellOf does it, W at once.
-            const IW cx = __builtin_convertvector(x * invCell, IW);
-            const IW cy = __builtin_convertvector(y * invCell, IW);
-            const IW cz = __builtin_convertvector(z * invCell, IW);
+            // Level-0 cells, as cellOf does it, W at once. Lanes past the ray's end lie outside
+            // the volume box: clamped into the padded grid (their flags go unused), which leaves
+            // every lane inside the box as it was.
+            const IW cx = __builtin_convertvector(cpu::clampV(x * invCell, 0.0f, padMaxX), IW);
+            const IW cy = __builtin_convertvector(cpu::clampV(y * invCell, 0.0f, padMaxY), IW);
+            const IW cz = __builtin_convertvector(cpu::clampV(z * invCell, 0.0f, padMaxZ), IW);
             const IW cell = cx | (cy << shiftY) | (cz << shiftZ);
             for (int l = 0; l < W; ++l) bits[l] = padded[cell[l]];
             // Empty cells inside a non-empty region of kLeapVoxels are stepped through (their
@@ -682,6 +687,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     sk.padded = grid.paddedLevel0();
     sk.shiftY = grid.paddedShiftY();
     sk.shiftZ = grid.paddedShiftZ();
+    sk.padDimZ = grid.paddedDimZ();
     for (int L = 0; L < sk.levels; ++L) {
         sk.flags[L] = grid.flags(L).data();
         for (int a = 0; a < 3; ++a) sk.dims[L][a] = grid.dims(L)[a];

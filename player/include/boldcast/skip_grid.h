@@ -54,6 +54,7 @@ public:
     const uint8_t* paddedLevel0() const { return padded0_.data(); }
     int paddedShiftY() const { return padShiftY_; }
     int paddedShiftZ() const { return padShiftZ_; }
+    int64_t paddedDimZ() const { return static_cast<int64_t>(padded0_.size() >> padShiftZ_); }
 
 private:
     const BcvFile& f_;
