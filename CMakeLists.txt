@@ -13,7 +13,7 @@ option(BOLDCAST_PLAYER "Build the GLFW/OpenGL player (needs a display at run tim
 option(BOLDCAST_TESTS "Build the tests" ON)
 option(BOLDCAST_BENCH "Build the benchmarks" ON)
 option(BOLDCAST_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
-option(BOLDCAST_FORMATS_ONLY "Build only the formats library, its tests and the fuzz target (sanitizer builds)" OFF)
+option(BOLDCAST_FORMATS_ONLY "Build only the formats library, its tests and the fuzz target" OFF)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(BoldcastDeps)
