@@ -1,6 +1,6 @@
 // The CPU raycaster: leaps over the skip cells (SkipGrid) on a fixed sample
-// lattice per ray, four samples per step, front-to-back compositing with the
-// formulas of render_shared.h, early ray termination.
+// lattice per ray, four or eight samples per step, front-to-back compositing
+// with the formulas of render_shared.h, early ray termination.
 #include "boldcast/raycast.h"
 
 #include <tbb/blocked_range2d.h>
@@ -145,14 +145,15 @@ BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t&
     return sk.padded[cx | (cy << sk.shiftY) | (cz << sk.shiftZ)];
 }
 
-// Front-to-back compositing of one ray's samples t0 + k·dt in [c0, c1), four
+// Front-to-back compositing of one ray's samples t0 + k·dt in [c0, c1), W
 // lattice samples per step: positions, cell flags, trilinear fetches and
-// classification run four-wide, then the samples are composited one by one in
+// classification run W-wide, then the samples are composited one by one in
 // order (so early termination stops at the same sample as a one-at-a-time loop).
 // With kSkip, each sample's cell flags say which parts (structural, activity)
 // can be non-zero there; samples in cells with none are skipped, and a step
-// that begins in such a cell leaps over its whole empty neighbourhood. Without, every sample classifies the parts in `want`: the
-// brute-force reference, the same arithmetic sample for sample.
+// that begins in a wide empty region leaps over it. Without, every sample
+// classifies the parts in `want`: the brute-force reference, the same
+// arithmetic sample for sample.
 template <class Vox, bool kSkip, bool kOver, int W>
 BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
                uint8_t want, const Ray& r, RayAcc& acc) {
@@ -252,7 +253,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             // (1 - A)·0 leaves the colour and opacity exactly as they were.
             nZero += K[3] == 0.0f;
             // Front to back in transmittance form (render_shared.h): one multiply carries
-            // from sample to sample, so the four samples' additions overlap.
+            // from sample to sample, so the step's additions overlap.
             C += T * K;
             T *= 1.0f - K[3];
             if (C[3] >= ert) {
@@ -459,7 +460,7 @@ void renderTileBaseline(const TileJob& j, int y0, int y1, int x0, int x1, Accum&
 using TileFn = void (*)(const TileJob&, int, int, int, int, Accum&);
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(BOLDCAST_NO_CPU_DISPATCH)
-// The same with x86-64-v3 (AVX2, FMA) and eight samples per step: about 1.4x the
+// The same with x86-64-v3 (AVX2, FMA) and eight samples per step: about 1.3x the
 // baseline's frame rate here. Only this function and what it inlines are compiled
 // for v3, so no baseline path can reach an AVX instruction.
 __attribute__((target("arch=x86-64-v3"))) void renderTileV3(const TileJob& j, int y0, int y1, int x0, int x1, Accum& a) {
@@ -539,7 +540,7 @@ CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_
         m.act16 = file_->activityType() == BcvActivityType::Int16;
     }
     // The CPU renderer's index arithmetic is 32-bit (a quarter of the work of 64-bit in its
-    // four-wide loops); a structural volume of 2³¹ voxels would be 2 GiB even at 8 bits.
+    // vector loops); a structural volume of 2³¹ voxels would be 2 GiB even at 8 bits.
     if (m.space.voxelCount() >= (uint64_t(1) << 31))
         throw FormatError(file_->path(), "brick space dims",
                           toString(m.n[0]) + "x" + toString(m.n[1]) + "x" + toString(m.n[2]),

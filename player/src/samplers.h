@@ -1,7 +1,7 @@
-// The CPU renderer's volume samplers and the four-wide forms of the shared
-// classification formulas (render_shared.h). Internal to the player core; the
-// tests include it to pin every four-wide form to its scalar original, lane for
-// lane and bit for bit.
+// The CPU renderer's volume samplers and the lane-parallel (4 or 8 lanes) forms
+// of the shared classification formulas (render_shared.h). Internal to the
+// player core; the tests include it to pin every lane-parallel form to its
+// scalar original, lane for lane and bit for bit.
 #pragma once
 
 #include <algorithm>
