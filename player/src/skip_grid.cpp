@@ -10,68 +10,45 @@ namespace boldcast {
 
 namespace {
 
-// Per level-0 cell, min/max of the voxels a trilinear sample inside it can read
-// (the cell's voxels and the next one up, clamped): three separable passes, each
-// a 1-D windowed min/max along one axis, parallel over slices.
+// One separable pass: along `axis`, output cell ci takes the min/max of inputs
+// ci·cell .. (ci + 1)·cell, the voxels a trilinear sample in [ci·cell, (ci + 1)·cell)
+// reads (clamped to the volume). Parallel over output slices.
+template <class Get>
+std::vector<bcv::MinMax16> reduceAxis(const std::array<int64_t, 3>& in, int axis, int64_t cells, int cell, Get get) {
+    std::array<int64_t, 3> out = in;
+    out[static_cast<size_t>(axis)] = cells;
+    std::vector<bcv::MinMax16> r(static_cast<size_t>(out[0] * out[1] * out[2]));
+    const int64_t stride = axis == 0 ? 1 : (axis == 1 ? in[0] : in[0] * in[1]);
+    tbb::parallel_for(int64_t(0), out[2], [&](int64_t z) {
+        for (int64_t y = 0; y < out[1]; ++y)
+            for (int64_t x = 0; x < out[0]; ++x) {
+                int64_t p[3] = {x, y, z};
+                const int64_t ci = p[axis];
+                const int64_t lo = ci * cell, hi = std::min<int64_t>(in[static_cast<size_t>(axis)] - 1, (ci + 1) * cell);
+                p[axis] = lo;
+                int64_t i = p[0] + in[0] * (p[1] + in[1] * p[2]);
+                bcv::MinMax16 m{0xffff, 0};
+                for (int64_t v = lo; v <= hi; ++v, i += stride) {
+                    const bcv::MinMax16 a = get(i);
+                    m.min = std::min(m.min, a.min);
+                    m.max = std::max(m.max, a.max);
+                }
+                r[static_cast<size_t>(x + out[0] * (y + out[1] * z))] = m;
+            }
+    });
+    return r;
+}
+
+// Per level-0 cell, min/max of the voxels a trilinear sample inside it can read: three
+// passes, x over the voxels, then y and z over the previous pass.
 template <class Q>
 std::vector<bcv::MinMax16> cellMinMax(const Q* v, const std::array<int64_t, 3>& n, int cell, const std::array<int64_t, 3>& c) {
-    // Cell ci spans [ci·cell, (ci + 1)·cell) in index space: a trilinear sample there
-    // reads voxels ci·cell .. (ci + 1)·cell.
-    auto window = [&](int64_t ci, int64_t len, int64_t& lo, int64_t& hi) {
-        lo = ci * cell;
-        hi = std::min<int64_t>(len - 1, (ci + 1) * cell);
-    };
-    // x: (n0, n1, n2) -> (c0, n1, n2)
-    std::vector<bcv::MinMax16> ax(static_cast<size_t>(c[0] * n[1] * n[2]));
-    tbb::parallel_for(int64_t(0), n[2], [&](int64_t z) {
-        for (int64_t y = 0; y < n[1]; ++y) {
-            const Q* row = v + n[0] * (y + n[1] * z);
-            for (int64_t cx = 0; cx < c[0]; ++cx) {
-                int64_t lo, hi;
-                window(cx, n[0], lo, hi);
-                uint16_t mn = 0xffff, mx = 0;
-                for (int64_t x = lo; x <= hi; ++x) {
-                    mn = std::min<uint16_t>(mn, row[x]);
-                    mx = std::max<uint16_t>(mx, row[x]);
-                }
-                ax[static_cast<size_t>(cx + c[0] * (y + n[1] * z))] = {mn, mx};
-            }
-        }
+    const auto ax = reduceAxis(n, 0, c[0], cell, [&](int64_t i) {
+        const uint16_t q = v[i];
+        return bcv::MinMax16{q, q};
     });
-    // y: (c0, n1, n2) -> (c0, c1, n2)
-    std::vector<bcv::MinMax16> ay(static_cast<size_t>(c[0] * c[1] * n[2]));
-    tbb::parallel_for(int64_t(0), n[2], [&](int64_t z) {
-        for (int64_t cy = 0; cy < c[1]; ++cy) {
-            int64_t lo, hi;
-            window(cy, n[1], lo, hi);
-            for (int64_t cx = 0; cx < c[0]; ++cx) {
-                bcv::MinMax16 r{0xffff, 0};
-                for (int64_t y = lo; y <= hi; ++y) {
-                    const bcv::MinMax16 a = ax[static_cast<size_t>(cx + c[0] * (y + n[1] * z))];
-                    r.min = std::min(r.min, a.min);
-                    r.max = std::max(r.max, a.max);
-                }
-                ay[static_cast<size_t>(cx + c[0] * (cy + c[1] * z))] = r;
-            }
-        }
-    });
-    // z: (c0, c1, n2) -> (c0, c1, c2)
-    std::vector<bcv::MinMax16> out(static_cast<size_t>(c[0] * c[1] * c[2]));
-    tbb::parallel_for(int64_t(0), c[2], [&](int64_t cz) {
-        int64_t lo, hi;
-        window(cz, n[2], lo, hi);
-        for (int64_t cy = 0; cy < c[1]; ++cy)
-            for (int64_t cx = 0; cx < c[0]; ++cx) {
-                bcv::MinMax16 r{0xffff, 0};
-                for (int64_t z = lo; z <= hi; ++z) {
-                    const bcv::MinMax16 a = ay[static_cast<size_t>(cx + c[0] * (cy + c[1] * z))];
-                    r.min = std::min(r.min, a.min);
-                    r.max = std::max(r.max, a.max);
-                }
-                out[static_cast<size_t>(cx + c[0] * (cy + c[1] * cz))] = r;
-            }
-    });
-    return out;
+    const auto ay = reduceAxis({c[0], n[1], n[2]}, 1, c[1], cell, [&](int64_t i) { return ax[static_cast<size_t>(i)]; });
+    return reduceAxis({c[0], c[1], n[2]}, 2, c[2], cell, [&](int64_t i) { return ay[static_cast<size_t>(i)]; });
 }
 
 }  // namespace
