@@ -81,8 +81,8 @@ constexpr int kMaxSkipLevels = 32;
 constexpr int kLeapVoxels = 16;
 struct SkipView {
     int levels = 0;
-    int64_t cell = 4;
-    float invCell = 0.25f;
+    int64_t cell = 2;
+    float invCell = 0.5f;
     const uint8_t* flags[kMaxSkipLevels] = {};
     int64_t dims[kMaxSkipLevels][3] = {};
     const uint8_t* padded = nullptr;  // level 0, padded (SkipGrid::paddedLevel0)
@@ -113,11 +113,11 @@ BC_INLINE int64_t firstSample(float t0, float dt, float invDt, float ta) {
     return k;
 }
 
-// Empty-space leaping. The sample at (x, y, z) lies in level-0 cell (cx, cy, cz),
-// whose flags rule it out: climb to the largest empty cell containing it and
-// return the ray parameter where the ray leaves that cell. Every sample before
-// it lies inside the empty cell (to rounding, far inside the cell's 1-voxel
-// apron), so its opacity is exactly zero: skipping changes no pixel.
+// Empty-space leaping. A sample lies in level-0 cell (cx, cy, cz), whose flags
+// rule it out: climb to the largest empty cell containing it and return the ray
+// parameter where the ray is about to leave that cell. Every sample before it
+// lies inside the empty cell, so its opacity is exactly zero: skipping changes
+// no pixel.
 BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t cy, int64_t cz) {
     int L = 0;
     while (L + 1 < sk.levels && sk.at(L + 1, cx >> (L + 1), cy >> (L + 1), cz >> (L + 1)) == 0) ++L;
