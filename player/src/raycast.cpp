@@ -238,19 +238,17 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
                     const float aa = shared::correctOpacity(shared::activityOpacity(level), dt);
                     const float* rgb = positive ? fr.pos[shared::tableIndex(level)] : fr.neg[shared::tableIndex(level)];
                     if (kOver) {
-                        // Activity over anatomy: the activity colour, at the larger opacity.
-                        const float alpha = std::max(aa, K[3]);
+                        const float alpha = shared::overOpacity(aa, K[3]);
                         K = F4{alpha * rgb[0], alpha * rgb[1], alpha * rgb[2], alpha};
                     } else {
-                        // The seed's additive mix.
-                        K = F4{std::min(1.0f, K[0] + aa * rgb[0]), std::min(1.0f, K[1] + aa * rgb[1]),
-                               std::min(1.0f, K[2] + aa * rgb[2]), std::min(1.0f, K[3] + aa)};
+                        K = F4{shared::additiveBlend(K[0], aa, rgb[0]), shared::additiveBlend(K[1], aa, rgb[1]),
+                               shared::additiveBlend(K[2], aa, rgb[2]), shared::additiveBlend(K[3], aa, 1.0f)};
                     }
                 }
             }
             ++nSamples;
             // No branch on zero opacity (it mispredicts at every tissue boundary): adding
-            // (1 - A)·0 leaves the colour and opacity exactly as they were.
+            // T·0 leaves the colour, opacity and transmittance exactly as they were.
             nZero += K[3] == 0.0f;
             // Front to back in transmittance form (render_shared.h): one multiply carries
             // from sample to sample, so the step's additions overlap.
@@ -501,10 +499,6 @@ struct CpuRenderer::Impl {
     // Display window from the file.
     double fileLo = 0, fileHi = 1;
     std::unique_ptr<SkipGrid> skip;
-
-    // Per-render tables.
-    float corrected[shared::kTfSize];
-    float lutRgb[shared::kTfSize][3], posRgb[shared::kTfSize][3], negRgb[shared::kTfSize][3];
 };
 
 CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
@@ -599,13 +593,19 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const RenderSettings s = resolved(settings);
     const float dt = static_cast<float>(s.step);
     const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
+    // The frame's tables: colours in [0, 1], and for the structural part the step-corrected
+    // opacity with the colour premultiplied by it.
+    float lutRgb[shared::kTfSize][3], posRgb[shared::kTfSize][3], negRgb[shared::kTfSize][3];
+    alignas(16) F4 structuralTable[shared::kTfSize];
     for (int i = 0; i < shared::kTfSize; ++i) {
-        m.corrected[i] = shared::correctOpacity(s.tf.table[static_cast<size_t>(i)], dt);
-        for (int c = 0; c < 3; ++c) {
-            m.lutRgb[i][c] = s.lut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
-            m.posRgb[i][c] = s.posLut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
-            m.negRgb[i][c] = s.negLut.rgb[static_cast<size_t>(i)][static_cast<size_t>(c)] / 255.0f;
+        const size_t e = static_cast<size_t>(i);
+        for (size_t c = 0; c < 3; ++c) {
+            lutRgb[i][c] = s.lut.rgb[e][c] / 255.0f;
+            posRgb[i][c] = s.posLut.rgb[e][c] / 255.0f;
+            negRgb[i][c] = s.negLut.rgb[e][c] / 255.0f;
         }
+        const float alpha = shared::correctOpacity(s.tf.table[e], dt);
+        structuralTable[i] = F4{alpha * lutRgb[i][0], alpha * lutRgb[i][1], alpha * lutRgb[i][2], alpha};
     }
     const bool wantAct = m.hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
     if (wantAct && m.cachedTime != s.time) {
@@ -668,13 +668,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 4; ++j) gen.toFunc[i][j] = static_cast<float>(m.toFunc[i][j]);
 
-    // The structural table: step-corrected opacity and the colour premultiplied by it.
-    alignas(16) F4 structuralTable[shared::kTfSize];
-    for (int i = 0; i < shared::kTfSize; ++i) {
-        const float alpha = m.corrected[i];
-        structuralTable[i] = F4{alpha * m.lutRgb[i][0], alpha * m.lutRgb[i][1], alpha * m.lutRgb[i][2], alpha};
-    }
-    const Frame fr{structuralTable, m.lutRgb, m.posRgb, m.negRgb, winLo, shared::windowInverse(winLo, winHi),
+    const Frame fr{structuralTable, lutRgb, posRgb, negRgb, winLo, shared::windowInverse(winLo, winHi),
                    static_cast<float>(s.thresholdPos), static_cast<float>(s.thresholdNeg), dt, 1.0f / dt,
                    s.useErt ? static_cast<float>(s.ert) : 2.0f};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
@@ -698,29 +692,24 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const uint8_t want = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
     const bool over = s.blend == shared::kBlendActivityOverAnatomy;
-    auto sampler = [&](const auto* vox) {
-        using Vox = std::remove_cv_t<std::remove_pointer_t<decltype(vox)>>;
-        const auto n32 = [](int64_t v) { return static_cast<int32_t>(v); };  // the constructor checked the sizes
-        const int64_t sx = m.n[0], sy = m.n[1], sz = m.n[2];
-        return StructuralSampler<Vox>{vox,
-                                      n32(std::max<int64_t>(sx - 2, 0)),
-                                      n32(std::max<int64_t>(sy - 2, 0)),
-                                      n32(std::max<int64_t>(sz - 2, 0)),
-                                      n32(sx),
-                                      n32(sx * sy),
-                                      sx > 1 ? 1 : 0,
-                                      sy > 1 ? n32(sx) : 0,
-                                      sz > 1 ? n32(sx * sy) : 0,
-                                      static_cast<float>(sx - 1),
-                                      static_cast<float>(sy - 1),
-                                      static_cast<float>(sz - 1),
-                                      m.sScale,
-                                      m.sOffset};
-    };
     // The structural sampler for the file's voxel type (uint8 with no voxels when the file
     // has no structural volume: its loops then never sample it).
-    const TileJob job{gen,  fr,   sk,   activity, sampler(m.s8), sampler(m.s16), m.s16 != nullptr, s.skip, over, mip, minip,
-                      want, s.width, rgba, rgbaFloat};
+    // (the constructor checked the sizes against the 32-bit index arithmetic).
+    const TileJob job{gen,
+                      fr,
+                      sk,
+                      activity,
+                      StructuralSampler<uint8_t>::forVolume(m.s8, m.n, m.sScale, m.sOffset),
+                      StructuralSampler<uint16_t>::forVolume(m.s16, m.n, m.sScale, m.sOffset),
+                      m.s16 != nullptr,
+                      s.skip,
+                      over,
+                      mip,
+                      minip,
+                      want,
+                      s.width,
+                      rgba,
+                      rgbaFloat};
     tbb::enumerable_thread_specific<Accum> accum;
     const TileFn renderTile = tileFunction();
     tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {

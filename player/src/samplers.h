@@ -5,6 +5,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstring>
 
@@ -82,6 +83,26 @@ struct StructuralSampler {
     int32_t rowY, rowZ;           // index strides
     int32_t dX, dY, dZ;           // +1-neighbour strides (0 on an axis of one voxel)
     float maxX, maxY, maxZ, scale, offset;
+
+    // The sampler of a volume of dims n (each below 2³¹ voxels in all) dequantized as
+    // offset + scale·q.
+    static StructuralSampler forVolume(const Vox* vox, const std::array<int64_t, 3>& n, float scale, float offset) {
+        const auto n32 = [](int64_t v) { return static_cast<int32_t>(v); };
+        return {vox,
+                n32(std::max<int64_t>(n[0] - 2, 0)),
+                n32(std::max<int64_t>(n[1] - 2, 0)),
+                n32(std::max<int64_t>(n[2] - 2, 0)),
+                n32(n[0]),
+                n32(n[0] * n[1]),
+                n[0] > 1 ? 1 : 0,
+                n[1] > 1 ? n32(n[0]) : 0,
+                n[2] > 1 ? n32(n[0] * n[1]) : 0,
+                static_cast<float>(n[0] - 1),
+                static_cast<float>(n[1] - 1),
+                static_cast<float>(n[2] - 1),
+                scale,
+                offset};
+    }
 
     // The four x-interpolations of the cell at p: (c00, c10, c01, c11) for the rows
     // (j, k) = (0,0), (1,0), (0,1), (1,1).

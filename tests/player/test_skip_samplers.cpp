@@ -27,20 +27,7 @@ namespace {
 
 template <class Vox>
 cpu::StructuralSampler<Vox> makeSampler(const Vox* v, const std::array<int32_t, 3>& n, float scale, float offset) {
-    return {v,
-            std::max(n[0] - 2, 0),
-            std::max(n[1] - 2, 0),
-            std::max(n[2] - 2, 0),
-            n[0],
-            n[0] * n[1],
-            n[0] > 1 ? 1 : 0,
-            n[1] > 1 ? n[0] : 0,
-            n[2] > 1 ? n[0] * n[1] : 0,
-            static_cast<float>(n[0] - 1),
-            static_cast<float>(n[1] - 1),
-            static_cast<float>(n[2] - 1),
-            scale,
-            offset};
+    return cpu::StructuralSampler<Vox>::forVolume(v, {n[0], n[1], n[2]}, scale, offset);
 }
 
 // Clamp-to-edge trilinear interpolation in double, from the definition.

@@ -12,6 +12,8 @@ namespace shared {
 #define BC_FN inline
 #define BC_CONST constexpr
 using std::floor;
+using std::max;
+using std::min;
 using std::pow;
 // In the operand order of x86's maxss/minss, so that compilers emit them instead of
 // a branch (which mispredicts at every tissue boundary the window cuts).
@@ -65,6 +67,13 @@ BC_FN float activityLevel(float magnitude, float threshold) {
 BC_FN float activityOpacity(float level) {
     return level < 0.0f ? 0.0f : kActivityMinOpacity + (kActivityMaxOpacity - kActivityMinOpacity) * level;
 }
+
+// Activity blended into a sample. Additive (the seed's): each premultiplied colour
+// channel s gains aa·c (c the activity colour's), and the opacity aa, both capped at
+// 1: additiveBlend(s, aa, c), opacity additiveBlend(sa, aa, 1.0). Activity over
+// anatomy: the opacity overOpacity(aa, sa), the colour that opacity times c.
+BC_FN float additiveBlend(float s, float aa, float c) { return min(1.0f, s + aa * c); }
+BC_FN float overOpacity(float aa, float sa) { return max(aa, sa); }
 
 #ifdef __cplusplus
 }  // namespace shared
