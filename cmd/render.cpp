@@ -54,11 +54,13 @@ bool isFloatFormat(const std::string& path) {
 }
 
 // Written under a temporary name and renamed; float formats (EXR, ...) get the unquantized image.
+// rgbaFloat is empty unless the output is a float format.
 void writeImage(const std::string& path, const std::vector<uint8_t>& rgba, const std::vector<float>& rgbaFloat, int w, int h) {
-    const std::string tmp = path + ".tmp-render" + path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
+    const auto dot = path.find_last_of('.');
+    const std::string tmp = path + ".tmp-render" + (dot == std::string::npos ? std::string() : path.substr(dot));
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw IoError(path, "no image writer for this file type (" + OIIO::geterror() + ")");
-    const bool asFloat = isFloatFormat(path) && !rgbaFloat.empty();
+    const bool asFloat = !rgbaFloat.empty();
     OIIO::ImageSpec spec(w, h, 4, asFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
     if (!out->open(tmp, spec)) throw IoError(path, "cannot write: " + out->geterror());
     const bool ok = asFloat ? out->write_image(OIIO::TypeDesc::FLOAT, rgbaFloat.data())
@@ -161,12 +163,13 @@ Action addRender(CLI::App& app) {
         const int rows = c->contactSheet ? (c->frames + cols - 1) / cols : 1;
         std::vector<uint8_t> sheet(c->contactSheet ? static_cast<size_t>(W) * cols * H * rows * 4 : 0, 0);
         std::vector<float> sheetF(c->contactSheet && floatOut ? sheet.size() : 0, 0.0f);
+        const int64_t time0 = st.time;
+        const double azimuth0 = st.camera.azimuthDeg;
         for (int f = 0; f < c->frames; ++f) {
-            RenderSettings fs = st;
-            fs.time = (st.time + static_cast<int64_t>(f) * c->timeStep) % steps;
-            fs.camera.azimuthDeg = st.camera.azimuthDeg + (c->frames > 1 ? c->orbit * f / c->frames : 0.0);
+            st.time = (time0 + static_cast<int64_t>(f) * c->timeStep) % steps;
+            st.camera.azimuthDeg = azimuth0 + (c->frames > 1 ? c->orbit * f / c->frames : 0.0);
             RenderStats rs;
-            renderer.render(fs, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
+            renderer.render(st, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
             ms.push_back(rs.milliseconds);
             total.rays += rs.rays;
             total.samples += rs.samples;

@@ -25,9 +25,12 @@ using namespace boldcast;
 
 namespace {
 
-template <class Vox>
-cpu::StructuralSampler<Vox> makeSampler(const Vox* v, const std::array<int32_t, 3>& n, float scale, float offset) {
-    return cpu::StructuralSampler<Vox>::forVolume(v, {n[0], n[1], n[2]}, scale, offset);
+// 1 mm voxels, index space = world space.
+Grid identityGrid(const std::array<int64_t, 3>& dims) {
+    Grid g;
+    g.dims = dims;
+    g.indexToWorld = identity4();
+    return g;
 }
 
 // Clamp-to-edge trilinear interpolation in double, from the definition.
@@ -58,7 +61,7 @@ void checkSampler(const std::array<int32_t, 3>& n, uint32_t seed) {
     std::uniform_int_distribution<int> value(0, sizeof(Vox) == 1 ? 255 : 65535);
     for (Vox& q : v) q = static_cast<Vox>(value(rng));
     const float scale = 0.5f, offset = -3.0f;
-    const auto s = makeSampler(v.data(), n, scale, offset);
+    const auto s = cpu::StructuralSampler<Vox>::forVolume(v.data(), {n[0], n[1], n[2]}, scale, offset);
     // Positions from a voxel outside each face to a voxel beyond it, and the exact faces.
     std::uniform_real_distribution<float> px(-1.0f, static_cast<float>(n[0])), py(-1.0f, static_cast<float>(n[1])),
         pz(-1.0f, static_cast<float>(n[2]));
@@ -130,10 +133,7 @@ namespace {
 
 std::shared_ptr<const BcvFile> structuralFile(const std::string& name, const std::array<int64_t, 3>& dims, int brick,
                                               std::vector<float>& values, uint32_t seed) {
-    FloatVolume v;
-    v.grid.dims = dims;
-    v.grid.indexToWorld = identity4();
-    v.voxels.assign(v.grid.voxelCount(), 0.0f);
+    FloatVolume v(identityGrid(dims), 0.0f);
     // Mostly zero, with sparse bright voxels and a few one-voxel walls: many cells empty,
     // and flagged cells next to empty ones everywhere.
     std::mt19937 rng(seed);
@@ -211,8 +211,7 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
         // Sample positions inside each unflagged cell ([c·S, (c+1)·S) per axis, with the volume
         // box's outer half voxel in the first and last cells), with the renderer's own sampler.
         REQUIRE(f->structuralType() == BcvStructuralType::UInt8);
-        const std::array<int32_t, 3> n32 = {static_cast<int32_t>(n[0]), static_cast<int32_t>(n[1]), static_cast<int32_t>(n[2])};
-        const auto sampler = makeSampler(f->structuralVoxels(), n32, static_cast<float>(f->structuralScale()),
+        const auto sampler = cpu::StructuralSampler<uint8_t>::forVolume(f->structuralVoxels(), n, static_cast<float>(f->structuralScale()),
                                          static_cast<float>(f->structuralOffset()));
         std::mt19937 rng(11);
         const auto& d = g.dims(0);
@@ -267,10 +266,7 @@ TEST_CASE("skip grid: a cell takes the activity bit of every brick its region re
     // size with sparse activity; per step, every level-0 cell's activity bit must cover each
     // brick whose voxel-centred box [b·8 − ½, (b+1)·8 − ½) meets the cell's [c·2, (c+1)·2).
     const std::array<int64_t, 3> n = {40, 36, 20};
-    FloatVolume v;
-    v.grid.dims = n;
-    v.grid.indexToWorld = identity4();
-    v.voxels.assign(v.grid.voxelCount(), 100.0f);
+    FloatVolume v(identityGrid(n), 100.0f);
     v.voxels[0] = 0.0f;
     std::vector<std::vector<float>> steps(3, std::vector<float>(v.grid.voxelCount(), 0.0f));
     std::mt19937 rng(5);
