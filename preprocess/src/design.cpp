@@ -390,7 +390,7 @@ Design buildDesign(const std::vector<Event>& events, size_t timepoints, double t
     return d;
 }
 
-OlsFit::OlsFit(const Design& d) : n_(d.timepoints), cols_(d.X.size()), tasks_(d.taskCount), d_(&d) {
+OlsFit::OlsFit(const Design& d) : n_(d.timepoints), cols_(d.X.size()), tasks_(d.taskCount) {
     const std::string what = "design";
     if (cols_ == 0) throw FormatError(what, "columns", "0", "the design has no regressors");
     if (tasks_ > cols_)

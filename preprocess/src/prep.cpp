@@ -633,6 +633,7 @@ Json runPrep(const PrepOptions& o) {
     std::vector<BcvEncodedStep> encoded(batch);
     std::vector<uint64_t> kept(batch);
     uint64_t keptTotal = 0;
+    FloatVolume step = (vdb || seq) ? FloatVolume(fgrid) : FloatVolume();  // one step for the VDB writers
     for (size_t t0b = 0; t0b < T; t0b += batch) {
         const size_t nb = std::min(batch, T - t0b);
         tbb::parallel_for(size_t(0), nb, [&](size_t b) {
@@ -657,7 +658,6 @@ Json runPrep(const PrepOptions& o) {
             keptTotal += kept[b];
             bcv.addEncodedStep(std::move(encoded[b]), seconds);
             if (vdb || seq) {
-                FloatVolume step(fgrid);
                 std::copy(vols[b].begin(), vols[b].end(), step.voxels.begin());
                 if (vdb) vdb->addActivityStep(static_cast<int64_t>(t), seconds, step);
                 if (seq) seq->writeStep(static_cast<int64_t>(t), seconds, step);

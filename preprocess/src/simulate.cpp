@@ -97,23 +97,14 @@ enum Stream : uint64_t {
 // ---------------------------------------------------------------------------
 // Small geometry functions.
 
-Mat4 rotationX(double degrees) {
-    const double a = degrees * kPi / 180.0, c = std::cos(a), s = std::sin(a);
+// Rotation by `degrees` in the plane of axes a -> b (a = 1, b = 2: about x; a = 0, b = 1: about z).
+Mat4 rotation(int a, int b, double degrees) {
+    const double r = degrees * kPi / 180.0, c = std::cos(r), s = std::sin(r);
     Mat4 m = identity4();
-    m[1][1] = c;
-    m[1][2] = -s;
-    m[2][1] = s;
-    m[2][2] = c;
-    return m;
-}
-
-Mat4 rotationZ(double degrees) {
-    const double a = degrees * kPi / 180.0, c = std::cos(a), s = std::sin(a);
-    Mat4 m = identity4();
-    m[0][0] = c;
-    m[0][1] = -s;
-    m[1][0] = s;
-    m[1][1] = c;
+    m[a][a] = c;
+    m[a][b] = -s;
+    m[b][a] = s;
+    m[b][b] = c;
     return m;
 }
 
@@ -642,7 +633,7 @@ constexpr double kTiltSuperiorDeg = 5.0;
 // is centred on the brain in-plane, and along the slice normal too when the
 // slab covers it (else the top of the brain is kept with 4 mm to spare).
 Mat4 functionalAffine(const Structural& s, const FunctionalGeometry& g) {
-    const Mat4 R = multiply(rotationZ(kTiltSuperiorDeg), rotationX(kTiltLeftRightDeg));
+    const Mat4 R = multiply(rotation(0, 1, kTiltSuperiorDeg), rotation(1, 2, kTiltLeftRightDeg));
     // Brain extent in the rotated frame (sampled every other voxel: enough for a bounding box).
     Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
     bool any = false;

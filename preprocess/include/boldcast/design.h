@@ -62,7 +62,6 @@ private:
     std::vector<double> gram_;       // XᵀX, cols x cols (for RSS = |y|² - βᵀXᵀXβ)
     std::vector<double> constCoef_;  // pinv·1: the betas of a constant series
     bool hasConstant_ = false;       // the constant lies in the column space (centre y before the RSS)
-    const Design* d_;                // the design it was built from; not used by fit()
 };
 
 }  // namespace boldcast
