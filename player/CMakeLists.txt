@@ -7,3 +7,35 @@ boldcast_warnings(boldcast_player_core)
 # The CPU renderer's 8-lane vectors live in always-inlined code and never cross a call,
 # so GCC's note that passing them would change the ABI does not apply.
 target_compile_options(boldcast_player_core PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
+
+if(BOLDCAST_PLAYER)
+  # boldcast_player_gl: the OpenGL 3.3 backend. The shaders in shaders/ and the shared
+  # header are embedded into the library at build time (rebuilt when any of them changes).
+  file(GLOB shader_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/shaders/*.glsl ${PROJECT_SOURCE_DIR}/shaders/*.vert
+       ${PROJECT_SOURCE_DIR}/shaders/*.frag)
+  set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp)
+  add_custom_command(
+    OUTPUT ${embedded}
+    COMMAND ${CMAKE_COMMAND} -DSHADER_DIR=${PROJECT_SOURCE_DIR}/shaders
+            -DSHARED_HEADER=${CMAKE_CURRENT_SOURCE_DIR}/include/boldcast/render_shared.h -DOUT=${embedded}
+            -P ${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake
+    DEPENDS ${shader_files} ${CMAKE_CURRENT_SOURCE_DIR}/include/boldcast/render_shared.h
+            ${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake
+    COMMENT "Embedding shaders")
+  file(GLOB player_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/*.cpp)
+  add_library(boldcast_player_gl ${player_gl_sources} ${embedded})
+  target_include_directories(boldcast_player_gl PUBLIC include PRIVATE src)
+  target_compile_definitions(boldcast_player_gl PUBLIC GL_GLEXT_PROTOTYPES)
+  target_link_libraries(boldcast_player_gl PUBLIC boldcast_player_core OpenGL::GL)
+  boldcast_warnings(boldcast_player_gl)
+
+  # boldcast_player_app: the interactive window (GLFW, Dear ImGui) and the offscreen mode.
+  pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+  file(GLOB player_app_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/app/*.cpp)
+  if(player_app_sources)
+  add_library(boldcast_player_app ${player_app_sources})
+  target_include_directories(boldcast_player_app PUBLIC include PRIVATE src)
+  target_link_libraries(boldcast_player_app PUBLIC boldcast_player_gl glfw PkgConfig::IMGUI OpenImageIO::OpenImageIO)
+  boldcast_warnings(boldcast_player_app)
+  endif()
+endif()

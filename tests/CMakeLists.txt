@@ -76,3 +76,16 @@ if(TARGET boldcast_player_core)
     set_tests_properties(player/baseline_loop PROPERTIES ENVIRONMENT BOLDCAST_CPU_BASELINE=1 TIMEOUT 900)
   endif()
 endif()
+
+# The GL backend, on Mesa llvmpipe under a virtual X server (xvfb-run), against the CPU
+# renderer. One at a time: parallel xvfb-run -a can race for a display number.
+if(TARGET boldcast_player_gl)
+  find_program(XVFB_RUN xvfb-run REQUIRED)
+  file(GLOB player_gl_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/player_gl/*.cpp)
+  add_executable(player_gl_tests ${player_gl_test_sources})
+  target_link_libraries(player_gl_tests PRIVATE boldcast_test_support boldcast_player_gl boldcast_preprocess glfw)
+  target_include_directories(player_gl_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
+  set_target_properties(player_gl_tests PROPERTIES CROSSCOMPILING_EMULATOR "${XVFB_RUN};-a")
+  boldcast_warnings(player_gl_tests)
+  catch_discover_tests(player_gl_tests TEST_PREFIX "player_gl/" PROPERTIES TIMEOUT 900 RESOURCE_LOCK xvfb)
+endif()

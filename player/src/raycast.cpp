@@ -16,13 +16,12 @@
 
 #include "boldcast/error.h"
 #include "boldcast/skip_grid.h"
+#include "boldcast/view.h"
 #include "samplers.h"
 
 namespace boldcast {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // How far inside a cell's face a leap ends (voxels): several times the float rounding
 // of sample positions even at 16384 voxels a side (an ulp there is 0.002).
@@ -42,20 +41,6 @@ struct Ray {
     float c0, c1;   // after the clip planes
 };
 
-double dot3(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross3(const Vec3& a, const Vec3& b) {
-    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-Vec3 normalize3(const Vec3& a) {
-    const double n = std::sqrt(dot3(a, a));
-    return {a[0] / n, a[1] / n, a[2] / n};
-}
-V3 toV3(const Vec3& v) { return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])}; }
-Vec3 linear(const Mat4& m, const Vec3& v) {
-    return {m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2], m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-            m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2]};
-}
-
 using cpu::ActivitySampler;
 using cpu::F4;
 using cpu::I4;
@@ -71,7 +56,7 @@ struct Frame {
     const float (*lut)[3];
     const float (*pos)[3];
     const float (*neg)[3];
-    float winLo, winInv, thrPos, thrNeg, dt, invDt, ert;
+    float winLo, winInv, thrPos, thrNeg, dt, invDt, ert, actGain;
 };
 
 // The skip levels of the frame as plain arrays (see SkipGrid).
@@ -235,7 +220,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
                 if (lp >= 0.0f || ln >= 0.0f) {
                     const bool positive = lp >= 0.0f;
                     const float level = positive ? lp : ln;
-                    const float aa = shared::correctOpacity(shared::activityOpacity(level), dt);
+                    const float aa = shared::correctOpacity(shared::activityOpacity(level, fr.actGain), dt);
                     const float* rgb = positive ? fr.pos[shared::tableIndex(level)] : fr.neg[shared::tableIndex(level)];
                     if (kOver) {
                         const float alpha = shared::overOpacity(aa, K[3]);
@@ -302,24 +287,36 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
     acc.zero += nZero;
 }
 
-// Clip plane in brick-index space: points p with dot(n, p) <= c are kept.
-struct IdxPlane {
-    V3 n;
-    float c;
-};
-
-// Rays in brick-index space, affine in the pixel: with u, v the image-plane
-// coordinates, the direction (perspective) or the origin (orthographic) is
-// base + u·du + v·dv. Set up once per frame in double, per pixel in float.
+// Rays in brick-index space, affine in the pixel (see ViewRays): with u, v the
+// image-plane coordinates, the direction (perspective) or the origin
+// (orthographic) is base + u·du + v·dv.
 struct RayGen {
     V3 base, du, dv, fixedO, fixedD;
     bool perspective;
     float uScale, uOffset, vScale, vOffset;
     float boxHi[3];
-    const IdxPlane* planes;
+    const IndexPlane* planes;
     size_t planeCount;
     bool hasFunc;
     float toFunc[3][4];
+
+    explicit RayGen(const ViewRays& v)
+        : base{v.base[0], v.base[1], v.base[2]},
+          du{v.du[0], v.du[1], v.du[2]},
+          dv{v.dv[0], v.dv[1], v.dv[2]},
+          fixedO{v.eye[0], v.eye[1], v.eye[2]},
+          fixedD{v.dir[0], v.dir[1], v.dir[2]},
+          perspective(v.perspective),
+          uScale(v.uScale),
+          uOffset(v.uOffset),
+          vScale(v.vScale),
+          vOffset(v.vOffset),
+          boxHi{v.boxHi[0], v.boxHi[1], v.boxHi[2]},
+          planes(v.planes.data()),
+          planeCount(v.planes.size()),
+          hasFunc(v.hasFunc) {
+        std::memcpy(toFunc, v.toFunc, sizeof toFunc);
+    }
 
     BC_INLINE bool operator()(int px, int py, Ray& r) const {
         const float u = static_cast<float>(px) * uScale + uOffset, v = static_cast<float>(py) * vScale + vOffset;
@@ -354,8 +351,8 @@ struct RayGen {
         if (!(t1 > t0)) return false;
         float c0 = t0, c1 = t1;
         for (size_t i = 0; i < planeCount; ++i) {
-            const IdxPlane& p = planes[i];
-            const float a = p.n.x * o.x + p.n.y * o.y + p.n.z * o.z, b = p.n.x * d.x + p.n.y * d.y + p.n.z * d.z;
+            const IndexPlane& p = planes[i];
+            const float a = p.n[0] * o.x + p.n[1] * o.y + p.n[2] * o.z, b = p.n[0] * d.x + p.n[1] * d.y + p.n[2] * d.z;
             if (std::fabs(b) < 1e-12f) {
                 if (a > p.c) return false;
                 continue;
@@ -484,7 +481,6 @@ TileFn tileFunction() { return &renderTileBaseline; }
 struct CpuRenderer::Impl {
     const BcvFile* f = nullptr;
     Grid space;  // the brick grid's space: structural, or functional when there is none
-    Mat4 i2w, w2i, toFunc;
     bool hasStruct = false, hasFunc = false;
     std::array<int64_t, 3> n{}, fn{};
     const uint8_t* s8 = nullptr;
@@ -496,8 +492,6 @@ struct CpuRenderer::Impl {
     const uint8_t* act = nullptr;
     bool act16 = true;
     float actScale = 1;
-    // Display window from the file.
-    double fileLo = 0, fileHi = 1;
     std::unique_ptr<SkipGrid> skip;
 };
 
@@ -507,8 +501,6 @@ CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_
     m.hasStruct = file_->hasStructural();
     m.hasFunc = file_->timesteps() > 0;
     m.space = file_->brickSpace();
-    m.i2w = m.space.indexToWorld;
-    m.w2i = inverseAffine(m.i2w);
     m.n = m.space.dims;
     if (m.hasStruct) {
         const uint8_t* v = file_->structuralVoxels();
@@ -516,20 +508,8 @@ CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_
         else m.s16 = reinterpret_cast<const uint16_t*>(v);
         m.sScale = static_cast<float>(file_->structuralScale());
         m.sOffset = static_cast<float>(file_->structuralOffset());
-        const Json& meta = file_->metadata();
-        const Json* w = meta.find("display") ? meta["display"].find("window") : nullptr;
-        if (w && w->isArray() && w->size() == 2) {
-            m.fileLo = (*w)[0].asNumber();
-            m.fileHi = (*w)[1].asNumber();
-        } else {
-            const Json& r = meta["structural"]["value_range"];
-            m.fileLo = r[0].asNumber();
-            m.fileHi = r[1].asNumber();
-        }
-        if (!(m.fileHi > m.fileLo)) m.fileHi = m.fileLo + 1;
     }
     if (m.hasFunc) {
-        m.toFunc = multiply(inverseAffine(file_->functionalGrid().indexToWorld), m.i2w);
         m.fn = file_->functionalGrid().dims;
         m.act16 = file_->activityType() == BcvActivityType::Int16;
     }
@@ -544,48 +524,7 @@ CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_
 
 CpuRenderer::~CpuRenderer() = default;
 
-RenderSettings CpuRenderer::resolved(const RenderSettings& in) const {
-    const Impl& m = *impl_;
-    RenderSettings s = in;
-    if (s.width < 1 || s.height < 1 || s.width > 16384 || s.height > 16384)
-        throw FormatError("--size", "", toString(s.width) + "x" + toString(s.height), "each side must be 1..16384 pixels");
-    if (!(s.step > 0.01) || s.step > 16) throw FormatError("--step", "", toString(s.step), "must be 0.01..16 voxels");
-    if (!(s.ert > 0) || s.ert > 1) throw FormatError("--ert", "", toString(s.ert), "must be in (0, 1]");
-    if (s.windowLo == 0 && s.windowHi == 0) {
-        s.windowLo = m.fileLo;
-        s.windowHi = m.fileHi;
-    }
-    if (!(s.windowHi > s.windowLo)) throw FormatError("--window", "", toString(s.windowLo) + "," + toString(s.windowHi), "needs LO < HI");
-    if (s.tf.table.empty()) s.tf = presetTf("translucent");
-    if (s.lut.name.empty()) s.lut = builtinLut("gray");
-    if (s.posLut.name.empty()) s.posLut = builtinLut("warm");
-    if (s.negLut.name.empty()) s.negLut = builtinLut("cool");
-    if (m.hasFunc) {
-        const double def = m.f->metadata()["activity"].find("default_threshold")
-                               ? m.f->metadata()["activity"]["default_threshold"].asNumber()
-                               : 1.0;
-        const double floorThr = m.f->metadata()["activity"].find("floor_threshold")
-                                    ? m.f->metadata()["activity"]["floor_threshold"].asNumber()
-                                    : 0.0;
-        if (s.thresholdPos < 0) s.thresholdPos = def;
-        if (s.thresholdNeg < 0) s.thresholdNeg = s.thresholdPos;
-        // The player never goes below prep's floor: below it, prep zeroed the data anyway.
-        s.thresholdPos = std::max(s.thresholdPos, floorThr);
-        s.thresholdNeg = std::max(s.thresholdNeg, floorThr);
-        if (!(s.thresholdPos > 0) || !(s.thresholdNeg > 0))
-            throw FormatError("--threshold", "", toString(s.thresholdPos) + "," + toString(s.thresholdNeg), "must be > 0");
-        if (s.time < 0 || s.time >= m.f->timesteps())
-            throw FormatError("--time", "", toString(s.time), "outside 0.." + toString(m.f->timesteps() - 1));
-    }
-    if (s.mode < shared::kModeCombined || s.mode > shared::kModeMinIp) throw FormatError("--mode", "", toString(s.mode), "unknown mode");
-    if (!m.hasStruct && (s.mode == shared::kModeStructural || s.mode == shared::kModeMip || s.mode == shared::kModeMinIp))
-        throw FormatError(m.f->path(), "--mode",
-                          s.mode == shared::kModeStructural ? "structural" : (s.mode == shared::kModeMip ? "mip" : "minip"),
-                          "needs a structural volume, and this file has none (functional only)");
-    if (!m.hasFunc && s.mode == shared::kModeActivity)
-        throw FormatError(m.f->path(), "--mode", "activity", "needs activity, and this file has none (structural only)");
-    return s;
-}
+RenderSettings CpuRenderer::resolved(const RenderSettings& in) const { return resolveSettings(*file_, in); }
 
 void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats, float* rgbaFloat) {
     const auto start = std::chrono::steady_clock::now();
@@ -593,20 +532,11 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const RenderSettings s = resolved(settings);
     const float dt = static_cast<float>(s.step);
     const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
-    // The frame's tables: colours in [0, 1], and for the structural part the step-corrected
-    // opacity with the colour premultiplied by it.
-    float lutRgb[shared::kTfSize][3], posRgb[shared::kTfSize][3], negRgb[shared::kTfSize][3];
+    FrameTables tables;
+    frameTables(s, tables);
     alignas(16) F4 structuralTable[shared::kTfSize];
-    for (int i = 0; i < shared::kTfSize; ++i) {
-        const size_t e = static_cast<size_t>(i);
-        for (size_t c = 0; c < 3; ++c) {
-            lutRgb[i][c] = s.lut.rgb[e][c] / 255.0f;
-            posRgb[i][c] = s.posLut.rgb[e][c] / 255.0f;
-            negRgb[i][c] = s.negLut.rgb[e][c] / 255.0f;
-        }
-        const float alpha = shared::correctOpacity(s.tf.table[e], dt);
-        structuralTable[i] = F4{alpha * lutRgb[i][0], alpha * lutRgb[i][1], alpha * lutRgb[i][2], alpha};
-    }
+    for (int i = 0; i < shared::kTfSize; ++i)
+        structuralTable[i] = F4{tables.structural[i][0], tables.structural[i][1], tables.structural[i][2], tables.structural[i][3]};
     const bool wantAct = m.hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
     if (wantAct && m.cachedTime != s.time) {
         m.act = m.f->stepVolume(s.time, m.scratch);
@@ -616,61 +546,21 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     // Which cells can hold non-zero samples, for these settings and this time step.
     m.skip->update(s);
 
-    // Camera.
-    const double nx = static_cast<double>(m.n[0]), ny = static_cast<double>(m.n[1]), nz = static_cast<double>(m.n[2]);
-    const Vec3 centreIdx = {(nx - 1) / 2.0, (ny - 1) / 2.0, (nz - 1) / 2.0};
-    const Vec3 centre = transformPoint(m.i2w, centreIdx);
-    double radius = 0;
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 corner = transformPoint(m.i2w, {c & 1 ? nx - 0.5 : -0.5, c & 2 ? ny - 0.5 : -0.5, c & 4 ? nz - 0.5 : -0.5});
-        const Vec3 d = {corner[0] - centre[0], corner[1] - centre[1], corner[2] - centre[2]};
-        radius = std::max(radius, std::sqrt(dot3(d, d)));
-    }
-    const double az = s.camera.azimuthDeg * kPi / 180.0;
-    const double el = std::clamp(s.camera.elevationDeg, -89.9, 89.9) * kPi / 180.0;
-    const Vec3 back = {std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el)};  // centre -> eye
-    const Vec3 forward = {-back[0], -back[1], -back[2]};
-    const Vec3 right = normalize3(cross3(forward, {0, 0, 1}));
-    const Vec3 up = cross3(right, forward);
-    const double halfFov = s.camera.fovDeg * kPi / 360.0;
-    const double dist = radius / std::sin(halfFov);
-    const Vec3 eye = {centre[0] + back[0] * dist, centre[1] + back[1] * dist, centre[2] + back[2] * dist};
-    const double zoom = s.camera.zoom > 0 ? s.camera.zoom : 1.0;
-    const double halfH = s.camera.perspective ? std::tan(halfFov) / zoom : radius / zoom;
-    const double aspect = static_cast<double>(s.width) / s.height;
-    // Clip planes in brick-index space: (Lᵀn)·p <= offset - n·T.
-    std::vector<IdxPlane> planes;
-    for (const ClipPlane& cp : s.clips) {
-        const Vec3 nw = normalize3(cp.normal);
-        Vec3 ni{};
-        for (int a = 0; a < 3; ++a) ni[a] = m.i2w[0][a] * nw[0] + m.i2w[1][a] * nw[1] + m.i2w[2][a] * nw[2];
-        const double c = cp.offset / std::sqrt(dot3(cp.normal, cp.normal)) -
-                         (nw[0] * m.i2w[0][3] + nw[1] * m.i2w[1][3] + nw[2] * m.i2w[2][3]);
-        planes.push_back({toV3(ni), static_cast<float>(c)});
-    }
-    RayGen gen;
-    const Vec3 eyeIdx = transformPoint(m.w2i, eye);
-    const Vec3 fwdIdx = linear(m.w2i, forward);
-    gen.base = toV3(s.camera.perspective ? fwdIdx : eyeIdx);
-    gen.du = toV3(linear(m.w2i, {right[0] * halfH, right[1] * halfH, right[2] * halfH}));
-    gen.dv = toV3(linear(m.w2i, {up[0] * halfH, up[1] * halfH, up[2] * halfH}));
-    gen.fixedO = toV3(eyeIdx);
-    gen.fixedD = toV3(normalize3(fwdIdx));
-    gen.perspective = s.camera.perspective;
-    gen.uScale = static_cast<float>(2.0 / s.width * aspect);
-    gen.uOffset = static_cast<float>((1.0 / s.width - 1.0) * aspect + s.camera.panX);
-    gen.vScale = static_cast<float>(-2.0 / s.height);
-    gen.vOffset = static_cast<float>(1.0 - 1.0 / s.height + s.camera.panY);
-    for (int a = 0; a < 3; ++a) gen.boxHi[a] = static_cast<float>(m.n[a]) - 0.5f;
-    gen.planes = planes.data();
-    gen.planeCount = planes.size();
-    gen.hasFunc = m.hasFunc;
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 4; ++j) gen.toFunc[i][j] = static_cast<float>(m.toFunc[i][j]);
+    const ViewRays view = viewRays(*m.f, s);
+    const RayGen gen(view);
 
-    const Frame fr{structuralTable, lutRgb, posRgb, negRgb, winLo, shared::windowInverse(winLo, winHi),
-                   static_cast<float>(s.thresholdPos), static_cast<float>(s.thresholdNeg), dt, 1.0f / dt,
-                   s.useErt ? static_cast<float>(s.ert) : 2.0f};
+    const Frame fr{structuralTable,
+                   tables.lut,
+                   tables.pos,
+                   tables.neg,
+                   winLo,
+                   shared::windowInverse(winLo, winHi),
+                   static_cast<float>(s.thresholdPos),
+                   static_cast<float>(s.thresholdNeg),
+                   dt,
+                   1.0f / dt,
+                   s.useErt ? static_cast<float>(s.ert) : 2.0f,
+                   static_cast<float>(s.activityOpacity)};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
     SkipView sk;
     const SkipGrid& grid = *m.skip;

@@ -49,6 +49,7 @@ struct RenderSettings {
     ColourLut lut;                          // empty name: "gray"
     double thresholdPos = -1.0, thresholdNeg = -1.0;  // < 0: the file's default display threshold
     ColourLut posLut, negLut;               // empty names: "warm", "cool"
+    double activityOpacity = 1.0;           // gain on the activity opacity, 0..4
     double step = 1.0;                      // voxels
     double ert = shared::kDefaultErt;
     bool useErt = true;

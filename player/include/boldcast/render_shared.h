@@ -63,9 +63,10 @@ BC_FN float activityLevel(float magnitude, float threshold) {
     return clamp((magnitude - threshold) / threshold, 0.0f, 1.0f);
 }
 
-// Opacity of an activity sample at a given level (before step correction).
-BC_FN float activityOpacity(float level) {
-    return level < 0.0f ? 0.0f : kActivityMinOpacity + (kActivityMaxOpacity - kActivityMinOpacity) * level;
+// Opacity of an activity sample at a given level (before step correction); gain is
+// the user's activity-opacity factor (1: the defaults above), the result capped at 1.
+BC_FN float activityOpacity(float level, float gain) {
+    return level < 0.0f ? 0.0f : min(1.0f, gain * (kActivityMinOpacity + (kActivityMaxOpacity - kActivityMinOpacity) * level));
 }
 
 // Activity blended into a sample. Additive (the seed's): each premultiplied colour

@@ -1,0 +1,549 @@
+// The GL backend: uploads, per-frame uniforms and the draw. The march itself is in
+// shaders/ (prelude.glsl + one file per mode), the twin of raycast.cpp.
+#include "boldcast/gl_renderer.h"
+
+#include <GL/glcorearb.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "boldcast/skip_grid.h"
+#include "boldcast/view.h"
+#include "gl/program.h"
+#include "gl/shader_sources.h"
+
+namespace boldcast {
+
+namespace {
+
+std::vector<gl::SourcePart> embedded(std::initializer_list<const char*> names) {
+    std::vector<gl::SourcePart> parts;
+    for (const char* n : names) parts.push_back({n, gl::embeddedSource(n)});
+    return parts;
+}
+
+// A linked program and its uniform locations, looked up once by name.
+struct Program {
+    GLuint id = 0;
+    std::unordered_map<std::string, GLint> loc;
+    GLint at(const char* name) {
+        auto it = loc.find(name);
+        if (it == loc.end()) it = loc.emplace(name, glGetUniformLocation(id, name)).first;
+        return it->second;
+    }
+};
+
+std::string glString(GLenum e) {
+    const GLubyte* s = glGetString(e);
+    return s ? reinterpret_cast<const char*>(s) : "";
+}
+
+std::string dimsText(const std::array<int64_t, 3>& d) { return toString(d[0]) + "x" + toString(d[1]) + "x" + toString(d[2]); }
+
+// After a batch of GL calls: a GL error becomes a GlError naming what was being done.
+void check(const char* what, const std::string& renderer) {
+    const GLenum e = glGetError();
+    if (e == GL_NO_ERROR) return;
+    while (glGetError() != GL_NO_ERROR) {
+    }
+    const std::string code = e == GL_OUT_OF_MEMORY ? "out of GPU memory" : "GL error 0x" + [&] {
+        char b[16];
+        std::snprintf(b, sizeof b, "%04x", e);
+        return std::string(b);
+    }();
+    throw GlError(std::string(what) + ": " + code + " (" + renderer + ")");
+}
+
+GLuint makeTexture3D(GLenum filter, GLenum wrap) {
+    GLuint t = 0;
+    glGenTextures(1, &t);
+    glBindTexture(GL_TEXTURE_3D, t);
+    glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, static_cast<GLint>(filter));
+    glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, static_cast<GLint>(filter == GL_NEAREST_MIPMAP_NEAREST ? GL_NEAREST : filter));
+    for (GLenum w : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) glTexParameteri(GL_TEXTURE_3D, w, static_cast<GLint>(wrap));
+    if (wrap == GL_CLAMP_TO_BORDER) {
+        const float zero[4] = {0, 0, 0, 0};
+        glTexParameterfv(GL_TEXTURE_3D, GL_TEXTURE_BORDER_COLOR, zero);
+    }
+    return t;
+}
+
+}  // namespace
+
+struct GlRenderer::Impl {
+    const BcvFile* f = nullptr;
+    GlOptions opt;
+    GlCounters counters;
+    std::string renderer, version;
+    Program composite, extremum;
+    GLuint vao = 0;
+    GLuint structural = 0, tables = 0, cells = 0, noActivity = 0;
+    std::array<int64_t, 3> n{}, fn{};
+    float sQuant = 1, sOffset = 0;
+
+    // Activity: resident (one texture per step) or a ring of slots filled on demand.
+    bool resident = true;
+    std::vector<GLuint> act;        // per step (resident) or per slot
+    std::vector<int64_t> slotStep;  // streaming: the step each slot holds (-1: none)
+    std::vector<uint64_t> slotUse;  // streaming: last use, for least-recently-used eviction
+    uint64_t clock = 0;
+    GLuint pbo[2] = {0, 0};
+    int pboNext = 0;
+    std::vector<uint8_t> scratch;
+
+    // Skip cells: the padded level 0 and its mip chain, as last uploaded.
+    std::unique_ptr<SkipGrid> skip;
+    std::array<int, 3> cellDims{};
+    int cellMips = 1;
+    std::vector<uint8_t> cellData, cellUploaded;
+    std::vector<float> tableData, tableUploaded;
+
+    // The offscreen target of render(): colour and per-pixel counts.
+    GLuint fbo = 0, colourTex = 0, countTex = 0;
+    int fboW = 0, fboH = 0;
+    // Timer queries of draw(), two in flight.
+    GLuint queries[2] = {0, 0};
+    bool pending[2] = {false, false};
+    int queryNext = 0;
+    GLuint renderQuery = 0;
+
+    void uploadStep(int64_t t, GLuint tex);
+    GLuint activityFor(int64_t t);
+    void updateCells(const RenderSettings& s);
+    void updateTables(const RenderSettings& s);
+    void drawFrame(const RenderSettings& s);
+    void ensureTarget(int w, int h);
+};
+
+GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& options)
+    : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
+    Impl& m = *impl_;
+    m.f = file_.get();
+    m.opt = options;
+    m.renderer = glString(GL_RENDERER);
+    m.version = glString(GL_VERSION);
+    if (m.version.empty()) throw GlError("no current OpenGL context");
+    GLint major = 0, minor = 0;
+    glGetIntegerv(GL_MAJOR_VERSION, &major);
+    glGetIntegerv(GL_MINOR_VERSION, &minor);
+    if (major * 10 + minor < 33)
+        throw GlError("OpenGL 3.3 is needed; this context is " + m.version + " (" + m.renderer + ")");
+    if (!(options.activityBudgetMB > 0)) throw FormatError("--budget-mb", "", toString(options.activityBudgetMB), "must be > 0");
+    if (options.prefetchSteps < 0 || options.prefetchSteps > 64)
+        throw FormatError("--prefetch", "", toString(options.prefetchSteps), "must be 0..64");
+    GLint max3d = 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &max3d);
+    m.n = m.f->brickSpace().dims;
+    for (int64_t d : m.n)
+        if (d > max3d)
+            throw GlError(m.f->path() + ": volume " + dimsText(m.n) + " exceeds this GPU's 3D texture limit of " + toString(max3d) +
+                          " (" + m.renderer + "); render it with `boldcast render` (CPU)");
+
+    m.composite.id = gl::buildProgram(embedded({"fullscreen.vert"}), embedded({"render_shared.h", "prelude.glsl", "composite.frag"}));
+    m.extremum.id = gl::buildProgram(embedded({"fullscreen.vert"}), embedded({"render_shared.h", "prelude.glsl", "extremum.frag"}));
+    glGenVertexArrays(1, &m.vao);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+
+    // Structural: straight from the mapped file, unsigned normalised (dequantized in the shader).
+    m.structural = makeTexture3D(GL_LINEAR, GL_CLAMP_TO_EDGE);
+    if (m.f->hasStructural()) {
+        const bool u16 = m.f->structuralType() == BcvStructuralType::UInt16;
+        glTexImage3D(GL_TEXTURE_3D, 0, u16 ? GL_R16 : GL_R8, static_cast<GLsizei>(m.n[0]), static_cast<GLsizei>(m.n[1]),
+                     static_cast<GLsizei>(m.n[2]), 0, GL_RED, u16 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_BYTE, m.f->structuralVoxels());
+        m.sQuant = static_cast<float>(m.f->structuralScale() * (u16 ? 65535.0 : 255.0));
+        m.sOffset = static_cast<float>(m.f->structuralOffset());
+    } else {
+        const uint8_t zero = 0;
+        glTexImage3D(GL_TEXTURE_3D, 0, GL_R8, 1, 1, 1, 0, GL_RED, GL_UNSIGNED_BYTE, &zero);
+    }
+    check("uploading the structural volume", m.renderer);
+
+    m.noActivity = makeTexture3D(GL_LINEAR, GL_CLAMP_TO_BORDER);
+    const float zero = 0.0f;
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, 1, 1, 1, 0, GL_RED, GL_FLOAT, &zero);
+    const int64_t steps = m.f->timesteps();
+    if (steps > 0) {
+        m.fn = m.f->functionalGrid().dims;
+        for (int64_t d : m.fn)
+            if (d > max3d)
+                throw GlError(m.f->path() + ": functional grid " + dimsText(m.fn) + " exceeds this GPU's 3D texture limit of " +
+                              toString(max3d) + " (" + m.renderer + ")");
+        const double stepMB = static_cast<double>(m.fn[0] * m.fn[1] * m.fn[2]) * 4.0 / (1024.0 * 1024.0);
+        m.resident = static_cast<double>(steps) * stepMB <= options.activityBudgetMB;
+        const int64_t slots =
+            m.resident ? steps
+                       : std::min<int64_t>(steps, std::max<int64_t>(2 + options.prefetchSteps,
+                                                                    static_cast<int64_t>(options.activityBudgetMB / stepMB)));
+        glGenBuffers(2, m.pbo);
+        m.act.resize(static_cast<size_t>(slots));
+        m.slotStep.assign(m.act.size(), -1);
+        m.slotUse.assign(m.act.size(), 0);
+        for (GLuint& t : m.act) {
+            t = makeTexture3D(GL_LINEAR, GL_CLAMP_TO_BORDER);
+            glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, static_cast<GLsizei>(m.fn[0]), static_cast<GLsizei>(m.fn[1]),
+                         static_cast<GLsizei>(m.fn[2]), 0, GL_RED, GL_FLOAT, nullptr);
+        }
+        check("allocating the activity textures", m.renderer);
+        if (m.resident)
+            for (int64_t t = 0; t < steps; ++t) m.uploadStep(t, m.act[static_cast<size_t>(t)]);
+    }
+
+    // Skip cells: the padded level 0 (power-of-two dims) and its mip chain.
+    m.skip = std::make_unique<SkipGrid>(*m.f);
+    const int shY = m.skip->paddedShiftY(), shZ = m.skip->paddedShiftZ();
+    m.cellDims = {1 << shY, 1 << (shZ - shY), static_cast<int>(m.skip->paddedDimZ())};
+    for (int d : m.cellDims)
+        if (d > max3d) throw GlError(m.f->path() + ": skip cells " + toString(d) + " a side exceed the 3D texture limit of " + toString(max3d));
+    m.cellMips = 1;
+    while ((std::max({m.cellDims[0], m.cellDims[1], m.cellDims[2]}) >> m.cellMips) > 0) ++m.cellMips;
+    m.cells = makeTexture3D(GL_NEAREST_MIPMAP_NEAREST, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAX_LEVEL, m.cellMips - 1);
+    size_t total = 0;
+    for (int L = 0; L < m.cellMips; ++L) {
+        const int w = std::max(1, m.cellDims[0] >> L), h = std::max(1, m.cellDims[1] >> L), d = std::max(1, m.cellDims[2] >> L);
+        glTexImage3D(GL_TEXTURE_3D, L, GL_R8UI, w, h, d, 0, GL_RED_INTEGER, GL_UNSIGNED_BYTE, nullptr);
+        total += static_cast<size_t>(w) * h * d;
+    }
+    m.cellData.assign(total, 0);
+
+    glGenTextures(1, &m.tables);
+    glBindTexture(GL_TEXTURE_2D, m.tables);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, shared::kTfSize, 4, 0, GL_RGBA, GL_FLOAT, nullptr);
+    m.tableData.assign(static_cast<size_t>(shared::kTfSize) * 4 * 4, 0.0f);
+    glGenQueries(2, m.queries);
+    glGenQueries(1, &m.renderQuery);
+    check("setting up the renderer", m.renderer);
+}
+
+GlRenderer::~GlRenderer() {
+    Impl& m = *impl_;
+    glDeleteProgram(m.composite.id);
+    glDeleteProgram(m.extremum.id);
+    glDeleteVertexArrays(1, &m.vao);
+    GLuint tex[] = {m.structural, m.tables, m.cells, m.noActivity, m.colourTex, m.countTex};
+    glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
+    if (!m.act.empty()) glDeleteTextures(static_cast<GLsizei>(m.act.size()), m.act.data());
+    glDeleteBuffers(2, m.pbo);
+    if (m.fbo) glDeleteFramebuffers(1, &m.fbo);
+    glDeleteQueries(2, m.queries);
+    glDeleteQueries(1, &m.renderQuery);
+}
+
+RenderSettings GlRenderer::resolved(const RenderSettings& settings) const { return resolveSettings(*file_, settings); }
+bool GlRenderer::activityResident() const { return impl_->resident; }
+const GlCounters& GlRenderer::counters() const { return impl_->counters; }
+std::string GlRenderer::rendererName() const { return impl_->renderer; }
+std::string GlRenderer::versionString() const { return impl_->version; }
+
+// One step's values (scale · q, as float) through a pixel-buffer object, so that on a
+// real GPU the copy into the texture runs asynchronously.
+void GlRenderer::Impl::uploadStep(int64_t t, GLuint tex) {
+    const size_t count = static_cast<size_t>(fn[0] * fn[1] * fn[2]);
+    const uint8_t* q = f->stepVolume(t, scratch);
+    const float scale = static_cast<float>(f->stepInfo(t).scale);
+    const bool i16 = f->activityType() == BcvActivityType::Int16;
+    glBindBuffer(GL_PIXEL_UNPACK_BUFFER, pbo[pboNext]);
+    pboNext ^= 1;
+    glBufferData(GL_PIXEL_UNPACK_BUFFER, static_cast<GLsizeiptr>(count * sizeof(float)), nullptr, GL_STREAM_DRAW);
+    auto* dst = static_cast<float*>(glMapBufferRange(GL_PIXEL_UNPACK_BUFFER, 0, static_cast<GLsizeiptr>(count * sizeof(float)),
+                                                     GL_MAP_WRITE_BIT | GL_MAP_INVALIDATE_BUFFER_BIT));
+    if (!dst) {
+        glBindBuffer(GL_PIXEL_UNPACK_BUFFER, 0);
+        check("mapping an activity upload buffer", renderer);
+        throw GlError("mapping an activity upload buffer failed (" + renderer + ")");
+    }
+    if (i16) {
+        for (size_t i = 0; i < count; ++i) {
+            int16_t v;
+            std::memcpy(&v, q + 2 * i, 2);
+            dst[i] = static_cast<float>(v) * scale;
+        }
+    } else {
+        for (size_t i = 0; i < count; ++i) dst[i] = static_cast<float>(static_cast<int8_t>(q[i])) * scale;
+    }
+    glUnmapBuffer(GL_PIXEL_UNPACK_BUFFER);
+    glBindTexture(GL_TEXTURE_3D, tex);
+    glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, static_cast<GLsizei>(fn[0]), static_cast<GLsizei>(fn[1]), static_cast<GLsizei>(fn[2]),
+                    GL_RED, GL_FLOAT, nullptr);
+    glBindBuffer(GL_PIXEL_UNPACK_BUFFER, 0);
+    check("uploading an activity time step", renderer);
+    ++counters.activityUploads;
+    counters.activityBytes += count * sizeof(float);
+}
+
+GLuint GlRenderer::Impl::activityFor(int64_t t) {
+    if (resident) return act[static_cast<size_t>(t)];
+    size_t slot = act.size();
+    for (size_t i = 0; i < act.size(); ++i)
+        if (slotStep[i] == t) slot = i;
+    if (slot == act.size()) {
+        slot = static_cast<size_t>(std::min_element(slotUse.begin(), slotUse.end()) - slotUse.begin());
+        uploadStep(t, act[slot]);
+        slotStep[slot] = t;
+    }
+    slotUse[slot] = ++clock;
+    return act[slot];
+}
+
+void GlRenderer::prefetch(int64_t time) {
+    Impl& m = *impl_;
+    const int64_t steps = m.f->timesteps();
+    if (m.resident || steps == 0) return;
+    for (int i = 1; i <= m.opt.prefetchSteps && i < steps; ++i) {
+        const int64_t t = ((time + i) % steps + steps) % steps;
+        if (std::find(m.slotStep.begin(), m.slotStep.end(), t) != m.slotStep.end()) continue;
+        // Least recently used, never the slot shown now (the newest use).
+        const size_t slot = static_cast<size_t>(std::min_element(m.slotUse.begin(), m.slotUse.end()) - m.slotUse.begin());
+        m.uploadStep(t, m.act[slot]);
+        m.slotStep[slot] = t;
+        m.slotUse[slot] = ++m.clock;
+    }
+}
+
+// SkipGrid's flags as the shader reads them: the padded level 0 at the base, level L of
+// the grid in mip L (cells beyond the grid's carry the pad cells' flags); uploaded only
+// when they changed.
+void GlRenderer::Impl::updateCells(const RenderSettings& s) {
+    skip->update(s);
+    if (!s.skip) return;  // the shader reads no cells then
+    const uint8_t* p0 = skip->paddedLevel0();
+    const size_t n0 = static_cast<size_t>(cellDims[0]) * cellDims[1] * cellDims[2];
+    const uint8_t pad = static_cast<uint8_t>(p0[static_cast<size_t>(cellDims[0] - 1)]);  // x = last: always a pad cell
+    std::memcpy(cellData.data(), p0, n0);
+    size_t off = n0;
+    for (int L = 1; L < cellMips; ++L) {
+        const int w = std::max(1, cellDims[0] >> L), h = std::max(1, cellDims[1] >> L), d = std::max(1, cellDims[2] >> L);
+        uint8_t* out = cellData.data() + off;
+        std::fill(out, out + static_cast<size_t>(w) * h * d, pad);
+        if (L < skip->levels()) {
+            const auto& gd = skip->dims(L);
+            const std::vector<uint8_t>& g = skip->flags(L);
+            for (int64_t z = 0; z < gd[2]; ++z)
+                for (int64_t y = 0; y < gd[1]; ++y)
+                    std::memcpy(out + static_cast<size_t>((z * h + y) * w), g.data() + static_cast<size_t>((z * gd[1] + y) * gd[0]),
+                                static_cast<size_t>(gd[0]));
+        }
+        off += static_cast<size_t>(w) * h * d;
+    }
+    if (cellData == cellUploaded) return;
+    glBindTexture(GL_TEXTURE_3D, cells);
+    off = 0;
+    for (int L = 0; L < cellMips; ++L) {
+        const int w = std::max(1, cellDims[0] >> L), h = std::max(1, cellDims[1] >> L), d = std::max(1, cellDims[2] >> L);
+        glTexSubImage3D(GL_TEXTURE_3D, L, 0, 0, 0, w, h, d, GL_RED_INTEGER, GL_UNSIGNED_BYTE, cellData.data() + off);
+        off += static_cast<size_t>(w) * h * d;
+    }
+    cellUploaded = cellData;
+    ++counters.flagUploads;
+    counters.flagBytes += cellData.size();
+}
+
+void GlRenderer::Impl::updateTables(const RenderSettings& s) {
+    FrameTables t;
+    frameTables(s, t);
+    const size_t row = static_cast<size_t>(shared::kTfSize) * 4;
+    for (int i = 0; i < shared::kTfSize; ++i) {
+        const size_t e = static_cast<size_t>(i) * 4;
+        for (size_t c = 0; c < 4; ++c) tableData[e + c] = t.structural[i][c];
+        for (size_t c = 0; c < 3; ++c) {
+            tableData[row + e + c] = t.lut[i][c];
+            tableData[2 * row + e + c] = t.pos[i][c];
+            tableData[3 * row + e + c] = t.neg[i][c];
+        }
+        tableData[row + e + 3] = tableData[2 * row + e + 3] = tableData[3 * row + e + 3] = 1.0f;
+    }
+    if (tableData == tableUploaded) return;
+    glBindTexture(GL_TEXTURE_2D, tables);
+    glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, shared::kTfSize, 4, GL_RGBA, GL_FLOAT, tableData.data());
+    tableUploaded = tableData;
+}
+
+// Sets the frame's state and draws one full-viewport triangle into the bound framebuffer.
+void GlRenderer::Impl::drawFrame(const RenderSettings& s) {
+    const bool hasStruct = f->hasStructural(), hasFunc = f->timesteps() > 0;
+    const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
+    const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    const uint8_t want = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
+    updateCells(s);
+    updateTables(s);
+    const GLuint actTex = wantAct ? activityFor(s.time) : noActivity;
+    const ViewRays v = viewRays(*f, s);
+    const bool ext = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
+    Program& p = ext ? extremum : composite;
+    glUseProgram(p.id);
+    glUniform3fv(p.at("uBase"), 1, v.base);
+    glUniform3fv(p.at("uDu"), 1, v.du);
+    glUniform3fv(p.at("uDv"), 1, v.dv);
+    glUniform3fv(p.at("uEye"), 1, v.eye);
+    glUniform3fv(p.at("uDir"), 1, v.dir);
+    glUniform1i(p.at("uPerspective"), v.perspective);
+    glUniform1f(p.at("uUScale"), v.uScale);
+    glUniform1f(p.at("uUOffset"), v.uOffset);
+    glUniform1f(p.at("uVScale"), v.vScale);
+    glUniform1f(p.at("uVOffset"), v.vOffset);
+    glUniform1f(p.at("uHeight"), static_cast<float>(s.height));
+    glUniform3fv(p.at("uBoxHi"), 1, v.boxHi);
+    float planes[kMaxClipPlanes][4] = {};
+    for (size_t i = 0; i < v.planes.size(); ++i) {
+        std::copy(v.planes[i].n, v.planes[i].n + 3, planes[i]);
+        planes[i][3] = v.planes[i].c;
+    }
+    glUniform1i(p.at("uPlaneCount"), static_cast<GLint>(v.planes.size()));
+    glUniform4fv(p.at("uPlanes"), kMaxClipPlanes, &planes[0][0]);
+    glUniform1i(p.at("uHasFunc"), v.hasFunc);
+    glUniform4fv(p.at("uToFunc"), 3, &v.toFunc[0][0]);
+    const float invDims[3] = {1.0f / static_cast<float>(n[0]), 1.0f / static_cast<float>(n[1]), 1.0f / static_cast<float>(n[2])};
+    glUniform3fv(p.at("uInvDims"), 1, invDims);
+    glUniform1f(p.at("uSQuant"), sQuant);
+    glUniform1f(p.at("uSOffset"), sOffset);
+    const float invFunc[3] = {hasFunc ? 1.0f / static_cast<float>(fn[0]) : 1.0f, hasFunc ? 1.0f / static_cast<float>(fn[1]) : 1.0f,
+                              hasFunc ? 1.0f / static_cast<float>(fn[2]) : 1.0f};
+    glUniform3fv(p.at("uInvFuncDims"), 1, invFunc);
+    const float dt = static_cast<float>(s.step);
+    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
+    glUniform1f(p.at("uWinLo"), winLo);
+    glUniform1f(p.at("uWinInv"), shared::windowInverse(winLo, winHi));
+    glUniform1f(p.at("uThrPos"), static_cast<float>(s.thresholdPos));
+    glUniform1f(p.at("uThrNeg"), static_cast<float>(s.thresholdNeg));
+    glUniform1f(p.at("uDt"), dt);
+    glUniform1f(p.at("uInvDt"), 1.0f / dt);
+    glUniform1f(p.at("uErt"), s.useErt ? static_cast<float>(s.ert) : 2.0f);
+    glUniform1f(p.at("uActGain"), static_cast<float>(s.activityOpacity));
+    glUniform1i(p.at("uWant"), want);
+    glUniform1i(p.at("uOver"), s.blend == shared::kBlendActivityOverAnatomy);
+    glUniform1i(p.at("uMax"), s.mode == shared::kModeMip);
+    const double diag = std::sqrt(static_cast<double>(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
+    glUniform1i(p.at("uMaxSteps"), static_cast<GLint>(std::ceil(diag / s.step)) + 8);
+    glUniform1i(p.at("uSkip"), s.skip);
+    glUniform1f(p.at("uInvCell"), 1.0f / static_cast<float>(skip->cellSize()));
+    glUniform1f(p.at("uCellSize"), static_cast<float>(skip->cellSize()));
+    glUniform1i(p.at("uLevels"), skip->levels());
+    // The level whose cells first span kLeapVoxels (16), as on the CPU.
+    int leap = 0;
+    while (leap + 1 < skip->levels() && (skip->cellSize() << leap) < 16) ++leap;
+    glUniform1i(p.at("uLeapLevel"), leap);
+    glUniform3i(p.at("uCellMax"), cellDims[0] - 1, cellDims[1] - 1, cellDims[2] - 1);
+
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_3D, structural);
+    glActiveTexture(GL_TEXTURE1);
+    glBindTexture(GL_TEXTURE_3D, actTex);
+    glActiveTexture(GL_TEXTURE2);
+    glBindTexture(GL_TEXTURE_2D, tables);
+    glActiveTexture(GL_TEXTURE3);
+    glBindTexture(GL_TEXTURE_3D, cells);
+    glActiveTexture(GL_TEXTURE0);
+    glUniform1i(p.at("uStructural"), 0);
+    glUniform1i(p.at("uActivity"), 1);
+    glUniform1i(p.at("uTables"), 2);
+    glUniform1i(p.at("uCells"), 3);
+
+    glViewport(0, 0, s.width, s.height);
+    glDisable(GL_BLEND);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_SCISSOR_TEST);
+    glDisable(GL_CULL_FACE);
+    glBindVertexArray(vao);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+    glBindVertexArray(0);
+    glUseProgram(0);
+    check("drawing", renderer);
+}
+
+void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats* stats) {
+    Impl& m = *impl_;
+    const RenderSettings s = resolveSettings(*file_, settings);
+    // The query issued two frames ago is read now (normally long finished, so this
+    // does not wait for the GPU); its time is reported.
+    const int q = m.queryNext;
+    m.queryNext ^= 1;
+    double ms = 0;
+    if (m.pending[q]) {
+        GLuint64 ns = 0;
+        glGetQueryObjectui64v(m.queries[q], GL_QUERY_RESULT, &ns);
+        ms = static_cast<double>(ns) * 1e-6;
+        m.pending[q] = false;
+    }
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
+    glBeginQuery(GL_TIME_ELAPSED, m.queries[q]);
+    m.drawFrame(s);
+    glEndQuery(GL_TIME_ELAPSED);
+    m.pending[q] = true;
+    if (stats) {
+        *stats = RenderStats{};
+        stats->milliseconds = ms;
+        stats->bricksVisibleFraction = m.skip->bricksVisibleFraction();
+    }
+}
+
+void GlRenderer::Impl::ensureTarget(int w, int h) {
+    if (fbo && w == fboW && h == fboH) return;
+    if (!fbo) glGenFramebuffers(1, &fbo);
+    if (colourTex) glDeleteTextures(1, &colourTex);
+    if (countTex) glDeleteTextures(1, &countTex);
+    auto makeTarget = [&](GLenum internal, GLenum type) {
+        GLuint t = 0;
+        glGenTextures(1, &t);
+        glBindTexture(GL_TEXTURE_2D, t);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+        glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, GL_RGBA, type, nullptr);
+        return t;
+    };
+    colourTex = makeTarget(GL_RGBA8, GL_UNSIGNED_BYTE);
+    countTex = makeTarget(GL_RGBA32F, GL_FLOAT);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, colourTex, 0);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, countTex, 0);
+    const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
+    glDrawBuffers(2, bufs);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+        throw GlError("an RGBA8 + RGBA32F framebuffer of " + toString(w) + "x" + toString(h) + " is not supported (" + renderer + ")");
+    check("creating the offscreen framebuffer", renderer);
+    fboW = w;
+    fboH = h;
+}
+
+void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats) {
+    Impl& m = *impl_;
+    const RenderSettings s = resolveSettings(*file_, settings);
+    m.ensureTarget(s.width, s.height);
+    glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+    glBeginQuery(GL_TIME_ELAPSED, m.renderQuery);
+    m.drawFrame(s);
+    glEndQuery(GL_TIME_ELAPSED);
+    const size_t w = static_cast<size_t>(s.width), h = static_cast<size_t>(s.height);
+    std::vector<uint8_t> rows(w * h * 4);
+    glReadBuffer(GL_COLOR_ATTACHMENT0);
+    glReadPixels(0, 0, s.width, s.height, GL_RGBA, GL_UNSIGNED_BYTE, rows.data());
+    // GL's row 0 is the bottom.
+    for (size_t y = 0; y < h; ++y) std::memcpy(rgba + y * w * 4, rows.data() + (h - 1 - y) * w * 4, w * 4);
+    if (stats) {
+        std::vector<float> counts(w * h * 4);
+        glReadBuffer(GL_COLOR_ATTACHMENT1);
+        glReadPixels(0, 0, s.width, s.height, GL_RGBA, GL_FLOAT, counts.data());
+        RenderStats st;
+        for (size_t i = 0; i < w * h; ++i) {
+            st.rays += counts[4 * i] > 0.0f ? 1 : 0;
+            st.samples += static_cast<uint64_t>(counts[4 * i + 1]);
+            st.zeroOpacitySamples += static_cast<uint64_t>(counts[4 * i + 2]);
+        }
+        GLuint64 ns = 0;
+        glGetQueryObjectui64v(m.renderQuery, GL_QUERY_RESULT, &ns);
+        st.milliseconds = static_cast<double>(ns) * 1e-6;
+        st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
+        *stats = st;
+    }
+    glReadBuffer(GL_COLOR_ATTACHMENT0);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    check("reading the image back", m.renderer);
+}
+
+}  // namespace boldcast
