@@ -18,9 +18,8 @@
 #include <thread>
 #include <vector>
 
-#include "boldcast/bcv.h"
+#include "bench_scenes.h"
 #include "boldcast/error.h"
-#include "boldcast/nifti.h"
 #include "boldcast/raycast.h"
 
 using namespace boldcast;
@@ -82,19 +81,8 @@ int main(int argc, char** argv) {
         const int frames = argc > 3 ? std::max(1, std::atoi(argv[3])) : 20;
         const int size = argc > 4 ? std::max(16, std::atoi(argv[4])) : 512;
         // ch2 alone, packed as a structural-only .bcv.
-        const NiftiImage ch2 = readNifti("/usr/share/mricron/templates/ch2.nii.gz");
-        FloatVolume v;
-        v.grid.dims = {ch2.header.dims[0], ch2.header.dims[1], ch2.header.dims[2]};
-        v.grid.indexToWorld = ch2.header.bestAffine();
-        v.voxels.resize(v.grid.voxelCount());
-        ch2.valuesToFloat(v.voxels.data(), 0, v.voxels.size());
-        const float hi = *std::max_element(v.voxels.begin(), v.voxels.end());
-        const std::string ch2Path = dir + "/ch2.bcv";
-        {
-            BcvWriter w(ch2Path, {});
-            w.setStructural(v);
-            w.finish(Json::object());
-        }
+        float hi = 0;
+        const std::string ch2Path = bench::writeCh2Bcv(dir, hi);
         CpuRenderer ch2r(BcvFile::open(ch2Path));
         RenderSettings s;
         s.width = s.height = size;
@@ -102,9 +90,9 @@ int main(int argc, char** argv) {
         s.windowHi = hi;
         std::printf("| scene | skip | no skip | speed-up | ERT off | samples/ray skip / no-skip | ns/sample/core | zero-opacity samples | of them skipped | identical |\n");
         std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
-        s.tf = parseTf("0:0,0.25:0,1:0.08");
+        s.tf = parseTf(bench::kTranslucentTf);
         row("ch2 translucent (VTK peer's ramp)", ch2r, s, frames, false);
-        s.tf = parseTf("0:0,0.2:0,0.55:0.8,0.8:0,1:0");
+        s.tf = parseTf(bench::kOpaqueTf);
         row("ch2 opaque (VTK peer's bump)", ch2r, s, frames, false);
         if (!combined.empty()) {
             // First frame: from opening the file (mapping, table, metadata) to the first image done.

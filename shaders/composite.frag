@@ -2,11 +2,14 @@
 // termination (composite of raycast.cpp, one sample at a time).
 
 // The classified, premultiplied colour of the sample at p (parameter t), for the
-// parts in bits.
-vec4 classify(vec3 p, float t, int bits, Ray r) {
+// parts the mode uses (activity only when `activity`).
+vec4 classify(vec3 p, float t, bool activity, Ray r) {
     vec4 K = vec4(0.0f);
-    if ((bits & 1) != 0) K = tableEntry(tableIndex(windowValue(structuralValue(p), uWinLo, uWinInv)), 0);
-    if ((bits & 2) != 0) {
+#if (BC_PARTS & 1) != 0
+    K = tableEntry(tableIndex(windowValue(structuralValue(p), uWinLo, uWinInv)), 0);
+#endif
+#if (BC_PARTS & 2) != 0
+    if (activity) {
         float v = activityValue(r.fo + t * r.fd);
         float lp = activityLevel(v, uThrPos), ln = activityLevel(-v, uThrNeg);
         if (lp >= 0.0f || ln >= 0.0f) {
@@ -14,73 +17,71 @@ vec4 classify(vec3 p, float t, int bits, Ray r) {
             float level = positive ? lp : ln;
             float aa = correctOpacity(activityOpacity(level, uActGain), uDt);
             vec3 rgb = tableEntry(tableIndex(level), positive ? 2 : 3).rgb;
-            if (uOver) {
-                float alpha = overOpacity(aa, K.a);
-                K = vec4(alpha * rgb, alpha);
-            } else {
-                K = vec4(additiveBlend(K.r, aa, rgb.r), additiveBlend(K.g, aa, rgb.g), additiveBlend(K.b, aa, rgb.b),
-                         additiveBlend(K.a, aa, 1.0f));
-            }
+#if BC_OVER
+            float alpha = overOpacity(aa, K.a);
+            K = vec4(alpha * rgb, alpha);
+#else
+            K = vec4(additiveBlend(K.r, aa, rgb.r), additiveBlend(K.g, aa, rgb.g), additiveBlend(K.b, aa, rgb.b),
+                     additiveBlend(K.a, aa, 1.0f));
+#endif
         }
     }
+#endif
     return K;
+}
+
+// Composites samples [kFrom, kTo] of the ray, front to back in transmittance form
+// (render_shared.h), with or without their activity part; returns true once early
+// termination stops the ray. `activity` is a constant at every call, so each call
+// compiles to its own loop: a software rasterizer runs both sides of a branch for a
+// whole SIMD group, so activity left out must be left out of the loop, not skipped in it.
+bool march(int kFrom, int kTo, const bool activity, Ray r, inout vec4 C, inout float T, inout vec2 counts) {
+    for (int k = kFrom; k <= kTo; ++k) {
+        float t = r.t0 + float(k) * uDt;
+        vec4 K = classify(r.o + t * r.d, t, activity, r);
+#if BC_COUNT
+        counts += vec2(1.0f, K.a == 0.0f ? 1.0f : 0.0f);
+#endif
+        C += T * K;
+        T *= 1.0f - K.a;
+        if (C.a >= uErt) return true;
+    }
+    return false;
 }
 
 void main() {
     Ray r;
     if (!makeRay(r)) {
         outColour = vec4(0.0f);
-        outCounts = vec4(0.0f);
+        COUNTS(vec4(0.0f));
         return;
     }
     vec4 C = vec4(0.0f);
     float T = 1.0f;
-    float samples = 0.0f, zeros = 0.0f;
-    int k = firstSample(r.t0, r.c0);
-    for (int step = 0; step < uMaxSteps; ++step) {
-        float t = r.t0 + float(k) * uDt;
-        if (!(t < r.c1)) break;
-        vec3 p = r.o + t * r.d;
-        int bits = uWant;
-        if (uSkip) {
-            ivec3 c = cellOf(p);
-            bits = cellFlags(c, 0);
-            if (bits == 0) {
-                if (cellFlags(c, uLeapLevel) == 0) {
-                    // A wide empty region: leap from empty cell to empty cell until a lattice
-                    // sample lands in a flagged one (the march goes on from there).
-                    bool end = false;
-                    for (int hop = 0; hop < uMaxSteps; ++hop) {
-                        float tLeap = leapExit(c, r);
-                        if (!(tLeap < r.c1)) {
-                            end = true;
-                            break;
-                        }
-                        k = max(k + 1, firstSample(r.t0, tLeap));
-                        float tk = r.t0 + float(k) * uDt;
-                        if (!(tk < r.c1)) {
-                            end = true;
-                            break;
-                        }
-                        c = cellOf(r.o + tk * r.d);
-                        if (cellFlags(c, 0) != 0) break;
-                    }
-                    if (end) break;
-                } else {
-                    ++k;  // a narrow gap: its samples are stepped over one by one
-                }
-                continue;
-            }
-        }
-        ++k;
-        vec4 K = classify(p, t, bits, r);
-        samples += 1.0f;
-        zeros += K.a == 0.0f ? 1.0f : 0.0f;
-        // Front to back in transmittance form (render_shared.h).
-        C += T * K;
-        T *= 1.0f - K.a;
-        if (C.a >= uErt) break;
+    vec2 counts = vec2(0.0f);  // samples, zero-opacity samples
+    int k, kLast;
+    raySamples(r, k, kLast);
+#if BC_SKIP
+    // Only the span between the first and the last flagged sample is marched, every
+    // sample in it: a GPU runs a SIMD group's branches for all its lanes, so a test
+    // per sample (measured, on llvmpipe) costs more than the samples it would drop.
+    flaggedSpan(r, 0, k, kLast, k, kLast);
+#if BC_PARTS == 3
+    // Activity, the costly part, only over its own span within it: structural before,
+    // both, structural after.
+    int kAct, kActLast;
+    flaggedSpan(r, 1, k, kLast, kAct, kActLast);
+    if (kAct > kActLast) {
+        march(k, kLast, false, r, C, T, counts);
+    } else if (!march(k, kAct - 1, false, r, C, T, counts) && !march(kAct, kActLast, true, r, C, T, counts)) {
+        march(kActLast + 1, kLast, false, r, C, T, counts);
     }
+#else
+    march(k, kLast, true, r, C, T, counts);
+#endif
+#else
+    march(k, kLast, true, r, C, T, counts);
+#endif
     outColour = clamp(C, 0.0f, 1.0f);
-    outCounts = vec4(1.0f, samples, zeros, 0.0f);
+    COUNTS(vec4(1.0f, counts, 0.0f));
 }

@@ -4,6 +4,15 @@
 //
 // Space: the brick grid's continuous index space (voxel centres at integers). Rays
 // and tables come from view.h exactly as the CPU renderer gets them.
+//
+// Each program is compiled for one configuration (the host defines these before
+// this file), so that no sample pays for a branch its frame cannot take — on a
+// software rasterizer every lane of a SIMD group executes every branch any lane takes:
+//   BC_SKIP   1: skip cells and leaps; 0: every lattice sample (the brute-force reference)
+//   BC_PARTS  the parts the mode samples: 1 structural, 2 activity, 3 both
+//   BC_OVER   1: activity over anatomy; 0: additive
+//   BC_COUNT  1: write per-pixel sample counts to the second colour attachment
+//   BC_MAX    (extremum.frag) 1: MIP, 0: MinIP
 
 // Rays: q = uBase + u·uDu + v·uDv is the direction (perspective, from uEye) or the
 // origin (orthographic, along uDir), u and v affine in the pixel (see ViewRays).
@@ -29,22 +38,26 @@ uniform vec3 uInvFuncDims;
 // premultiplied colour, 1 the structural LUT, 2 and 3 the positive and negative maps.
 uniform sampler2D uTables;
 uniform float uWinLo, uWinInv, uThrPos, uThrNeg, uDt, uInvDt, uErt, uActGain;
-uniform int uWant;  // the parts every sample classifies without skipping (1 structural, 2 activity)
-uniform bool uOver;  // activity over anatomy (else additive)
 uniform int uMaxSteps;  // more loop iterations than any ray has lattice samples
 
-// Skip cells (SkipGrid): level L of the mip chain holds the flags of level L, the
-// padded level 0 at the base; a cell edge of uCellSize << L voxels.
-uniform bool uSkip;
+// Skip cells (SkipGrid's padded level 0, a cell edge of uCellSize voxels), two codes
+// per cell. Red, for any part: a flagged cell's flags (bits 0-1: structural,
+// activity); for an empty one, 4·(L + 1) with L the level of the largest empty cell
+// holding it (edge uCellSize << L), so that a leap needs one fetch, not a climb.
+// Green, the same for the activity part alone.
 uniform usampler3D uCells;
 uniform float uInvCell;
 uniform float uCellSize;
-uniform int uLevels, uLeapLevel;
 uniform ivec3 uCellMax;  // the padded level 0's last cell
 
 // Outputs: premultiplied colour, and per pixel (ray hit, samples, zero-opacity samples).
 layout(location = 0) out vec4 outColour;
+#if BC_COUNT
 layout(location = 1) out vec4 outCounts;
+#define COUNTS(v) outCounts = (v)
+#else
+#define COUNTS(v)
+#endif
 
 // How far inside a cell's face a leap ends (voxels): kLeapMargin of raycast.cpp.
 const float kLeapMargin = 1e-2f;
@@ -112,31 +125,81 @@ bool makeRay(out Ray r) {
     return c1 > c0;
 }
 
-// The first lattice index k with t0 + k·dt >= ta (firstSample of raycast.cpp).
+// The first lattice index k with t0 + k·dt >= ta (firstSample of raycast.cpp), at
+// most uMaxSteps: a leap's "never" (a face the ray runs parallel to, kHuge away) must
+// not overflow the conversion to int.
 int firstSample(float t0, float ta) {
-    float u = (ta - t0) * uInvDt;
-    int k = u > 0.0f ? int(u) : 0;
+    float u = clamp((ta - t0) * uInvDt, 0.0f, float(uMaxSteps));
+    int k = int(u);
     for (int i = 0; i < 4 && k > 0 && t0 + float(k - 1) * uDt >= ta; ++i) --k;
     for (int i = 0; i < 4 && t0 + float(k) * uDt < ta; ++i) ++k;
     return k;
 }
 
-// The level-0 cell of a position and its flags (cellOf of raycast.cpp).
+// The level-0 cell of a position (cellOf of raycast.cpp) and its code in a channel
+// (0: any part, 1: activity).
 ivec3 cellOf(vec3 p) { return clamp(ivec3(p * uInvCell), ivec3(0), uCellMax); }
-int cellFlags(ivec3 c, int level) { return int(texelFetch(uCells, c >> level, level).r); }
+int cellCode(ivec3 c, int channel) { return int(texelFetch(uCells, c, 0)[channel]); }
 
-// From an empty level-0 cell: climb to the largest empty cell holding it and return
-// the ray parameter where the ray is about to leave it (leapExit of raycast.cpp).
-float leapExit(ivec3 c, Ray r) {
-    int L = 0;
-    while (L + 1 < uLevels && cellFlags(c, L + 1) == 0) ++L;
-    float size = uCellSize * float(1 << L);
-    vec3 face = (vec3(c >> L) + r.ahead) * size - r.inward;
+// From an empty level-0 cell of code `code`, forward: where the ray is about to leave
+// the largest empty cell around it (leapExit of raycast.cpp). The far face on each
+// axis is moved kLeapMargin back inside, so that every lattice sample before it lies
+// in the cell whatever the rounding of its position.
+float leapExit(ivec3 c, int code, Ray r) {
+    int L = (code >> 2) - 1;
+    vec3 face = (vec3(c >> L) + r.ahead) * (uCellSize * float(1 << L)) - r.inward;
     vec3 t = (face - r.o) * r.invD;
     return min(t.x, min(t.y, t.z));
 }
 
-// Trilinear structural value (clamp to edge) and activity value (zero outside).
-float structuralValue(vec3 p) { return texture(uStructural, (p + 0.5f) * uInvDims).r * uSQuant + uSOffset; }
-float activityValue(vec3 f) { return texture(uActivity, (f + 0.5f) * uInvFuncDims).r; }
+// The same backward: where the ray entered that cell (its near faces moved
+// kLeapMargin inside), so that every lattice sample after it lies in the cell.
+float leapEntry(ivec3 c, int code, Ray r) {
+    int L = (code >> 2) - 1;
+    vec3 face = (vec3(c >> L) + (1.0f - r.ahead)) * (uCellSize * float(1 << L)) + r.inward;
+    vec3 t = (face - r.o) * r.invD;
+    return max(t.x, max(t.y, t.z));
+}
+
+// The last lattice index k with t0 + k·dt <= ta.
+int lastSample(float t0, float ta) {
+    int k = firstSample(t0, ta);
+    return t0 + float(k) * uDt > ta ? k - 1 : k;
+}
+
+// Within samples [kFrom, kTo] of a ray, the span that can be non-zero in a channel's
+// flags: from the first lattice sample in a flagged level-0 cell to the last, found
+// by leaping over empty cells from both ends. Every sample of [kFrom, kTo] outside
+// it lies in a cell where that channel's parts are exactly 0; kFirst > kLast when
+// there is none.
+void flaggedSpan(Ray r, int channel, int kFrom, int kTo, out int kFirst, out int kLast) {
+    int k = kFrom;
+    for (int hop = 0; hop < uMaxSteps && k <= kTo; ++hop) {
+        ivec3 c = cellOf(r.o + (r.t0 + float(k) * uDt) * r.d);
+        int code = cellCode(c, channel);
+        if ((code & 3) != 0) break;
+        k = max(k + 1, firstSample(r.t0, leapExit(c, code, r)));
+    }
+    kFirst = k;
+    k = kTo;
+    for (int hop = 0; hop < uMaxSteps && k >= kFirst; ++hop) {
+        ivec3 c = cellOf(r.o + (r.t0 + float(k) * uDt) * r.d);
+        int code = cellCode(c, channel);
+        if ((code & 3) != 0) break;
+        k = min(k - 1, lastSample(r.t0, leapEntry(c, code, r)));
+    }
+    kLast = k;
+}
+
+// The ray's lattice samples inside [c0, c1).
+void raySamples(Ray r, out int kFrom, out int kTo) {
+    kFrom = firstSample(r.t0, r.c0);
+    kTo = firstSample(r.t0, r.c1) - 1;
+}
+
+// Trilinear structural value (clamp to edge) and activity value (zero outside). At
+// level 0 explicitly: the volumes have no mip levels, and an implicit level would make
+// software rasterizers compute derivatives for every sample.
+float structuralValue(vec3 p) { return textureLod(uStructural, (p + 0.5f) * uInvDims, 0.0f).r * uSQuant + uSOffset; }
+float activityValue(vec3 f) { return textureLod(uActivity, (f + 0.5f) * uInvFuncDims, 0.0f).r; }
 vec4 tableEntry(int index, int row) { return texelFetch(uTables, ivec2(index, row), 0); }

@@ -23,7 +23,16 @@ if(TARGET boldcast)
     target_compile_definitions(cli_tests PRIVATE BOLDCAST_EXE="$<TARGET_FILE:boldcast>")
     add_dependencies(cli_tests boldcast)
     boldcast_warnings(cli_tests)
-    catch_discover_tests(cli_tests TEST_PREFIX "cli/" PROPERTIES TIMEOUT 600)
+    catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "~[player-cli]" PROPERTIES TIMEOUT 600)
+    # boldcast-player --offscreen, under a virtual X server as player_gl (the second
+    # discovery sees the emulator set here).
+    if(TARGET boldcast-player)
+      find_program(XVFB_RUN xvfb-run REQUIRED)
+      target_compile_definitions(cli_tests PRIVATE BOLDCAST_PLAYER_EXE="$<TARGET_FILE:boldcast-player>")
+      add_dependencies(cli_tests boldcast-player)
+      set_target_properties(cli_tests PROPERTIES CROSSCOMPILING_EMULATOR "${XVFB_RUN};-a")
+      catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "[player-cli]" PROPERTIES TIMEOUT 600 RESOURCE_LOCK xvfb)
+    endif()
   endif()
 endif()
 

@@ -169,6 +169,7 @@ void SkipGrid::update(const RenderSettings& s) {
         if (flipped.empty()) return;
     }
     brickAct_ = std::move(brickAct);
+    ++generation_;
 
     // Every level: its structural bits, and the activity bits of the bricks it overlaps.
     // A level-L cell spans 2^L level-0 cells; the file's bricks are voxel-centred

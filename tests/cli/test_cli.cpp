@@ -186,7 +186,7 @@ TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
     CHECK(r.err.find(bcvPath) != std::string::npos);
 }
 
-TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats; bad flags name themselves", "[cli][render]") {
+TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats, and bad flags name themselves", "[cli][render]") {
     const std::string dir = test::scratchDir("cli-render");
     const std::string bcvPath = dir + "/scene.bcv", vdbPath = dir + "/scene.vdb";
     writeScene(bcvPath, vdbPath);

@@ -193,17 +193,55 @@ TEST_CASE("gl: skipping changes no pixel", "[gl]") {
     requireContext();
     const auto file = BcvFile::open(runBcv());
     GlRenderer gpu(file);
+    uint64_t skipped = 0, brute = 0;
     for (const Scene& sc : scenes()) {
         INFO(sc.name);
         RenderSettings off = sc.s;
         off.skip = false;
         RenderStats a, b;
-        const Image on = glImage(gpu, sc.s, &a), brute = glImage(gpu, off, &b);
-        CHECK(diff(on, brute).max == 0);
+        const Image on = glImage(gpu, sc.s, &a), all = glImage(gpu, off, &b);
+        CHECK(diff(on, all).max == 0);
+        // The same again without sample counting (the programs differ by their outputs only).
+        CHECK(diff(on, glImage(gpu, sc.s)).max == 0);
         CHECK(a.rays == b.rays);
         // Skipping removes samples, never adds them.
-        CHECK(a.samples < b.samples);
+        CHECK(a.samples <= b.samples);
+        skipped += a.samples;
+        brute += b.samples;
     }
+    CHECK(double(skipped) < 0.8 * double(brute));
+}
+
+TEST_CASE("gl: skipping changes no pixel on axis-aligned and odd-sized views", "[gl]") {
+    // Rays parallel to an index axis (orthographic views along the axes, the centre row
+    // and column of odd sizes) meet cell faces exactly and take the leaps' "never" branch.
+    requireContext();
+    const auto file = BcvFile::open(runBcv());
+    CpuRenderer cpu(file);
+    GlRenderer gpu(file);
+    for (const bool ortho : {true, false})
+        for (const double az : {0.0, 90.0, 180.0})
+            for (const double el : {0.0, 89.9}) {
+                for (const int mode : {shared::kModeCombined, shared::kModeMip}) {
+                    RenderSettings s;
+                    s.width = 131;
+                    s.height = 97;
+                    s.time = 17;
+                    s.mode = mode;
+                    s.camera.perspective = !ortho;
+                    s.camera.azimuthDeg = az;
+                    s.camera.elevationDeg = el;
+                    INFO((ortho ? "orthographic" : "perspective") << " azimuth " << az << " elevation " << el << " mode " << mode);
+                    RenderSettings off = s;
+                    off.skip = false;
+                    const Image on = glImage(gpu, s);
+                    CHECK(diff(on, glImage(gpu, off)).max == 0);
+                    const Diff d = diff(cpuImage(cpu, s), on);
+                    INFO("against the CPU: mean " << d.mean << " p99 " << d.p99 << " max " << d.max);
+                    CHECK(d.mean <= 0.25);
+                    CHECK(d.p99 <= 4);
+                }
+            }
 }
 
 TEST_CASE("gl: sample statistics agree with the CPU renderer", "[gl]") {
@@ -213,20 +251,26 @@ TEST_CASE("gl: sample statistics agree with the CPU renderer", "[gl]") {
     GlRenderer gpu(file);
     for (const Scene& sc : scenes()) {
         INFO(sc.name);
-        for (bool skip : {true, false}) {
-            RenderSettings s = sc.s;
-            s.skip = skip;
-            RenderStats c, g;
-            cpuImage(cpu, s, &c);
-            glImage(gpu, s, &g);
-            INFO("skip " << skip << ": rays " << c.rays << " / " << g.rays << ", samples " << c.samples << " / " << g.samples);
-            // Rays and lattices are the same up to float rounding at the box's silhouette
-            // and at cell faces.
-            CHECK(std::abs(double(c.rays) - double(g.rays)) <= 0.002 * double(c.rays));
-            CHECK(std::abs(double(c.samples) - double(g.samples)) <= 0.01 * double(c.samples));
-            CHECK(std::abs(double(c.zeroOpacitySamples) - double(g.zeroOpacitySamples)) <= 0.01 * double(c.samples));
-            CHECK(g.bricksVisibleFraction == c.bricksVisibleFraction);
-        }
+        RenderSettings off = sc.s;
+        off.skip = false;
+        RenderStats c, g, cAll, gAll;
+        cpuImage(cpu, sc.s, &c);
+        glImage(gpu, sc.s, &g);
+        cpuImage(cpu, off, &cAll);
+        glImage(gpu, off, &gAll);
+        INFO("rays " << c.rays << " / " << g.rays << "; samples, skipping " << c.samples << " / " << g.samples << ", brute force "
+                     << cAll.samples << " / " << gAll.samples);
+        // Rays and lattices are the same up to float rounding at the box's silhouette.
+        CHECK(std::abs(double(c.rays) - double(g.rays)) <= 0.002 * double(c.rays));
+        CHECK(g.rays == gAll.rays);
+        CHECK(std::abs(double(cAll.samples) - double(gAll.samples)) <= 0.01 * double(cAll.samples));
+        CHECK(std::abs(double(cAll.zeroOpacitySamples) - double(gAll.zeroOpacitySamples)) <= 0.01 * double(cAll.samples));
+        // Skipping: the CPU drops every sample of an empty cell, the GL march every sample
+        // outside the span from the first flagged cell to the last (and activity outside
+        // its own span), so it keeps at least the CPU's samples and at most all of them.
+        CHECK(double(g.samples) >= 0.99 * double(c.samples));
+        CHECK(g.samples <= gAll.samples);
+        CHECK(g.bricksVisibleFraction == c.bricksVisibleFraction);
     }
 }
 
@@ -292,6 +336,7 @@ TEST_CASE("gl: resizing the target keeps agreeing with the CPU", "[gl]") {
         INFO(s.width << "x" << s.height);
         const Image g = glImage(gpu, s);
         const Diff d = diff(cpuImage(cpu, s), g);
+        INFO("mean " << d.mean << " p99 " << d.p99 << " max " << d.max);
         CHECK(d.mean <= 0.25);
         CHECK(d.p99 <= 4);
         if (first.empty()) first = g;

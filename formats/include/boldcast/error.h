@@ -28,11 +28,10 @@ public:
 private:
     static std::string compose(const std::string& file, const std::string& field,
                                const std::string& value, const std::string& reason) {
+        // "file: field = value: reason"; a flag is its own file ("--step = 0: ...").
         std::string m = file;
-        if (!field.empty()) {
-            m += ": " + field;
-            if (!value.empty()) m += " = " + value;
-        }
+        if (!field.empty()) m += ": " + field;
+        if (!value.empty()) m += " = " + value;
         m += ": " + reason;
         return m;
     }

@@ -41,6 +41,10 @@ public:
     // only when the activity bits of the bricks change.
     void update(const RenderSettings& resolvedSettings);
 
+    // Changes whenever update() changed any flag (so that a backend's copy of them can
+    // be refreshed only then).
+    uint64_t generation() const { return generation_; }
+
     int levels() const { return static_cast<int>(flags_.size()); }
     const std::array<int64_t, 3>& dims(int level) const { return dims_[static_cast<size_t>(level)]; }
     const std::vector<uint8_t>& flags(int level) const { return flags_[static_cast<size_t>(level)]; }
@@ -70,6 +74,7 @@ private:
     std::vector<std::array<int64_t, 3>> dims_;
     std::vector<std::vector<uint8_t>> flags_;
     double bricksVisible_ = 0.0;
+    uint64_t generation_ = 0;
     std::vector<uint8_t> padded0_;
     int padShiftY_ = 0, padShiftZ_ = 0;
 };

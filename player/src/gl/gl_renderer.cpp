@@ -8,8 +8,11 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <map>
 #include <unordered_map>
 #include <vector>
+
+#include <tbb/parallel_for.h>
 
 #include "boldcast/skip_grid.h"
 #include "boldcast/view.h"
@@ -79,7 +82,8 @@ struct GlRenderer::Impl {
     GlOptions opt;
     GlCounters counters;
     std::string renderer, version;
-    Program composite, extremum;
+    // Programs by configuration (see the BC_ macros of prelude.glsl), compiled on first use.
+    std::map<int, Program> programs;
     GLuint vao = 0;
     GLuint structural = 0, tables = 0, cells = 0, noActivity = 0;
     std::array<int64_t, 3> n{}, fn{};
@@ -95,11 +99,13 @@ struct GlRenderer::Impl {
     int pboNext = 0;
     std::vector<uint8_t> scratch;
 
-    // Skip cells: the padded level 0 and its mip chain, as last uploaded.
+    // Skip cells: the two codes of each padded level-0 cell (see prelude.glsl), as last uploaded.
     std::unique_ptr<SkipGrid> skip;
     std::array<int, 3> cellDims{};
-    int cellMips = 1;
-    std::vector<uint8_t> cellData, cellUploaded;
+    std::vector<uint8_t> cellData;
+    // Per level and channel: the level of the largest empty cell holding the cell, or -1.
+    std::vector<std::vector<int8_t>> emptyAny, emptyAct;
+    uint64_t cellGeneration = ~uint64_t(0);  // the SkipGrid generation the codes are of
     std::vector<float> tableData, tableUploaded;
 
     // The offscreen target of render(): colour and per-pixel counts.
@@ -115,7 +121,8 @@ struct GlRenderer::Impl {
     GLuint activityFor(int64_t t);
     void updateCells(const RenderSettings& s);
     void updateTables(const RenderSettings& s);
-    void drawFrame(const RenderSettings& s);
+    Program& program(const RenderSettings& s, uint8_t want, bool count);
+    void drawFrame(const RenderSettings& s, bool count);
     void ensureTarget(int w, int h);
 };
 
@@ -143,8 +150,12 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
             throw GlError(m.f->path() + ": volume " + dimsText(m.n) + " exceeds this GPU's 3D texture limit of " + toString(max3d) +
                           " (" + m.renderer + "); render it with `boldcast render` (CPU)");
 
-    m.composite.id = gl::buildProgram(embedded({"fullscreen.vert"}), embedded({"render_shared.h", "prelude.glsl", "composite.frag"}));
-    m.extremum.id = gl::buildProgram(embedded({"fullscreen.vert"}), embedded({"render_shared.h", "prelude.glsl", "extremum.frag"}));
+    // The default configuration now, so that a shader the driver rejects is reported at once.
+    RenderSettings defaults;
+    defaults.width = defaults.height = 1;
+    m.program(resolveSettings(*m.f, defaults), static_cast<uint8_t>((m.f->hasStructural() ? kCellStructural : 0) |
+                                                                      (m.f->timesteps() > 0 ? kCellActivity : 0)),
+              false);
     glGenVertexArrays(1, &m.vao);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
@@ -193,23 +204,18 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
             for (int64_t t = 0; t < steps; ++t) m.uploadStep(t, m.act[static_cast<size_t>(t)]);
     }
 
-    // Skip cells: the padded level 0 (power-of-two dims) and its mip chain.
+    // Skip cells: one code per cell of the padded level 0 (power-of-two dims).
     m.skip = std::make_unique<SkipGrid>(*m.f);
     const int shY = m.skip->paddedShiftY(), shZ = m.skip->paddedShiftZ();
     m.cellDims = {1 << shY, 1 << (shZ - shY), static_cast<int>(m.skip->paddedDimZ())};
     for (int d : m.cellDims)
         if (d > max3d) throw GlError(m.f->path() + ": skip cells " + toString(d) + " a side exceed the 3D texture limit of " + toString(max3d));
-    m.cellMips = 1;
-    while ((std::max({m.cellDims[0], m.cellDims[1], m.cellDims[2]}) >> m.cellMips) > 0) ++m.cellMips;
-    m.cells = makeTexture3D(GL_NEAREST_MIPMAP_NEAREST, GL_CLAMP_TO_EDGE);
-    glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAX_LEVEL, m.cellMips - 1);
-    size_t total = 0;
-    for (int L = 0; L < m.cellMips; ++L) {
-        const int w = std::max(1, m.cellDims[0] >> L), h = std::max(1, m.cellDims[1] >> L), d = std::max(1, m.cellDims[2] >> L);
-        glTexImage3D(GL_TEXTURE_3D, L, GL_R8UI, w, h, d, 0, GL_RED_INTEGER, GL_UNSIGNED_BYTE, nullptr);
-        total += static_cast<size_t>(w) * h * d;
-    }
-    m.cellData.assign(total, 0);
+    if (m.skip->levels() > 62) throw GlError(m.f->path() + ": more skip levels than a cell code holds");
+    m.cells = makeTexture3D(GL_NEAREST, GL_CLAMP_TO_EDGE);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_RG8UI, m.cellDims[0], m.cellDims[1], m.cellDims[2], 0, GL_RG_INTEGER, GL_UNSIGNED_BYTE, nullptr);
+    m.cellData.assign(2 * static_cast<size_t>(m.cellDims[0]) * m.cellDims[1] * m.cellDims[2], 0);
+    m.emptyAny.resize(static_cast<size_t>(m.skip->levels()));
+    m.emptyAct.resize(static_cast<size_t>(m.skip->levels()));
 
     glGenTextures(1, &m.tables);
     glBindTexture(GL_TEXTURE_2D, m.tables);
@@ -224,8 +230,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
 
 GlRenderer::~GlRenderer() {
     Impl& m = *impl_;
-    glDeleteProgram(m.composite.id);
-    glDeleteProgram(m.extremum.id);
+    for (auto& p : m.programs) glDeleteProgram(p.second.id);
     glDeleteVertexArrays(1, &m.vao);
     GLuint tex[] = {m.structural, m.tables, m.cells, m.noActivity, m.colourTex, m.countTex};
     glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
@@ -307,40 +312,65 @@ void GlRenderer::prefetch(int64_t time) {
     }
 }
 
-// SkipGrid's flags as the shader reads them: the padded level 0 at the base, level L of
-// the grid in mip L (cells beyond the grid's carry the pad cells' flags); uploaded only
-// when they changed.
+// SkipGrid's flags as the shader reads them: per padded level-0 cell and per channel
+// (any part; activity alone) its flags, or for a cell empty in that channel 4·(L + 1)
+// with L the largest empty level around it (found top-down, one pass per level);
+// uploaded only when they changed.
 void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     skip->update(s);
-    if (!s.skip) return;  // the shader reads no cells then
+    if (!s.skip || skip->generation() == cellGeneration) return;  // the shader reads no cells / nothing changed
+    cellGeneration = skip->generation();
+    const int levels = skip->levels();
+    for (int L = levels - 1; L >= 0; --L) {
+        const auto& d = skip->dims(L);
+        const uint8_t* g = skip->flags(L).data();
+        std::vector<int8_t>& ea = emptyAny[static_cast<size_t>(L)];
+        std::vector<int8_t>& eb = emptyAct[static_cast<size_t>(L)];
+        ea.resize(static_cast<size_t>(d[0] * d[1] * d[2]));
+        eb.resize(ea.size());
+        const bool top = L + 1 == levels;
+        const auto& ud = top ? d : skip->dims(L + 1);
+        const int8_t level = static_cast<int8_t>(L);
+        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            for (int64_t y = 0; y < d[1]; ++y) {
+                const size_t row = static_cast<size_t>(d[0] * (y + d[1] * z));
+                const size_t upRow = static_cast<size_t>(ud[0] * ((y >> 1) + ud[1] * (z >> 1)));
+                const int8_t* ua = top ? nullptr : emptyAny[static_cast<size_t>(L + 1)].data() + upRow;
+                const int8_t* ub = top ? nullptr : emptyAct[static_cast<size_t>(L + 1)].data() + upRow;
+                for (int64_t x = 0; x < d[0]; ++x) {
+                    const uint8_t flags = g[row + static_cast<size_t>(x)];
+                    const int8_t pa = top ? int8_t(-1) : ua[x >> 1], pb = top ? int8_t(-1) : ub[x >> 1];
+                    ea[row + static_cast<size_t>(x)] = pa >= 0 ? pa : (flags ? int8_t(-1) : level);
+                    eb[row + static_cast<size_t>(x)] = pb >= 0 ? pb : ((flags & kCellActivity) ? int8_t(-1) : level);
+                }
+            }
+        });
+    }
+    // Codes: the cells of the grid from the levels, the pad cells beyond it from the
+    // padded level 0 (flagged for every part sampled).
     const uint8_t* p0 = skip->paddedLevel0();
-    const size_t n0 = static_cast<size_t>(cellDims[0]) * cellDims[1] * cellDims[2];
-    const uint8_t pad = static_cast<uint8_t>(p0[static_cast<size_t>(cellDims[0] - 1)]);  // x = last: always a pad cell
-    std::memcpy(cellData.data(), p0, n0);
-    size_t off = n0;
-    for (int L = 1; L < cellMips; ++L) {
-        const int w = std::max(1, cellDims[0] >> L), h = std::max(1, cellDims[1] >> L), d = std::max(1, cellDims[2] >> L);
-        uint8_t* out = cellData.data() + off;
-        std::fill(out, out + static_cast<size_t>(w) * h * d, pad);
-        if (L < skip->levels()) {
-            const auto& gd = skip->dims(L);
-            const std::vector<uint8_t>& g = skip->flags(L);
-            for (int64_t z = 0; z < gd[2]; ++z)
-                for (int64_t y = 0; y < gd[1]; ++y)
-                    std::memcpy(out + static_cast<size_t>((z * h + y) * w), g.data() + static_cast<size_t>((z * gd[1] + y) * gd[0]),
-                                static_cast<size_t>(gd[0]));
+    const auto& d0 = skip->dims(0);
+    const int64_t pw = cellDims[0], ph = cellDims[1];
+    tbb::parallel_for(int64_t(0), static_cast<int64_t>(cellDims[2]), [&](int64_t z) {
+        for (int64_t y = 0; y < ph; ++y) {
+            const size_t prow = static_cast<size_t>(pw * (y + ph * z));
+            const bool inside = z < d0[2] && y < d0[1];
+            const size_t row = static_cast<size_t>(d0[0] * (y + d0[1] * z));
+            for (int64_t x = 0; x < pw; ++x) {
+                const size_t i = prow + static_cast<size_t>(x);
+                uint8_t a = p0[i], b = p0[i] & kCellActivity;
+                if (inside && x < d0[0]) {
+                    const int8_t la = emptyAny[0][row + static_cast<size_t>(x)], lb = emptyAct[0][row + static_cast<size_t>(x)];
+                    if (la >= 0) a = static_cast<uint8_t>(4 * (la + 1));
+                    if (lb >= 0) b = static_cast<uint8_t>(4 * (lb + 1));
+                }
+                cellData[2 * i] = a;
+                cellData[2 * i + 1] = b;
+            }
         }
-        off += static_cast<size_t>(w) * h * d;
-    }
-    if (cellData == cellUploaded) return;
+    });
     glBindTexture(GL_TEXTURE_3D, cells);
-    off = 0;
-    for (int L = 0; L < cellMips; ++L) {
-        const int w = std::max(1, cellDims[0] >> L), h = std::max(1, cellDims[1] >> L), d = std::max(1, cellDims[2] >> L);
-        glTexSubImage3D(GL_TEXTURE_3D, L, 0, 0, 0, w, h, d, GL_RED_INTEGER, GL_UNSIGNED_BYTE, cellData.data() + off);
-        off += static_cast<size_t>(w) * h * d;
-    }
-    cellUploaded = cellData;
+    glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, cellDims[0], cellDims[1], cellDims[2], GL_RG_INTEGER, GL_UNSIGNED_BYTE, cellData.data());
     ++counters.flagUploads;
     counters.flagBytes += cellData.size();
 }
@@ -365,8 +395,27 @@ void GlRenderer::Impl::updateTables(const RenderSettings& s) {
     tableUploaded = tableData;
 }
 
+Program& GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count) {
+    const bool ext = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
+    const bool over = !ext && s.blend == shared::kBlendActivityOverAnatomy;
+    const bool max = s.mode == shared::kModeMip;
+    const int parts = ext ? kCellStructural : want;
+    const int key = (ext ? 1 : 0) | (s.skip ? 2 : 0) | (parts << 2) | (over ? 16 : 0) | (count ? 32 : 0) | (max ? 64 : 0);
+    auto it = programs.find(key);
+    if (it != programs.end()) return it->second;
+    const std::string options = "#define BC_SKIP " + std::to_string(s.skip ? 1 : 0) + "\n#define BC_PARTS " + std::to_string(parts) +
+                                "\n#define BC_OVER " + std::to_string(over ? 1 : 0) + "\n#define BC_COUNT " +
+                                std::to_string(count ? 1 : 0) + "\n#define BC_MAX " + std::to_string(max ? 1 : 0) + "\n";
+    std::vector<gl::SourcePart> fragment = {{"(configuration)", options}};
+    for (gl::SourcePart& part : embedded({"render_shared.h", "prelude.glsl", ext ? "extremum.frag" : "composite.frag"}))
+        fragment.push_back(std::move(part));
+    Program p;
+    p.id = gl::buildProgram(embedded({"fullscreen.vert"}), fragment);
+    return programs.emplace(key, std::move(p)).first->second;
+}
+
 // Sets the frame's state and draws one full-viewport triangle into the bound framebuffer.
-void GlRenderer::Impl::drawFrame(const RenderSettings& s) {
+void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     const bool hasStruct = f->hasStructural(), hasFunc = f->timesteps() > 0;
     const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
     const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
@@ -375,8 +424,7 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s) {
     updateTables(s);
     const GLuint actTex = wantAct ? activityFor(s.time) : noActivity;
     const ViewRays v = viewRays(*f, s);
-    const bool ext = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
-    Program& p = ext ? extremum : composite;
+    Program& p = program(s, want, count);
     glUseProgram(p.id);
     glUniform3fv(p.at("uBase"), 1, v.base);
     glUniform3fv(p.at("uDu"), 1, v.du);
@@ -416,19 +464,10 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s) {
     glUniform1f(p.at("uInvDt"), 1.0f / dt);
     glUniform1f(p.at("uErt"), s.useErt ? static_cast<float>(s.ert) : 2.0f);
     glUniform1f(p.at("uActGain"), static_cast<float>(s.activityOpacity));
-    glUniform1i(p.at("uWant"), want);
-    glUniform1i(p.at("uOver"), s.blend == shared::kBlendActivityOverAnatomy);
-    glUniform1i(p.at("uMax"), s.mode == shared::kModeMip);
     const double diag = std::sqrt(static_cast<double>(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
     glUniform1i(p.at("uMaxSteps"), static_cast<GLint>(std::ceil(diag / s.step)) + 8);
-    glUniform1i(p.at("uSkip"), s.skip);
     glUniform1f(p.at("uInvCell"), 1.0f / static_cast<float>(skip->cellSize()));
     glUniform1f(p.at("uCellSize"), static_cast<float>(skip->cellSize()));
-    glUniform1i(p.at("uLevels"), skip->levels());
-    // The level whose cells first span kLeapVoxels (16), as on the CPU.
-    int leap = 0;
-    while (leap + 1 < skip->levels() && (skip->cellSize() << leap) < 16) ++leap;
-    glUniform1i(p.at("uLeapLevel"), leap);
     glUniform3i(p.at("uCellMax"), cellDims[0] - 1, cellDims[1] - 1, cellDims[2] - 1);
 
     glActiveTexture(GL_TEXTURE0);
@@ -473,7 +512,7 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
     }
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
     glBeginQuery(GL_TIME_ELAPSED, m.queries[q]);
-    m.drawFrame(s);
+    m.drawFrame(s, false);
     glEndQuery(GL_TIME_ELAPSED);
     m.pending[q] = true;
     if (stats) {
@@ -517,7 +556,7 @@ void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSta
     m.ensureTarget(s.width, s.height);
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
     glBeginQuery(GL_TIME_ELAPSED, m.renderQuery);
-    m.drawFrame(s);
+    m.drawFrame(s, stats != nullptr);
     glEndQuery(GL_TIME_ELAPSED);
     const size_t w = static_cast<size_t>(s.width), h = static_cast<size_t>(s.height);
     std::vector<uint8_t> rows(w * h * 4);
