@@ -64,13 +64,18 @@ public:
 
     // Draws settings.width × settings.height pixels into framebuffer `fbo` (0: the
     // window's) at its origin. Premultiplied RGBA, as the CPU renderer's.
-    // stats (optional) gets the GPU time of the previous frame drawn this way in
-    // `milliseconds` (timer queries do not stall the pipeline), no sample counts.
+    // stats (optional) gets in `milliseconds` the GPU time of the frame drawn two calls
+    // ago (timer queries, read without stalling the pipeline); on a software
+    // rasterizer, whose timer queries do not see the rasterization, the wall time of
+    // this frame to glFinish. No sample counts.
     void draw(const RenderSettings& settings, unsigned fbo, RenderStats* stats = nullptr);
     // Renders into the renderer's own framebuffer and reads the image back (row 0 at
     // the top), with stats as CpuRenderer's: rays, samples, zero-opacity samples
-    // counted on the GPU, and the GPU time of this frame in `milliseconds`.
+    // counted on the GPU, and in `milliseconds` the GPU time of this frame (software
+    // rasterizers: the wall time of the call).
     void render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats = nullptr);
+    // True on a software rasterizer (Mesa llvmpipe, softpipe).
+    bool software() const;
 
     // Streaming: uploads the steps after `time` that the ring lacks (a no-op when
     // resident). The player calls it after each frame during playback.

@@ -5,6 +5,7 @@
 #include <GL/glcorearb.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -82,6 +83,9 @@ struct GlRenderer::Impl {
     GlOptions opt;
     GlCounters counters;
     std::string renderer, version;
+    // A software rasterizer (Mesa llvmpipe, softpipe): its timer queries time the
+    // commands' recording, not the rasterization, so frames are timed by the clock.
+    bool software = false;
     // Programs by configuration (see the BC_ macros of prelude.glsl), compiled on first use.
     std::map<int, Program> programs;
     GLuint vao = 0;
@@ -133,6 +137,8 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     m.opt = options;
     m.renderer = glString(GL_RENDERER);
     m.version = glString(GL_VERSION);
+    for (const char* soft : {"llvmpipe", "softpipe", "SWR", "Software Rasterizer"})
+        if (m.renderer.find(soft) != std::string::npos) m.software = true;
     if (m.version.empty()) throw GlError("no current OpenGL context");
     GLint major = 0, minor = 0;
     glGetIntegerv(GL_MAJOR_VERSION, &major);
@@ -243,6 +249,7 @@ GlRenderer::~GlRenderer() {
 
 RenderSettings GlRenderer::resolved(const RenderSettings& settings) const { return resolveSettings(*file_, settings); }
 bool GlRenderer::activityResident() const { return impl_->resident; }
+bool GlRenderer::software() const { return impl_->software; }
 const GlCounters& GlRenderer::counters() const { return impl_->counters; }
 std::string GlRenderer::rendererName() const { return impl_->renderer; }
 std::string GlRenderer::versionString() const { return impl_->version; }
@@ -499,6 +506,19 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
 void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats* stats) {
     Impl& m = *impl_;
     const RenderSettings s = resolveSettings(*file_, settings);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
+    if (m.software) {
+        // The CPU is the GPU: the frame's work is the wall time until it is finished.
+        const auto start = std::chrono::steady_clock::now();
+        m.drawFrame(s, false);
+        glFinish();
+        if (stats) {
+            *stats = RenderStats{};
+            stats->milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+            stats->bricksVisibleFraction = m.skip->bricksVisibleFraction();
+        }
+        return;
+    }
     // The query issued two frames ago is read now (normally long finished, so this
     // does not wait for the GPU); its time is reported.
     const int q = m.queryNext;
@@ -510,7 +530,6 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
         ms = static_cast<double>(ns) * 1e-6;
         m.pending[q] = false;
     }
-    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
     glBeginQuery(GL_TIME_ELAPSED, m.queries[q]);
     m.drawFrame(s, false);
     glEndQuery(GL_TIME_ELAPSED);
@@ -552,6 +571,7 @@ void GlRenderer::Impl::ensureTarget(int w, int h) {
 
 void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats) {
     Impl& m = *impl_;
+    const auto start = std::chrono::steady_clock::now();
     const RenderSettings s = resolveSettings(*file_, settings);
     m.ensureTarget(s.width, s.height);
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
@@ -576,7 +596,8 @@ void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSta
         }
         GLuint64 ns = 0;
         glGetQueryObjectui64v(m.renderQuery, GL_QUERY_RESULT, &ns);
-        st.milliseconds = static_cast<double>(ns) * 1e-6;
+        st.milliseconds = m.software ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()
+                                     : static_cast<double>(ns) * 1e-6;
         st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
         *stats = st;
     }
