@@ -22,7 +22,7 @@ uniform float uUScale, uUOffset, uVScale, uVOffset;
 uniform float uHeight;  // pixels: row 0 is the image's top, as on the CPU
 uniform vec3 uBoxHi;    // the volume box is [-0.5, uBoxHi]
 uniform int uPlaneCount;
-uniform vec4 uPlanes[8];  // kMaxClipPlanes: xyz normal, w offset (keeps dot(n, p) <= w)
+uniform vec4 uPlanes[kMaxClipPlanes];  // xyz normal, w offset (keeps dot(n, p) <= w)
 uniform bool uHasFunc;
 uniform vec4 uToFunc[3];  // rows of the brick index -> functional index affine map
 

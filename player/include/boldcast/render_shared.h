@@ -34,6 +34,7 @@ BC_CONST int kModeMinIp = 4;
 BC_CONST int kBlendAdditive = 0;            // the seed's: structural and activity colours added
 BC_CONST int kBlendActivityOverAnatomy = 1;  // activity's colour wins where it is present
 BC_CONST float kDefaultErt = 0.99f;         // early ray termination opacity
+BC_CONST int kMaxClipPlanes = 8;             // clip planes a scene may have (a fixed array in GLSL)
 BC_CONST float kActivityMinOpacity = 0.25f;  // opacity just above threshold ...
 BC_CONST float kActivityMaxOpacity = 0.9f;   // ... rising linearly to this at the colour map's top
 BC_CONST float kActivityRangeSigmas = 3.0f;  // colour map top = threshold · (1 + this / 3) (see activityLevel)

@@ -14,8 +14,7 @@
 
 namespace boldcast {
 
-// The most clip planes a scene may have (the GLSL keeps them in a fixed array).
-constexpr int kMaxClipPlanes = 8;
+using shared::kMaxClipPlanes;
 
 // The settings with every default resolved against the file (window, TF, LUTs,
 // thresholds), validated: errors name the flag and the value.

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <string>
 #include <map>
 #include <unordered_map>
@@ -128,6 +129,20 @@ struct GlRenderer::Impl {
     Program& program(const RenderSettings& s, uint8_t want, bool count);
     void drawFrame(const RenderSettings& s, bool count);
     void ensureTarget(int w, int h);
+
+    // Here rather than in ~GlRenderer, so that a constructor that throws half-way
+    // releases what it made (deleting the name 0 is a no-op).
+    ~Impl() {
+        for (auto& p : programs) glDeleteProgram(p.second.id);
+        glDeleteVertexArrays(1, &vao);
+        GLuint tex[] = {structural, tables, cells, noActivity, colourTex, countTex};
+        glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
+        if (!act.empty()) glDeleteTextures(static_cast<GLsizei>(act.size()), act.data());
+        glDeleteBuffers(2, pbo);
+        glDeleteFramebuffers(1, &fbo);
+        glDeleteQueries(2, queries);
+        glDeleteQueries(1, &renderQuery);
+    }
 };
 
 GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& options)
@@ -234,18 +249,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     check("setting up the renderer", m.renderer);
 }
 
-GlRenderer::~GlRenderer() {
-    Impl& m = *impl_;
-    for (auto& p : m.programs) glDeleteProgram(p.second.id);
-    glDeleteVertexArrays(1, &m.vao);
-    GLuint tex[] = {m.structural, m.tables, m.cells, m.noActivity, m.colourTex, m.countTex};
-    glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
-    if (!m.act.empty()) glDeleteTextures(static_cast<GLsizei>(m.act.size()), m.act.data());
-    glDeleteBuffers(2, m.pbo);
-    if (m.fbo) glDeleteFramebuffers(1, &m.fbo);
-    glDeleteQueries(2, m.queries);
-    glDeleteQueries(1, &m.renderQuery);
-}
+GlRenderer::~GlRenderer() = default;
 
 RenderSettings GlRenderer::resolved(const RenderSettings& settings) const { return resolveSettings(*file_, settings); }
 bool GlRenderer::activityResident() const { return impl_->resident; }
