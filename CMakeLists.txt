@@ -28,10 +28,11 @@ add_subdirectory(formats)
 if(NOT BOLDCAST_FORMATS_ONLY)
   add_subdirectory(preprocess)
   add_subdirectory(player)
-  add_subdirectory(cmd)
+  # Before cmd/: `boldcast bench` links the suite library when it is built.
   if(BOLDCAST_BENCH)
     add_subdirectory(bench)
   endif()
+  add_subdirectory(cmd)
 endif()
 add_subdirectory(fuzz)
 

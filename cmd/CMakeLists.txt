@@ -13,6 +13,12 @@ add_executable(boldcast main.cpp info.cpp verify.cpp prep.cpp render.cpp score.c
 target_include_directories(boldcast PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(boldcast PRIVATE boldcast_cli boldcast_formats boldcast_vdb boldcast_preprocess boldcast_player_core CLI11::CLI11 TBB::tbb)
 boldcast_warnings(boldcast)
+# `boldcast bench` when the benchmarks are built (BOLDCAST_BENCH).
+if(TARGET boldcast_bench)
+  target_sources(boldcast PRIVATE bench.cpp)
+  target_link_libraries(boldcast PRIVATE boldcast_bench)
+  target_compile_definitions(boldcast PRIVATE BOLDCAST_HAVE_BENCH=1 BOLDCAST_PEERS_DIR="${PROJECT_SOURCE_DIR}/../shared/peers")
+endif()
 
 if(TARGET boldcast_player_app)
   # The player's offscreen mode renders the same sequence as `boldcast render` and

@@ -19,5 +19,8 @@ Action addPrep(CLI::App& app, int argc, char** argv);
 Action addSimulate(CLI::App& app);
 Action addScore(CLI::App& app);
 Action addRender(CLI::App& app);
+#if BOLDCAST_HAVE_BENCH
+Action addBench(CLI::App& app);
+#endif
 
 }  // namespace boldcast::cmd

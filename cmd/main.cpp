@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
     add(boldcast::cmd::addSimulate);
     add(boldcast::cmd::addScore);
     add(boldcast::cmd::addRender);
+#if BOLDCAST_HAVE_BENCH
+    add(boldcast::cmd::addBench);
+#endif
 
     try {
         app.parse(argc, argv);

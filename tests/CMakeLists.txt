@@ -98,3 +98,13 @@ if(TARGET boldcast_player_gl)
   boldcast_warnings(player_gl_tests)
   catch_discover_tests(player_gl_tests TEST_PREFIX "player_gl/" PROPERTIES TIMEOUT 900 RESOURCE_LOCK xvfb)
 endif()
+
+# `boldcast bench`'s report writers (its suite runs end to end in cli/).
+if(TARGET boldcast_bench)
+  file(GLOB bench_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+  add_executable(bench_tests ${bench_test_sources})
+  target_link_libraries(bench_tests PRIVATE boldcast_test_support boldcast_bench OpenImageIO::OpenImageIO)
+  target_include_directories(bench_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench/src)
+  boldcast_warnings(bench_tests)
+  catch_discover_tests(bench_tests TEST_PREFIX "bench/" PROPERTIES TIMEOUT 600)
+endif()

@@ -1,0 +1,44 @@
+// `boldcast bench`: the fixed suite of render and pipeline measurements.
+//
+// Datasets (made on the fly in OUT/work, by `boldcast simulate` and `prep`):
+//   seed     the research's sizes: a 256×256×128 structural (Colin27 resampled)
+//            and a 64×64×24 run of 126 volumes;
+//   colin27  Colin27 (181×217×181) with the same simulated run;
+//   hcp      an HCP-scale run (104×104×72 × 1200, the structural at 0.7 mm); full suite only.
+// Scenes: opaque (the "skin" preset), translucent (the "translucent" preset), combined
+// (structural + activity, the time step advancing every frame) and MIP, the camera
+// orbiting 360° over the frames. Backends: cpu (CpuRenderer) and gl (GlRenderer in a
+// hidden window, when a GL 3.3 context can be made). Every (dataset, scene, backend)
+// runs with skipping and early termination each on and off; the baseline of the
+// speed-ups and image differences is both off.
+//
+// Each backend runs in a child process per dataset, so that its peak memory is its
+// own (and a GL driver's state never mixes with the CPU runs).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "boldcast/bench_report.h"
+
+namespace boldcast::bench {
+
+struct SuiteOptions {
+    bool quick = false;  // seed and colin27 only
+    std::string out;     // results and charts; the datasets go to OUT/work
+    int size = 512;      // square image, pixels
+    int frames = 30;     // timed per cell, after two warm-up frames
+    std::vector<std::string> backends = {"cpu", "gl"};
+    bool peers = false;  // also VTK's CPU and GPU ray casters (../shared/peers), when installed
+    std::string peersDir;  // where vtk_volume_fps.py lives
+    std::string version;   // boldcast's, for the report
+    std::function<void(const std::string&)> progress;  // one line per step
+};
+
+// Runs the suite; errors (a dataset that cannot be made, a backend child that
+// fails) throw with the step named. A backend that cannot start (no display for
+// GL) is a note in the results, not an error.
+Results runSuite(const SuiteOptions& options);
+
+}  // namespace boldcast::bench

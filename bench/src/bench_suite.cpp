@@ -1,0 +1,558 @@
+// The suite of `boldcast bench` (see bench_suite.h). The parent process only
+// orchestrates: every dataset, prep run and backend runs in a child of its own
+// (fork before any thread pool or GL context exists here), so that peak memory is
+// measured per step and one failing step is reported by name.
+#include "boldcast/bench_suite.h"
+
+#if BOLDCAST_BENCH_GL
+#include <GLFW/glfw3.h>
+#include <GL/glcorearb.h>
+#endif
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include "bench_scenes.h"
+#include "boldcast/affine.h"
+#include "boldcast/bcv.h"
+#include "boldcast/error.h"
+#if BOLDCAST_BENCH_GL
+#include "boldcast/gl_renderer.h"
+#endif
+#include "boldcast/nifti.h"
+#include "boldcast/prep.h"
+#include "boldcast/raycast.h"
+#include "boldcast/simulate.h"
+
+namespace boldcast::bench {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::string cpuModel() {
+    std::ifstream in("/proc/cpuinfo");
+    std::string line;
+    while (std::getline(in, line))
+        if (line.rfind("model name", 0) == 0) {
+            const auto colon = line.find(':');
+            return colon == std::string::npos ? line : line.substr(line.find_first_not_of(" \t", colon + 1));
+        }
+    return "unknown CPU";
+}
+
+std::string isoDate() {
+    const std::time_t now = std::time(nullptr);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+    return buf;
+}
+
+std::string slurp(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+void writeText(const std::string& path, const std::string& text) {
+    std::ofstream out(path);
+    out << text;
+    if (!out) throw IoError(path, "cannot write");
+}
+
+// Runs fn in a child process: its wall time and peak resident memory. A child that
+// throws or dies is an Error naming `what` and the child's message or signal.
+struct ChildRun {
+    double seconds = 0, peakMB = 0;
+};
+ChildRun inChild(const std::string& what, const std::string& scratch, const std::function<void()>& fn) {
+    const std::string errFile = scratch + "/.child-error";
+    std::remove(errFile.c_str());
+    std::fflush(stdout);
+    std::fflush(stderr);
+    const auto t0 = Clock::now();
+    const pid_t pid = fork();
+    if (pid < 0) throw Error(what + ": cannot start a child process");
+    if (pid == 0) {
+        int rc = 0;
+        try {
+            fn();
+        } catch (const std::exception& e) {
+            std::ofstream(errFile) << e.what();
+            rc = 1;
+        }
+        std::fflush(stdout);
+        std::fflush(stderr);
+        _exit(rc);
+    }
+    int status = 0;
+    struct rusage ru {};
+    if (wait4(pid, &status, 0, &ru) < 0) throw Error(what + ": lost its child process");
+    ChildRun r;
+    r.seconds = secondsSince(t0);
+    r.peakMB = static_cast<double>(ru.ru_maxrss) / 1024.0;  // Linux: kilobytes
+    if (WIFSIGNALED(status)) throw Error(what + ": killed by signal " + std::to_string(WTERMSIG(status)));
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+        const std::string msg = slurp(errFile);
+        throw Error(what + ": " + (msg.empty() ? "failed (exit " + std::to_string(WEXITSTATUS(status)) + ")" : msg));
+    }
+    return r;
+}
+
+// The wall time of `gzip -dc FILE > /dev/null`: plain decompression, the floor of any reader.
+double gunzipSeconds(const std::string& path) {
+    std::string quoted = "'";
+    for (const char ch : path) quoted += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
+    quoted += "'";
+    const auto t0 = Clock::now();
+    if (std::system(("gzip -dc -- " + quoted + " > /dev/null").c_str()) != 0) throw Error(path + ": gzip -dc failed");
+    return secondsSince(t0);
+}
+
+// Colin27 resampled (trilinear) to the research's 256×256×128 structural grid over the same box.
+void writeSeedStructural(const std::string& path) {
+    const NiftiImage ch2 = readNifti("/usr/share/mricron/templates/ch2.nii.gz");
+    const std::array<int64_t, 3> n = {ch2.header.dims[0], ch2.header.dims[1], ch2.header.dims[2]};
+    std::vector<float> src(ch2.voxelCount());
+    ch2.valuesToFloat(src.data(), 0, src.size());
+    const std::array<int64_t, 3> m = {256, 256, 128};
+    // Target index i maps to source index (i + ½)·n/m − ½: the two boxes coincide.
+    Mat4 s = identity4();
+    for (size_t a = 0; a < 3; ++a) {
+        s[a][a] = static_cast<double>(n[a]) / static_cast<double>(m[a]);
+        s[a][3] = 0.5 * s[a][a] - 0.5;
+    }
+    std::vector<uint8_t> out(static_cast<size_t>(m[0] * m[1] * m[2]));
+    auto at = [&](int64_t i, int64_t j, int64_t k) {
+        i = std::clamp<int64_t>(i, 0, n[0] - 1);
+        j = std::clamp<int64_t>(j, 0, n[1] - 1);
+        k = std::clamp<int64_t>(k, 0, n[2] - 1);
+        return src[static_cast<size_t>(i + n[0] * (j + n[1] * k))];
+    };
+    for (int64_t k = 0; k < m[2]; ++k)
+        for (int64_t j = 0; j < m[1]; ++j)
+            for (int64_t i = 0; i < m[0]; ++i) {
+                const double x = s[0][0] * static_cast<double>(i) + s[0][3], y = s[1][1] * static_cast<double>(j) + s[1][3],
+                             z = s[2][2] * static_cast<double>(k) + s[2][3];
+                const int64_t x0 = static_cast<int64_t>(std::floor(x)), y0 = static_cast<int64_t>(std::floor(y)),
+                              z0 = static_cast<int64_t>(std::floor(z));
+                const double fx = x - static_cast<double>(x0), fy = y - static_cast<double>(y0), fz = z - static_cast<double>(z0);
+                double v = 0;
+                for (int c = 0; c < 8; ++c) {
+                    const double w = (c & 1 ? fx : 1 - fx) * (c & 2 ? fy : 1 - fy) * (c & 4 ? fz : 1 - fz);
+                    v += w * at(x0 + (c & 1), y0 + ((c >> 1) & 1), z0 + ((c >> 2) & 1));
+                }
+                out[static_cast<size_t>(i + m[0] * (j + m[1] * k))] = static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+            }
+    NiftiHeader h = makeHeader({m[0], m[1], m[2]}, DataType::UInt8);
+    setAffine(h, multiply(ch2.header.bestAffine(), s), 1, 1);
+    writeNifti(path, NiftiImage(std::move(h), std::move(out)));
+}
+
+struct Scene {
+    std::string name;
+    RenderSettings settings;
+    bool advanceTime = false;
+};
+
+std::vector<Scene> scenesFor(const std::string& dataset, const BcvFile& file, int size) {
+    RenderSettings base;
+    base.width = base.height = size;
+    std::vector<Scene> out;
+    auto add = [&](const std::string& name, auto&& edit, bool advance) {
+        Scene sc{name, base, advance};
+        edit(sc.settings);
+        out.push_back(sc);
+    };
+    if (dataset == "ch2") {
+        // The VTK peer's two scenes on Colin27 alone (bench_scenes.h).
+        const double hi = file.metadata()["structural"]["value_range"][1].asNumber();
+        add("VTK peer's translucent ramp", [&](RenderSettings& s) {
+            s.windowLo = 0;
+            s.windowHi = hi;
+            s.tf = parseTf(kTranslucentTf);
+        }, false);
+        add("VTK peer's opaque bump", [&](RenderSettings& s) {
+            s.windowLo = 0;
+            s.windowHi = hi;
+            s.tf = parseTf(kOpaqueTf);
+        }, false);
+        return out;
+    }
+    add("opaque", [](RenderSettings& s) {
+        s.mode = shared::kModeStructural;
+        s.tf = presetTf("skin");
+    }, false);
+    add("translucent", [](RenderSettings& s) {
+        s.mode = shared::kModeStructural;
+        s.tf = presetTf("translucent");
+    }, false);
+    if (file.timesteps() > 0) add("combined, time advancing", [](RenderSettings&) {}, true);
+    add("MIP", [](RenderSettings& s) { s.mode = shared::kModeMip; }, false);
+    return out;
+}
+
+double percentile(std::vector<double> v, double p) {
+    std::sort(v.begin(), v.end());
+    const double pos = p * static_cast<double>(v.size() - 1);
+    const size_t i = static_cast<size_t>(pos);
+    const double f = pos - static_cast<double>(i);
+    return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+// One backend's frames of a scene in one configuration; `draw` times a frame, `count`
+// renders it with statistics into `image`.
+Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, const std::function<double(const RenderSettings&)>& draw,
+             const std::function<void(const RenderSettings&, std::vector<uint8_t>&, RenderStats&)>& count, std::vector<uint8_t>& last) {
+    RenderSettings s = sc.settings;
+    s.skip = skip;
+    s.useErt = ert;
+    auto frame = [&](int f) {
+        s.camera.azimuthDeg = 360.0 * f / frames;
+        if (sc.advanceTime) s.time = f % steps;
+        return s;
+    };
+    std::vector<double> ms;
+    for (int f = -2; f < frames; ++f) {
+        const double t = draw(frame(std::max(f, 0)));
+        if (f >= 0) ms.push_back(t);
+    }
+    Cell c;
+    c.scene = sc.name;
+    c.skip = skip;
+    c.ert = ert;
+    c.width = s.width;
+    c.height = s.height;
+    c.frames = frames;
+    c.msMedian = percentile(ms, 0.5);
+    c.msMin = *std::min_element(ms.begin(), ms.end());
+    c.msMax = *std::max_element(ms.begin(), ms.end());
+    c.msP10 = percentile(ms, 0.1);
+    c.msP90 = percentile(ms, 0.9);
+    c.fpsMedian = c.msMedian > 0 ? 1000.0 / c.msMedian : 0;
+    uint64_t rays = 0, samples = 0;
+    double visible = 0;
+    for (int f = 0; f < frames; ++f) {
+        RenderStats st;
+        count(frame(f), last, st);
+        rays += st.rays;
+        samples += st.samples;
+        visible += st.bricksVisibleFraction;
+    }
+    c.samplesPerRay = rays ? static_cast<double>(samples) / static_cast<double>(rays) : 0;
+    c.visibleBrickFraction = visible / frames;
+    return c;
+}
+
+// Fills the baseline comparisons of the cells of one scene (the last four: baseline first).
+void compare(std::vector<Cell>& cells, size_t first, const std::vector<std::vector<uint8_t>>& images) {
+    const Cell& b = cells[first];
+    for (size_t i = first; i < cells.size(); ++i) {
+        Cell& c = cells[i];
+        c.speedup = c.msMedian > 0 ? b.msMedian / c.msMedian : 0;
+        c.sampleReduction = c.samplesPerRay > 0 ? b.samplesPerRay / c.samplesPerRay : 0;
+        const auto& x = images[i - first];
+        const auto& y = images[0];
+        int worst = 0;
+        double sum = 0;
+        for (size_t k = 0; k < x.size(); ++k) {
+            const int d = std::abs(int(x[k]) - int(y[k]));
+            worst = std::max(worst, d);
+            sum += d;
+        }
+        c.maxAbsDiff = worst;
+        c.meanAbsDiff = x.empty() ? 0 : sum / static_cast<double>(x.size());
+    }
+}
+
+constexpr std::array<std::array<bool, 2>, 4> kConfigs = {{{false, false}, {true, false}, {false, true}, {true, true}}};
+
+// The CPU backend over one dataset, in the child: cells and the open-to-first-frame time.
+Results cpuRuns(const std::string& dataset, const std::string& bcv, const SuiteOptions& o) {
+    Results r;
+    const auto t0 = Clock::now();
+    const auto file = BcvFile::open(bcv);
+    CpuRenderer cpu(file);
+    {
+        RenderSettings s;
+        s.width = s.height = o.size;
+        if (dataset == "ch2") s.mode = shared::kModeStructural;
+        std::vector<uint8_t> img(static_cast<size_t>(o.size) * o.size * 4);
+        cpu.render(s, img.data());
+    }
+    r.metrics.push_back({"open_to_first_frame_cpu_" + dataset, "CPU: .bcv open (mapping, checksums, skip cells) to the first " +
+                         std::to_string(o.size) + "² frame, " + dataset, secondsSince(t0) * 1000.0, "ms", 0, ""});
+    const int64_t steps = std::max<int64_t>(1, file->timesteps());
+    for (const Scene& sc : scenesFor(dataset, *file, o.size)) {
+        const size_t first = r.cells.size();
+        std::vector<std::vector<uint8_t>> images;
+        for (const auto& cfg : kConfigs) {
+            std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
+            auto draw = [&](const RenderSettings& s) {
+                RenderStats st;
+                cpu.render(s, last.data(), &st);
+                return st.milliseconds;
+            };
+            auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { cpu.render(s, img.data(), &st); };
+            Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, draw, count, last);
+            c.dataset = dataset;
+            c.backend = "cpu";
+            r.cells.push_back(c);
+            images.push_back(last);
+        }
+        compare(r.cells, first, images);
+        if (o.progress) o.progress("  cpu " + dataset + ": " + sc.name + " done");
+    }
+    return r;
+}
+
+// The GL backend over one dataset, in the child: a hidden window, an offscreen target.
+Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOptions& o) {
+    Results r;
+#if !BOLDCAST_BENCH_GL
+    (void)dataset;
+    (void)bcv;
+    (void)o;
+    r.notes.push_back("gl: this build has no GL player (BOLDCAST_PLAYER=OFF)");
+    return r;
+#else
+    if (!glfwInit()) {
+        r.notes.push_back("gl: no display, so no GL context (run under xvfb-run for Mesa llvmpipe)");
+        return r;
+    }
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
+    glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
+    glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
+    glfwWindowHint(GLFW_VISIBLE, GLFW_FALSE);
+    GLFWwindow* window = glfwCreateWindow(64, 64, "boldcast bench", nullptr, nullptr);
+    if (!window) {
+        glfwTerminate();
+        r.notes.push_back("gl: the display offers no OpenGL 3.3 core context");
+        return r;
+    }
+    glfwMakeContextCurrent(window);
+    {
+        GLuint tex = 0, fbo = 0;
+        glGenTextures(1, &tex);
+        glBindTexture(GL_TEXTURE_2D, tex);
+        glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, o.size, o.size, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+        glGenFramebuffers(1, &fbo);
+        glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, tex, 0);
+        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+
+        const auto t0 = Clock::now();
+        const auto file = BcvFile::open(bcv);
+        GlRenderer gpu(file);
+        {
+            RenderSettings s;
+            s.width = s.height = o.size;
+            if (dataset == "ch2") s.mode = shared::kModeStructural;
+            std::vector<uint8_t> img(static_cast<size_t>(o.size) * o.size * 4);
+            gpu.render(s, img.data());
+        }
+        r.machine.glRenderer = gpu.rendererName();
+        r.machine.glVersion = gpu.versionString();
+        r.metrics.push_back({"open_to_first_frame_gl_" + dataset,
+                             "GL: .bcv open, uploads, shader compile, first " + std::to_string(o.size) + "² frame, " + dataset,
+                             secondsSince(t0) * 1000.0, "ms", 0, ""});
+        const int64_t steps = std::max<int64_t>(1, file->timesteps());
+        for (const Scene& sc : scenesFor(dataset, *file, o.size)) {
+            const size_t first = r.cells.size();
+            std::vector<std::vector<uint8_t>> images;
+            for (const auto& cfg : kConfigs) {
+                std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
+                // A window's frame before the swap: the draw, finished.
+                auto draw = [&](const RenderSettings& s) {
+                    const auto f0 = Clock::now();
+                    gpu.draw(s, fbo);
+                    glFinish();
+                    gpu.prefetch(s.time);
+                    return secondsSince(f0) * 1000.0;
+                };
+                auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { gpu.render(s, img.data(), &st); };
+                Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, draw, count, last);
+                c.dataset = dataset;
+                c.backend = "gl";
+                r.cells.push_back(c);
+                images.push_back(last);
+            }
+            compare(r.cells, first, images);
+            if (o.progress) o.progress("  gl " + dataset + ": " + sc.name + " done");
+        }
+        glDeleteFramebuffers(1, &fbo);
+        glDeleteTextures(1, &tex);
+    }
+    glfwDestroyWindow(window);
+    glfwTerminate();
+    return r;
+#endif
+}
+
+// VTK's fps on one of its two scenes (the peer script under xvfb-run), or < 0 when it cannot run.
+double vtkFps(const std::string& script, const std::string& mapper, const std::string& tf, int frames, int size) {
+    const std::string cmd = "xvfb-run -a -s '-screen 0 " + std::to_string(std::max(size, 640)) + "x" + std::to_string(std::max(size, 480)) +
+                            "x24' /usr/bin/python3 '" + script + "' /usr/share/mricron/templates/ch2.nii.gz " + mapper + " --tf " + tf +
+                            " --frames " + std::to_string(frames) + " --size " + std::to_string(size) + " 2>/dev/null";
+    std::unique_ptr<FILE, int (*)(FILE*)> p(popen(cmd.c_str(), "r"), pclose);
+    if (!p) return -1;
+    std::string out;
+    char buf[512];
+    while (std::fgets(buf, sizeof buf, p.get())) out += buf;
+    for (std::istringstream lines(out); std::getline(lines, out);)
+        if (!out.empty() && out[0] == '{') return Json::parse(out, "VTK peer output")["fps"].asNumber();
+    return -1;
+}
+
+}  // namespace
+
+Results runSuite(const SuiteOptions& o) {
+    if (o.out.empty()) throw FormatError("--out", "", "", "is required");
+    if (o.size < 16 || o.size > 4096) throw FormatError("--size", "", std::to_string(o.size), "must be 16..4096");
+    if (o.frames < 1 || o.frames > 10000) throw FormatError("--frames", "", std::to_string(o.frames), "must be 1..10000");
+    for (const std::string& b : o.backends)
+        if (b != "cpu" && b != "gl") throw FormatError("--backends", "", b, "expected cpu and/or gl");
+    const std::string work = o.out + "/work";
+    std::error_code ec;
+    fs::create_directories(work, ec);
+    if (ec) throw IoError(work, "cannot create: " + ec.message());
+    auto say = [&](const std::string& m) {
+        if (o.progress) o.progress(m);
+    };
+
+    Results res;
+    res.machine.cpu = cpuModel();
+    res.machine.cores = static_cast<int>(std::thread::hardware_concurrency());
+    res.machine.date = isoDate();
+    res.machine.version = o.version;
+    res.machine.suite = o.quick ? "quick" : "full";
+    if (o.frames < 30) res.notes.push_back("frames per cell: " + std::to_string(o.frames) + " (the record uses at least 30)");
+    if (o.quick) res.notes.push_back("quick suite: the HCP-scale dataset is left out");
+
+    std::vector<std::string> datasets = {"seed", "colin27"};
+    if (!o.quick) datasets.push_back("hcp");
+    for (const std::string& name : datasets) {
+        const std::string dir = work + "/" + name;
+        fs::create_directories(dir, ec);
+        say("dataset " + name + ": simulate");
+        inChild("simulating the " + name + " dataset", work, [&] {
+            SimulateOptions so;
+            so.seed = 1;
+            if (name == "hcp") so.size = SimulateSize::Hcp;
+            if (name == "seed") {
+                writeSeedStructural(dir + "/struct256.nii.gz");
+                so.structural = dir + "/struct256.nii.gz";
+            }
+            writeSimulatedRun(simulateRun(so), dir);
+        });
+        const std::string func = dir + "/func.nii.gz", structural = dir + "/struct.nii.gz", bcv = dir + "/run.bcv";
+
+        say("dataset " + name + ": NIfTI read and prep");
+        const double mb = static_cast<double>(fs::file_size(func)) / (1024.0 * 1024.0);
+        double decompressedMB = 0;
+        const ChildRun read = inChild("reading " + func, work, [&] {
+            const NiftiImage img = readNifti(func);
+            writeText(work + "/.bytes", std::to_string(img.byteCount()));
+        });
+        decompressedMB = std::stod(slurp(work + "/.bytes")) / (1024.0 * 1024.0);
+        const double gz = gunzipSeconds(func);
+        res.metrics.push_back({"nifti_read_" + name, "readNifti of " + name + " func.nii.gz (" + std::to_string(int(std::lround(mb))) +
+                               " MB gzipped), decompressed MB/s", decompressedMB / read.seconds, "MB/s", decompressedMB / gz,
+                               "gzip -dc of the same file"});
+        const ChildRun prep = inChild("prep of the " + name + " dataset", work, [&] {
+            PrepOptions po;
+            po.func = func;
+            po.structural = structural;
+            po.output = bcv;
+            po.quiet = true;
+            po.progress = false;
+            runPrep(po);
+        });
+        const double zcat = gz + gunzipSeconds(structural);
+        res.metrics.push_back({"prep_time_" + name, "boldcast prep of " + name + " (struct + func) to .bcv", prep.seconds, "s", zcat,
+                               "gzip -dc of its two inputs"});
+        res.metrics.push_back({"prep_peak_memory_" + name, "boldcast prep of " + name + ", peak resident memory", prep.peakMB, "MB", 0, ""});
+
+        for (const std::string& backend : o.backends) {
+            say("dataset " + name + ": " + backend + " renders");
+            const std::string part = work + "/.cells-" + backend + "-" + name + ".json";
+            const ChildRun run = inChild(backend + " renders of the " + name + " dataset", work, [&] {
+                const Results r = backend == "cpu" ? cpuRuns(name, bcv, o) : glRuns(name, bcv, o);
+                writeText(part, toJson(r).dump());
+            });
+            const Results r = resultsFromJson(Json::parse(slurp(part), part));
+            res.cells.insert(res.cells.end(), r.cells.begin(), r.cells.end());
+            res.metrics.insert(res.metrics.end(), r.metrics.begin(), r.metrics.end());
+            for (const std::string& n : r.notes)
+                if (std::find(res.notes.begin(), res.notes.end(), n) == res.notes.end()) res.notes.push_back(n);
+            if (!r.machine.glRenderer.empty()) {
+                res.machine.glRenderer = r.machine.glRenderer;
+                res.machine.glVersion = r.machine.glVersion;
+            }
+            if (!r.cells.empty())
+                res.metrics.push_back({"peak_memory_" + backend + "_" + name, backend + " renderer over " + name + ", peak resident memory",
+                                       run.peakMB, "MB", 0, ""});
+        }
+    }
+
+    if (o.peers) {
+        const std::string script = o.peersDir + "/vtk_volume_fps.py";
+        const bool vtk = fs::exists(script) && std::system("/usr/bin/python3 -c 'import vtk' > /dev/null 2>&1") == 0 &&
+                         std::system("command -v xvfb-run > /dev/null 2>&1") == 0;
+        if (!vtk) {
+            res.notes.push_back("--peers: VTK's peer needs " + script + ", python3-vtk9 and xvfb; not run");
+        } else {
+            say("peers: ch2 alone, ours and VTK's");
+            float hi = 0;
+            std::string ch2;
+            inChild("packing ch2 for the peer scenes", work, [&] { writeCh2Bcv(work, hi); });
+            ch2 = work + "/ch2.bcv";
+            std::vector<Cell> ours;
+            for (const std::string& backend : o.backends) {
+                const std::string part = work + "/.cells-" + backend + "-ch2.json";
+                inChild(backend + " renders of the peer scenes", work, [&] {
+                    const Results r = backend == "cpu" ? cpuRuns("ch2", ch2, o) : glRuns("ch2", ch2, o);
+                    writeText(part, toJson(r).dump());
+                });
+                const Results r = resultsFromJson(Json::parse(slurp(part), part));
+                res.cells.insert(res.cells.end(), r.cells.begin(), r.cells.end());
+                ours.insert(ours.end(), r.cells.begin(), r.cells.end());
+            }
+            for (const auto& [mapper, backend] : {std::pair<std::string, std::string>{"cpu", "cpu"}, {"gpu", "gl"}})
+                for (const auto& [tf, scene] : {std::pair<std::string, std::string>{"translucent", "VTK peer's translucent ramp"},
+                                                {"opaque", "VTK peer's opaque bump"}}) {
+                    const auto it = std::find_if(ours.begin(), ours.end(), [&](const Cell& c) {
+                        return c.backend == backend && c.scene == scene && c.skip && c.ert;
+                    });
+                    if (it == ours.end()) continue;
+                    const double fps = vtkFps(script, mapper, tf, o.frames, o.size);
+                    if (fps <= 0) {
+                        res.notes.push_back("--peers: VTK's " + mapper + " caster did not run (" + tf + ")");
+                        continue;
+                    }
+                    res.metrics.push_back({"vs_vtk_" + mapper + "_" + tf, "ours (" + backend + ", skip + ERT) vs VTK's " + mapper +
+                                           " ray caster, ch2 " + tf + ", fps", it->fpsMedian, "fps", fps, "VTK " + mapper});
+                }
+        }
+    }
+    return res;
+}
+
+}  // namespace boldcast::bench
