@@ -1,5 +1,6 @@
 // MIP and MinIP of the window-normalised structural value (extremum of raycast.cpp):
 // the extreme's colour from the structural LUT, opaque where the ray found anything.
+uniform float uQuantSlack;  // a hundredth of the structural quantization step
 
 void main() {
     Ray r;
@@ -19,7 +20,10 @@ void main() {
     for (; k <= kLast; ++k) {
         float t = r.t0 + float(k) * uDt;
         samples += 1.0f;
-        float w = windowValue(structuralValue(r.o + t * r.d), uWinLo, uWinInv);
+        // A hundredth of a quantization step toward "nothing": the dequantization here
+        // (texel · 255 · scale) can land an ulp past a voxel's value, and a cell whose
+        // extreme is exactly the window's edge holds nothing (SkipGrid, the CPU).
+        float w = windowValue(structuralValue(r.o + t * r.d) - (BC_MAX != 0 ? uQuantSlack : -uQuantSlack), uWinLo, uWinInv);
         if (BC_MAX != 0 ? w > ext : w < ext) ext = w;
         if (BC_MAX != 0 ? w <= 0.0f : w >= 1.0f) zeros += 1.0f;
         if (BC_MAX != 0 ? ext >= 1.0f : ext <= 0.0f) break;

@@ -155,7 +155,8 @@ void SkipGrid::update(const RenderSettings& s) {
     std::vector<uint8_t> brickAct(g.count(), 0);
     if (wantAct) {
         const bcv::ActivityBound* ab = f_.stepBounds(s.time);
-        const float thrPos = static_cast<float>(s.thresholdPos), thrNeg = static_cast<float>(s.thresholdNeg);
+        // Slightly below the thresholds: a trilinear sample may round an ulp past its corners' bound.
+        const float thrPos = static_cast<float>(s.thresholdPos) * (1.0f - 1e-5f), thrNeg = static_cast<float>(s.thresholdNeg) * (1.0f - 1e-5f);
         for (uint64_t b = 0; b < g.count(); ++b)
             brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
     }

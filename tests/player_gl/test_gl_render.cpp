@@ -274,6 +274,51 @@ TEST_CASE("gl: sample statistics agree with the CPU renderer", "[gl]") {
     }
 }
 
+TEST_CASE("gl: MIP and MinIP skipping changes no pixel with the window's edge on a voxel value", "[gl]") {
+    // A uniform background at level q with a bright block in it, the window's low end
+    // (MIP) or high end (MinIP, with a dark block) exactly at q: the background cells hold
+    // nothing for the CPU (q - lo = 0), but the GL dequantization (texel · 255 · scale)
+    // lands an ulp above or below q for some q. The cells keep a margin for that.
+    requireContext();
+    const std::string dir = test::scratchDir("gl_mip_edge");
+    Grid g;
+    g.dims = {40, 36, 30};
+    g.indexToWorld = {{{1.0, 0, 0, -20}, {0, 1.2, 0, -21}, {0, 0, 1.5, -22}, {0, 0, 0, 1}}};
+    int failures = 0;
+    for (int q = 1; q < 255; q += 3) {
+        for (const int mode : {shared::kModeMip, shared::kModeMinIp}) {
+            FloatVolume v(g, static_cast<float>(q));
+            // The block, and one voxel of each end of the range so that the file stores levels as they are.
+            for (int64_t k = 12; k < 18; ++k)
+                for (int64_t j = 14; j < 20; ++j)
+                    for (int64_t i = 16; i < 24; ++i) v.voxels[g.index(i, j, k)] = mode == shared::kModeMip ? 254.0f : 0.0f;
+            v.voxels[0] = 0.0f;
+            v.voxels[1] = 254.0f;
+            const std::string path = dir + "/edge.bcv";
+            {
+                BcvWriter w(path, {});
+                w.setStructural(v);
+                w.finish(Json::object());
+            }
+            const auto file = BcvFile::open(path);
+            REQUIRE(file->structuralScale() == 1.0);
+            GlRenderer gpu(file);
+            RenderSettings s;
+            s.width = s.height = 40;
+            s.mode = mode;
+            s.windowLo = mode == shared::kModeMip ? q : 0;
+            s.windowHi = mode == shared::kModeMip ? 254 : q;
+            s.camera.azimuthDeg = 3.7 * q;
+            RenderSettings off = s;
+            off.skip = false;
+            const int d = diff(glImage(gpu, s), glImage(gpu, off)).max;
+            if (d) INFO("level " << q << " mode " << mode << ": max |delta| " << d);
+            failures += d != 0;
+        }
+    }
+    CHECK(failures == 0);
+}
+
 TEST_CASE("gl: a time change uploads nothing when the activity is resident", "[gl]") {
     requireContext();
     const auto file = BcvFile::open(runBcv());

@@ -108,7 +108,10 @@ struct GlRenderer::Impl {
     std::unique_ptr<SkipGrid> skip;
     std::array<int, 3> cellDims{};
     std::vector<uint8_t> cellData;
-    // Per level and channel: the level of the largest empty cell holding the cell, or -1.
+    // Per level: the flags dilated by one cell (see updateCells); per level and channel:
+    // the level of the largest empty cell holding the cell, or -1.
+    std::vector<std::vector<uint8_t>> dilated;
+    std::vector<uint8_t> dilateScratch;
     std::vector<std::vector<int8_t>> emptyAny, emptyAct;
     uint64_t cellGeneration = ~uint64_t(0);  // the SkipGrid generation the codes are of
     std::vector<float> tableData, tableUploaded;
@@ -235,6 +238,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     m.cells = makeTexture3D(GL_NEAREST, GL_CLAMP_TO_EDGE);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_RG8UI, m.cellDims[0], m.cellDims[1], m.cellDims[2], 0, GL_RG_INTEGER, GL_UNSIGNED_BYTE, nullptr);
     m.cellData.assign(2 * static_cast<size_t>(m.cellDims[0]) * m.cellDims[1] * m.cellDims[2], 0);
+    m.dilated.resize(static_cast<size_t>(m.skip->levels()));
     m.emptyAny.resize(static_cast<size_t>(m.skip->levels()));
     m.emptyAct.resize(static_cast<size_t>(m.skip->levels()));
 
@@ -327,14 +331,45 @@ void GlRenderer::prefetch(int64_t time) {
 // (any part; activity alone) its flags, or for a cell empty in that channel 4·(L + 1)
 // with L the largest empty level around it (found top-down, one pass per level);
 // uploaded only when they changed.
+//
+// Every level's flags are first dilated by one cell on each axis. A GPU addresses
+// texels in fixed point (llvmpipe: 1/256 of a voxel), so a sample a hair inside an
+// empty cell's face may read the voxels beyond it with a small weight; a cell counts
+// as empty here only when its neighbours are too. (The leaps keep a hundredth of a
+// voxel from the faces they cross, more than that addressing error.)
 void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     skip->update(s);
     if (!s.skip || skip->generation() == cellGeneration) return;  // the shader reads no cells / nothing changed
     cellGeneration = skip->generation();
+    for (int L = 0; L < skip->levels(); ++L) {
+        const auto& d = skip->dims(L);
+        const std::vector<uint8_t>& g = skip->flags(L);
+        std::vector<uint8_t>& out = dilated[static_cast<size_t>(L)];
+        out = g;
+        dilateScratch.resize(g.size());
+        // Separable: an OR of each cell with its two neighbours along x, then y, then z.
+        for (int a = 0; a < 3; ++a) {
+            const int64_t stride = a == 0 ? 1 : (a == 1 ? d[0] : d[0] * d[1]);
+            const int64_t len = d[static_cast<size_t>(a)];
+            std::swap(out, dilateScratch);
+            const std::vector<uint8_t>& in = dilateScratch;
+            tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+                for (int64_t y = 0; y < d[1]; ++y)
+                    for (int64_t x = 0; x < d[0]; ++x) {
+                        const int64_t i = x + d[0] * (y + d[1] * z);
+                        const int64_t c = a == 0 ? x : (a == 1 ? y : z);
+                        uint8_t bits = in[static_cast<size_t>(i)];
+                        if (c > 0) bits |= in[static_cast<size_t>(i - stride)];
+                        if (c + 1 < len) bits |= in[static_cast<size_t>(i + stride)];
+                        out[static_cast<size_t>(i)] = bits;
+                    }
+            });
+        }
+    }
     const int levels = skip->levels();
     for (int L = levels - 1; L >= 0; --L) {
         const auto& d = skip->dims(L);
-        const uint8_t* g = skip->flags(L).data();
+        const uint8_t* g = dilated[static_cast<size_t>(L)].data();
         std::vector<int8_t>& ea = emptyAny[static_cast<size_t>(L)];
         std::vector<int8_t>& eb = emptyAct[static_cast<size_t>(L)];
         ea.resize(static_cast<size_t>(d[0] * d[1] * d[2]));
@@ -371,9 +406,11 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
                 const size_t i = prow + static_cast<size_t>(x);
                 uint8_t a = p0[i], b = p0[i] & kCellActivity;
                 if (inside && x < d0[0]) {
-                    const int8_t la = emptyAny[0][row + static_cast<size_t>(x)], lb = emptyAct[0][row + static_cast<size_t>(x)];
-                    if (la >= 0) a = static_cast<uint8_t>(4 * (la + 1));
-                    if (lb >= 0) b = static_cast<uint8_t>(4 * (lb + 1));
+                    const size_t j = row + static_cast<size_t>(x);
+                    const int8_t la = emptyAny[0][j], lb = emptyAct[0][j];
+                    const uint8_t flags = dilated[0][j];
+                    a = la >= 0 ? static_cast<uint8_t>(4 * (la + 1)) : flags;
+                    b = lb >= 0 ? static_cast<uint8_t>(4 * (lb + 1)) : static_cast<uint8_t>(flags & kCellActivity);
                 }
                 cellData[2 * i] = a;
                 cellData[2 * i + 1] = b;
@@ -462,6 +499,7 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     glUniform3fv(p.at("uInvDims"), 1, invDims);
     glUniform1f(p.at("uSQuant"), sQuant);
     glUniform1f(p.at("uSOffset"), sOffset);
+    glUniform1f(p.at("uQuantSlack"), 0.01f * std::fabs(sQuant) / (f->structuralType() == BcvStructuralType::UInt16 ? 65535.0f : 255.0f));
     const float invFunc[3] = {hasFunc ? 1.0f / static_cast<float>(fn[0]) : 1.0f, hasFunc ? 1.0f / static_cast<float>(fn[1]) : 1.0f,
                               hasFunc ? 1.0f / static_cast<float>(fn[2]) : 1.0f};
     glUniform3fv(p.at("uInvFuncDims"), 1, invFunc);
