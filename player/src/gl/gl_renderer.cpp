@@ -332,20 +332,25 @@ void GlRenderer::prefetch(int64_t time) {
 // with L the largest empty level around it (found top-down, one pass per level);
 // uploaded only when they changed.
 //
-// Every level's flags are first dilated by one cell on each axis. A GPU addresses
-// texels in fixed point (llvmpipe: 1/256 of a voxel), so a sample a hair inside an
-// empty cell's face may read the voxels beyond it with a small weight; a cell counts
-// as empty here only when its neighbours are too. (The leaps keep a hundredth of a
-// voxel from the faces they cross, more than that addressing error.)
+// For MIP and MinIP every level's flags are first dilated by one cell on each axis. A
+// GPU addresses texels in fixed point (llvmpipe: 1/256 of a voxel), so a sample a hair
+// inside an empty cell's face may read the voxels beyond it with a weight of up to
+// 1/256: for MIP any value above the window's low end counts, so a cell counts as empty
+// there only when its neighbours are too. The other modes classify through the
+// opacity table, whose range test is widened by one entry, which absorbs that error
+// for windows no narrower than the data's range (and dilating costs them a quarter of
+// their speed on llvmpipe, measured).
 void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     skip->update(s);
     if (!s.skip || skip->generation() == cellGeneration) return;  // the shader reads no cells / nothing changed
     cellGeneration = skip->generation();
+    const bool dilate = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
     for (int L = 0; L < skip->levels(); ++L) {
         const auto& d = skip->dims(L);
         const std::vector<uint8_t>& g = skip->flags(L);
         std::vector<uint8_t>& out = dilated[static_cast<size_t>(L)];
         out = g;
+        if (!dilate) continue;
         dilateScratch.resize(g.size());
         // Separable: an OR of each cell with its two neighbours along x, then y, then z.
         for (int a = 0; a < 3; ++a) {
