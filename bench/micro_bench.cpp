@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <functional>
 #include <string>
 #include <vector>
@@ -51,6 +52,9 @@ int main(int argc, char** argv) {
         }
         const std::string dir = argv[1];
         const int reps = argc > 2 ? std::max(1, std::atoi(argv[2])) : 5;
+        std::error_code ec;
+        std::filesystem::create_directories(dir, ec);
+        if (ec) throw IoError(dir, "cannot create: " + ec.message());
         const std::string ch2 = "/usr/share/mricron/templates/ch2.nii.gz";
         std::printf("| hot path | what | throughput | median time |\n|---|---|---:|---:|\n");
 
