@@ -59,8 +59,6 @@ layout(location = 1) out vec4 outCounts;
 #define COUNTS(v)
 #endif
 
-// How far inside a cell's face a leap ends (voxels): kLeapMargin of raycast.cpp.
-const float kLeapMargin = 1e-2f;
 // Stands in for the CPU's +infinity of 1/d on an axis the ray runs parallel to.
 const float kHuge = 1e30f;
 

@@ -1,5 +1,5 @@
 # Catch2 v2 test executables, one per library, run through CTest.
-add_library(boldcast_test_support STATIC support/catch_main.cpp support/md5.cpp support/test_paths.cpp)
+add_library(boldcast_test_support STATIC support/catch_main.cpp support/md5.cpp support/test_paths.cpp support/run_command.cpp)
 target_include_directories(boldcast_test_support PUBLIC support)
 target_link_libraries(boldcast_test_support PUBLIC Catch2::Catch2 boldcast_formats)
 target_compile_definitions(boldcast_test_support PUBLIC

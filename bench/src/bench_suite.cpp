@@ -283,6 +283,28 @@ void compare(std::vector<Cell>& cells, size_t first, const std::vector<std::vect
 
 constexpr std::array<std::array<bool, 2>, 4> kConfigs = {{{false, false}, {true, false}, {false, true}, {true, true}}};
 
+// Every scene of a dataset in the four configurations on one backend: `draw` times a
+// frame, `count` renders it with statistics into an image.
+void sceneCells(const std::string& backend, const std::string& dataset, const BcvFile& file, const SuiteOptions& o,
+                const std::function<double(const RenderSettings&)>& draw,
+                const std::function<void(const RenderSettings&, std::vector<uint8_t>&, RenderStats&)>& count, Results& r) {
+    const int64_t steps = std::max<int64_t>(1, file.timesteps());
+    for (const Scene& sc : scenesFor(dataset, file, o.size)) {
+        const size_t first = r.cells.size();
+        std::vector<std::vector<uint8_t>> images;
+        for (const auto& cfg : kConfigs) {
+            std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
+            Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, draw, count, last);
+            c.dataset = dataset;
+            c.backend = backend;
+            r.cells.push_back(c);
+            images.push_back(last);
+        }
+        compare(r.cells, first, images);
+        if (o.progress) o.progress("  " + backend + " " + dataset + ": " + sc.name + " done");
+    }
+}
+
 // The CPU backend over one dataset, in the child: cells and the open-to-first-frame time.
 Results cpuRuns(const std::string& dataset, const std::string& bcv, const SuiteOptions& o) {
     Results r;
@@ -298,27 +320,14 @@ Results cpuRuns(const std::string& dataset, const std::string& bcv, const SuiteO
     }
     r.metrics.push_back({"open_to_first_frame_cpu_" + dataset, "CPU: .bcv open (mapping, checksums, skip cells) to the first " +
                          std::to_string(o.size) + "² frame, " + dataset, secondsSince(t0) * 1000.0, "ms", 0, ""});
-    const int64_t steps = std::max<int64_t>(1, file->timesteps());
-    for (const Scene& sc : scenesFor(dataset, *file, o.size)) {
-        const size_t first = r.cells.size();
-        std::vector<std::vector<uint8_t>> images;
-        for (const auto& cfg : kConfigs) {
-            std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
-            auto draw = [&](const RenderSettings& s) {
-                RenderStats st;
-                cpu.render(s, last.data(), &st);
-                return st.milliseconds;
-            };
-            auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { cpu.render(s, img.data(), &st); };
-            Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, draw, count, last);
-            c.dataset = dataset;
-            c.backend = "cpu";
-            r.cells.push_back(c);
-            images.push_back(last);
-        }
-        compare(r.cells, first, images);
-        if (o.progress) o.progress("  cpu " + dataset + ": " + sc.name + " done");
-    }
+    std::vector<uint8_t> scratch(static_cast<size_t>(o.size) * o.size * 4);
+    const auto draw = [&](const RenderSettings& s) {
+        RenderStats st;
+        cpu.render(s, scratch.data(), &st);
+        return st.milliseconds;
+    };
+    const auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { cpu.render(s, img.data(), &st); };
+    sceneCells("cpu", dataset, *file, o, draw, count, r);
     return r;
 }
 
@@ -373,30 +382,16 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
         r.metrics.push_back({"open_to_first_frame_gl_" + dataset,
                              "GL: .bcv open, uploads, shader compile, first " + std::to_string(o.size) + "² frame, " + dataset,
                              secondsSince(t0) * 1000.0, "ms", 0, ""});
-        const int64_t steps = std::max<int64_t>(1, file->timesteps());
-        for (const Scene& sc : scenesFor(dataset, *file, o.size)) {
-            const size_t first = r.cells.size();
-            std::vector<std::vector<uint8_t>> images;
-            for (const auto& cfg : kConfigs) {
-                std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
-                // A window's frame before the swap: the draw, finished.
-                auto draw = [&](const RenderSettings& s) {
-                    const auto f0 = Clock::now();
-                    gpu.draw(s, fbo);
-                    glFinish();
-                    gpu.prefetch(s.time);
-                    return secondsSince(f0) * 1000.0;
-                };
-                auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { gpu.render(s, img.data(), &st); };
-                Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, draw, count, last);
-                c.dataset = dataset;
-                c.backend = "gl";
-                r.cells.push_back(c);
-                images.push_back(last);
-            }
-            compare(r.cells, first, images);
-            if (o.progress) o.progress("  gl " + dataset + ": " + sc.name + " done");
-        }
+        // A window's frame before the swap: the draw, finished.
+        const auto draw = [&](const RenderSettings& s) {
+            const auto f0 = Clock::now();
+            gpu.draw(s, fbo);
+            glFinish();
+            gpu.prefetch(s.time);
+            return secondsSince(f0) * 1000.0;
+        };
+        const auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { gpu.render(s, img.data(), &st); };
+        sceneCells("gl", dataset, *file, o, draw, count, r);
         glDeleteFramebuffers(1, &fbo);
         glDeleteTextures(1, &tex);
     }
@@ -446,6 +441,16 @@ Results runSuite(const SuiteOptions& o) {
     if (o.frames < 30) res.notes.push_back("frames per cell: " + std::to_string(o.frames) + " (the record uses at least 30)");
     if (o.quick) res.notes.push_back("quick suite: the HCP-scale dataset is left out");
 
+    // One backend over one dataset in a child process: its results and its peak memory.
+    const auto backendChild = [&](const std::string& backend, const std::string& dataset, const std::string& bcv, ChildRun& run) {
+        const std::string part = work + "/.cells-" + backend + "-" + dataset + ".json";
+        run = inChild(backend + " renders of the " + dataset + " dataset", work, [&] {
+            const Results r = backend == "cpu" ? cpuRuns(dataset, bcv, o) : glRuns(dataset, bcv, o);
+            writeText(part, toJson(r).dump());
+        });
+        return resultsFromJson(Json::parse(slurp(part), part));
+    };
+
     std::vector<std::string> datasets = {"seed", "colin27"};
     if (!o.quick) datasets.push_back("hcp");
     for (const std::string& name : datasets) {
@@ -492,12 +497,8 @@ Results runSuite(const SuiteOptions& o) {
 
         for (const std::string& backend : o.backends) {
             say("dataset " + name + ": " + backend + " renders");
-            const std::string part = work + "/.cells-" + backend + "-" + name + ".json";
-            const ChildRun run = inChild(backend + " renders of the " + name + " dataset", work, [&] {
-                const Results r = backend == "cpu" ? cpuRuns(name, bcv, o) : glRuns(name, bcv, o);
-                writeText(part, toJson(r).dump());
-            });
-            const Results r = resultsFromJson(Json::parse(slurp(part), part));
+            ChildRun run;
+            const Results r = backendChild(backend, name, bcv, run);
             res.cells.insert(res.cells.end(), r.cells.begin(), r.cells.end());
             res.metrics.insert(res.metrics.end(), r.metrics.begin(), r.metrics.end());
             for (const std::string& n : r.notes)
@@ -526,12 +527,8 @@ Results runSuite(const SuiteOptions& o) {
             ch2 = work + "/ch2.bcv";
             std::vector<Cell> ours;
             for (const std::string& backend : o.backends) {
-                const std::string part = work + "/.cells-" + backend + "-ch2.json";
-                inChild(backend + " renders of the peer scenes", work, [&] {
-                    const Results r = backend == "cpu" ? cpuRuns("ch2", ch2, o) : glRuns("ch2", ch2, o);
-                    writeText(part, toJson(r).dump());
-                });
-                const Results r = resultsFromJson(Json::parse(slurp(part), part));
+                ChildRun run;
+                const Results r = backendChild(backend, "ch2", ch2, run);
                 res.cells.insert(res.cells.end(), r.cells.begin(), r.cells.end());
                 ours.insert(ours.end(), r.cells.begin(), r.cells.end());
             }

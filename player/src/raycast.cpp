@@ -23,9 +23,7 @@ namespace boldcast {
 
 namespace {
 
-// How far inside a cell's face a leap ends (voxels): several times the float rounding
-// of sample positions even at 16384 voxels a side (an ulp there is 0.002).
-constexpr float kLeapMargin = 1e-2f;
+using shared::kLeapMargin;
 
 struct V3 {
     float x, y, z;
@@ -537,7 +535,9 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     alignas(16) F4 structuralTable[shared::kTfSize];
     for (int i = 0; i < shared::kTfSize; ++i)
         structuralTable[i] = F4{tables.structural[i][0], tables.structural[i][1], tables.structural[i][2], tables.structural[i][3]};
-    const bool wantAct = m.hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    // Without skipping, every sample classifies the parts the mode uses.
+    const uint8_t want = sampledParts(*m.f, s.mode);
+    const bool wantAct = want & kCellActivity;
     if (wantAct && m.cachedTime != s.time) {
         m.act = m.f->stepVolume(s.time, m.scratch);
         m.actScale = m.f->stepInfo(s.time).scale;
@@ -577,9 +577,6 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         sk.flags[L] = grid.flags(L).data();
         for (int a = 0; a < 3; ++a) sk.dims[L][a] = grid.dims(L)[a];
     }
-    const bool wantStruct = m.hasStruct && s.mode != shared::kModeActivity;
-    // Without skipping, every sample classifies the parts the mode uses.
-    const uint8_t want = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
     const bool over = s.blend == shared::kBlendActivityOverAnatomy;
     // The structural sampler for the file's voxel type (uint8 with no voxels when the file

@@ -91,10 +91,15 @@ SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
     }
 }
 
+uint8_t sampledParts(const BcvFile& f, int mode) {
+    const bool structural = f.hasStructural() && mode != shared::kModeActivity;
+    const bool activity = f.timesteps() > 0 && (mode == shared::kModeCombined || mode == shared::kModeActivity);
+    return static_cast<uint8_t>((structural ? kCellStructural : 0) | (activity ? kCellActivity : 0));
+}
+
 void SkipGrid::update(const RenderSettings& s) {
-    const bool hasStruct = f_.hasStructural(), hasFunc = f_.timesteps() > 0;
-    const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
-    const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    const uint8_t parts = sampledParts(f_, s.mode);
+    const bool wantStruct = parts & kCellStructural, wantAct = parts & kCellActivity;
     const size_t cells = flags_[0].size();
     const BrickGrid& g = f_.bricks();
     bool changed = false;
@@ -186,7 +191,7 @@ void SkipGrid::update(const RenderSettings& s) {
     };
     // Pad cells of the padded level 0 carry exactly the parts the settings sample (never a
     // part the file lacks).
-    const uint8_t pad = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
+    const uint8_t pad = parts;
     if (full) padded0_.assign(padded0_.size(), pad);
     auto padIndex = [&](int64_t x, int64_t y, int64_t z) { return static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_)); };
     for (size_t L = 0; L < dims_.size(); ++L) {

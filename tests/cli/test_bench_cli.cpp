@@ -1,6 +1,5 @@
 // boldcast bench, run as a user would: the quick suite on the CPU backend, tiny
 // frames, and its outputs checked for the values the suite promises.
-#include <sys/wait.h>
 
 #include <OpenImageIO/imageio.h>
 
@@ -15,33 +14,18 @@
 #include <vector>
 
 #include "boldcast/json.h"
+#include "run_command.h"
 #include "test_paths.h"
 
 using namespace boldcast;
 
 namespace {
 
-struct Outcome {
-    int code = -1;
-    std::string out, err;
-};
+using Outcome = test::CommandResult;
 
-Outcome runBench(const std::vector<std::string>& args, const std::string& scratch) {
-    std::string cmd = std::string(BOLDCAST_EXE) + " bench";
-    for (const auto& a : args) cmd += " '" + a + "'";
-    const std::string errFile = scratch + "/stderr.txt";
-    cmd += " 2>'" + errFile + "'";
-    Outcome r;
-    FILE* p = popen(cmd.c_str(), "r");
-    REQUIRE(p != nullptr);
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::ifstream e(errFile);
-    r.err.assign(std::istreambuf_iterator<char>(e), {});
-    return r;
+Outcome runBench(std::vector<std::string> args, const std::string& scratch) {
+    args.insert(args.begin(), "bench");
+    return test::runCommand(BOLDCAST_EXE, args, scratch);
 }
 
 std::string slurp(const std::string& path) {

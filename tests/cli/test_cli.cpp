@@ -1,5 +1,4 @@
 // The boldcast command line, run as a user would: exit codes, one-line errors, JSON output.
-#include <sys/wait.h>
 
 #include <OpenImageIO/imageio.h>
 
@@ -14,35 +13,16 @@
 #include "boldcast/bcv.h"
 #include "boldcast/json.h"
 #include "boldcast/vdb_io.h"
+#include "run_command.h"
 #include "test_paths.h"
 
 using namespace boldcast;
 
 namespace {
 
-struct Result {
-    int code = -1;
-    std::string out, err;
-};
+using Result = test::CommandResult;
 
-// Runs the boldcast executable with shell-quoted arguments; stdout and stderr captured separately.
-Result run(const std::vector<std::string>& args, const std::string& scratch) {
-    std::string cmd = BOLDCAST_EXE;
-    for (const auto& a : args) cmd += " '" + a + "'";
-    const std::string errFile = scratch + "/stderr.txt";
-    cmd += " 2>'" + errFile + "'";
-    Result r;
-    FILE* p = popen(cmd.c_str(), "r");
-    REQUIRE(p != nullptr);
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::ifstream e(errFile);
-    r.err.assign(std::istreambuf_iterator<char>(e), {});
-    return r;
-}
+Result run(const std::vector<std::string>& args, const std::string& scratch) { return test::runCommand(BOLDCAST_EXE, args, scratch); }
 
 Grid obliqueGrid(std::array<int64_t, 3> dims, double voxel, double angle) {
     Grid g;

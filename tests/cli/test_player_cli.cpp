@@ -2,7 +2,6 @@
 // frames, the statistics, and one-line errors that leave no output behind.
 #ifdef BOLDCAST_PLAYER_EXE
 
-#include <sys/wait.h>
 
 #include <OpenImageIO/imageio.h>
 
@@ -18,39 +17,17 @@
 
 #include "boldcast/bcv.h"
 #include "boldcast/json.h"
+#include "run_command.h"
 #include "test_paths.h"
 
 using namespace boldcast;
 
 namespace {
 
-struct Result {
-    int code = -1;
-    std::string out, err;
-};
-
-// Runs `exe` with shell-quoted arguments, after `environment` (VAR=value ...); stdout and stderr captured.
-Result run(const std::string& exe, const std::vector<std::string>& args, const std::string& scratch,
-           const std::string& environment = "") {
-    std::string cmd = environment.empty() ? exe : environment + " " + exe;
-    for (const auto& a : args) cmd += " '" + a + "'";
-    const std::string errFile = scratch + "/stderr.txt";
-    cmd += " 2>'" + errFile + "'";
-    Result r;
-    FILE* p = popen(cmd.c_str(), "r");
-    REQUIRE(p != nullptr);
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::ifstream e(errFile);
-    r.err.assign(std::istreambuf_iterator<char>(e), {});
-    return r;
-}
+using Result = test::CommandResult;
 
 Result player(const std::vector<std::string>& args, const std::string& scratch, const std::string& environment = "") {
-    return run(BOLDCAST_PLAYER_EXE, args, scratch, environment);
+    return test::runCommand(BOLDCAST_PLAYER_EXE, args, scratch, environment);
 }
 
 // A small .bcv: a structural ramp and 4 steps of activity blobs.
@@ -183,7 +160,7 @@ TEST_CASE("player: the same scene options give boldcast render's image", "[playe
         REQUIRE(r.code == 0);
         std::vector<std::string> cpu = {"render", bcv, "-o", out + "/cpu.png"};
         cpu.insert(cpu.end(), scene.begin(), scene.end());
-        r = run(BOLDCAST_EXE, cpu, dir);
+        r = test::runCommand(BOLDCAST_EXE, cpu, dir);
         INFO(r.err);
         REQUIRE(r.code == 0);
 

@@ -35,6 +35,10 @@ BC_CONST int kBlendAdditive = 0;            // the seed's: structural and activi
 BC_CONST int kBlendActivityOverAnatomy = 1;  // activity's colour wins where it is present
 BC_CONST float kDefaultErt = 0.99f;         // early ray termination opacity
 BC_CONST int kMaxClipPlanes = 8;             // clip planes a scene may have (a fixed array in GLSL)
+// How far inside a cell's face a leap ends (voxels): several times the float rounding
+// of sample positions even at 16384 voxels a side (an ulp there is 0.002), and more
+// than a GPU's fixed-point texel addressing (llvmpipe: 1/256 voxel).
+BC_CONST float kLeapMargin = 1e-2f;
 BC_CONST float kActivityMinOpacity = 0.25f;  // opacity just above threshold ...
 BC_CONST float kActivityMaxOpacity = 0.9f;   // ... rising linearly to this at the colour map's top
 BC_CONST float kActivityRangeSigmas = 3.0f;  // colour map top = threshold · (1 + this / 3) (see activityLevel)

@@ -28,6 +28,11 @@ namespace boldcast {
 // non-zero, bit 1 when the activity part can.
 constexpr uint8_t kCellStructural = 1, kCellActivity = 2;
 
+// The parts a mode samples in a file (the flags every sample classifies without skipping):
+// structural unless activity-only or the file has none, activity in combined and
+// activity modes of a file that has it.
+uint8_t sampledParts(const BcvFile& file, int mode);
+
 class SkipGrid {
 public:
     explicit SkipGrid(const BcvFile& file);

@@ -177,9 +177,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     // The default configuration now, so that a shader the driver rejects is reported at once.
     RenderSettings defaults;
     defaults.width = defaults.height = 1;
-    m.program(resolveSettings(*m.f, defaults), static_cast<uint8_t>((m.f->hasStructural() ? kCellStructural : 0) |
-                                                                      (m.f->timesteps() > 0 ? kCellActivity : 0)),
-              false);
+    m.program(resolveSettings(*m.f, defaults), sampledParts(*m.f, defaults.mode), false);
     glGenVertexArrays(1, &m.vao);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
@@ -469,10 +467,9 @@ Program& GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool c
 
 // Sets the frame's state and draws one full-viewport triangle into the bound framebuffer.
 void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
-    const bool hasStruct = f->hasStructural(), hasFunc = f->timesteps() > 0;
-    const bool wantStruct = hasStruct && s.mode != shared::kModeActivity;
-    const bool wantAct = hasFunc && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
-    const uint8_t want = static_cast<uint8_t>((wantStruct ? kCellStructural : 0) | (wantAct ? kCellActivity : 0));
+    const bool hasFunc = f->timesteps() > 0;
+    const uint8_t want = sampledParts(*f, s.mode);
+    const bool wantAct = want & kCellActivity;
     updateCells(s);
     updateTables(s);
     const GLuint actTex = wantAct ? activityFor(s.time) : noActivity;
