@@ -43,6 +43,10 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
+// Frames timed per cell: the record's, and --quick's (a 36° orbit step, enough for a
+// median in about a third of the time).
+constexpr int kRecordFrames = 30, kQuickFrames = 10;
+
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 std::string cpuModel() {
@@ -216,10 +220,20 @@ double percentile(std::vector<double> v, double p) {
     return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
 
-// One backend's frames of a scene in one configuration; `draw` times a frame, `count`
-// renders it with statistics into `image`.
-Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, const std::function<double(const RenderSettings&)>& draw,
-             const std::function<void(const RenderSettings&, std::vector<uint8_t>&, RenderStats&)>& count, std::vector<uint8_t>& last) {
+// How the suite drives one backend. `draw` renders a frame into `image` and returns its
+// milliseconds; with `stats`, it also counts its rays and samples. A backend whose
+// counting costs nothing (the CPU renderer always counts) fills `stats` from the timed
+// frames themselves; one whose counting changes its timing (GL counts through a
+// program of its own) leaves `stats` alone and is counted by `count` in a second pass
+// over the same frames.
+struct Backend {
+    std::function<double(const RenderSettings&, uint8_t* image, RenderStats* stats)> draw;
+    bool drawCounts = false;
+    std::function<void(const RenderSettings&, uint8_t* image, RenderStats& stats)> count;
+};
+
+// One backend's frames of a scene in one configuration; `last` gets the last frame's image.
+Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, const Backend& b, std::vector<uint8_t>& last) {
     RenderSettings s = sc.settings;
     s.skip = skip;
     s.useErt = ert;
@@ -228,11 +242,29 @@ Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, co
         if (sc.advanceTime) s.time = f % steps;
         return s;
     };
+    std::vector<uint8_t> scratch(last.size());
     std::vector<double> ms;
+    uint64_t rays = 0, samples = 0;
+    double visible = 0;
+    const auto add = [&](const RenderStats& st) {
+        rays += st.rays;
+        samples += st.samples;
+        visible += st.bricksVisibleFraction;
+    };
     for (int f = -2; f < frames; ++f) {
-        const double t = draw(frame(std::max(f, 0)));
-        if (f >= 0) ms.push_back(t);
+        RenderStats st;
+        const bool timed = f >= 0;
+        const double t = b.draw(frame(std::max(f, 0)), (f == frames - 1 ? last : scratch).data(), timed && b.drawCounts ? &st : nullptr);
+        if (!timed) continue;
+        ms.push_back(t);
+        if (b.drawCounts) add(st);
     }
+    if (!b.drawCounts)
+        for (int f = 0; f < frames; ++f) {
+            RenderStats st;
+            b.count(frame(f), (f == frames - 1 ? last : scratch).data(), st);
+            add(st);
+        }
     Cell c;
     c.scene = sc.name;
     c.skip = skip;
@@ -246,15 +278,6 @@ Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, co
     c.msP10 = percentile(ms, 0.1);
     c.msP90 = percentile(ms, 0.9);
     c.fpsMedian = c.msMedian > 0 ? 1000.0 / c.msMedian : 0;
-    uint64_t rays = 0, samples = 0;
-    double visible = 0;
-    for (int f = 0; f < frames; ++f) {
-        RenderStats st;
-        count(frame(f), last, st);
-        rays += st.rays;
-        samples += st.samples;
-        visible += st.bricksVisibleFraction;
-    }
     c.samplesPerRay = rays ? static_cast<double>(samples) / static_cast<double>(rays) : 0;
     c.visibleBrickFraction = visible / frames;
     return c;
@@ -283,18 +306,16 @@ void compare(std::vector<Cell>& cells, size_t first, const std::vector<std::vect
 
 constexpr std::array<std::array<bool, 2>, 4> kConfigs = {{{false, false}, {true, false}, {false, true}, {true, true}}};
 
-// Every scene of a dataset in the four configurations on one backend: `draw` times a
-// frame, `count` renders it with statistics into an image.
-void sceneCells(const std::string& backend, const std::string& dataset, const BcvFile& file, const SuiteOptions& o,
-                const std::function<double(const RenderSettings&)>& draw,
-                const std::function<void(const RenderSettings&, std::vector<uint8_t>&, RenderStats&)>& count, Results& r) {
+// Every scene of a dataset in the four configurations on one backend.
+void sceneCells(const std::string& backend, const std::string& dataset, const BcvFile& file, const SuiteOptions& o, const Backend& b,
+                Results& r) {
     const int64_t steps = std::max<int64_t>(1, file.timesteps());
     for (const Scene& sc : scenesFor(dataset, file, o.size)) {
         const size_t first = r.cells.size();
         std::vector<std::vector<uint8_t>> images;
         for (const auto& cfg : kConfigs) {
             std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
-            Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, draw, count, last);
+            Cell c = measure(sc, cfg[0], cfg[1], *o.frames, steps, b, last);
             c.dataset = dataset;
             c.backend = backend;
             r.cells.push_back(c);
@@ -320,14 +341,15 @@ Results cpuRuns(const std::string& dataset, const std::string& bcv, const SuiteO
     }
     r.metrics.push_back({"open_to_first_frame_cpu_" + dataset, "CPU: .bcv open (mapping, checksums, skip cells) to the first " +
                          std::to_string(o.size) + "² frame, " + dataset, secondsSince(t0) * 1000.0, "ms", 0, ""});
-    std::vector<uint8_t> scratch(static_cast<size_t>(o.size) * o.size * 4);
-    const auto draw = [&](const RenderSettings& s) {
+    Backend b;
+    b.drawCounts = true;
+    b.draw = [&](const RenderSettings& s, uint8_t* image, RenderStats* stats) {
         RenderStats st;
-        cpu.render(s, scratch.data(), &st);
+        cpu.render(s, image, &st);
+        if (stats) *stats = st;
         return st.milliseconds;
     };
-    const auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { cpu.render(s, img.data(), &st); };
-    sceneCells("cpu", dataset, *file, o, draw, count, r);
+    sceneCells("cpu", dataset, *file, o, b, r);
     return r;
 }
 
@@ -382,16 +404,18 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
         r.metrics.push_back({"open_to_first_frame_gl_" + dataset,
                              "GL: .bcv open, uploads, shader compile, first " + std::to_string(o.size) + "² frame, " + dataset,
                              secondsSince(t0) * 1000.0, "ms", 0, ""});
-        // A window's frame before the swap: the draw, finished.
-        const auto draw = [&](const RenderSettings& s) {
+        // A window's frame before the swap: the draw, finished (the image is read back by
+        // the counting pass).
+        Backend b;
+        b.draw = [&](const RenderSettings& s, uint8_t*, RenderStats*) {
             const auto f0 = Clock::now();
             gpu.draw(s, fbo);
             glFinish();
             gpu.prefetch(s.time);
             return secondsSince(f0) * 1000.0;
         };
-        const auto count = [&](const RenderSettings& s, std::vector<uint8_t>& img, RenderStats& st) { gpu.render(s, img.data(), &st); };
-        sceneCells("gl", dataset, *file, o, draw, count, r);
+        b.count = [&](const RenderSettings& s, uint8_t* image, RenderStats& st) { gpu.render(s, image, &st); };
+        sceneCells("gl", dataset, *file, o, b, r);
         glDeleteFramebuffers(1, &fbo);
         glDeleteTextures(1, &tex);
     }
@@ -418,10 +442,12 @@ double vtkFps(const std::string& script, const std::string& mapper, const std::s
 
 }  // namespace
 
-Results runSuite(const SuiteOptions& o) {
+Results runSuite(const SuiteOptions& options) {
+    SuiteOptions o = options;
+    if (!o.frames) o.frames = o.quick ? kQuickFrames : kRecordFrames;
     if (o.out.empty()) throw FormatError("--out", "", "", "is required");
     if (o.size < 16 || o.size > 4096) throw FormatError("--size", "", std::to_string(o.size), "must be 16..4096");
-    if (o.frames < 1 || o.frames > 10000) throw FormatError("--frames", "", std::to_string(o.frames), "must be 1..10000");
+    if (*o.frames < 1 || *o.frames > 10000) throw FormatError("--frames", "", std::to_string(*o.frames), "must be 1..10000");
     for (const std::string& b : o.backends)
         if (b != "cpu" && b != "gl") throw FormatError("--backends", "", b, "expected cpu and/or gl");
     const std::string work = o.out + "/work";
@@ -438,7 +464,8 @@ Results runSuite(const SuiteOptions& o) {
     res.machine.date = isoDate();
     res.machine.version = o.version;
     res.machine.suite = o.quick ? "quick" : "full";
-    if (o.frames < 30) res.notes.push_back("frames per cell: " + std::to_string(o.frames) + " (the record uses at least 30)");
+    if (*o.frames < kRecordFrames)
+        res.notes.push_back("frames per cell: " + std::to_string(*o.frames) + " (the record uses at least " + std::to_string(kRecordFrames) + ")");
     if (o.quick) res.notes.push_back("quick suite: the HCP-scale dataset is left out");
 
     // One backend over one dataset in a child process: its results and its peak memory.
@@ -539,7 +566,7 @@ Results runSuite(const SuiteOptions& o) {
                         return c.backend == backend && c.scene == scene && c.skip && c.ert;
                     });
                     if (it == ours.end()) continue;
-                    const double fps = vtkFps(script, mapper, tf, o.frames, o.size);
+                    const double fps = vtkFps(script, mapper, tf, *o.frames, o.size);
                     if (fps <= 0) {
                         res.notes.push_back("--peers: VTK's " + mapper + " caster did not run (" + tf + ")");
                         continue;

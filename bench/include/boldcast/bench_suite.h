@@ -17,6 +17,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,10 +26,10 @@
 namespace boldcast::bench {
 
 struct SuiteOptions {
-    bool quick = false;  // seed and colin27 only
+    bool quick = false;  // seed and colin27 only, 10 frames per cell unless `frames` says otherwise
     std::string out;     // results and charts; the datasets go to OUT/work
     int size = 512;      // square image, pixels
-    int frames = 30;     // timed per cell, after two warm-up frames
+    std::optional<int> frames;  // timed per cell, after two warm-up frames; unset: 30 (10 for quick)
     std::vector<std::string> backends = {"cpu", "gl"};
     bool peers = false;  // also VTK's CPU and GPU ray casters (../shared/peers), when installed
     std::string peersDir;  // where vtk_volume_fps.py lives
