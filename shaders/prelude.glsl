@@ -41,10 +41,8 @@ uniform float uWinLo, uWinInv, uThrPos, uThrNeg, uDt, uInvDt, uErt, uActGain;
 uniform int uMaxSteps;  // more loop iterations than any ray has lattice samples
 
 // Skip cells (SkipGrid's padded level 0, a cell edge of uCellSize voxels), two codes
-// per cell. Red, for any part: a flagged cell's flags (bits 0-1: structural,
-// activity); for an empty one, 4·(L + 1) with L the level of the largest empty cell
-// holding it (edge uCellSize << L), so that a leap needs one fetch, not a climb.
-// Green, the same for the activity part alone.
+// per cell (render_shared.h's emptyCellCode). Red, for any part; green, for the
+// activity part alone.
 uniform usampler3D uCells;
 uniform float uInvCell;
 uniform float uCellSize;
@@ -144,7 +142,7 @@ int cellCode(ivec3 c, int channel) { return int(texelFetch(uCells, c, 0)[channel
 // axis is moved kLeapMargin back inside, so that every lattice sample before it lies
 // in the cell whatever the rounding of its position.
 float leapExit(ivec3 c, int code, Ray r) {
-    int L = (code >> 2) - 1;
+    int L = emptyCellLevel(code);
     vec3 face = (vec3(c >> L) + r.ahead) * (uCellSize * float(1 << L)) - r.inward;
     vec3 t = (face - r.o) * r.invD;
     return min(t.x, min(t.y, t.z));
@@ -153,7 +151,7 @@ float leapExit(ivec3 c, int code, Ray r) {
 // The same backward: where the ray entered that cell (its near faces moved
 // kLeapMargin inside), so that every lattice sample after it lies in the cell.
 float leapEntry(ivec3 c, int code, Ray r) {
-    int L = (code >> 2) - 1;
+    int L = emptyCellLevel(code);
     vec3 face = (vec3(c >> L) + (1.0f - r.ahead)) * (uCellSize * float(1 << L)) + r.inward;
     vec3 t = (face - r.o) * r.invD;
     return max(t.x, max(t.y, t.z));
@@ -175,7 +173,7 @@ void flaggedSpan(Ray r, int channel, int kFrom, int kTo, out int kFirst, out int
     for (int hop = 0; hop < uMaxSteps && k <= kTo; ++hop) {
         ivec3 c = cellOf(r.o + (r.t0 + float(k) * uDt) * r.d);
         int code = cellCode(c, channel);
-        if ((code & 3) != 0) break;
+        if ((code & kCellFlagBits) != 0) break;
         k = max(k + 1, firstSample(r.t0, leapExit(c, code, r)));
     }
     kFirst = k;
@@ -183,7 +181,7 @@ void flaggedSpan(Ray r, int channel, int kFrom, int kTo, out int kFirst, out int
     for (int hop = 0; hop < uMaxSteps && k >= kFirst; ++hop) {
         ivec3 c = cellOf(r.o + (r.t0 + float(k) * uDt) * r.d);
         int code = cellCode(c, channel);
-        if ((code & 3) != 0) break;
+        if ((code & kCellFlagBits) != 0) break;
         k = min(k - 1, lastSample(r.t0, leapEntry(c, code, r)));
     }
     kLast = k;

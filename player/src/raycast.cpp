@@ -45,7 +45,7 @@ using cpu::I4;
 using cpu::StructuralSampler;
 
 struct Accum {
-    uint64_t rays = 0, samples = 0, zero = 0;
+    uint64_t rays = 0, samples = 0, zero = 0, leaps = 0;
 };
 
 // Classification tables and scalars of one frame.
@@ -57,25 +57,14 @@ struct Frame {
     float winLo, winInv, thrPos, thrNeg, dt, invDt, ert, actGain;
 };
 
-// The skip levels of the frame as plain arrays (see SkipGrid).
-constexpr int kMaxSkipLevels = 32;
-// Leaps start only where the empty space around a sample spans a cell of at least this
-// many voxels (measured: stepping through smaller gaps is cheaper than leaping them).
-constexpr int kLeapVoxels = 16;
+// The skip cells of the frame (see SkipGrid).
 struct SkipView {
-    int levels = 0;
     int64_t cell = 2;
     float invCell = 0.5f;
-    const uint8_t* flags[kMaxSkipLevels] = {};
-    int64_t dims[kMaxSkipLevels][3] = {};
-    const uint8_t* padded = nullptr;  // level 0, padded (SkipGrid::paddedLevel0)
+    const uint8_t* padded = nullptr;  // level 0, padded, as codes (SkipGrid::paddedCodes)
     int shiftY = 0, shiftZ = 0;
     int64_t padDimZ = 1;
-    int leapLevel = 0;  // the level whose cells first span kLeapVoxels (or the top)
-
-    BC_INLINE uint8_t at(int L, int64_t cx, int64_t cy, int64_t cz) const {
-        return flags[L][cx + dims[L][0] * (cy + dims[L][1] * cz)];
-    }
+    int leapLevel = 0;  // the level whose cells first span the leap voxels (or the top)
 };
 
 // A ray's running state.
@@ -83,7 +72,7 @@ struct RayAcc {
     F4 c = {0, 0, 0, 0};  // premultiplied colour and opacity
     float transmittance = 1.0f;
     float extreme = 0;
-    uint64_t samples = 0, zero = 0;
+    uint64_t samples = 0, zero = 0, leaps = 0;
 };
 
 // The first lattice index k with t0 + k·dt >= ta, in the float arithmetic the
@@ -96,14 +85,13 @@ BC_INLINE int64_t firstSample(float t0, float dt, float invDt, float ta) {
     return k;
 }
 
-// Empty-space leaping. A sample lies in level-0 cell (cx, cy, cz), whose flags
-// rule it out: climb to the largest empty cell containing it and return the ray
-// parameter where the ray is about to leave that cell. Every sample before it
-// lies inside the empty cell, so its opacity is exactly zero: skipping changes
-// no pixel.
-BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t cy, int64_t cz) {
-    int L = 0;
-    while (L + 1 < sk.levels && sk.at(L + 1, cx >> (L + 1), cy >> (L + 1), cz >> (L + 1)) == 0) ++L;
+// Empty-space leaping. A sample lies in level-0 cell (cx, cy, cz), whose code
+// (SkipGrid::paddedCodes) says it is empty and the level L of the largest empty
+// cell holding it: return the ray parameter where the ray is about to leave that
+// cell. Every sample before it lies inside the empty cell, so its opacity is
+// exactly zero: skipping changes no pixel.
+BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t cy, int64_t cz, int code) {
+    const int L = shared::emptyCellLevel(code);
     const float size = static_cast<float>(sk.cell << L);
     // The far face on each axis, moved kLeapMargin voxels back inside the cell: a
     // sample's footprint stays in the cell's range only while its computed position
@@ -120,7 +108,7 @@ BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t c
 // The level-0 cell of a sample position (index space; cell c spans [c·S, (c+1)·S),
 // and cell 0 also the half voxel [−½, 0) of the volume box below it, where
 // truncation toward zero gives 0; a rounding step past the far faces lands in a
-// flagged pad cell of the padded level 0).
+// flagged pad cell of the padded level 0); returns its code.
 BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx, int64_t& cy, int64_t& cz) {
     cx = static_cast<int32_t>(x * sk.invCell);
     cy = static_cast<int32_t>(y * sk.invCell);
@@ -155,7 +143,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     for (int l = 0; l < W; ++l) lane[l] = static_cast<float>(l);
     F4 C = acc.c;
     float T = acc.transmittance;
-    uint64_t nSamples = 0, nZero = 0;
+    uint64_t nSamples = 0, nZero = 0, nLeaps = 0;
     for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
         // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
         const FW t = t0 + (static_cast<float>(k) + lane) * dt;
@@ -172,18 +160,21 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             const IW cy = __builtin_convertvector(cpu::clampV(y * invCell, 0.0f, padMaxY), IW);
             const IW cz = __builtin_convertvector(cpu::clampV(z * invCell, 0.0f, padMaxZ), IW);
             const IW cell = cx | (cy << shiftY) | (cz << shiftZ);
-            for (int l = 0; l < W; ++l) bits[l] = padded[cell[l]];
-            // Empty cells inside a non-empty region of kLeapVoxels are stepped through (their
-            // samples skipped lane by lane, nothing fetched when a whole step is empty); a
-            // leap costs more than the few steps it would save there.
-            const int lv = sk.leapLevel;
-            if (!bits[0] && !sk.at(lv, cx[0] >> lv, cy[0] >> lv, cz[0] >> lv)) {
+            const int code0 = padded[cell[0]];
+            bits[0] = static_cast<uint8_t>(code0 & shared::kCellFlagBits);
+            for (int l = 1; l < W; ++l) bits[l] = padded[cell[l]] & shared::kCellFlagBits;
+            // Empty cells inside a non-empty region of the leap voxels are stepped through
+            // (their samples skipped lane by lane, nothing fetched when a whole step is
+            // empty); a leap costs more than the steps it would save there.
+            if (!bits[0] && shared::emptyCellLevel(code0) >= sk.leapLevel) {
                 // Leap from empty cell to empty cell (one position each, not W) until a
                 // sample lands in a flagged cell; the step then restarts there.
                 int64_t lx = cx[0], ly = cy[0], lz = cz[0];
+                int code = code0;
                 bool end = false;
                 for (;;) {
-                    const float tLeap = leapExit(sk, r, lx, ly, lz);
+                    ++nLeaps;
+                    const float tLeap = leapExit(sk, r, lx, ly, lz, code);
                     if (!(tLeap < tEnd)) {
                         end = true;
                         break;
@@ -194,7 +185,8 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
                         end = true;
                         break;
                     }
-                    if (cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, lx, ly, lz)) break;
+                    code = cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, lx, ly, lz);
+                    if (code & shared::kCellFlagBits) break;
                 }
                 if (end) break;
                 continue;
@@ -249,6 +241,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     acc.transmittance = T;
     acc.samples += nSamples;
     acc.zero += nZero;
+    acc.leaps += nLeaps;
 }
 
 // MIP (kMax) or MinIP of the window-normalised structural value along one ray;
@@ -266,8 +259,10 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
         const float x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
         if constexpr (kSkip) {
             int64_t cx, cy, cz;
-            if (!cellOf(sk, x, y, z, cx, cy, cz)) {
-                const float tLeap = leapExit(sk, r, cx, cy, cz);
+            const int code = cellOf(sk, x, y, z, cx, cy, cz);
+            if (!(code & shared::kCellFlagBits)) {
+                ++acc.leaps;
+                const float tLeap = leapExit(sk, r, cx, cy, cz, code);
                 if (!(tLeap < tEnd)) break;
                 k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
                 continue;
@@ -422,6 +417,7 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
             }
             a.samples += ray.samples;
             a.zero += ray.zero;
+            a.leaps += ray.leaps;
             // Rounded to nearest (the value is non-negative, so + 0.5 and truncation is lround).
             for (int c = 0; c < 4; ++c) out[c] = static_cast<uint8_t>(shared::clamp(C[c], 0.0f, 1.0f) * 255.0f + 0.5f);
             if (outF) std::copy(C, C + 4, outF);
@@ -491,6 +487,7 @@ struct CpuRenderer::Impl {
     bool act16 = true;
     float actScale = 1;
     std::unique_ptr<SkipGrid> skip;
+    int leapVoxels = CpuRenderer::kDefaultLeapVoxels;
 };
 
 CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
@@ -521,6 +518,11 @@ CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_
 }
 
 CpuRenderer::~CpuRenderer() = default;
+
+void CpuRenderer::setLeapVoxels(int voxels) {
+    if (voxels < 1) throw Error("leap voxels = " + std::to_string(voxels) + ": must be at least 1");
+    impl_->leapVoxels = voxels;
+}
 
 RenderSettings CpuRenderer::resolved(const RenderSettings& in) const { return resolveSettings(*file_, in); }
 
@@ -563,20 +565,15 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                    static_cast<float>(s.activityOpacity)};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
     SkipView sk;
-    const SkipGrid& grid = *m.skip;
-    if (grid.levels() > kMaxSkipLevels) throw Error("internal: more skip levels than the renderer's limit");
-    sk.levels = grid.levels();
+    SkipGrid& grid = *m.skip;
+    // Dims below 2³¹ (checked when opened) make at most 32 levels: every code fits a byte.
     sk.cell = grid.cellSize();
     sk.invCell = 1.0f / static_cast<float>(grid.cellSize());
-    while (sk.leapLevel + 1 < sk.levels && (sk.cell << sk.leapLevel) < kLeapVoxels) ++sk.leapLevel;
-    sk.padded = grid.paddedLevel0();
+    while (sk.leapLevel + 1 < grid.levels() && (sk.cell << sk.leapLevel) < m.leapVoxels) ++sk.leapLevel;
+    sk.padded = grid.paddedCodes();
     sk.shiftY = grid.paddedShiftY();
     sk.shiftZ = grid.paddedShiftZ();
     sk.padDimZ = grid.paddedDimZ();
-    for (int L = 0; L < sk.levels; ++L) {
-        sk.flags[L] = grid.flags(L).data();
-        for (int a = 0; a < 3; ++a) sk.dims[L][a] = grid.dims(L)[a];
-    }
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
     const bool over = s.blend == shared::kBlendActivityOverAnatomy;
     // The structural sampler for the file's voxel type (uint8 with no voxels when the file
@@ -609,6 +606,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
             st.rays += a.rays;
             st.samples += a.samples;
             st.zeroOpacitySamples += a.zero;
+            st.leaps += a.leaps;
         }
         st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
         st.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

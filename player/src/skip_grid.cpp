@@ -240,4 +240,49 @@ void SkipGrid::update(const RenderSettings& s) {
     bricksVisible_ = g.count() ? static_cast<double>(visible) / static_cast<double>(g.count()) : 0.0;
 }
 
+void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& flags, uint8_t mask,
+                 std::vector<std::vector<int8_t>>& out) {
+    const int levels = grid.levels();
+    out.resize(static_cast<size_t>(levels));
+    for (int L = levels - 1; L >= 0; --L) {
+        const auto& d = grid.dims(L);
+        const uint8_t* g = flags[static_cast<size_t>(L)].data();
+        std::vector<int8_t>& e = out[static_cast<size_t>(L)];
+        e.resize(static_cast<size_t>(d[0] * d[1] * d[2]));
+        const bool top = L + 1 == levels;
+        const auto& ud = top ? d : grid.dims(L + 1);
+        const int8_t level = static_cast<int8_t>(L);
+        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            for (int64_t y = 0; y < d[1]; ++y) {
+                const size_t row = static_cast<size_t>(d[0] * (y + d[1] * z));
+                const int8_t* up = top ? nullptr : out[static_cast<size_t>(L + 1)].data() + ud[0] * ((y >> 1) + ud[1] * (z >> 1));
+                for (int64_t x = 0; x < d[0]; ++x) {
+                    const int8_t parent = top ? int8_t(-1) : up[x >> 1];
+                    e[row + static_cast<size_t>(x)] = parent >= 0 ? parent : ((g[row + static_cast<size_t>(x)] & mask) ? int8_t(-1) : level);
+                }
+            }
+        });
+    }
+}
+
+const uint8_t* SkipGrid::paddedCodes() {
+    if (codesGeneration_ == generation_) return codes_.data();
+    emptyLevels(*this, flags_, kCellStructural | kCellActivity, emptyScratch_);
+    // Pad cells keep their flags (every part sampled); the grid's cells get their codes.
+    codes_ = padded0_;
+    const auto& d = dims_[0];
+    const std::vector<int8_t>& e = emptyScratch_[0];
+    const std::vector<uint8_t>& f = flags_[0];
+    tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+        for (int64_t y = 0; y < d[1]; ++y)
+            for (int64_t x = 0; x < d[0]; ++x) {
+                const size_t i = static_cast<size_t>(x + d[0] * (y + d[1] * z));
+                codes_[static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_))] =
+                    e[i] >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(e[i])) : f[i];
+            }
+    });
+    codesGeneration_ = generation_;
+    return codes_.data();
+}
+
 }  // namespace boldcast

@@ -384,6 +384,21 @@ Image checkSkipPair(CpuRenderer& r, RenderSettings s, bool expectReduction) {
     return on;
 }
 
+// The same skipped frame from a renderer that leaps from every empty cell (`leaper`,
+// leap voxels 1) as from the default one, which steps through gaps below 64 voxels
+// (every gap of these small volumes): the same bytes and the same samples, since
+// either way exactly the samples in empty cells go unclassified. Returns the leaps.
+uint64_t checkLeapsChangeNothing(CpuRenderer& leaper, RenderSettings s, const Image& stepped) {
+    s.skip = true;
+    const Image leapt = renderImage(leaper, s);
+    INFO(describe(s));
+    CHECK(std::memcmp(leapt.rgba.data(), stepped.rgba.data(), stepped.rgba.size()) == 0);
+    CHECK(leapt.stats.samples == stepped.stats.samples);
+    CHECK(leapt.stats.zeroOpacitySamples == stepped.stats.zeroOpacitySamples);
+    CHECK(stepped.stats.leaps <= leapt.stats.leaps);
+    return leapt.stats.leaps;
+}
+
 bool anyOpacity(const Image& im) {
     for (size_t i = 3; i < im.rgba.size(); i += 4)
         if (im.rgba[i]) return true;
@@ -664,10 +679,11 @@ TEST_CASE("render: brick skipping changes no byte on adversarial scenes", "[rend
     const std::vector<OpacityTf> tfs = adversarialTfs();
     std::mt19937 rng(20240611u);
     std::uniform_real_distribution<double> U(0.0, 1.0);
-    int cases = 0, reductions = 0;
+    int cases = 0, reductions = 0, leapingCases = 0;
     for (const Named& named : scenes) {
         const SkipScene& sc = named.scene;
-        CpuRenderer r(sc.file);
+        CpuRenderer r(sc.file), leaper(sc.file);
+        leaper.setLeapVoxels(1);
         const double radius = boundingRadius(sc.file->brickSpace());
         std::vector<Camera> cams;
         std::vector<std::array<int, 2>> sizes;
@@ -736,19 +752,22 @@ TEST_CASE("render: brick skipping changes no byte on adversarial scenes", "[rend
                     const bool expect = outerLayerEmpty(resolvedSettings, sc.background);
                     reductions += expect;
                     INFO("scene " << named.name << " case " << c);
-                    checkSkipPair(r, s, expect);
+                    const uint64_t leaps = checkLeapsChangeNothing(leaper, s, checkSkipPair(r, s, expect));
+                    leapingCases += leaps > 0;
                 }
     }
-    // The matrix covered both kinds of case.
+    // The matrix covered both kinds of case, and leaps in most of those that skip.
     CHECK(reductions > cases / 3);
     CHECK(reductions < cases);
+    CHECK(leapingCases > reductions / 2);
 }
 
 TEST_CASE("render: brick skipping with the step's extremes and ERT on every mode", "[render]") {
     // The same scene A, the grazing diagonal view, each mode and blend at steps 0.7 and 1.3
     // with ERT on and off, the just-above-threshold time step: the full cross product.
     const SkipScene sc = makeSkipScene(test::scratchDir("render_skip_grid") + "/a.bcv", {48, 48, 48}, false);
-    CpuRenderer r(sc.file);
+    CpuRenderer r(sc.file), leaper(sc.file);
+    leaper.setLeapVoxels(1);
     const std::vector<OpacityTf> tfs = adversarialTfs();
     for (const bool persp : {false, true})
         for (int mode = kModeCombined; mode <= kModeMinIp; ++mode)
@@ -770,6 +789,7 @@ TEST_CASE("render: brick skipping with the step's extremes and ERT on every mode
                         s.time = 1;
                         s.tf = tfs[static_cast<size_t>(mode + 2 * blend) % tfs.size()];
                         const Image im = checkSkipPair(r, s, outerLayerEmpty(r.resolved(s), sc.background));
+                        checkLeapsChangeNothing(leaper, s, im);
                         // Time step 1's only activity above threshold is the block at threshold·1.0001:
                         // it must show.
                         if (mode == kModeActivity) CHECK(anyOpacity(im));

@@ -63,6 +63,7 @@ struct RenderStats {
     uint64_t rays = 0;           // rays that hit the volume box
     uint64_t samples = 0;        // samples classified
     uint64_t zeroOpacitySamples = 0;  // of those, opacity exactly 0 (what perfect skipping would remove)
+    uint64_t leaps = 0;          // empty-space leaps (the CPU renderer's; 0 from a backend that does not count them)
     double bricksVisibleFraction = 0.0;  // of the file's bricks, those with a cell to sample (see SkipGrid)
     double milliseconds = 0.0;
 };
@@ -81,6 +82,15 @@ public:
     void render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats = nullptr, float* rgbaFloat = nullptr);
     // The settings with every default resolved against the file (window, TF, LUTs, thresholds).
     RenderSettings resolved(const RenderSettings& settings) const;
+
+    // A ray leaps over empty space only from an empty cell of at least this edge (voxels);
+    // smaller gaps it steps through, fetching nothing where a whole step is empty. A
+    // leap is a chain of dependent loads and a mispredicted exit, a step in empty
+    // cells a few independent instructions: on Colin27 the default is 1.1-1.3x faster
+    // than leaping from 16-voxel cells (measured, bench_render). Images and sample counts do
+    // not depend on it; the tests lower it to leap on small volumes.
+    static constexpr int kDefaultLeapVoxels = 64;
+    void setLeapVoxels(int voxels);
 
 private:
     struct Impl;

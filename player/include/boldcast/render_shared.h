@@ -39,6 +39,13 @@ BC_CONST int kMaxClipPlanes = 8;             // clip planes a scene may have (a 
 // of sample positions even at 16384 voxels a side (an ulp there is 0.002), and more
 // than a GPU's fixed-point texel addressing (llvmpipe: 1/256 voxel).
 BC_CONST float kLeapMargin = 1e-2f;
+// A skip cell's code (SkipGrid::paddedCodes, the GL's cell texture): a flagged cell's
+// flags (bits 0-1: structural, activity), or for an empty cell 4·(L + 1) with L the
+// level of the largest empty cell holding it (edge cellSize << L), so that a leap
+// needs one fetch, not a climb. Code 0 (an empty cell of unknown level) leaps level 0.
+BC_CONST int kCellFlagBits = 3;
+BC_FN int emptyCellCode(int level) { return 4 * (level + 1); }
+BC_FN int emptyCellLevel(int code) { return max(0, (code >> 2) - 1); }
 BC_CONST float kActivityMinOpacity = 0.25f;  // opacity just above threshold ...
 BC_CONST float kActivityMaxOpacity = 0.9f;   // ... rising linearly to this at the colour map's top
 BC_CONST float kActivityRangeSigmas = 3.0f;  // colour map top = threshold · (1 + this / 3) (see activityLevel)

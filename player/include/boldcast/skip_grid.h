@@ -33,6 +33,15 @@ constexpr uint8_t kCellStructural = 1, kCellActivity = 2;
 // activity modes of a file that has it.
 uint8_t sampledParts(const BcvFile& file, int mode);
 
+class SkipGrid;
+
+// Per cell of every level of `flags` (one vector per level, laid out as the grid's
+// own), the level of the largest cell holding it with no bit of `mask` set, or -1
+// when its own cell has one: top-down, one pass per level. A backend may pass a
+// copy of the grid's flags of its own (the GL's, dilated for MIP).
+void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& flags, uint8_t mask,
+                 std::vector<std::vector<int8_t>>& out);
+
 class SkipGrid {
 public:
     explicit SkipGrid(const BcvFile& file);
@@ -61,6 +70,10 @@ public:
     // clamping: a sample inside the volume box, off by rounding, lands in a flagged
     // pad cell and is classified normally.
     const uint8_t* paddedLevel0() const { return padded0_.data(); }
+    // The padded level 0 as codes (render_shared.h's emptyCellCode): a flagged cell's
+    // flags, an empty cell's largest empty level, so that a leap needs one fetch.
+    // Computed on first use after a change of the flags (not every backend reads them).
+    const uint8_t* paddedCodes();
     int paddedShiftY() const { return padShiftY_; }
     int paddedShiftZ() const { return padShiftZ_; }
     int64_t paddedDimZ() const { return static_cast<int64_t>(padded0_.size() >> padShiftZ_); }
@@ -81,6 +94,9 @@ private:
     double bricksVisible_ = 0.0;
     uint64_t generation_ = 0;
     std::vector<uint8_t> padded0_;
+    std::vector<uint8_t> codes_;
+    uint64_t codesGeneration_ = ~uint64_t(0);
+    std::vector<std::vector<int8_t>> emptyScratch_;
     int padShiftY_ = 0, padShiftZ_ = 0;
 };
 

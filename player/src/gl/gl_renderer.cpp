@@ -369,32 +369,8 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
             });
         }
     }
-    const int levels = skip->levels();
-    for (int L = levels - 1; L >= 0; --L) {
-        const auto& d = skip->dims(L);
-        const uint8_t* g = dilated[static_cast<size_t>(L)].data();
-        std::vector<int8_t>& ea = emptyAny[static_cast<size_t>(L)];
-        std::vector<int8_t>& eb = emptyAct[static_cast<size_t>(L)];
-        ea.resize(static_cast<size_t>(d[0] * d[1] * d[2]));
-        eb.resize(ea.size());
-        const bool top = L + 1 == levels;
-        const auto& ud = top ? d : skip->dims(L + 1);
-        const int8_t level = static_cast<int8_t>(L);
-        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
-            for (int64_t y = 0; y < d[1]; ++y) {
-                const size_t row = static_cast<size_t>(d[0] * (y + d[1] * z));
-                const size_t upRow = static_cast<size_t>(ud[0] * ((y >> 1) + ud[1] * (z >> 1)));
-                const int8_t* ua = top ? nullptr : emptyAny[static_cast<size_t>(L + 1)].data() + upRow;
-                const int8_t* ub = top ? nullptr : emptyAct[static_cast<size_t>(L + 1)].data() + upRow;
-                for (int64_t x = 0; x < d[0]; ++x) {
-                    const uint8_t flags = g[row + static_cast<size_t>(x)];
-                    const int8_t pa = top ? int8_t(-1) : ua[x >> 1], pb = top ? int8_t(-1) : ub[x >> 1];
-                    ea[row + static_cast<size_t>(x)] = pa >= 0 ? pa : (flags ? int8_t(-1) : level);
-                    eb[row + static_cast<size_t>(x)] = pb >= 0 ? pb : ((flags & kCellActivity) ? int8_t(-1) : level);
-                }
-            }
-        });
-    }
+    emptyLevels(*skip, dilated, kCellStructural | kCellActivity, emptyAny);
+    emptyLevels(*skip, dilated, kCellActivity, emptyAct);
     // Codes: the cells of the grid from the levels, the pad cells beyond it from the
     // padded level 0 (flagged for every part sampled).
     const uint8_t* p0 = skip->paddedLevel0();
@@ -412,8 +388,8 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
                     const size_t j = row + static_cast<size_t>(x);
                     const int8_t la = emptyAny[0][j], lb = emptyAct[0][j];
                     const uint8_t flags = dilated[0][j];
-                    a = la >= 0 ? static_cast<uint8_t>(4 * (la + 1)) : flags;
-                    b = lb >= 0 ? static_cast<uint8_t>(4 * (lb + 1)) : static_cast<uint8_t>(flags & kCellActivity);
+                    a = la >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(la)) : flags;
+                    b = lb >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(lb)) : static_cast<uint8_t>(flags & kCellActivity);
                 }
                 cellData[2 * i] = a;
                 cellData[2 * i + 1] = b;
