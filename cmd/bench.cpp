@@ -16,18 +16,16 @@ namespace boldcast::cmd {
 Action addBench(CLI::App& app) {
     auto o = std::make_shared<bench::SuiteOptions>();
     auto backends = std::make_shared<std::string>("cpu,gl");
-    auto frames = std::make_shared<int>(0);
     o->peersDir = BOLDCAST_PEERS_DIR;
     CLI::App* sub = app.add_subcommand("bench", "Skip-vs-no-skip and ERT on/off comparisons over a fixed suite, as tables and charts");
     sub->add_option("--out", o->out, "Folder for results.json, results.csv, results.md and the charts")->required();
-    sub->add_flag("--quick", o->quick, "A couple of minutes: the seed and Colin27 datasets only (no HCP-scale run), 10 frames per cell");
+    sub->add_flag("--quick", o->quick, "A couple of minutes: the seed and Colin27 datasets only (no HCP-scale run)");
     sub->add_option("--size", o->size, "Image side, pixels")->capture_default_str();
-    CLI::Option* framesOpt = sub->add_option("--frames", *frames, "Frames timed per cell after two warm-up frames (default 30, 10 with --quick)");
+    sub->add_option("--frames", o->frames, "Frames timed per cell after two warm-up frames (the record uses >= 30)")->capture_default_str();
     sub->add_option("--backends", *backends, "cpu, gl or cpu,gl (gl needs a display; under xvfb-run: Mesa llvmpipe)")->capture_default_str();
     sub->add_flag("--peers", o->peers, "Also VTK's CPU and GPU ray casters on their own scenes, when python3-vtk9 and xvfb are installed");
     sub->add_option("--peers-dir", o->peersDir, "Where vtk_volume_fps.py is")->capture_default_str();
-    return [o, backends, frames, framesOpt]() {
-        if (framesOpt->count()) o->frames = *frames;
+    return [o, backends]() {
         o->backends.clear();
         std::stringstream list(*backends);
         for (std::string b; std::getline(list, b, ',');) o->backends.push_back(b);

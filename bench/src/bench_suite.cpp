@@ -43,9 +43,9 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-// Frames timed per cell: the record's, and --quick's (a 36° orbit step, enough for a
-// median in about a third of the time).
-constexpr int kRecordFrames = 30, kQuickFrames = 10;
+// Frames timed per cell in the record; and in --quick, GL's counting pass renders every
+// sixth of them (and the last, whose image is compared), not all.
+constexpr int kRecordFrames = 30, kQuickCountEvery = 6;
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -225,11 +225,12 @@ double percentile(std::vector<double> v, double p) {
 // counting costs nothing (the CPU renderer always counts) fills `stats` from the timed
 // frames themselves; one whose counting changes its timing (GL counts through a
 // program of its own) leaves `stats` alone and is counted by `count` in a second pass
-// over the same frames.
+// over every `countEvery`-th of the same frames and the last.
 struct Backend {
     std::function<double(const RenderSettings&, uint8_t* image, RenderStats* stats)> draw;
     bool drawCounts = false;
     std::function<void(const RenderSettings&, uint8_t* image, RenderStats& stats)> count;
+    int countEvery = 1;
 };
 
 // One backend's frames of a scene in one configuration; `last` gets the last frame's image.
@@ -246,10 +247,12 @@ Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, co
     std::vector<double> ms;
     uint64_t rays = 0, samples = 0;
     double visible = 0;
+    int counted = 0;
     const auto add = [&](const RenderStats& st) {
         rays += st.rays;
         samples += st.samples;
         visible += st.bricksVisibleFraction;
+        ++counted;
     };
     for (int f = -2; f < frames; ++f) {
         RenderStats st;
@@ -261,6 +264,7 @@ Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, co
     }
     if (!b.drawCounts)
         for (int f = 0; f < frames; ++f) {
+            if (f % b.countEvery != 0 && f != frames - 1) continue;
             RenderStats st;
             b.count(frame(f), (f == frames - 1 ? last : scratch).data(), st);
             add(st);
@@ -279,7 +283,7 @@ Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, co
     c.msP90 = percentile(ms, 0.9);
     c.fpsMedian = c.msMedian > 0 ? 1000.0 / c.msMedian : 0;
     c.samplesPerRay = rays ? static_cast<double>(samples) / static_cast<double>(rays) : 0;
-    c.visibleBrickFraction = visible / frames;
+    c.visibleBrickFraction = visible / counted;
     return c;
 }
 
@@ -315,7 +319,7 @@ void sceneCells(const std::string& backend, const std::string& dataset, const Bc
         std::vector<std::vector<uint8_t>> images;
         for (const auto& cfg : kConfigs) {
             std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
-            Cell c = measure(sc, cfg[0], cfg[1], *o.frames, steps, b, last);
+            Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, b, last);
             c.dataset = dataset;
             c.backend = backend;
             r.cells.push_back(c);
@@ -415,6 +419,7 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
             return secondsSince(f0) * 1000.0;
         };
         b.count = [&](const RenderSettings& s, uint8_t* image, RenderStats& st) { gpu.render(s, image, &st); };
+        if (o.quick) b.countEvery = kQuickCountEvery;
         sceneCells("gl", dataset, *file, o, b, r);
         glDeleteFramebuffers(1, &fbo);
         glDeleteTextures(1, &tex);
@@ -442,12 +447,10 @@ double vtkFps(const std::string& script, const std::string& mapper, const std::s
 
 }  // namespace
 
-Results runSuite(const SuiteOptions& options) {
-    SuiteOptions o = options;
-    if (!o.frames) o.frames = o.quick ? kQuickFrames : kRecordFrames;
+Results runSuite(const SuiteOptions& o) {
     if (o.out.empty()) throw FormatError("--out", "", "", "is required");
     if (o.size < 16 || o.size > 4096) throw FormatError("--size", "", std::to_string(o.size), "must be 16..4096");
-    if (*o.frames < 1 || *o.frames > 10000) throw FormatError("--frames", "", std::to_string(*o.frames), "must be 1..10000");
+    if (o.frames < 1 || o.frames > 10000) throw FormatError("--frames", "", std::to_string(o.frames), "must be 1..10000");
     for (const std::string& b : o.backends)
         if (b != "cpu" && b != "gl") throw FormatError("--backends", "", b, "expected cpu and/or gl");
     const std::string work = o.out + "/work";
@@ -464,9 +467,11 @@ Results runSuite(const SuiteOptions& options) {
     res.machine.date = isoDate();
     res.machine.version = o.version;
     res.machine.suite = o.quick ? "quick" : "full";
-    if (*o.frames < kRecordFrames)
-        res.notes.push_back("frames per cell: " + std::to_string(*o.frames) + " (the record uses at least " + std::to_string(kRecordFrames) + ")");
-    if (o.quick) res.notes.push_back("quick suite: the HCP-scale dataset is left out");
+    if (o.frames < kRecordFrames)
+        res.notes.push_back("frames per cell: " + std::to_string(o.frames) + " (the record uses at least " + std::to_string(kRecordFrames) + ")");
+    if (o.quick)
+        res.notes.push_back("quick suite: the HCP-scale dataset is left out, and GL's samples per ray and visible bricks come from every " +
+                            std::to_string(kQuickCountEvery) + "th view and the last");
 
     // One backend over one dataset in a child process: its results and its peak memory.
     const auto backendChild = [&](const std::string& backend, const std::string& dataset, const std::string& bcv, ChildRun& run) {
@@ -566,7 +571,7 @@ Results runSuite(const SuiteOptions& options) {
                         return c.backend == backend && c.scene == scene && c.skip && c.ert;
                     });
                     if (it == ours.end()) continue;
-                    const double fps = vtkFps(script, mapper, tf, *o.frames, o.size);
+                    const double fps = vtkFps(script, mapper, tf, o.frames, o.size);
                     if (fps <= 0) {
                         res.notes.push_back("--peers: VTK's " + mapper + " caster did not run (" + tf + ")");
                         continue;

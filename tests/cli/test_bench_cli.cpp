@@ -38,8 +38,7 @@ std::string slurp(const std::string& path) {
 TEST_CASE("cli: bench --quick measures every cell against its baseline and writes the report", "[cli][bench]") {
     const std::string dir = test::scratchDir("bench_quick");
     const std::string out = dir + "/out";
-    // No --frames: the quick suite's own 10 per cell.
-    const Outcome r = runBench({"--quick", "--out", out, "--size", "48", "--backends", "cpu"}, dir);
+    const Outcome r = runBench({"--quick", "--out", out, "--size", "48", "--frames", "3", "--backends", "cpu"}, dir);
     INFO(r.err);
     REQUIRE(r.code == 0);
     const Json j = Json::parse(slurp(out + "/results.json"), "results.json");
@@ -53,7 +52,7 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         datasets.insert(c["dataset"].asString());
         INFO(c["dataset"].asString() << " / " << c["scene"].asString() << " skip " << c["skip"].asBool() << " ert " << c["ert"].asBool());
         CHECK(c["backend"].asString() == "cpu");
-        CHECK(c["frames"].asInt() == 10);
+        CHECK(c["frames"].asInt() == 3);
         CHECK(c["width"].asInt() == 48);
         CHECK(c["fps_median"].asNumber() > 0);
         CHECK(c["ms_min"].asNumber() <= c["ms_median"].asNumber());
@@ -75,7 +74,7 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
     CHECK(datasets == std::set<std::string>{"seed", "colin27"});
     std::set<std::string> notes;
     for (const Json& n : j["notes"].items()) notes.insert(n.asString());
-    CHECK(notes.count("frames per cell: 10 (the record uses at least 30)") == 1);
+    CHECK(notes.count("frames per cell: 3 (the record uses at least 30)") == 1);
     std::set<std::string> metrics;
     for (const Json& m : j["metrics"].items()) {
         metrics.insert(m["name"].asString());

@@ -17,7 +17,6 @@
 #pragma once
 
 #include <functional>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,10 +25,10 @@
 namespace boldcast::bench {
 
 struct SuiteOptions {
-    bool quick = false;  // seed and colin27 only, 10 frames per cell unless `frames` says otherwise
+    bool quick = false;  // seed and colin27 only; GL's samples counted over a sixth of the views
     std::string out;     // results and charts; the datasets go to OUT/work
     int size = 512;      // square image, pixels
-    std::optional<int> frames;  // timed per cell, after two warm-up frames; unset: 30 (10 for quick)
+    int frames = 30;     // timed per cell, after two warm-up frames
     std::vector<std::string> backends = {"cpu", "gl"};
     bool peers = false;  // also VTK's CPU and GPU ray casters (../shared/peers), when installed
     std::string peersDir;  // where vtk_volume_fps.py lives
