@@ -261,6 +261,53 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
     CHECK(g.bricksVisibleFraction() == 1.0);
 }
 
+TEST_CASE("skip grid: a cell's code is its flags, or names the largest empty cell holding it", "[render][skip]") {
+    std::vector<float> values;
+    const std::array<int64_t, 3> n = {37, 26, 21};
+    const auto f = structuralFile("codes", n, 8, values, 5);
+    SkipGrid g(*f);
+    CpuRenderer renderer(f);
+    RenderSettings s;
+    s.mode = shared::kModeStructural;
+    s.windowLo = 0;
+    s.windowHi = 255;
+    uint64_t emptyAbove0 = 0;
+    for (const std::string tf : {"0:0,0.5:0,0.51:0.4,1:0.4", "0:0,0.9:0,0.95:1,1:1"}) {
+        s.tf = parseTf(tf);
+        g.update(renderer.resolved(s));
+        const uint8_t* codes = g.paddedCodes();
+        const auto& d = g.dims(0);
+        const auto flagsAt = [&](int L, int64_t x, int64_t y, int64_t z) {
+            const auto& dl = g.dims(L);
+            return g.flags(L)[static_cast<size_t>((x >> L) + dl[0] * ((y >> L) + dl[1] * (z >> L)))];
+        };
+        for (int64_t z = 0; z < d[2]; ++z)
+            for (int64_t y = 0; y < d[1]; ++y)
+                for (int64_t x = 0; x < d[0]; ++x) {
+                    const int code = codes[static_cast<size_t>(x | (y << g.paddedShiftY()) | (z << g.paddedShiftZ()))];
+                    const uint8_t flags = flagsAt(0, x, y, z);
+                    INFO("tf " << tf << " cell (" << x << ", " << y << ", " << z << ") code " << code);
+                    if (flags) {
+                        REQUIRE(code == flags);
+                        continue;
+                    }
+                    REQUIRE(code == shared::emptyCellCode(shared::emptyCellLevel(code)));
+                    const int L = shared::emptyCellLevel(code);
+                    REQUIRE(flagsAt(L, x, y, z) == 0);
+                    if (L + 1 < g.levels()) REQUIRE(flagsAt(L + 1, x, y, z) != 0);
+                    emptyAbove0 += L > 0;
+                }
+        // The pad cells beyond the grid carry the parts sampled.
+        CHECK(codes[static_cast<size_t>(d[0])] == kCellStructural);
+    }
+    CHECK(emptyAbove0 > 0);
+    // Codes follow the flags when they change (and a file's every cell when nothing is skipped).
+    s.skip = false;
+    g.update(renderer.resolved(s));
+    const uint8_t* codes = g.paddedCodes();
+    CHECK(codes[0] == kCellStructural);
+}
+
 TEST_CASE("skip grid: a cell takes the activity bit of every brick its region reaches", "[render][skip]") {
     // Structural 40x36x20 (brick 8: 5x5x3 bricks, cells of 2), a functional grid of the same
     // size with sparse activity; per step, every level-0 cell's activity bit must cover each
