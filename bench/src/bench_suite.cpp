@@ -8,7 +8,10 @@
 #include <GLFW/glfw3.h>
 #include <GL/glcorearb.h>
 #endif
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -445,6 +448,126 @@ double vtkFps(const std::string& script, const std::string& mapper, const std::s
     return -1;
 }
 
+// `s` as one word for bash.
+std::string shellQuote(const std::string& s) {
+    std::string q = "'";
+    for (const char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return q + "'";
+}
+
+// A free TCP port on the loopback interface (for the peer page's web server).
+int freePort() {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) return -1;
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    int port = -1;
+    if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 && getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0)
+        port = ntohs(a.sin_port);
+    close(fd);
+    return port;
+}
+
+// One run of the niivue peer page (../shared/peers/niivue, staged in `dir` with its
+// npm packages) in headless Chromium on the X server's GL (llvmpipe under
+// xvfb-run), served from `dir` for the run: its fps, or -1 with `error` set.
+double niivueFps(const std::string& dir, const std::string& args, int frames, std::string& error) {
+    const int port = freePort();
+    if (port <= 0) {
+        error = "no free loopback port";
+        return -1;
+    }
+    std::string page = slurp(dir + "/run.mjs.in");
+    const std::string from = "127.0.0.1:8765", to = "127.0.0.1:" + std::to_string(port);
+    if (page.find(from) == std::string::npos) {
+        error = "run.mjs does not load http://" + from;
+        return -1;
+    }
+    for (auto at = page.find(from); at != std::string::npos; at = page.find(from, at + to.size())) page.replace(at, from.size(), to);
+    writeText(dir + "/run.mjs", page);
+    const std::string p = std::to_string(port);
+    const std::string cmd = "cd '" + dir + "' && { /usr/bin/python3 -m http.server " + p + " --bind 127.0.0.1 > http.log 2>&1 & srv=$!; " +
+                            "for i in $(seq 100); do /usr/bin/python3 -c \"import urllib.request; urllib.request.urlopen('http://127.0.0.1:" + p +
+                            "/index.html')\" 2> /dev/null && break; sleep 0.1; done; NIIVUE_GL=llvmpipe xvfb-run -a node run.mjs " + args +
+                            " --frames " + std::to_string(frames) + " 2> node.err; rc=$?; kill $srv; exit $rc; }";
+    std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(("bash -c " + shellQuote(cmd)).c_str(), "r"), pclose);
+    if (!pipe) {
+        error = "cannot start bash";
+        return -1;
+    }
+    std::string out;
+    char buf[512];
+    while (std::fgets(buf, sizeof buf, pipe.get())) out += buf;
+    for (std::istringstream lines(out); std::getline(lines, out);)
+        if (!out.empty() && out[0] == '{') return Json::parse(out, "niivue peer output")["fps"].asNumber();
+    // Its first lines, printable (Chromium's logs carry terminal colour codes).
+    std::string err;
+    for (const char c : slurp(dir + "/node.err").substr(0, 400))
+        if (c == '\n' || c == '\t') err += ' ';
+        else if (c >= 32 && c < 127) err += c;
+    error = "no result; its stderr: " + err;
+    return -1;
+}
+
+// niivue playing the colin27 dataset's activity over its structural, beside our
+// cells of the same dataset (combined, time advancing), and niivue's static orbit.
+void niivuePeers(const SuiteOptions& o, const std::string& work, Results& res, const std::function<void(const std::string&)>& say) {
+    const std::string page = o.peersDir + "/niivue", pkgs = o.niivueDir;
+    const bool ready = fs::exists(page + "/run.mjs") && fs::exists(page + "/index.html") && fs::exists(pkgs + "/niivue.umd.js") &&
+                       fs::exists(pkgs + "/node_modules/playwright-core") && fs::exists("/usr/bin/chromium") &&
+                       std::system("command -v node > /dev/null 2>&1 && command -v xvfb-run > /dev/null 2>&1") == 0;
+    if (o.size != 512) {
+        res.notes.push_back("--peers: niivue's peer page renders 512x512, so it runs only with --size 512");
+        return;
+    }
+    if (!ready) {
+        res.notes.push_back("--peers: niivue needs node, chromium, xvfb, " + page + " and its npm packages in " + pkgs +
+                            " (bench/render_vs_niivue.sh installs them); not run");
+        return;
+    }
+    say("peers: niivue playing the colin27 dataset's activity");
+    const std::string dir = work + "/niivue", data = work + "/colin27";
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+    fs::create_directories(dir, ec);
+    if (ec) throw IoError(dir, "cannot create: " + ec.message());
+    fs::copy_file(page + "/index.html", dir + "/index.html");
+    fs::copy_file(page + "/run.mjs", dir + "/run.mjs.in");
+    fs::copy_file(pkgs + "/niivue.umd.js", dir + "/niivue.umd.js");
+    fs::create_directory_symlink(fs::absolute(pkgs + "/node_modules"), dir + "/node_modules");
+    fs::copy_file(data + "/struct.nii.gz", dir + "/struct.nii.gz");
+    // The activity niivue shows: the same run's, as prep exports it (a second prep, so the
+    // suite's prep timing stays that of the .bcv alone).
+    inChild("prep of colin27 with its activity NIfTI, for niivue", work, [&] {
+        PrepOptions po;
+        po.func = data + "/func.nii.gz";
+        po.structural = data + "/struct.nii.gz";
+        po.output = dir + "/run.bcv";
+        po.activityNifti = dir + "/activity4d.nii.gz";
+        po.quiet = true;
+        po.progress = false;
+        runPrep(po);
+    });
+    std::string error;
+    const double playing = niivueFps(dir, "struct.nii.gz activity4d.nii.gz --animate --cal 2,6", o.frames, error);
+    const double still = playing > 0 ? niivueFps(dir, "struct.nii.gz", o.frames, error) : -1;
+    if (playing <= 0 || still <= 0) {
+        res.notes.push_back("--peers: niivue did not run (" + error + ")");
+        return;
+    }
+    res.metrics.push_back({"niivue_static", "niivue 0.69 orbiting colin27's structural alone (its default look), fps", still, "fps", 0, ""});
+    for (const std::string& backend : o.backends) {
+        const auto it = std::find_if(res.cells.begin(), res.cells.end(), [&](const Cell& c) {
+            return c.dataset == "colin27" && c.backend == backend && c.scene == "combined, time advancing" && c.skip && c.ert;
+        });
+        if (it == res.cells.end()) continue;
+        res.metrics.push_back({"vs_niivue_" + backend + "_playing", "ours (" + backend + ", skip + ERT) vs niivue 0.69, colin27 + its activity, a time step per frame, fps",
+                               it->fpsMedian, "fps", playing, "niivue"});
+    }
+}
+
 }  // namespace
 
 Results runSuite(const SuiteOptions& o) {
@@ -545,6 +668,7 @@ Results runSuite(const SuiteOptions& o) {
         }
     }
 
+    if (o.peers) niivuePeers(o, work, res, say);
     if (o.peers) {
         const std::string script = o.peersDir + "/vtk_volume_fps.py";
         const bool vtk = fs::exists(script) && std::system("/usr/bin/python3 -c 'import vtk' > /dev/null 2>&1") == 0 &&
