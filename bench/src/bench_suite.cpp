@@ -488,7 +488,7 @@ double niivueFps(const std::string& dir, const std::string& args, int frames, st
     for (auto at = page.find(from); at != std::string::npos; at = page.find(from, at + to.size())) page.replace(at, from.size(), to);
     writeText(dir + "/run.mjs", page);
     const std::string p = std::to_string(port);
-    const std::string cmd = "cd '" + dir + "' && { /usr/bin/python3 -m http.server " + p + " --bind 127.0.0.1 > http.log 2>&1 & srv=$!; " +
+    const std::string cmd = "cd " + shellQuote(dir) + " && { /usr/bin/python3 -m http.server " + p + " --bind 127.0.0.1 > http.log 2>&1 & srv=$!; " +
                             "for i in $(seq 100); do /usr/bin/python3 -c \"import urllib.request; urllib.request.urlopen('http://127.0.0.1:" + p +
                             "/index.html')\" 2> /dev/null && break; sleep 0.1; done; NIIVUE_GL=llvmpipe xvfb-run -a node run.mjs " + args +
                             " --frames " + std::to_string(frames) + " 2> node.err; rc=$?; kill $srv; exit $rc; }";
