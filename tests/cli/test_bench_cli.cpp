@@ -75,6 +75,8 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
     std::set<std::string> notes;
     for (const Json& n : j["notes"].items()) notes.insert(n.asString());
     CHECK(notes.count("frames per cell: 3 (the record uses at least 30)") == 1);
+    CHECK(notes.count("quick suite: the HCP-scale dataset is left out, and GL's samples per ray and visible bricks come from every 6th "
+                      "view and the last") == 1);
     std::set<std::string> metrics;
     for (const Json& m : j["metrics"].items()) {
         metrics.insert(m["name"].asString());
