@@ -192,7 +192,10 @@ void SkipGrid::update(const RenderSettings& s) {
     // Pad cells of the padded level 0 carry exactly the parts the settings sample (never a
     // part the file lacks).
     const uint8_t pad = parts;
-    if (full) padded0_.assign(padded0_.size(), pad);
+    if (full) {
+        padded0_.assign(padded0_.size(), pad);
+        ++padGeneration_;
+    }
     auto padIndex = [&](int64_t x, int64_t y, int64_t z) { return static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_)); };
     for (size_t L = 0; L < dims_.size(); ++L) {
         const auto& d = dims_[L];
@@ -241,10 +244,10 @@ void SkipGrid::update(const RenderSettings& s) {
 }
 
 void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& flags, uint8_t mask,
-                 std::vector<std::vector<int8_t>>& out) {
+                 std::vector<std::vector<int8_t>>& out, int lowest) {
     const int levels = grid.levels();
     out.resize(static_cast<size_t>(levels));
-    for (int L = levels - 1; L >= 0; --L) {
+    for (int L = levels - 1; L >= lowest; --L) {
         const auto& d = grid.dims(L);
         const uint8_t* g = flags[static_cast<size_t>(L)].data();
         std::vector<int8_t>& e = out[static_cast<size_t>(L)];
@@ -267,20 +270,33 @@ void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& 
 
 const uint8_t* SkipGrid::paddedCodes() {
     if (codesGeneration_ == generation_) return codes_.data();
-    emptyLevels(*this, flags_, kCellStructural | kCellActivity, emptyScratch_);
-    // Pad cells keep their flags (every part sampled); the grid's cells get their codes.
-    codes_ = padded0_;
+    // Pad cells keep their flags (every part sampled): copied only when update() reset them.
+    if (codesPadGeneration_ != padGeneration_) {
+        codes_ = padded0_;
+        codesPadGeneration_ = padGeneration_;
+    }
+    // The levels above 0, then level 0 straight into the codes (its cells are the bulk).
     const auto& d = dims_[0];
-    const std::vector<int8_t>& e = emptyScratch_[0];
     const std::vector<uint8_t>& f = flags_[0];
-    tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
-        for (int64_t y = 0; y < d[1]; ++y)
-            for (int64_t x = 0; x < d[0]; ++x) {
-                const size_t i = static_cast<size_t>(x + d[0] * (y + d[1] * z));
-                codes_[static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_))] =
-                    e[i] >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(e[i])) : f[i];
+    if (levels() == 1) {
+        for (int64_t i = 0; i < d[0]; ++i) codes_[static_cast<size_t>(i)] = f[static_cast<size_t>(i)] ? f[static_cast<size_t>(i)] : uint8_t(shared::emptyCellCode(0));
+    } else {
+        emptyLevels(*this, flags_, kCellStructural | kCellActivity, emptyScratch_, 1);
+        const std::vector<int8_t>& e1 = emptyScratch_[1];
+        const auto& d1 = dims_[1];
+        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            for (int64_t y = 0; y < d[1]; ++y) {
+                const int8_t* up = e1.data() + d1[0] * ((y >> 1) + d1[1] * (z >> 1));
+                const uint8_t* row = f.data() + d[0] * (y + d[1] * z);
+                uint8_t* out = codes_.data() + ((y << padShiftY_) | (z << padShiftZ_));
+                for (int64_t x = 0; x < d[0]; ++x) {
+                    const int8_t parent = up[x >> 1];
+                    out[x] = parent >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(parent))
+                                         : (row[x] ? row[x] : static_cast<uint8_t>(shared::emptyCellCode(0)));
+                }
             }
-    });
+        });
+    }
     codesGeneration_ = generation_;
     return codes_.data();
 }

@@ -35,12 +35,12 @@ uint8_t sampledParts(const BcvFile& file, int mode);
 
 class SkipGrid;
 
-// Per cell of every level of `flags` (one vector per level, laid out as the grid's
-// own), the level of the largest cell holding it with no bit of `mask` set, or -1
-// when its own cell has one: top-down, one pass per level. A backend may pass a
-// copy of the grid's flags of its own (the GL's, dilated for MIP).
+// Per cell of every level from `lowest` up of `flags` (one vector per level, laid out
+// as the grid's own), the level of the largest cell holding it with no bit of `mask`
+// set, or -1 when its own cell has one: top-down, one pass per level. A backend may
+// pass a copy of the grid's flags of its own (the GL's, dilated for MIP).
 void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& flags, uint8_t mask,
-                 std::vector<std::vector<int8_t>>& out);
+                 std::vector<std::vector<int8_t>>& out, int lowest = 0);
 
 class SkipGrid {
 public:
@@ -94,8 +94,9 @@ private:
     double bricksVisible_ = 0.0;
     uint64_t generation_ = 0;
     std::vector<uint8_t> padded0_;
+    uint64_t padGeneration_ = 0;  // counts update()'s resets of the pad cells
     std::vector<uint8_t> codes_;
-    uint64_t codesGeneration_ = ~uint64_t(0);
+    uint64_t codesGeneration_ = ~uint64_t(0), codesPadGeneration_ = ~uint64_t(0);
     std::vector<std::vector<int8_t>> emptyScratch_;
     int padShiftY_ = 0, padShiftZ_ = 0;
 };
