@@ -215,6 +215,19 @@ std::vector<Scene> scenesFor(const std::string& dataset, const BcvFile& file, in
     return out;
 }
 
+// boldcast prep of func + structural into `bcv`, silently (and the displayed activity as
+// NIfTI too when `activityNifti` is given).
+void prepQuietly(const std::string& func, const std::string& structural, const std::string& bcv, const std::string& activityNifti = "") {
+    PrepOptions po;
+    po.func = func;
+    po.structural = structural;
+    po.output = bcv;
+    po.activityNifti = activityNifti;
+    po.quiet = true;
+    po.progress = false;
+    runPrep(po);
+}
+
 double percentile(std::vector<double> v, double p) {
     std::sort(v.begin(), v.end());
     const double pos = p * static_cast<double>(v.size() - 1);
@@ -333,19 +346,24 @@ void sceneCells(const std::string& backend, const std::string& dataset, const Bc
     }
 }
 
+// The frame that open-to-first-frame times: the default view of the dataset (ch2 has
+// no activity, so structural), size² pixels, on either renderer.
+template <class Renderer>
+void renderFirstFrame(Renderer& renderer, const std::string& dataset, int size) {
+    RenderSettings s;
+    s.width = s.height = size;
+    if (dataset == "ch2") s.mode = shared::kModeStructural;
+    std::vector<uint8_t> img(static_cast<size_t>(size) * static_cast<size_t>(size) * 4);
+    renderer.render(s, img.data());
+}
+
 // The CPU backend over one dataset, in the child: cells and the open-to-first-frame time.
 Results cpuRuns(const std::string& dataset, const std::string& bcv, const SuiteOptions& o) {
     Results r;
     const auto t0 = Clock::now();
     const auto file = BcvFile::open(bcv);
     CpuRenderer cpu(file);
-    {
-        RenderSettings s;
-        s.width = s.height = o.size;
-        if (dataset == "ch2") s.mode = shared::kModeStructural;
-        std::vector<uint8_t> img(static_cast<size_t>(o.size) * o.size * 4);
-        cpu.render(s, img.data());
-    }
+    renderFirstFrame(cpu, dataset, o.size);
     r.metrics.push_back({"open_to_first_frame_cpu_" + dataset, "CPU: .bcv open (mapping, checksums, skip cells) to the first " +
                          std::to_string(o.size) + "² frame, " + dataset, secondsSince(t0) * 1000.0, "ms", 0, ""});
     Backend b;
@@ -399,13 +417,7 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
         const auto t0 = Clock::now();
         const auto file = BcvFile::open(bcv);
         GlRenderer gpu(file);
-        {
-            RenderSettings s;
-            s.width = s.height = o.size;
-            if (dataset == "ch2") s.mode = shared::kModeStructural;
-            std::vector<uint8_t> img(static_cast<size_t>(o.size) * o.size * 4);
-            gpu.render(s, img.data());
-        }
+        renderFirstFrame(gpu, dataset, o.size);
         r.machine.glRenderer = gpu.rendererName();
         r.machine.glVersion = gpu.versionString();
         r.metrics.push_back({"open_to_first_frame_gl_" + dataset,
@@ -434,18 +446,24 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
 }
 
 // VTK's fps on one of its two scenes (the peer script under xvfb-run), or < 0 when it cannot run.
-double vtkFps(const std::string& script, const std::string& mapper, const std::string& tf, int frames, int size) {
-    const std::string cmd = "xvfb-run -a -s '-screen 0 " + std::to_string(std::max(size, 640)) + "x" + std::to_string(std::max(size, 480)) +
-                            "x24' /usr/bin/python3 '" + script + "' /usr/share/mricron/templates/ch2.nii.gz " + mapper + " --tf " + tf +
-                            " --frames " + std::to_string(frames) + " --size " + std::to_string(size) + " 2>/dev/null";
+// Runs a peer's command line: the "fps" of the first JSON object line it prints, or -1
+// when it prints none.
+double peerFps(const std::string& cmd, const std::string& what) {
     std::unique_ptr<FILE, int (*)(FILE*)> p(popen(cmd.c_str(), "r"), pclose);
     if (!p) return -1;
     std::string out;
     char buf[512];
     while (std::fgets(buf, sizeof buf, p.get())) out += buf;
     for (std::istringstream lines(out); std::getline(lines, out);)
-        if (!out.empty() && out[0] == '{') return Json::parse(out, "VTK peer output")["fps"].asNumber();
+        if (!out.empty() && out[0] == '{') return Json::parse(out, what)["fps"].asNumber();
     return -1;
+}
+
+double vtkFps(const std::string& script, const std::string& mapper, const std::string& tf, int frames, int size) {
+    const std::string cmd = "xvfb-run -a -s '-screen 0 " + std::to_string(std::max(size, 640)) + "x" + std::to_string(std::max(size, 480)) +
+                            "x24' /usr/bin/python3 '" + script + "' /usr/share/mricron/templates/ch2.nii.gz " + mapper + " --tf " + tf +
+                            " --frames " + std::to_string(frames) + " --size " + std::to_string(size) + " 2>/dev/null";
+    return peerFps(cmd, "VTK peer output");
 }
 
 // `s` as one word for bash.
@@ -492,19 +510,12 @@ double niivueFps(const std::string& dir, const std::string& args, int frames, st
                             "for i in $(seq 100); do /usr/bin/python3 -c \"import urllib.request; urllib.request.urlopen('http://127.0.0.1:" + p +
                             "/index.html')\" 2> /dev/null && break; sleep 0.1; done; NIIVUE_GL=llvmpipe xvfb-run -a node run.mjs " + args +
                             " --frames " + std::to_string(frames) + " 2> node.err; rc=$?; kill $srv; exit $rc; }";
-    std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(("bash -c " + shellQuote(cmd)).c_str(), "r"), pclose);
-    if (!pipe) {
-        error = "cannot start bash";
-        return -1;
-    }
-    std::string out;
-    char buf[512];
-    while (std::fgets(buf, sizeof buf, pipe.get())) out += buf;
-    for (std::istringstream lines(out); std::getline(lines, out);)
-        if (!out.empty() && out[0] == '{') return Json::parse(out, "niivue peer output")["fps"].asNumber();
+    const double fps = peerFps("bash -c " + shellQuote(cmd), "niivue peer output");
+    if (fps > 0) return fps;
     // Its first lines, printable (Chromium's logs carry terminal colour codes).
     std::string err;
-    for (const char c : slurp(dir + "/node.err").substr(0, 400))
+    const std::string errFile = dir + "/node.err";
+    for (const char c : (fs::exists(errFile) ? slurp(errFile) : std::string("(none: bash did not start)")).substr(0, 400))
         if (c == '\n' || c == '\t') err += ' ';
         else if (c >= 32 && c < 127) err += c;
     error = "no result; its stderr: " + err;
@@ -540,16 +551,8 @@ void niivuePeers(const SuiteOptions& o, const std::string& work, Results& res, c
     fs::copy_file(data + "/struct.nii.gz", dir + "/struct.nii.gz");
     // The activity niivue shows: the same run's, as prep exports it (a second prep, so the
     // suite's prep timing stays that of the .bcv alone).
-    inChild("prep of colin27 with its activity NIfTI, for niivue", work, [&] {
-        PrepOptions po;
-        po.func = data + "/func.nii.gz";
-        po.structural = data + "/struct.nii.gz";
-        po.output = dir + "/run.bcv";
-        po.activityNifti = dir + "/activity4d.nii.gz";
-        po.quiet = true;
-        po.progress = false;
-        runPrep(po);
-    });
+    inChild("prep of colin27 with its activity NIfTI, for niivue", work,
+            [&] { prepQuietly(data + "/func.nii.gz", data + "/struct.nii.gz", dir + "/run.bcv", dir + "/activity4d.nii.gz"); });
     std::string error;
     const double playing = niivueFps(dir, "struct.nii.gz activity4d.nii.gz --animate --cal 2,6", o.frames, error);
     const double still = playing > 0 ? niivueFps(dir, "struct.nii.gz", o.frames, error) : -1;
@@ -636,15 +639,7 @@ Results runSuite(const SuiteOptions& o) {
         res.metrics.push_back({"nifti_read_" + name, "readNifti of " + name + " func.nii.gz (" + std::to_string(int(std::lround(mb))) +
                                " MB gzipped), decompressed MB/s", decompressedMB / read.seconds, "MB/s", decompressedMB / gz,
                                "gzip -dc of the same file"});
-        const ChildRun prep = inChild("prep of the " + name + " dataset", work, [&] {
-            PrepOptions po;
-            po.func = func;
-            po.structural = structural;
-            po.output = bcv;
-            po.quiet = true;
-            po.progress = false;
-            runPrep(po);
-        });
+        const ChildRun prep = inChild("prep of the " + name + " dataset", work, [&] { prepQuietly(func, structural, bcv); });
         const double zcat = gz + gunzipSeconds(structural);
         res.metrics.push_back({"prep_time_" + name, "boldcast prep of " + name + " (struct + func) to .bcv", prep.seconds, "s", zcat,
                                "gzip -dc of its two inputs"});

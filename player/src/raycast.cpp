@@ -252,7 +252,7 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
     const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
     float ext = acc.extreme;
-    uint64_t nSamples = 0, nZero = 0;
+    uint64_t nSamples = 0, nZero = 0, nLeaps = 0;
     for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
         const float t = t0 + static_cast<float>(k) * dt;
         if (!(t < tEnd)) break;
@@ -261,7 +261,7 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
             int64_t cx, cy, cz;
             const int code = cellOf(sk, x, y, z, cx, cy, cz);
             if (!(code & shared::kCellFlagBits)) {
-                ++acc.leaps;
+                ++nLeaps;
                 const float tLeap = leapExit(sk, r, cx, cy, cz, code);
                 if (!(tLeap < tEnd)) break;
                 k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
@@ -278,6 +278,7 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
     acc.extreme = ext;
     acc.samples += nSamples;
     acc.zero += nZero;
+    acc.leaps += nLeaps;
 }
 
 // Rays in brick-index space, affine in the pixel (see ViewRays): with u, v the

@@ -158,6 +158,15 @@ std::shared_ptr<const BcvFile> structuralFile(const std::string& name, const std
     return BcvFile::open(path);
 }
 
+// Structural mode over the uint8 range, the settings the skip-grid tests vary the TF of.
+RenderSettings structuralFullWindow() {
+    RenderSettings s;
+    s.mode = shared::kModeStructural;
+    s.windowLo = 0;
+    s.windowHi = 255;
+    return s;
+}
+
 }  // namespace
 
 TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
@@ -177,10 +186,7 @@ TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
     CHECK(g.cellSize() == 2);
     CHECK(g.levels() == 3);  // 3x3x2 cells, then 2x2x1, then 1
     CpuRenderer renderer(tiny);
-    RenderSettings s;
-    s.mode = shared::kModeStructural;
-    s.windowLo = 0;
-    s.windowHi = 255;
+    RenderSettings s = structuralFullWindow();
     s.tf = parseTf("0:0.5,1:0.5");  // every value visible
     g.update(renderer.resolved(s));
     CHECK(g.bricksVisibleFraction() == 1.0);
@@ -199,10 +205,7 @@ TEST_CASE("skip grid: an unflagged cell holds no sample of non-zero opacity, and
     const auto f = structuralFile("cells", n, 8, values, 3);
     SkipGrid g(*f);
     CpuRenderer renderer(f);
-    RenderSettings s;
-    s.mode = shared::kModeStructural;
-    s.windowLo = 0;
-    s.windowHi = 255;
+    RenderSettings s = structuralFullWindow();
     for (const std::string tf : {"0:0,0.5:0,0.51:0.4,1:0.4", "0:0,0.7:0,0.9:1,0.95:0,1:0", "translucent"}) {
         s.tf = parseTf(tf);
         const RenderSettings r = renderer.resolved(s);
@@ -267,10 +270,7 @@ TEST_CASE("skip grid: a cell's code is its flags, or names the largest empty cel
     const auto f = structuralFile("codes", n, 8, values, 5);
     SkipGrid g(*f);
     CpuRenderer renderer(f);
-    RenderSettings s;
-    s.mode = shared::kModeStructural;
-    s.windowLo = 0;
-    s.windowHi = 255;
+    RenderSettings s = structuralFullWindow();
     uint64_t emptyAbove0 = 0;
     for (const std::string tf : {"0:0,0.5:0,0.51:0.4,1:0.4", "0:0,0.9:0,0.95:1,1:1"}) {
         s.tf = parseTf(tf);

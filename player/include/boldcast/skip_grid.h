@@ -62,6 +62,7 @@ public:
     int levels() const { return static_cast<int>(flags_.size()); }
     const std::array<int64_t, 3>& dims(int level) const { return dims_[static_cast<size_t>(level)]; }
     const std::vector<uint8_t>& flags(int level) const { return flags_[static_cast<size_t>(level)]; }
+    const std::vector<std::vector<uint8_t>>& allFlags() const { return flags_; }  // every level's, for emptyLevels
     // Fraction of the file's bricks holding at least one flagged cell.
     double bricksVisibleFraction() const { return bricksVisible_; }
     // Level 0 again, padded to power-of-two dims with cells beyond the volume's flagged

@@ -108,7 +108,7 @@ struct GlRenderer::Impl {
     std::unique_ptr<SkipGrid> skip;
     std::array<int, 3> cellDims{};
     std::vector<uint8_t> cellData;
-    // Per level: the flags dilated by one cell (see updateCells); per level and channel:
+    // Per level, for MIP and MinIP: the flags dilated by one cell (see updateCells); per level and channel:
     // the level of the largest empty cell holding the cell, or -1.
     std::vector<std::vector<uint8_t>> dilated;
     std::vector<uint8_t> dilateScratch;
@@ -343,12 +343,11 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     if (!s.skip || skip->generation() == cellGeneration) return;  // the shader reads no cells / nothing changed
     cellGeneration = skip->generation();
     const bool dilate = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
-    for (int L = 0; L < skip->levels(); ++L) {
+    for (int L = 0; dilate && L < skip->levels(); ++L) {
         const auto& d = skip->dims(L);
         const std::vector<uint8_t>& g = skip->flags(L);
         std::vector<uint8_t>& out = dilated[static_cast<size_t>(L)];
         out = g;
-        if (!dilate) continue;
         dilateScratch.resize(g.size());
         // Separable: an OR of each cell with its two neighbours along x, then y, then z.
         for (int a = 0; a < 3; ++a) {
@@ -369,10 +368,14 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
             });
         }
     }
-    emptyLevels(*skip, dilated, kCellStructural | kCellActivity, emptyAny);
-    emptyLevels(*skip, dilated, kCellActivity, emptyAct);
-    // Codes: the cells of the grid from the levels, the pad cells beyond it from the
-    // padded level 0 (flagged for every part sampled).
+    // Red: undilated, SkipGrid's own codes; dilated, the same made from the dilated levels.
+    // Green from the levels of the flags the shader reads.
+    const std::vector<std::vector<uint8_t>>& levelFlags = dilate ? dilated : skip->allFlags();
+    const uint8_t* gridCodes = dilate ? nullptr : skip->paddedCodes();
+    if (dilate) emptyLevels(*skip, dilated, kCellStructural | kCellActivity, emptyAny);
+    emptyLevels(*skip, levelFlags, kCellActivity, emptyAct);
+    // The cells of the grid from the levels, the pad cells beyond it from the padded
+    // level 0 (flagged for every part sampled).
     const uint8_t* p0 = skip->paddedLevel0();
     const auto& d0 = skip->dims(0);
     const int64_t pw = cellDims[0], ph = cellDims[1];
@@ -383,12 +386,15 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
             const size_t row = static_cast<size_t>(d0[0] * (y + d0[1] * z));
             for (int64_t x = 0; x < pw; ++x) {
                 const size_t i = prow + static_cast<size_t>(x);
-                uint8_t a = p0[i], b = p0[i] & kCellActivity;
+                uint8_t a = gridCodes ? gridCodes[i] : p0[i], b = p0[i] & kCellActivity;
                 if (inside && x < d0[0]) {
                     const size_t j = row + static_cast<size_t>(x);
-                    const int8_t la = emptyAny[0][j], lb = emptyAct[0][j];
-                    const uint8_t flags = dilated[0][j];
-                    a = la >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(la)) : flags;
+                    const int8_t lb = emptyAct[0][j];
+                    const uint8_t flags = levelFlags[0][j];
+                    if (!gridCodes) {
+                        const int8_t la = emptyAny[0][j];
+                        a = la >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(la)) : flags;
+                    }
                     b = lb >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(lb)) : static_cast<uint8_t>(flags & kCellActivity);
                 }
                 cellData[2 * i] = a;
