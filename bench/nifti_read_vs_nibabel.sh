@@ -14,14 +14,12 @@
 # values (a checksum over a strided voxel sample). About 1-2 minutes on 2 cores.
 set -euo pipefail
 
-if [[ $# -lt 1 ]]; then
-  sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'
-  exit 2
-fi
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+source "$here/script_common.sh"
+bench_usage 14 "$@"
 build=$(cd "$1" && pwd)
 reps=${2:-4}
 rounds=${3:-2}
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 exe="$build/bench/bench_nifti_read"
 py=/usr/bin/python3
 template=/usr/share/mricron/templates/ch2better.nii.gz

@@ -23,18 +23,13 @@
 # chromium and xvfb (apt-get install -y nodejs npm chromium xvfb).
 set -euo pipefail
 
-if [[ $# -lt 1 ]]; then
-  sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'
-  exit 2
-fi
-[[ -d "$1" ]] || { echo "error: BUILD_DIR '$1' is not a directory" >&2; exit 1; }
-build=$(cd "$1" && pwd)
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+source "$here/script_common.sh"
+bench_usage 23 "$@"
+bench_build_dir "$1"
 frames=${2:-20}
 rounds=${ROUNDS:-2}
-for v in frames rounds; do
-  [[ "${!v}" =~ ^[1-9][0-9]*$ ]] || { echo "error: $v must be a positive integer, got '${!v}'" >&2; exit 1; }
-done
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+bench_positive frames rounds
 peer=${NIIVUE_PEER:-"$here/../../shared/peers/niivue"}
 nvdir=${NIIVUE_DIR:-"${XDG_CACHE_HOME:-$HOME/.cache}/boldcast-niivue"}
 demo="$build/demo"
@@ -53,10 +48,7 @@ command -v node > /dev/null 2>&1 || missing+=(nodejs)
 command -v npm > /dev/null 2>&1 || missing+=(npm)
 [[ -x /usr/bin/chromium ]] || missing+=(chromium)
 command -v xvfb-run > /dev/null 2>&1 || missing+=(xvfb)
-if [[ ${#missing[@]} -gt 0 ]]; then
-  echo "error: missing ${missing[*]}; install with: apt-get install -y ${missing[*]}" >&2
-  exit 1
-fi
+bench_missing "${missing[@]}"
 
 # niivue's page and packages, once (into a temporary name, renamed when complete).
 if [[ ! -f "$nvdir/niivue.umd.js" ]]; then

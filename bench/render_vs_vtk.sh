@@ -19,12 +19,10 @@
 # Needs Debian's python3-vtk9 and xvfb.
 set -euo pipefail
 
-if [[ $# -lt 1 ]]; then
-  sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'
-  exit 2
-fi
-[[ -d "$1" ]] || { echo "error: BUILD_DIR '$1' is not a directory" >&2; exit 1; }
-build=$(cd "$1" && pwd)
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+source "$here/script_common.sh"
+bench_usage 19 "$@"
+bench_build_dir "$1"
 frames=${2:-20}
 size=${3:-512}
 backend=${4:-cpu}
@@ -34,10 +32,7 @@ case "$backend" in
   *) echo "error: BACKEND must be cpu or gl, got '$backend'" >&2; exit 1 ;;
 esac
 rounds=${ROUNDS:-2}
-for v in frames size rounds; do
-  [[ "${!v}" =~ ^[1-9][0-9]*$ ]] || { echo "error: $v must be a positive integer, got '${!v}'" >&2; exit 1; }
-done
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+bench_positive frames size rounds
 exe="$build/bench/$exe_name"
 py=/usr/bin/python3
 peer=${VTK_PEER:-"$here/../../shared/peers/vtk_volume_fps.py"}
@@ -49,10 +44,7 @@ ch2=/usr/share/mricron/templates/ch2.nii.gz
 missing=()
 { [[ -x "$py" ]] && "$py" -c 'import vtk' 2>/dev/null; } || missing+=(python3-vtk9)
 command -v xvfb-run > /dev/null 2>&1 || missing+=(xvfb)
-if [[ ${#missing[@]} -gt 0 ]]; then
-  echo "error: missing ${missing[*]}; install with: apt-get install -y ${missing[*]}" >&2
-  exit 1
-fi
+bench_missing "${missing[@]}"
 vtk_version=$("$py" -c 'import vtk; print(vtk.vtkVersion.GetVTKVersion())')
 
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/boldcast-render-vtk.XXXXXX")

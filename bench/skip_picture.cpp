@@ -7,17 +7,15 @@
 // render) and OUT_DIR/skip_cells.png: the same view of SkipGrid's flagged level-0
 // cells (2³ voxels) as a translucent solid, structural-only cells faint orange and
 // cells that may hold activity white-yellow; everything outside them is skipped.
-#include <OpenImageIO/imageio.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include "boldcast/bcv.h"
-#include "boldcast/error.h"
 #include "boldcast/raycast.h"
 #include "boldcast/skip_grid.h"
+#include "scene_options.h"
 
 using namespace boldcast;
 
@@ -35,16 +33,6 @@ RenderSettings demoView() {
     return s;
 }
 
-void writePng(const std::string& path, const std::vector<uint8_t>& rgba, int w, int h) {
-    const std::string tmp = path + ".tmp.png";
-    auto out = OIIO::ImageOutput::create(tmp);
-    if (!out || !out->open(tmp, OIIO::ImageSpec(w, h, 4, OIIO::TypeDesc::UINT8)) ||
-        !out->write_image(OIIO::TypeDesc::UINT8, rgba.data()) || !out->close() || std::rename(tmp.c_str(), path.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        throw IoError(path, "cannot write");
-    }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -60,7 +48,7 @@ int main(int argc, char** argv) {
         const RenderSettings view = demoView();
         std::vector<uint8_t> rgba(static_cast<size_t>(view.width) * view.height * 4);
         renderer.render(view, rgba.data());
-        writePng(dir + "/skip_anatomy.png", rgba, view.width, view.height);
+        cmd::writeImage(dir + "/skip_anatomy.png", rgba, {}, view.width, view.height);
 
         // The flags of the same settings, one value per voxel of the brick space:
         // 0 empty, 1 structural only, 2 activity possible.
@@ -92,13 +80,10 @@ int main(int argc, char** argv) {
         s.tf = parseTf("0:0,0.4:0,0.45:0.012,0.55:0.012,0.6:0,0.9:0,0.95:0.35,1:0.35");
         s.lut = resolveLut("hot");
         cellRenderer.render(s, rgba.data());
-        writePng(dir + "/skip_cells.png", rgba, s.width, s.height);
+        cmd::writeImage(dir + "/skip_cells.png", rgba, {}, s.width, s.height);
         std::filesystem::remove(cellsPath);
         std::printf("wrote %s/skip_anatomy.png and %s/skip_cells.png\n", dir.c_str(), dir.c_str());
         return 0;
-    } catch (const Error& e) {
-        std::fprintf(stderr, "bench_skip_picture: error: %s\n", e.what());
-        return 1;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_skip_picture: error: %s\n", e.what());
         return 1;

@@ -26,6 +26,7 @@
 #include <memory>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include "bench_scenes.h"
 #include "boldcast/affine.h"
@@ -599,14 +600,14 @@ Results runSuite(const SuiteOptions& o) {
         res.notes.push_back("quick suite: the HCP-scale dataset is left out, and GL's samples per ray and visible bricks come from every " +
                             std::to_string(kQuickCountEvery) + "th view and the last");
 
-    // One backend over one dataset in a child process: its results and its peak memory.
-    const auto backendChild = [&](const std::string& backend, const std::string& dataset, const std::string& bcv, ChildRun& run) {
+    // One backend over one dataset in a child process: its results, and the child's time and peak memory.
+    const auto backendChild = [&](const std::string& backend, const std::string& dataset, const std::string& bcv) {
         const std::string part = work + "/.cells-" + backend + "-" + dataset + ".json";
-        run = inChild(backend + " renders of the " + dataset + " dataset", work, [&] {
+        const ChildRun run = inChild(backend + " renders of the " + dataset + " dataset", work, [&] {
             const Results r = backend == "cpu" ? cpuRuns(dataset, bcv, o) : glRuns(dataset, bcv, o);
             writeText(part, toJson(r).dump());
         });
-        return resultsFromJson(Json::parse(slurp(part), part));
+        return std::make_pair(resultsFromJson(Json::parse(slurp(part), part)), run);
     };
 
     std::vector<std::string> datasets = {"seed", "colin27"};
@@ -647,8 +648,7 @@ Results runSuite(const SuiteOptions& o) {
 
         for (const std::string& backend : o.backends) {
             say("dataset " + name + ": " + backend + " renders");
-            ChildRun run;
-            const Results r = backendChild(backend, name, bcv, run);
+            const auto [r, run] = backendChild(backend, name, bcv);
             res.cells.insert(res.cells.end(), r.cells.begin(), r.cells.end());
             res.metrics.insert(res.metrics.end(), r.metrics.begin(), r.metrics.end());
             for (const std::string& n : r.notes)
@@ -663,8 +663,8 @@ Results runSuite(const SuiteOptions& o) {
         }
     }
 
-    if (o.peers) niivuePeers(o, work, res, say);
     if (o.peers) {
+        niivuePeers(o, work, res, say);
         const std::string script = o.peersDir + "/vtk_volume_fps.py";
         const bool vtk = fs::exists(script) && std::system("/usr/bin/python3 -c 'import vtk' > /dev/null 2>&1") == 0 &&
                          std::system("command -v xvfb-run > /dev/null 2>&1") == 0;
@@ -678,8 +678,7 @@ Results runSuite(const SuiteOptions& o) {
             ch2 = work + "/ch2.bcv";
             std::vector<Cell> ours;
             for (const std::string& backend : o.backends) {
-                ChildRun run;
-                const Results r = backendChild(backend, "ch2", ch2, run);
+                const Results r = backendChild(backend, "ch2", ch2).first;
                 res.cells.insert(res.cells.end(), r.cells.begin(), r.cells.end());
                 ours.insert(ours.end(), r.cells.begin(), r.cells.end());
             }

@@ -278,25 +278,20 @@ const uint8_t* SkipGrid::paddedCodes() {
     // The levels above 0, then level 0 straight into the codes (its cells are the bulk).
     const auto& d = dims_[0];
     const std::vector<uint8_t>& f = flags_[0];
-    if (levels() == 1) {
-        for (int64_t i = 0; i < d[0]; ++i) codes_[static_cast<size_t>(i)] = f[static_cast<size_t>(i)] ? f[static_cast<size_t>(i)] : uint8_t(shared::emptyCellCode(0));
-    } else {
-        emptyLevels(*this, flags_, kCellStructural | kCellActivity, emptyScratch_, 1);
-        const std::vector<int8_t>& e1 = emptyScratch_[1];
-        const auto& d1 = dims_[1];
-        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
-            for (int64_t y = 0; y < d[1]; ++y) {
-                const int8_t* up = e1.data() + d1[0] * ((y >> 1) + d1[1] * (z >> 1));
-                const uint8_t* row = f.data() + d[0] * (y + d[1] * z);
-                uint8_t* out = codes_.data() + ((y << padShiftY_) | (z << padShiftZ_));
-                for (int64_t x = 0; x < d[0]; ++x) {
-                    const int8_t parent = up[x >> 1];
-                    out[x] = parent >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(parent))
-                                         : (row[x] ? row[x] : static_cast<uint8_t>(shared::emptyCellCode(0)));
-                }
+    const bool above = levels() > 1;
+    if (above) emptyLevels(*this, flags_, kCellStructural | kCellActivity, emptyScratch_, 1);
+    tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+        for (int64_t y = 0; y < d[1]; ++y) {
+            const int8_t* up = above ? emptyScratch_[1].data() + dims_[1][0] * ((y >> 1) + dims_[1][1] * (z >> 1)) : nullptr;
+            const uint8_t* row = f.data() + d[0] * (y + d[1] * z);
+            uint8_t* out = codes_.data() + ((y << padShiftY_) | (z << padShiftZ_));
+            for (int64_t x = 0; x < d[0]; ++x) {
+                const int8_t parent = up ? up[x >> 1] : int8_t(-1);
+                out[x] = parent >= 0 ? static_cast<uint8_t>(shared::emptyCellCode(parent))
+                                     : (row[x] ? row[x] : static_cast<uint8_t>(shared::emptyCellCode(0)));
             }
-        });
-    }
+        }
+    });
     codesGeneration_ = generation_;
     return codes_.data();
 }

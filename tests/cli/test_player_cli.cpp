@@ -2,7 +2,6 @@
 // frames, the statistics, and one-line errors that leave no output behind.
 #ifdef BOLDCAST_PLAYER_EXE
 
-
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
