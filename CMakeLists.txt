@@ -16,6 +16,7 @@ option(BOLDCAST_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitiz
 option(BOLDCAST_FORMATS_ONLY "Build only the formats library, its tests and the fuzz target" OFF)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
 include(BoldcastDeps)
 include(BoldcastWarnings)
 
@@ -40,3 +41,5 @@ if(BOLDCAST_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+include(BoldcastInstall)

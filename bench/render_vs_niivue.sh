@@ -18,7 +18,7 @@
 # of the medians over rounds with the ratios ours/niivue.
 #
 # niivue comes from npm (@niivue/niivue 0.69.0 and playwright-core, as in
-# ../shared/peers/README.md), installed once into NIIVUE_DIR (env, default
+# bench/peers/README.md), installed once into NIIVUE_DIR (env, default
 # ~/.cache/boldcast-niivue; needs the network the first time). Needs node, npm,
 # chromium and xvfb (apt-get install -y nodejs npm chromium xvfb).
 set -euo pipefail
@@ -30,7 +30,7 @@ bench_build_dir "$1"
 frames=${2:-20}
 rounds=${ROUNDS:-2}
 bench_positive frames rounds
-peer=${NIIVUE_PEER:-"$here/../../shared/peers/niivue"}
+peer=${NIIVUE_PEER:-"$here/peers/niivue"}
 nvdir=${NIIVUE_DIR:-"${XDG_CACHE_HOME:-$HOME/.cache}/boldcast-niivue"}
 demo="$build/demo"
 player="$build/cmd/boldcast-player"

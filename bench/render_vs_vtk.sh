@@ -14,8 +14,8 @@
 # interpolation, no shading. For ROUNDS rounds (env, default 2) it runs VTK
 # translucent, VTK opaque, then ours (both scenes), interleaved, and
 # prints a markdown table of the per-scene medians over rounds with the ratio
-# ours/VTK. The peer script is ../shared/peers/vtk_volume_fps.py next to the
-# repository (env VTK_PEER overrides); it runs under xvfb-run.
+# ours/VTK. The peer script is bench/peers/vtk_volume_fps.py (the project's own;
+# env VTK_PEER overrides); it runs under xvfb-run.
 # Needs Debian's python3-vtk9 and xvfb.
 set -euo pipefail
 
@@ -35,7 +35,7 @@ rounds=${ROUNDS:-2}
 bench_positive frames size rounds
 exe="$build/bench/$exe_name"
 py=/usr/bin/python3
-peer=${VTK_PEER:-"$here/../../shared/peers/vtk_volume_fps.py"}
+peer=${VTK_PEER:-"$here/peers/vtk_volume_fps.py"}
 ch2=/usr/share/mricron/templates/ch2.nii.gz
 
 [[ -x "$exe" ]] || { echo "error: no $exe: build the $exe_name target first" >&2; exit 1; }

@@ -1,5 +1,4 @@
 # Thin executables over the libraries.
-configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/boldcast_version.h @ONLY)
 
 # boldcast_cli: what the two executables share — flag values, the scene options (one
 # parser: the same options give the same image in `boldcast render` and the player),
@@ -10,14 +9,13 @@ target_link_libraries(boldcast_cli PUBLIC boldcast_player_core CLI11::CLI11 PRIV
 boldcast_warnings(boldcast_cli)
 
 add_executable(boldcast main.cpp info.cpp verify.cpp prep.cpp render.cpp score.cpp simulate.cpp)
-target_include_directories(boldcast PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(boldcast PRIVATE boldcast_cli boldcast_formats boldcast_vdb boldcast_preprocess boldcast_player_core CLI11::CLI11 TBB::tbb)
 boldcast_warnings(boldcast)
 # `boldcast bench` when the benchmarks are built (BOLDCAST_BENCH).
 if(TARGET boldcast_bench)
   target_sources(boldcast PRIVATE bench.cpp)
   target_link_libraries(boldcast PRIVATE boldcast_bench)
-  target_compile_definitions(boldcast PRIVATE BOLDCAST_HAVE_BENCH=1 BOLDCAST_PEERS_DIR="${PROJECT_SOURCE_DIR}/../shared/peers")
+  target_compile_definitions(boldcast PRIVATE BOLDCAST_HAVE_BENCH=1 BOLDCAST_PEERS_DIR="${PROJECT_SOURCE_DIR}/bench/peers")
 endif()
 
 if(TARGET boldcast_player_app)
@@ -25,7 +23,6 @@ if(TARGET boldcast_player_app)
   # writes the same frames and statistics, through boldcast_cli.
   target_link_libraries(boldcast_player_app PUBLIC boldcast_cli)
   add_executable(boldcast-player player_main.cpp)
-  target_include_directories(boldcast-player PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
   target_link_libraries(boldcast-player PRIVATE boldcast_player_app boldcast_cli CLI11::CLI11)
   boldcast_warnings(boldcast-player)
 endif()

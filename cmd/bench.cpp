@@ -9,7 +9,7 @@
 #include "boldcast/bench_report.h"
 #include "boldcast/bench_suite.h"
 #include "boldcast/error.h"
-#include "boldcast_version.h"
+#include "boldcast/version.h"
 #include "commands.h"
 
 namespace boldcast::cmd {
@@ -30,6 +30,7 @@ Action addBench(CLI::App& app) {
     sub->add_option("--frames", o->frames, "Frames timed per cell after two warm-up frames (the record uses >= 30)")->capture_default_str();
     sub->add_option("--backends", *backends, "cpu, gl or cpu,gl (gl needs a display; under xvfb-run: Mesa llvmpipe)")->capture_default_str();
     sub->add_flag("--peers", o->peers, "Also VTK's CPU and GPU ray casters on their own scenes (python3-vtk9, xvfb) and niivue playing colin27's activity (node, chromium, its npm packages), when installed");
+    sub->add_option("--images", o->imagesDir, "Also write every cell's compared image here as raw RGBA (bench/same_images.sh)");
     sub->add_option("--peers-dir", o->peersDir, "Where vtk_volume_fps.py and niivue/ are")->capture_default_str();
     sub->add_option("--niivue-dir", o->niivueDir, "niivue's npm packages (env NIIVUE_DIR; bench/render_vs_niivue.sh installs them)")
         ->capture_default_str();

@@ -5,7 +5,7 @@
 #include <map>
 
 #include "boldcast/error.h"
-#include "boldcast_version.h"
+#include "boldcast/version.h"
 #include "commands.h"
 
 int main(int argc, char** argv) {

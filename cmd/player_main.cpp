@@ -7,7 +7,7 @@
 
 #include "boldcast/error.h"
 #include "boldcast/player_app.h"
-#include "boldcast_version.h"
+#include "boldcast/version.h"
 #include "scene_options.h"
 
 int main(int argc, char** argv) {

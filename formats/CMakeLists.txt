@@ -18,7 +18,14 @@ add_library(boldcast_formats
   src/nifti_summary.cpp
   src/orientation.cpp
 )
-target_include_directories(boldcast_formats PUBLIC include PRIVATE src)
+# boldcast/version.h is written into the build tree from version.h.in.
+configure_file(include/boldcast/version.h.in ${PROJECT_BINARY_DIR}/include/boldcast/version.h @ONLY)
+target_include_directories(boldcast_formats
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE src)
+set_target_properties(boldcast_formats PROPERTIES EXPORT_NAME formats)
+add_library(boldcast::formats ALIAS boldcast_formats)
 target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD)
 boldcast_warnings(boldcast_formats)
 
@@ -28,6 +35,6 @@ if(NOT BOLDCAST_FORMATS_ONLY)
   add_library(boldcast_vdb src/vdb_io.cpp src/bcv_vdb.cpp)
   target_include_directories(boldcast_vdb PUBLIC include PRIVATE src)
   target_link_libraries(boldcast_vdb PUBLIC boldcast_formats OpenVDB::openvdb)
-  target_compile_definitions(boldcast_vdb PRIVATE BOLDCAST_VERSION_STRING="${PROJECT_VERSION}")
+  add_library(boldcast::vdb ALIAS boldcast_vdb)
   boldcast_warnings(boldcast_vdb)
 endif()

@@ -1,7 +1,7 @@
 # boldcast_preprocess: the prep pipeline's stages, the pipeline, and the simulator.
 file(GLOB preprocess_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(boldcast_preprocess ${preprocess_sources})
+add_library(boldcast::preprocess ALIAS boldcast_preprocess)
 target_include_directories(boldcast_preprocess PUBLIC include PRIVATE src)
 target_link_libraries(boldcast_preprocess PUBLIC boldcast_formats boldcast_vdb TBB::tbb)
 boldcast_warnings(boldcast_preprocess)
-target_compile_definitions(boldcast_preprocess PRIVATE BOLDCAST_VERSION_STRING="${PROJECT_VERSION}")

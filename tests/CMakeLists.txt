@@ -1,11 +1,23 @@
-# Catch2 v2 test executables, one per library, run through CTest.
+# Catch2 v2 test executables, one per library, run through CTest. A test whose
+# outside fixture or display is missing exits with 77 (tests/support/test_paths.h),
+# which CTest reports as skipped, with the reason in its output.
 add_library(boldcast_test_support STATIC support/catch_main.cpp support/md5.cpp support/test_paths.cpp support/run_command.cpp)
 target_include_directories(boldcast_test_support PUBLIC support)
 target_link_libraries(boldcast_test_support PUBLIC Catch2::Catch2 boldcast_formats)
 target_compile_definitions(boldcast_test_support PUBLIC
   BOLDCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  BOLDCAST_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   BOLDCAST_MRICRON_DIR="/usr/share/mricron")
+set(skip_code 77)
+
+# The GL tests (and the player's) run under a virtual X server when xvfb-run is
+# installed; without it on the display the tests find, and skipped when there is none.
+find_program(XVFB_RUN xvfb-run)
+if(XVFB_RUN)
+  set(gl_emulator "${XVFB_RUN};-a")
+else()
+  set(gl_emulator "")
+  message(STATUS "xvfb-run not found: the GL tests use DISPLAY at test time, and skip without one")
+endif()
 
 file(GLOB formats_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/formats/*.cpp)
 add_executable(formats_tests ${formats_test_sources})
@@ -13,7 +25,7 @@ target_link_libraries(formats_tests PRIVATE boldcast_test_support)
 boldcast_warnings(formats_tests)
 # One CTest entry per Catch2 test case so failures are reported by name.
 include(Catch)
-catch_discover_tests(formats_tests TEST_PREFIX "formats/" PROPERTIES TIMEOUT 600)
+catch_discover_tests(formats_tests TEST_PREFIX "formats/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
 
 if(TARGET boldcast)
   file(GLOB cli_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
@@ -23,15 +35,14 @@ if(TARGET boldcast)
     target_compile_definitions(cli_tests PRIVATE BOLDCAST_EXE="$<TARGET_FILE:boldcast>")
     add_dependencies(cli_tests boldcast)
     boldcast_warnings(cli_tests)
-    catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "~[player-cli]" PROPERTIES TIMEOUT 600)
+    catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "~[player-cli]" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
     # boldcast-player --offscreen, under a virtual X server as player_gl (the second
     # discovery sees the emulator set here).
     if(TARGET boldcast-player)
-      find_program(XVFB_RUN xvfb-run REQUIRED)
       target_compile_definitions(cli_tests PRIVATE BOLDCAST_PLAYER_EXE="$<TARGET_FILE:boldcast-player>")
       add_dependencies(cli_tests boldcast-player)
-      set_target_properties(cli_tests PROPERTIES CROSSCOMPILING_EMULATOR "${XVFB_RUN};-a")
-      catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "[player-cli]" PROPERTIES TIMEOUT 600 RESOURCE_LOCK xvfb)
+      set_target_properties(cli_tests PROPERTIES CROSSCOMPILING_EMULATOR "${gl_emulator}")
+      catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "[player-cli]" PROPERTIES TIMEOUT 600 RESOURCE_LOCK xvfb SKIP_RETURN_CODE ${skip_code})
     endif()
   endif()
 endif()
@@ -39,9 +50,11 @@ endif()
 # Agreement with nibabel on real files (the reference reader users compare us to).
 find_program(SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(TARGET boldcast AND SYSTEM_PYTHON3 AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/nibabel_agreement.py)
+  # The NIfTI fixtures come from BOLDCAST_FIXTURES at test time (the script skips without them).
   add_test(NAME nibabel/info_agrees
            COMMAND ${SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/nibabel_agreement.py $<TARGET_FILE:boldcast>
-                   ${PROJECT_SOURCE_DIR}/../shared/data/nifti /usr/share/mricron/templates)
+                   /usr/share/mricron/templates)
+  set_tests_properties(nibabel/info_agrees PROPERTIES SKIP_RETURN_CODE ${skip_code})
 endif()
 
 # OpenVDB I/O (not in the BOLDCAST_FORMATS_ONLY build).
@@ -51,7 +64,7 @@ if(TARGET boldcast_vdb)
   target_link_libraries(vdb_tests PRIVATE boldcast_test_support boldcast_vdb)
   target_compile_definitions(vdb_tests PRIVATE BOLDCAST_VDB_PRINT="/usr/bin/vdb_print")
   boldcast_warnings(vdb_tests)
-  catch_discover_tests(vdb_tests TEST_PREFIX "vdb/" PROPERTIES TIMEOUT 600)
+  catch_discover_tests(vdb_tests TEST_PREFIX "vdb/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
 endif()
 
 if(TARGET boldcast_preprocess)
@@ -64,7 +77,7 @@ if(TARGET boldcast_preprocess)
       add_dependencies(preprocess_tests boldcast)
     endif()
     boldcast_warnings(preprocess_tests)
-    catch_discover_tests(preprocess_tests TEST_PREFIX "preprocess/" PROPERTIES TIMEOUT 900)
+    catch_discover_tests(preprocess_tests TEST_PREFIX "preprocess/" PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE ${skip_code})
   endif()
 endif()
 
@@ -78,25 +91,24 @@ if(TARGET boldcast_player_core)
     # Eight-lane vectors in the sampler tests are inlined, never passed (see player/).
     target_compile_options(player_tests PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
     boldcast_warnings(player_tests)
-    catch_discover_tests(player_tests TEST_PREFIX "player/" PROPERTIES TIMEOUT 900)
+    catch_discover_tests(player_tests TEST_PREFIX "player/" PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE ${skip_code})
     # The baseline (SSE2/NEON, four samples per step) loop too, where the CPU would pick
     # the x86-64-v3 one: the same closed forms, skip identity and golden images.
     add_test(NAME player/baseline_loop COMMAND player_tests "[render],[golden]")
-    set_tests_properties(player/baseline_loop PROPERTIES ENVIRONMENT BOLDCAST_CPU_BASELINE=1 TIMEOUT 900)
+    set_tests_properties(player/baseline_loop PROPERTIES ENVIRONMENT BOLDCAST_CPU_BASELINE=1 TIMEOUT 900 SKIP_RETURN_CODE ${skip_code})
   endif()
 endif()
 
 # The GL backend, on Mesa llvmpipe under a virtual X server (xvfb-run), against the CPU
 # renderer. One at a time: parallel xvfb-run -a can race for a display number.
 if(TARGET boldcast_player_gl)
-  find_program(XVFB_RUN xvfb-run REQUIRED)
   file(GLOB player_gl_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/player_gl/*.cpp)
   add_executable(player_gl_tests ${player_gl_test_sources})
   target_link_libraries(player_gl_tests PRIVATE boldcast_test_support boldcast_player_gl boldcast_preprocess glfw)
   target_include_directories(player_gl_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
-  set_target_properties(player_gl_tests PROPERTIES CROSSCOMPILING_EMULATOR "${XVFB_RUN};-a")
+  set_target_properties(player_gl_tests PROPERTIES CROSSCOMPILING_EMULATOR "${gl_emulator}")
   boldcast_warnings(player_gl_tests)
-  catch_discover_tests(player_gl_tests TEST_PREFIX "player_gl/" PROPERTIES TIMEOUT 900 RESOURCE_LOCK xvfb)
+  catch_discover_tests(player_gl_tests TEST_PREFIX "player_gl/" PROPERTIES TIMEOUT 900 RESOURCE_LOCK xvfb SKIP_RETURN_CODE ${skip_code})
 endif()
 
 # `boldcast bench`'s report writers (its suite runs end to end in cli/).
@@ -106,5 +118,14 @@ if(TARGET boldcast_bench)
   target_link_libraries(bench_tests PRIVATE boldcast_test_support boldcast_bench OpenImageIO::OpenImageIO)
   target_include_directories(bench_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench/src)
   boldcast_warnings(bench_tests)
-  catch_discover_tests(bench_tests TEST_PREFIX "bench/" PROPERTIES TIMEOUT 600)
+  catch_discover_tests(bench_tests TEST_PREFIX "bench/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+endif()
+
+# The install tree and its CMake package, used by a program outside the tree.
+if(TARGET boldcast)
+  add_test(NAME install/find_package_consumer
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DSCRATCH=${CMAKE_CURRENT_BINARY_DIR}/install-consumer -DNIFTI=/usr/share/mricron/templates/ch2.nii.gz
+                   -DVERSION=${PROJECT_VERSION} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_consumer.cmake)
+  set_tests_properties(install/find_package_consumer PROPERTIES TIMEOUT 600)
 endif()

@@ -4,12 +4,17 @@
 Usage (CTest runs it this way, with Debian's /usr/bin/python3, which has
 python3-nibabel and numpy):
 
-    /usr/bin/python3 tests/nibabel_agreement.py BOLDCAST_EXE SHARED_NIFTI_DIR MRICRON_TEMPLATES_DIR
+    /usr/bin/python3 tests/nibabel_agreement.py BOLDCAST_EXE MRICRON_TEMPLATES_DIR [NIFTI_DIR]
+
+NIFTI_DIR defaults to FIXTURES/nifti, FIXTURES being the environment variable
+BOLDCAST_FIXTURES or else ../shared/data beside the repository (as for the C++
+tests). When it does not exist the script prints why and exits 77, which CTest
+reports as skipped.
 
 Files checked:
-  * every image in SHARED_NIFTI_DIR/njs (a .hdr/.img pair is checked once,
+  * every image in NIFTI_DIR/njs (a .hdr/.img pair is checked once,
     through its .hdr path; not-nifti.nii must be rejected by both readers),
-  * an evenly spaced sample of 6 files from SHARED_NIFTI_DIR/orientation,
+  * an evenly spaced sample of 6 files from NIFTI_DIR/orientation,
   * every *.nii.gz in MRICRON_TEMPLATES_DIR.
 
 For each file the JSON printed by boldcast is compared with nibabel: shape,
@@ -401,12 +406,25 @@ def label(path, shared, templates):
     return path
 
 
+SKIP_RETURN_CODE = 77
+
+
+def default_nifti_dir():
+    fixtures = os.environ.get("BOLDCAST_FIXTURES") or os.path.join(
+        os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "data")
+    return os.path.normpath(os.path.join(fixtures, "nifti"))
+
+
 def main(argv):
-    if len(argv) != 4:
+    if len(argv) not in (3, 4):
         print(__doc__.strip().splitlines()[0])
-        print("usage: nibabel_agreement.py BOLDCAST_EXE SHARED_NIFTI_DIR MRICRON_TEMPLATES_DIR")
+        print("usage: nibabel_agreement.py BOLDCAST_EXE MRICRON_TEMPLATES_DIR [NIFTI_DIR]")
         return 2
-    exe, shared, templates = argv[1:4]
+    exe, templates = argv[1:3]
+    shared = argv[3] if len(argv) == 4 else default_nifti_dir()
+    if not os.path.isdir(shared):
+        print(f"skipped: the fixtures {shared} are not here (set BOLDCAST_FIXTURES to the folder that holds nifti/)")
+        return SKIP_RETURN_CODE
     if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
         print(f"MISSING boldcast executable {exe}")
         print("0 passed, 1 failed")

@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -327,6 +328,18 @@ void compare(std::vector<Cell>& cells, size_t first, const std::vector<std::vect
 
 constexpr std::array<std::array<bool, 2>, 4> kConfigs = {{{false, false}, {true, false}, {false, true}, {true, true}}};
 
+// A cell's image under a name made of its backend, dataset, scene and configuration.
+void writeCellImage(const std::string& dir, const Cell& c, const std::vector<uint8_t>& rgba) {
+    std::string name = c.backend + "_" + c.dataset + "_";
+    for (const char ch : c.scene) name += std::isalnum(static_cast<unsigned char>(ch)) ? ch : '-';
+    name += "_skip" + std::to_string(c.skip) + "_ert" + std::to_string(c.ert) + ".rgba";
+    fs::create_directories(dir);
+    const std::string path = dir + "/" + name;
+    std::ofstream out(path, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(rgba.data()), static_cast<std::streamsize>(rgba.size()));
+    if (!out) throw IoError(path, "cannot write");
+}
+
 // Every scene of a dataset in the four configurations on one backend.
 void sceneCells(const std::string& backend, const std::string& dataset, const BcvFile& file, const SuiteOptions& o, const Backend& b,
                 Results& r) {
@@ -343,6 +356,8 @@ void sceneCells(const std::string& backend, const std::string& dataset, const Bc
             images.push_back(last);
         }
         compare(r.cells, first, images);
+        if (!o.imagesDir.empty())
+            for (size_t i = 0; i < images.size(); ++i) writeCellImage(o.imagesDir, r.cells[first + i], images[i]);
         if (o.progress) o.progress("  " + backend + " " + dataset + ": " + sc.name + " done");
     }
 }
@@ -489,7 +504,7 @@ int freePort() {
     return port;
 }
 
-// One run of the niivue peer page (../shared/peers/niivue, staged in `dir` with its
+// One run of the niivue peer page (bench/peers/niivue, staged in `dir` with its
 // npm packages) in headless Chromium on the X server's GL (llvmpipe under
 // xvfb-run), served from `dir` for the run: its fps, or -1 with `error` set.
 double niivueFps(const std::string& dir, const std::string& args, int frames, std::string& error) {

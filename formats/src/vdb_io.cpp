@@ -26,10 +26,7 @@
 #include <utility>
 
 #include "boldcast/error.h"
-
-#ifndef BOLDCAST_VERSION_STRING
-#define BOLDCAST_VERSION_STRING "unknown"
-#endif
+#include "boldcast/version.h"
 
 namespace boldcast {
 namespace {
@@ -167,7 +164,7 @@ void checkNextTimeIndex(int64_t timeIndex, int64_t last, const std::string& file
 openvdb::MetaMap fileMetadata(const Json& provenance) {
     openvdb::MetaMap meta;
     meta.insertMeta(kProvenanceMeta, openvdb::StringMetadata(provenance.dump()));
-    meta.insertMeta(kVersionMeta, openvdb::StringMetadata(BOLDCAST_VERSION_STRING));
+    meta.insertMeta(kVersionMeta, openvdb::StringMetadata(kVersion));
     return meta;
 }
 

@@ -141,7 +141,8 @@ OpacityTf presetTf(const std::string& name) {
         // white matter increasingly opaque.
         tf = piecewiseTf({{0.35, 0.0}, {0.6, 0.6}, {0.75, 0.8}, {1.0, 0.8}});
     } else if (key == "translucent") {
-        // The VTK peer's scene: a soft linear ramp, 0 at x = 0.2 to 0.25 at x = 1.
+        // A soft linear ramp, 0 at x = 0.2 to 0.25 at x = 1, that rays cross the whole head
+        // through. (The VTK peer's translucent ramp is another: kTranslucentTf in bench/bench_scenes.h.)
         tf = piecewiseTf({{0.2, 0.0}, {1.0, 0.25}});
     } else if (key == "seed") {
         // The research's normal bump over the window's middle.

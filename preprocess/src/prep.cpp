@@ -23,6 +23,7 @@
 #include "boldcast/filters.h"
 #include "boldcast/large_buffer.h"
 #include "boldcast/nifti.h"
+#include "boldcast/version.h"
 #include "boldcast/vdb_io.h"
 #include "scratch.h"
 
@@ -560,7 +561,7 @@ Json runPrep(const PrepOptions& o) {
     t0 = Clock::now();
     Json provenance = Json::object();
     provenance.set("tool", "boldcast prep");
-    provenance.set("version", BOLDCAST_VERSION_STRING);
+    provenance.set("version", kVersion);
     Json inputs = Json::object();
     inputs.set("func", o.func);
     inputs.set("struct", o.structural.empty() ? Json() : Json(o.structural));

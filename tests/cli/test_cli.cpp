@@ -104,7 +104,17 @@ TEST_CASE("cli: info --json --stats on ch2 gives the header's facts", "[cli]") {
 
 TEST_CASE("cli: bad NIfTI input is one line naming the file, exit 1", "[cli]") {
     const std::string dir = test::scratchDir("cli-bad");
-    const std::string notNifti = test::sharedDir() + "/data/nifti/njs/not-nifti.nii";
+    // 1 KiB of noise (as a JavaScript reader's test file has): its first four bytes,
+    // the header size, are neither 348 nor 540 in either byte order.
+    const std::string notNifti = dir + "/not-nifti.nii";
+    {
+        std::ofstream out(notNifti, std::ios::binary);
+        uint32_t x = 0x2545F491u;
+        for (int i = 0; i < 1024; ++i) {
+            x = x * 1664525u + 1013904223u;
+            out.put(static_cast<char>(x >> 24));
+        }
+    }
     Result r = run({"info", notNifti}, dir);
     CHECK(r.code == 1);
     CHECK(r.err.find(notNifti) != std::string::npos);

@@ -26,6 +26,7 @@ namespace {
 using Result = test::CommandResult;
 
 Result player(const std::vector<std::string>& args, const std::string& scratch, const std::string& environment = "") {
+    test::requireDisplay();
     return test::runCommand(BOLDCAST_PLAYER_EXE, args, scratch, environment);
 }
 

@@ -1,4 +1,4 @@
-// Real NIfTI files written by other tools (../shared/data/nifti, see its README.md):
+// Real NIfTI files written by other tools (FIXTURES/nifti, see tests/support/test_paths.h):
 // the 48-orientation brain collection and the test files of a JavaScript reader.
 #include <catch2/catch.hpp>
 
@@ -22,7 +22,8 @@ namespace {
 using namespace boldcast;
 namespace fs = std::filesystem;
 
-std::string niftiData() { return boldcast::test::sharedDir() + "/data/nifti/"; }
+// Skips the test (CTest: "Skipped", with the reason) when the fixtures are absent.
+std::string niftiData() { return boldcast::test::requireFixture("nifti") + "/"; }
 
 uint32_t crcOf(const NiftiImage& img) {
     // zlib's crc32 takes uInt lengths: feed it in chunks.

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdlib>
 #include <memory>
 #include <string>
 #include <vector>
@@ -26,7 +27,8 @@ namespace {
 struct GlContext {
     GLFWwindow* window = nullptr;
     GlContext() {
-        if (!glfwInit()) FAIL("glfwInit failed: no display (run under xvfb-run)");
+        test::requireDisplay();
+        if (!glfwInit()) FAIL("glfwInit failed although a display is set (DISPLAY=" << std::string(std::getenv("DISPLAY") ? std::getenv("DISPLAY") : "") << ")");
         glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
         glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
         glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);

@@ -30,10 +30,14 @@ struct SuiteOptions {
     int size = 512;      // square image, pixels
     int frames = 30;     // timed per cell, after two warm-up frames
     std::vector<std::string> backends = {"cpu", "gl"};
-    bool peers = false;  // also VTK's CPU and GPU ray casters and niivue (../shared/peers), when installed
+    bool peers = false;  // also VTK's CPU and GPU ray casters and niivue (bench/peers), when installed
     std::string peersDir;  // where vtk_volume_fps.py and niivue/ live
     std::string niivueDir;  // niivue's npm packages (bench/render_vs_niivue.sh installs them there)
     std::string version;   // boldcast's, for the report
+    // When set, every cell's compared image (its last frame) is written here as raw
+    // RGBA bytes, BACKEND_DATASET_SCENE_skipS_ertE.rgba (bench/same_images.sh compares
+    // two builds' folders byte for byte).
+    std::string imagesDir;
     std::function<void(const std::string&)> progress;  // one line per step
 };
 

@@ -25,7 +25,7 @@ OpacityTf gaussianTf(double mu, double sigma, double peak);
 // Piecewise linear through points (x, opacity) sorted by x; 0 outside the first/last point.
 OpacityTf piecewiseTf(const std::vector<std::pair<double, double>>& points);
 // Presets: "skin" (opaque surface at the scalp), "brain" (brain tissue,
-// CSF and background transparent), "translucent" (a soft ramp: the VTK peer's scene),
+// CSF and background transparent), "translucent" (a soft ramp that rays cross the whole head through),
 // "seed" (the research's Gaussian bump). Throws on an unknown name, listing the known ones.
 OpacityTf presetTf(const std::string& name);
 // "skin" | "brain" | "translucent" | "seed" | "gauss:MU,SIGMA[,PEAK]" | "X:A,X:A,..." points.
