@@ -1,4 +1,4 @@
-#include "atomic_file.h"
+#include "boldcast/atomic_file.h"
 
 #include <sys/stat.h>
 #include <unistd.h>
@@ -15,9 +15,9 @@ namespace {
 std::string errnoText() { return std::strerror(errno); }
 }  // namespace
 
-AtomicFile::AtomicFile(std::string finalPath) : final_(std::move(finalPath)) {
-    tmp_ = final_ + ".tmp-XXXXXX";
-    const int fd = mkstemp(tmp_.data());
+AtomicFile::AtomicFile(std::string finalPath, const std::string& suffix) : final_(std::move(finalPath)) {
+    tmp_ = final_ + ".tmp-XXXXXX" + suffix;
+    const int fd = mkstemps(tmp_.data(), static_cast<int>(suffix.size()));
     if (fd < 0) throw IoError(final_, "cannot create a file here: " + errnoText());
     // mkstemp makes the file 0600; give it the usual permissions of a data file.
     const mode_t mask = ::umask(0);
@@ -37,6 +37,7 @@ AtomicFile::~AtomicFile() {
 }
 
 void AtomicFile::write(const void* data, size_t n) {
+    if (!f_) throw IoError(final_, "write after the file was handed over or committed");
     if (n && std::fwrite(data, 1, n, f_) != n) throw IoError(final_, "write failed: " + errnoText());
     pos_ += n;
 }
@@ -61,13 +62,31 @@ void AtomicFile::patch(uint64_t offset, const void* data, size_t n) {
         throw IoError(final_, "write failed: " + errnoText());
 }
 
+const std::string& AtomicFile::handOver() {
+    if (f_) {
+        const int rc = std::fclose(f_);
+        f_ = nullptr;
+        if (rc != 0) throw IoError(final_, "write failed: " + errnoText());
+    }
+    return tmp_;
+}
+
 void AtomicFile::commit() {
-    if (std::fflush(f_) != 0 || std::ferror(f_)) throw IoError(final_, "write failed: " + errnoText());
-    const int rc = std::fclose(f_);
-    f_ = nullptr;
-    if (rc != 0) throw IoError(final_, "write failed: " + errnoText());
+    if (committed_) throw IoError(final_, "committed twice");
+    if (f_) {
+        if (std::fflush(f_) != 0 || std::ferror(f_)) throw IoError(final_, "write failed: " + errnoText());
+        const int rc = std::fclose(f_);
+        f_ = nullptr;
+        if (rc != 0) throw IoError(final_, "write failed: " + errnoText());
+    }
     if (std::rename(tmp_.c_str(), final_.c_str()) != 0) throw IoError(final_, "cannot rename into place: " + errnoText());
     committed_ = true;
+}
+
+void AtomicFile::writeWhole(const std::string& path, const std::string& bytes) {
+    AtomicFile f(path);
+    f.write(bytes);
+    f.commit();
 }
 
 }  // namespace boldcast

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "atomic_file.h"
+#include "boldcast/atomic_file.h"
 #include "bcv_common.h"
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"

@@ -10,7 +10,7 @@
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
 #include "boldcast/text.h"
-#include "atomic_file.h"
+#include "boldcast/atomic_file.h"
 #include "byteswap.h"
 #include "gzip.h"
 #include "nifti_layout.h"
