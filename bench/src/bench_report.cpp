@@ -1,22 +1,20 @@
 #include "boldcast/bench_report.h"
 
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <limits>
+#include <memory>
 #include <set>
 #include <string>
 #include <system_error>
 #include <utility>
 #include <vector>
 
+#include "boldcast/atomic_file.h"
 #include "boldcast/error.h"
 #include "chart.h"
 
@@ -404,53 +402,39 @@ BarChart chartFor(const Results& r, const std::string& dataset, Quantity q) {
 
 // ---------------------------------------------------------------- files
 
-// The report's files, each first written under a temporary name beside its
-// final one and renamed only once every file is complete: no file is ever seen
+// The report's files, each written under a temporary name of its own beside its final
+// one (AtomicFile) and renamed only once every file is complete: no file is ever seen
 // half written, and a failure while writing leaves the directory as it was.
 class StagedFiles {
 public:
-    StagedFiles() = default;
-    StagedFiles(const StagedFiles&) = delete;
-    StagedFiles& operator=(const StagedFiles&) = delete;
-    ~StagedFiles() {
-        for (const Entry& e : entries_)
-            if (!e.renamed) std::remove(e.temporary.c_str());
+    // A text file's whole content.
+    void text(const fs::path& finalPath, const std::string& content) {
+        files_.push_back(std::make_unique<AtomicFile>(finalPath.string()));
+        files_.back()->write(content);
     }
-
-    // The temporary for `finalPath`; it keeps the extension, which image writers go by.
-    std::string add(const fs::path& finalPath) {
-        const std::string temporary =
-            finalPath.string() + ".tmp-" + std::to_string(::getpid()) + finalPath.extension().string();
-        entries_.push_back({temporary, finalPath.string(), false});
-        return temporary;
+    // The temporary for a writer that opens files by name; it keeps the extension, which
+    // image writers go by.
+    std::string byName(const fs::path& finalPath) {
+        files_.push_back(std::make_unique<AtomicFile>(finalPath.string(), finalPath.extension().string()));
+        return files_.back()->handOver();
     }
-
     std::vector<std::string> commit() {
+        // What a rename cannot replace fails the whole report before anything is renamed.
+        for (const auto& f : files_) {
+            std::error_code ec;
+            if (fs::is_directory(f->path(), ec)) throw IoError(f->path(), "exists and is a directory, not a file");
+        }
         std::vector<std::string> written;
-        for (Entry& e : entries_) {
-            if (std::rename(e.temporary.c_str(), e.target.c_str()) != 0)
-                throw IoError(e.target, std::string("cannot rename the finished temporary into place: ") +
-                                           std::strerror(errno));
-            e.renamed = true;
-            written.push_back(e.target);
+        for (const auto& f : files_) {
+            f->commit();
+            written.push_back(f->path());
         }
         return written;
     }
 
 private:
-    struct Entry {
-        std::string temporary, target;
-        bool renamed;
-    };
-    std::vector<Entry> entries_;
+    std::vector<std::unique_ptr<AtomicFile>> files_;
 };
-
-void writeText(const std::string& temporary, const std::string& finalPath, const std::string& content) {
-    std::ofstream out(temporary, std::ios::binary);
-    out << content;
-    out.close();
-    if (!out) throw IoError(finalPath, "cannot write");
-}
 
 }  // namespace
 
@@ -516,9 +500,9 @@ std::vector<std::string> writeReport(const Results& r, const std::string& dir) {
     if (!fs::is_directory(root, ec)) throw IoError(root.string(), "exists and is not a directory");
 
     StagedFiles files;
-    writeText(files.add(root / "results.json"), (root / "results.json").string(), toJson(r).dump(2) + "\n");
-    writeText(files.add(root / "results.csv"), (root / "results.csv").string(), resultsCsv(r));
-    writeText(files.add(root / "results.md"), (root / "results.md").string(), markdownReport(r));
+    files.text(root / "results.json", toJson(r).dump(2) + "\n");
+    files.text(root / "results.csv", resultsCsv(r));
+    files.text(root / "results.md", markdownReport(r));
 
     std::set<std::string> usedNames;
     for (const std::string& dataset : datasetsInOrder(r)) {
@@ -528,7 +512,7 @@ std::vector<std::string> writeReport(const Results& r, const std::string& dir) {
         for (int k = 2; !usedNames.insert(name).second; ++k) name = safe + "_" + std::to_string(k);
         for (const Quantity q : {Quantity::Fps, Quantity::Samples}) {
             const fs::path png = root / ((q == Quantity::Fps ? "fps_" : "samples_") + name + ".png");
-            writeBarChartPng(chartFor(r, dataset, q), files.add(png), png.string());
+            writeBarChartPng(chartFor(r, dataset, q), files.byName(png), png.string());
         }
     }
     return files.commit();

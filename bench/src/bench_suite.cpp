@@ -31,6 +31,7 @@
 
 #include "bench_scenes.h"
 #include "boldcast/affine.h"
+#include "boldcast/atomic_file.h"
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #if BOLDCAST_BENCH_GL
@@ -79,11 +80,7 @@ std::string slurp(const std::string& path) {
     return ss.str();
 }
 
-void writeText(const std::string& path, const std::string& text) {
-    std::ofstream out(path);
-    out << text;
-    if (!out) throw IoError(path, "cannot write");
-}
+void writeText(const std::string& path, const std::string& text) { AtomicFile::writeWhole(path, text); }
 
 // Runs fn in a child process: its wall time and peak resident memory. A child that
 // throws or dies is an Error naming `what` and the child's message or signal.
@@ -334,10 +331,7 @@ void writeCellImage(const std::string& dir, const Cell& c, const std::vector<uin
     for (const char ch : c.scene) name += std::isalnum(static_cast<unsigned char>(ch)) ? ch : '-';
     name += "_skip" + std::to_string(c.skip) + "_ert" + std::to_string(c.ert) + ".rgba";
     fs::create_directories(dir);
-    const std::string path = dir + "/" + name;
-    std::ofstream out(path, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(rgba.data()), static_cast<std::streamsize>(rgba.size()));
-    if (!out) throw IoError(path, "cannot write");
+    AtomicFile::writeWhole(dir + "/" + name, std::string(rgba.begin(), rgba.end()));
 }
 
 // Every scene of a dataset in the four configurations on one backend.

@@ -3,7 +3,6 @@
 #include <catch2/catch.hpp>
 
 #include <OpenImageIO/imageio.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <array>
@@ -470,11 +469,12 @@ TEST_CASE("bench writeReport under a regular file fails and leaves nothing", "[b
 
 TEST_CASE("bench writeReport failing part way renames nothing", "[bench]") {
     const std::string dir = test::scratchDir("bench-part-way");
-    // A directory where results.csv's temporary goes makes its write fail after
-    // results.json's temporary is complete.
-    const std::string blocker = dir + "/results.csv.tmp-" + std::to_string(::getpid()) + ".csv";
+    // A directory where results.csv goes fails the report once every temporary is
+    // complete (results.json's first): nothing is renamed and no temporary is left.
+    const std::string blocker = dir + "/results.csv";
     fs::create_directory(blocker);
-    fs::create_directory(blocker + "/keep");  // not empty, so it outlives the cleanup
+    fs::create_directory(blocker + "/keep");
     CHECK_THROWS_WITH(writeReport(makeResults(), dir), Catch::StartsWith(dir + "/results.csv: "));
-    CHECK(filesIn(dir) == std::vector<std::string>{fs::path(blocker).filename().string()});
+    CHECK(filesIn(dir) == std::vector<std::string>{"results.csv"});
+    CHECK(fs::is_directory(blocker + "/keep"));
 }
