@@ -51,16 +51,21 @@ std::vector<bcv::MinMax16> cellMinMax(const Q* v, const std::array<int64_t, 3>& 
     return reduceAxis({c[0], c[1], n[2]}, 2, c[2], cell, [&](int64_t i) { return ay[static_cast<size_t>(i)]; });
 }
 
+// The finest cell edge of at least 2 voxels that divides the brick edge by a power of
+// two (16 -> 2). Fine cells skip the most samples; the CPU renderer leaps only from
+// empty cells at least CpuRenderer::kDefaultLeapVoxels wide (setLeapVoxels) and steps
+// through the narrower ones.
+int levelZeroCellSize(int brickSize) {
+    int cell = brickSize;
+    while (cell % 2 == 0 && cell / 2 >= 2) cell /= 2;
+    return cell;
+}
+
 }  // namespace
 
-SkipGrid::SkipGrid(const BcvFile& f) : f_(f) {
+SkipGrid::SkipGrid(const BcvFile& f)
+    : f_(f), cell_(levelZeroCellSize(f.bricks().brickSize)), perBrick_(f.bricks().brickSize / cell_) {
     const BrickGrid& g = f.bricks();
-    // The finest cell edge of at least 2 voxels that divides the brick edge by a power of
-    // two (16 -> 2). Fine cells skip the most samples; the renderer leaps only over wide
-    // empty regions (kLeapVoxels) and steps through the narrow ones.
-    cell_ = g.brickSize;
-    while (cell_ % 2 == 0 && cell_ / 2 >= 2) cell_ /= 2;
-    perBrick_ = g.brickSize / cell_;
     const std::array<int64_t, 3>& n = g.volumeDims;
     std::array<int64_t, 3> c{};
     for (int a = 0; a < 3; ++a) c[a] = (n[a] + cell_ - 1) / cell_;
@@ -99,148 +104,188 @@ uint8_t sampledParts(const BcvFile& f, int mode) {
 
 void SkipGrid::update(const RenderSettings& s) {
     const uint8_t parts = sampledParts(f_, s.mode);
-    const bool wantStruct = parts & kCellStructural, wantAct = parts & kCellActivity;
-    const size_t cells = flags_[0].size();
-    const BrickGrid& g = f_.bricks();
-    bool changed = false;
-
-    // Structural bits, level 0 and the levels above (a cell is flagged when any child is),
-    // cached across time steps: they change only with mode, window or TF.
-    if (!haveKey_ || keySkip != s.skip || keyMode != s.mode || keyLo != s.windowLo || keyHi != s.windowHi || keyTf != s.tf.table) {
-        std::vector<uint8_t>& s0 = structFlags_[0];
-        std::fill(s0.begin(), s0.end(), uint8_t(0));
-        if (wantStruct) {
-            const EmptySpaceTable empty(s.tf);
-            const float sScale = static_cast<float>(f_.structuralScale()), sOffset = static_cast<float>(f_.structuralOffset());
-            const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
-            const float winInv = shared::windowInverse(winLo, winHi);
-            tbb::parallel_for(size_t(0), cells, [&](size_t i) {
-                const float lo = sOffset + sScale * static_cast<float>(cellRange_[i].min);
-                const float hi = sOffset + sScale * static_cast<float>(cellRange_[i].max);
-                bool v;
-                if (!s.skip) v = true;
-                else if (s.mode == shared::kModeMip) v = hi > winLo;
-                else if (s.mode == shared::kModeMinIp) v = lo < winHi;
-                else {
-                    // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
-                    const int i0 = shared::tableIndex(shared::windowValue(lo, winLo, winInv)) - 1;
-                    const int i1 = shared::tableIndex(shared::windowValue(hi, winLo, winInv)) + 1;
-                    v = !empty.allZero(i0, i1);
-                }
-                s0[i] = v ? kCellStructural : 0;
-            });
-        }
-        for (size_t L = 1; L < dims_.size(); ++L) {
-            const auto& cd = dims_[L - 1];
-            const auto& pd = dims_[L];
-            std::vector<uint8_t>& parent = structFlags_[L];
-            const std::vector<uint8_t>& child = structFlags_[L - 1];
-            tbb::parallel_for(int64_t(0), pd[2], [&](int64_t z) {
-                for (int64_t y = 0; y < pd[1]; ++y)
-                    for (int64_t x = 0; x < pd[0]; ++x) {
-                        uint8_t b = 0;
-                        for (int64_t zz = 2 * z; zz <= std::min(2 * z + 1, cd[2] - 1); ++zz)
-                            for (int64_t yy = 2 * y; yy <= std::min(2 * y + 1, cd[1] - 1); ++yy)
-                                for (int64_t xx = 2 * x; xx <= std::min(2 * x + 1, cd[0] - 1); ++xx)
-                                    b |= child[static_cast<size_t>(xx + cd[0] * (yy + cd[1] * zz))];
-                        parent[static_cast<size_t>(x + pd[0] * (y + pd[1] * z))] = b;
-                    }
-            });
-        }
-        haveKey_ = true;
-        keySkip = s.skip;
-        keyMode = s.mode;
-        keyLo = s.windowLo;
-        keyHi = s.windowHi;
-        keyTf = s.tf.table;
-        changed = true;
+    const bool wantAct = parts & kCellActivity;
+    // A structural change recomposes every cell; otherwise only the cells of the bricks
+    // whose activity bit flipped (a few per time step) change, and none when none did.
+    const bool full = structuralKeyDiffers(s);
+    if (full) {
+        structuralCells(s, parts & kCellStructural);
+        structuralPyramid();
+        rememberStructuralKey(s);
     }
-
-    // Activity bits per brick of the file, from the step's bounds.
-    std::vector<uint8_t> brickAct(g.count(), 0);
-    if (wantAct) {
-        const bcv::ActivityBound* ab = f_.stepBounds(s.time);
-        // Slightly below the thresholds: a trilinear sample may round an ulp past its corners' bound.
-        const float thrPos = static_cast<float>(s.thresholdPos) * (1.0f - 1e-5f), thrNeg = static_cast<float>(s.thresholdNeg) * (1.0f - 1e-5f);
-        for (uint64_t b = 0; b < g.count(); ++b)
-            brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
-    }
-    // Without a structural change, only the bricks whose activity bit flipped (a few per
-    // time step) need their cells recomposed below the brick level.
-    const bool full = changed;
+    std::vector<uint8_t> brickAct = activityBricks(s, wantAct);
     std::vector<uint64_t> flipped;
     if (!full) {
-        for (uint64_t b = 0; b < g.count(); ++b)
-            if (brickAct[b] != brickAct_[b]) flipped.push_back(b);
+        flipped = flippedBricks(brickAct);
         if (flipped.empty()) return;
     }
     brickAct_ = std::move(brickAct);
     ++generation_;
+    // Pad cells of the padded level 0 carry exactly the parts the settings sample (never a
+    // part the file lacks).
+    if (full) {
+        padded0_.assign(padded0_.size(), parts);
+        ++padGeneration_;
+    }
+    for (int L = 0; L < levels(); ++L) composeLevel(L, wantAct, full, flipped);
+    bricksVisible_ = visibleBrickFraction();
+}
 
-    // Every level: its structural bits, and the activity bits of the bricks it overlaps.
-    // A level-L cell spans 2^L level-0 cells; the file's bricks are voxel-centred
-    // ([b·B − ½, (b+1)·B − ½)), so a cell ending on a brick boundary also reaches half
-    // a voxel into the next brick, whose bit it takes too. Level lb's cells are as large
-    // as bricks (a volume smaller than a brick runs out of levels first).
+// Whether the cached structural flags are of other settings than `s` (or of none yet):
+// they depend only on skipping, mode, window and TF, not on the time step.
+bool SkipGrid::structuralKeyDiffers(const RenderSettings& s) const {
+    return !haveKey_ || keySkip != s.skip || keyMode != s.mode || keyLo != s.windowLo || keyHi != s.windowHi || keyTf != s.tf.table;
+}
+
+void SkipGrid::rememberStructuralKey(const RenderSettings& s) {
+    haveKey_ = true;
+    keySkip = s.skip;
+    keyMode = s.mode;
+    keyLo = s.windowLo;
+    keyHi = s.windowHi;
+    keyTf = s.tf.table;
+}
+
+// The structural bit of each level-0 cell: whether a sample whose voxels lie in the
+// cell's range can have non-zero opacity after the window and TF (MIP / MinIP: whether
+// it can rise above / fall below the window). Every cell is flagged when skipping is off.
+void SkipGrid::structuralCells(const RenderSettings& s, bool wantStruct) {
+    std::vector<uint8_t>& s0 = structFlags_[0];
+    std::fill(s0.begin(), s0.end(), uint8_t(0));
+    if (!wantStruct) return;
+    const size_t cells = s0.size();
+    const EmptySpaceTable empty(s.tf);
+    const float sScale = static_cast<float>(f_.structuralScale()), sOffset = static_cast<float>(f_.structuralOffset());
+    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
+    const float winInv = shared::windowInverse(winLo, winHi);
+    tbb::parallel_for(size_t(0), cells, [&](size_t i) {
+        const float lo = sOffset + sScale * static_cast<float>(cellRange_[i].min);
+        const float hi = sOffset + sScale * static_cast<float>(cellRange_[i].max);
+        bool v;
+        if (!s.skip) v = true;
+        else if (s.mode == shared::kModeMip) v = hi > winLo;
+        else if (s.mode == shared::kModeMinIp) v = lo < winHi;
+        else {
+            // Widened by one entry: interpolation rounding may step one ulp outside [lo, hi].
+            const int i0 = shared::tableIndex(shared::windowValue(lo, winLo, winInv)) - 1;
+            const int i1 = shared::tableIndex(shared::windowValue(hi, winLo, winInv)) + 1;
+            v = !empty.allZero(i0, i1);
+        }
+        s0[i] = v ? kCellStructural : 0;
+    });
+}
+
+// The structural bits of the levels above 0: a cell is flagged when any of its (up to
+// eight) children is.
+void SkipGrid::structuralPyramid() {
+    for (size_t L = 1; L < dims_.size(); ++L) {
+        const auto& cd = dims_[L - 1];
+        const auto& pd = dims_[L];
+        std::vector<uint8_t>& parent = structFlags_[L];
+        const std::vector<uint8_t>& child = structFlags_[L - 1];
+        tbb::parallel_for(int64_t(0), pd[2], [&](int64_t z) {
+            for (int64_t y = 0; y < pd[1]; ++y)
+                for (int64_t x = 0; x < pd[0]; ++x) {
+                    uint8_t b = 0;
+                    for (int64_t zz = 2 * z; zz <= std::min(2 * z + 1, cd[2] - 1); ++zz)
+                        for (int64_t yy = 2 * y; yy <= std::min(2 * y + 1, cd[1] - 1); ++yy)
+                            for (int64_t xx = 2 * x; xx <= std::min(2 * x + 1, cd[0] - 1); ++xx)
+                                b |= child[static_cast<size_t>(xx + cd[0] * (yy + cd[1] * zz))];
+                    parent[static_cast<size_t>(x + pd[0] * (y + pd[1] * z))] = b;
+                }
+        });
+    }
+}
+
+// The activity bit of each brick of the file at the settings' time step, from the step's
+// per-brick bounds against the thresholds (every brick when skipping is off, none when
+// the settings sample no activity).
+std::vector<uint8_t> SkipGrid::activityBricks(const RenderSettings& s, bool wantAct) const {
+    const BrickGrid& g = f_.bricks();
+    std::vector<uint8_t> brickAct(g.count(), 0);
+    if (!wantAct) return brickAct;
+    const bcv::ActivityBound* ab = f_.stepBounds(s.time);
+    // Slightly below the thresholds: a trilinear sample may round an ulp past its corners' bound.
+    const float thrPos = static_cast<float>(s.thresholdPos) * (1.0f - 1e-5f), thrNeg = static_cast<float>(s.thresholdNeg) * (1.0f - 1e-5f);
+    for (uint64_t b = 0; b < g.count(); ++b)
+        brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
+    return brickAct;
+}
+
+// The bricks whose activity bit differs from the cached one.
+std::vector<uint64_t> SkipGrid::flippedBricks(const std::vector<uint8_t>& brickAct) const {
+    std::vector<uint64_t> flipped;
+    for (uint64_t b = 0; b < f_.bricks().count(); ++b)
+        if (brickAct[b] != brickAct_[b]) flipped.push_back(b);
+    return flipped;
+}
+
+// The level whose cells are as large as bricks (a volume smaller than a brick runs out
+// of levels first, then the top level).
+int SkipGrid::brickLevel() const {
     int lb = 0;
     while ((1 << lb) < perBrick_ && lb + 1 < levels()) ++lb;
-    const auto brickRange = [&](int a, int64_t ci, int L, int64_t& lo, int64_t& hi) {
+    return lb;
+}
+
+// Level L's flags: its structural bits, and the activity bits of the bricks it overlaps;
+// level 0's go into the padded level 0 too. A level-L cell spans 2^L level-0 cells; the
+// file's bricks are voxel-centred ([b·B − ½, (b+1)·B − ½)), so a cell ending on a brick
+// boundary also reaches half a voxel into the next brick, whose bit it takes too. Every
+// cell when `full`, else (below the brick level) only those the flipped bricks reach.
+void SkipGrid::composeLevel(int L, bool wantAct, bool full, const std::vector<uint64_t>& flipped) {
+    const BrickGrid& g = f_.bricks();
+    const int lb = brickLevel();
+    const auto brickRange = [&](int a, int64_t ci, int64_t& lo, int64_t& hi) {
         const int64_t first = ci << L, end = (ci + 1) << L;  // level-0 cells [first, end)
         lo = first / perBrick_;
         hi = std::min((end % perBrick_ == 0 ? end / perBrick_ : (end - 1) / perBrick_), g.bricks[a] - 1);
     };
-    // Pad cells of the padded level 0 carry exactly the parts the settings sample (never a
-    // part the file lacks).
-    const uint8_t pad = parts;
-    if (full) {
-        padded0_.assign(padded0_.size(), pad);
-        ++padGeneration_;
-    }
     auto padIndex = [&](int64_t x, int64_t y, int64_t z) { return static_cast<size_t>(x | (y << padShiftY_) | (z << padShiftZ_)); };
-    for (size_t L = 0; L < dims_.size(); ++L) {
-        const auto& d = dims_[L];
-        const int Li = static_cast<int>(L);
-        const std::vector<uint8_t>& sf = structFlags_[L];
-        std::vector<uint8_t>& out = flags_[L];
-        auto compose = [&](int64_t x, int64_t y, int64_t z) {
-            const size_t i = static_cast<size_t>(x + d[0] * (y + d[1] * z));
-            uint8_t b = sf[i];
-            if (wantAct) {
-                int64_t lo[3], hi[3];
-                brickRange(0, x, Li, lo[0], hi[0]);
-                brickRange(1, y, Li, lo[1], hi[1]);
-                brickRange(2, z, Li, lo[2], hi[2]);
-                for (int64_t bz = lo[2]; bz <= hi[2] && !(b & kCellActivity); ++bz)
-                    for (int64_t by = lo[1]; by <= hi[1]; ++by)
-                        for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) b |= brickAct_[g.index(bx, by, bz)];
-            }
-            out[i] = b;
-            if (L == 0) padded0_[padIndex(x, y, z)] = b;
-        };
-        if (full || Li >= lb) {
-            tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
-                for (int64_t y = 0; y < d[1]; ++y)
-                    for (int64_t x = 0; x < d[0]; ++x) compose(x, y, z);
-            });
-        } else {
-            // The cells of each flipped brick, and those of the bricks just below it on each
-            // axis (their last cells reach into it).
-            const int64_t span = int64_t(1) << (lb - Li);  // cells of this level per brick edge
-            for (const uint64_t fb : flipped) {
-                const int64_t bx = static_cast<int64_t>(fb % static_cast<uint64_t>(g.bricks[0]));
-                const int64_t by = static_cast<int64_t>((fb / static_cast<uint64_t>(g.bricks[0])) % static_cast<uint64_t>(g.bricks[1]));
-                const int64_t bz = static_cast<int64_t>(fb / static_cast<uint64_t>(g.bricks[0] * g.bricks[1]));
-                for (int64_t z = std::max<int64_t>(0, bz * span - 1); z < std::min((bz + 1) * span, d[2]); ++z)
-                    for (int64_t y = std::max<int64_t>(0, by * span - 1); y < std::min((by + 1) * span, d[1]); ++y)
-                        for (int64_t x = std::max<int64_t>(0, bx * span - 1); x < std::min((bx + 1) * span, d[0]); ++x) compose(x, y, z);
-            }
+    const auto& d = dims_[static_cast<size_t>(L)];
+    const std::vector<uint8_t>& sf = structFlags_[static_cast<size_t>(L)];
+    std::vector<uint8_t>& out = flags_[static_cast<size_t>(L)];
+    auto compose = [&](int64_t x, int64_t y, int64_t z) {
+        const size_t i = static_cast<size_t>(x + d[0] * (y + d[1] * z));
+        uint8_t b = sf[i];
+        if (wantAct) {
+            int64_t lo[3], hi[3];
+            brickRange(0, x, lo[0], hi[0]);
+            brickRange(1, y, lo[1], hi[1]);
+            brickRange(2, z, lo[2], hi[2]);
+            for (int64_t bz = lo[2]; bz <= hi[2] && !(b & kCellActivity); ++bz)
+                for (int64_t by = lo[1]; by <= hi[1]; ++by)
+                    for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) b |= brickAct_[g.index(bx, by, bz)];
         }
+        out[i] = b;
+        if (L == 0) padded0_[padIndex(x, y, z)] = b;
+    };
+    if (full || L >= lb) {
+        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            for (int64_t y = 0; y < d[1]; ++y)
+                for (int64_t x = 0; x < d[0]; ++x) compose(x, y, z);
+        });
+        return;
     }
+    // The cells of each flipped brick, and those of the bricks just below it on each
+    // axis (their last cells reach into it).
+    const int64_t span = int64_t(1) << (lb - L);  // cells of this level per brick edge
+    for (const uint64_t fb : flipped) {
+        const int64_t bx = static_cast<int64_t>(fb % static_cast<uint64_t>(g.bricks[0]));
+        const int64_t by = static_cast<int64_t>((fb / static_cast<uint64_t>(g.bricks[0])) % static_cast<uint64_t>(g.bricks[1]));
+        const int64_t bz = static_cast<int64_t>(fb / static_cast<uint64_t>(g.bricks[0] * g.bricks[1]));
+        for (int64_t z = std::max<int64_t>(0, bz * span - 1); z < std::min((bz + 1) * span, d[2]); ++z)
+            for (int64_t y = std::max<int64_t>(0, by * span - 1); y < std::min((by + 1) * span, d[1]); ++y)
+                for (int64_t x = std::max<int64_t>(0, bx * span - 1); x < std::min((bx + 1) * span, d[0]); ++x) compose(x, y, z);
+    }
+}
 
-    // Bricks with any flagged cell: the flagged cells of level lb.
-    const auto visible = std::count_if(flags_[static_cast<size_t>(lb)].begin(), flags_[static_cast<size_t>(lb)].end(),
-                                       [](uint8_t b) { return b != 0; });
-    bricksVisible_ = g.count() ? static_cast<double>(visible) / static_cast<double>(g.count()) : 0.0;
+// The fraction of the file's bricks with any flagged cell: the flagged cells of the brick level.
+double SkipGrid::visibleBrickFraction() const {
+    const BrickGrid& g = f_.bricks();
+    const std::vector<uint8_t>& level = flags_[static_cast<size_t>(brickLevel())];
+    const auto visible = std::count_if(level.begin(), level.end(), [](uint8_t b) { return b != 0; });
+    return g.count() ? static_cast<double>(visible) / static_cast<double>(g.count()) : 0.0;
 }
 
 void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& flags, uint8_t mask,

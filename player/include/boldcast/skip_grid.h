@@ -6,7 +6,7 @@
 // scalp-to-brain gaps of a head: a 16³ brick with one bright voxel in its apron
 // is visible everywhere. The renderer therefore keeps its own finer min-max
 // cells, computed once when the file is opened (one pass over the mapped
-// structural voxels, a few milliseconds for Colin27). Cells are aligned to voxel
+// structural voxels). Cells are aligned to voxel
 // indices: cell c spans [c·S, (c+1)·S) of index space on each axis (cell 0 also
 // the volume box's outer half voxel below 0), where a trilinear sample reads
 // voxels c·S .. (c+1)·S, so a cell's range over those bounds every sample whose
@@ -80,8 +80,21 @@ public:
     int64_t paddedDimZ() const { return static_cast<int64_t>(padded0_.size() >> padShiftZ_); }
 
 private:
+    // The parts of update(), in the order it runs them.
+    bool structuralKeyDiffers(const RenderSettings& s) const;
+    void structuralCells(const RenderSettings& s, bool wantStruct);
+    void structuralPyramid();
+    void rememberStructuralKey(const RenderSettings& s);
+    std::vector<uint8_t> activityBricks(const RenderSettings& s, bool wantAct) const;
+    std::vector<uint64_t> flippedBricks(const std::vector<uint8_t>& brickAct) const;
+    int brickLevel() const;
+    void composeLevel(int L, bool wantAct, bool full, const std::vector<uint64_t>& flipped);
+    double visibleBrickFraction() const;
+
     const BcvFile& f_;
-    int cell_ = 4, perBrick_ = 4;  // cell edge; cells per brick edge
+    // Both derived from the file's brick edge by the constructor (levelZeroCellSize in skip_grid.cpp).
+    const int cell_;      // voxels per level-0 cell edge
+    const int perBrick_;  // level-0 cells per brick edge
     std::vector<bcv::MinMax16> cellRange_;  // level-0 structural min/max (quantized) of the voxels a sample reads
     std::vector<std::vector<uint8_t>> structFlags_;  // cached structural bits per level
     std::vector<uint8_t> brickAct_;                  // cached activity bit per file brick
