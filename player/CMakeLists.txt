@@ -8,6 +8,13 @@ boldcast_warnings(boldcast_player_core)
 # so GCC's note that passing them would change the ABI does not apply.
 target_compile_options(boldcast_player_core PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
 
+# boldcast_player_state: the interactive player's state and key bindings, plain C++ over
+# the render core (no display), so that tests drive them without a window.
+set(player_state_sources ${CMAKE_CURRENT_SOURCE_DIR}/src/app/player_state.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/app/key_bindings.cpp)
+add_library(boldcast_player_state STATIC ${player_state_sources})
+target_link_libraries(boldcast_player_state PUBLIC boldcast_player_core)
+boldcast_warnings(boldcast_player_state)
+
 if(BOLDCAST_PLAYER)
   # boldcast_player_gl: the OpenGL 3.3 backend. The shaders in shaders/ and the shared
   # header are embedded into the library at build time (rebuilt when any of them changes).
@@ -32,8 +39,10 @@ if(BOLDCAST_PLAYER)
   # boldcast_player_app: the interactive window (GLFW, Dear ImGui) and the offscreen mode.
   pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
   file(GLOB player_app_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/app/*.cpp)
+  list(REMOVE_ITEM player_app_sources ${player_state_sources})
   add_library(boldcast_player_app ${player_app_sources})
   target_include_directories(boldcast_player_app PUBLIC include PRIVATE src)
-  target_link_libraries(boldcast_player_app PUBLIC boldcast_player_gl glfw PkgConfig::IMGUI OpenImageIO::OpenImageIO)
+  target_link_libraries(boldcast_player_app PUBLIC boldcast_player_gl boldcast_player_state glfw PkgConfig::IMGUI
+                        OpenImageIO::OpenImageIO)
   boldcast_warnings(boldcast_player_app)
 endif()

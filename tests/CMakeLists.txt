@@ -86,6 +86,16 @@ if(TARGET boldcast_player_core)
   endif()
 endif()
 
+# The interactive player's state and key bindings, without a display.
+if(TARGET boldcast_player_state)
+  file(GLOB player_app_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/player_app/*.cpp)
+  add_executable(player_app_tests ${player_app_test_sources})
+  target_link_libraries(player_app_tests PRIVATE boldcast_test_support boldcast_player_state)
+  target_include_directories(player_app_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
+  boldcast_warnings(player_app_tests)
+  catch_discover_tests(player_app_tests TEST_PREFIX "player_app/" PROPERTIES TIMEOUT 600)
+endif()
+
 # The GL backend, on Mesa llvmpipe under a virtual X server (xvfb-run), against the CPU
 # renderer. One at a time: parallel xvfb-run -a can race for a display number.
 if(TARGET boldcast_player_gl)

@@ -1,8 +1,9 @@
 // The interactive player: a GLFW window with the volume drawn by GlRenderer into
 // an app-owned target at an adaptive resolution, composited over the background,
-// and a Dear ImGui panel over it. Input arrives in GLFW callbacks, which only
-// change the player's state; drawing happens once per loop iteration, and not at
-// all while nothing changes.
+// and a Dear ImGui panel over it. Input arrives in GLFW callbacks, which translate
+// it into calls on PlayerState (player_state.h: playback, camera, scene edits,
+// adaptive resolution) through the binding table (key_bindings.h); drawing happens
+// once per loop iteration, and not at all while nothing changes.
 #include <GL/gl.h>
 #include <GL/glext.h>
 
@@ -24,15 +25,17 @@
 #include <filesystem>
 #include <iterator>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
-#include "boldcast/view.h"
 #include "compositor.h"
+#include "key_bindings.h"
 #include "player_modes.h"
+#include "player_state.h"
 #include "scene_options.h"
 
 namespace boldcast::app {
@@ -41,125 +44,59 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-constexpr double kStillSeconds = 0.3;  // this long without a change: one frame at full resolution
-constexpr double kMinScale = 0.25;     // adaptive resolution: the lowest fraction of the framebuffer
-constexpr double kScaleStep = 0.75;
-constexpr double kDegreesPerPixel = 0.4;  // orbit speed of a drag
 constexpr std::array<float, 3> kBackground{0.08f, 0.08f, 0.10f};
-
-// Indexed by shared::kMode* and shared::kBlend*.
-const char* const kModeNames[] = {"combined", "structural", "activity", "mip", "minip"};
-const char* const kBlendNames[] = {"additive", "activity over anatomy"};
-// What O cycles through (presetTf names).
-const char* const kPresetNames[] = {"skin", "brain", "translucent", "seed"};
-
-struct Shortcut {
-    const char* keys;
-    const char* what;
-};
-// The help overlay (H); docs/player.md lists the same.
-const Shortcut kShortcuts[] = {
-    {"Left drag", "orbit (azimuth, elevation)"},
-    {"Right / middle drag", "pan"},
-    {"Scroll, + / -", "zoom in / out"},
-    {"Space", "play / pause"},
-    {"Left / Right", "one time step back / forward"},
-    {"Home / End", "first / last time step"},
-    {"L", "loop on / off"},
-    {"[ / ]", "playback slower / faster (x1.25)"},
-    {"T", "playback at the run's real TR"},
-    {"Up / Down", "activity thresholds higher / lower (x1.1)"},
-    {"A / Shift+A", "activity opacity up / down (0.25)"},
-    {"W / Shift+W", "structural window narrower / wider"},
-    {", / .", "sample step finer / coarser (x1.25)"},
-    {"M / Shift+M", "next / previous render mode"},
-    {"C / Shift+C", "next / previous colour table"},
-    {"O / Shift+O", "next / previous opacity preset"},
-    {"B", "blend: additive / activity over anatomy"},
-    {"K", "empty-space skipping on / off"},
-    {"E", "early ray termination on / off"},
-    {"X", "cut-away clip plane on / off"},
-    {"P", "perspective / orthographic"},
-    {"R", "reset the view"},
-    {"S, F12", "screenshot (PNG in the current directory)"},
-    {"Tab", "show / hide the panel"},
-    {"H", "this help"},
-    {"Q, Esc", "quit"},
-};
 
 double secondsBetween(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
-bool modeAvailable(const BcvFile& file, int mode) {
-    if (mode == shared::kModeActivity) return file.timesteps() > 0;
-    if (mode == shared::kModeCombined) return true;
-    return file.hasStructural();
+// The binding table's key for a GLFW key (by what it types: = and keypad + are both
+// Plus), or none for a key the player does not bind.
+std::optional<Key> keyOf(int glfwKey) {
+    switch (glfwKey) {
+        case GLFW_KEY_SPACE: return Key::Space;
+        case GLFW_KEY_LEFT: return Key::Left;
+        case GLFW_KEY_RIGHT: return Key::Right;
+        case GLFW_KEY_UP: return Key::Up;
+        case GLFW_KEY_DOWN: return Key::Down;
+        case GLFW_KEY_HOME: return Key::Home;
+        case GLFW_KEY_END: return Key::End;
+        case GLFW_KEY_TAB: return Key::Tab;
+        case GLFW_KEY_ESCAPE: return Key::Escape;
+        case GLFW_KEY_F12: return Key::F12;
+        case GLFW_KEY_LEFT_BRACKET: return Key::LeftBracket;
+        case GLFW_KEY_RIGHT_BRACKET: return Key::RightBracket;
+        case GLFW_KEY_COMMA: return Key::Comma;
+        case GLFW_KEY_PERIOD: return Key::Period;
+        case GLFW_KEY_EQUAL:
+        case GLFW_KEY_KP_ADD: return Key::Plus;
+        case GLFW_KEY_MINUS:
+        case GLFW_KEY_KP_SUBTRACT: return Key::Minus;
+        case GLFW_KEY_A: return Key::A;
+        case GLFW_KEY_B: return Key::B;
+        case GLFW_KEY_C: return Key::C;
+        case GLFW_KEY_E: return Key::E;
+        case GLFW_KEY_H: return Key::H;
+        case GLFW_KEY_K: return Key::K;
+        case GLFW_KEY_L: return Key::L;
+        case GLFW_KEY_M: return Key::M;
+        case GLFW_KEY_O: return Key::O;
+        case GLFW_KEY_P: return Key::P;
+        case GLFW_KEY_Q: return Key::Q;
+        case GLFW_KEY_R: return Key::R;
+        case GLFW_KEY_S: return Key::S;
+        case GLFW_KEY_T: return Key::T;
+        case GLFW_KEY_W: return Key::W;
+        case GLFW_KEY_X: return Key::X;
+        default: return std::nullopt;
+    }
 }
 
-// The `step`-th mode after `mode` (negative: before) that the file can show.
-int cycledMode(const BcvFile& file, int mode, int step) {
-    const int n = static_cast<int>(std::size(kModeNames));
-    for (int i = 1; i <= n; ++i) {
-        const int m = ((mode + step * i) % n + n) % n;
-        if (modeAvailable(file, m)) return m;
+std::optional<PointerButton> buttonOf(int glfwButton) {
+    switch (glfwButton) {
+        case GLFW_MOUSE_BUTTON_LEFT: return PointerButton::Left;
+        case GLFW_MOUSE_BUTTON_RIGHT: return PointerButton::Right;
+        case GLFW_MOUSE_BUTTON_MIDDLE: return PointerButton::Middle;
+        default: return std::nullopt;
     }
-    return mode;
-}
-
-// What the sliders' ranges and the cut-away plane need from a file.
-struct FileFacts {
-    int64_t steps = 0;
-    double trSeconds = 0.0;
-    float valueLo = 0.0f, valueHi = 1.0f;  // the structural value range
-    float posMax = 1.0f, negMax = 1.0f;    // the largest activity above / below 0 over all steps
-    float floorThreshold = 0.0f;           // prep zeroed what lies below it
-    Vec3 centre{};                         // of the volume box (world, mm): the camera's pivot
-    double radius = 1.0;                   // of its bounding sphere
-};
-
-FileFacts factsOf(const BcvFile& file, const RenderSettings& resolved) {
-    FileFacts f;
-    f.steps = file.timesteps();
-    f.trSeconds = file.trSeconds();
-    const Json& meta = file.metadata();
-    const Json* structural = meta.find("structural");
-    const Json* range = structural ? structural->find("value_range") : nullptr;
-    if (range && range->isArray() && range->size() == 2) {
-        f.valueLo = static_cast<float>((*range)[0].asNumber());
-        f.valueHi = static_cast<float>((*range)[1].asNumber());
-    }
-    f.valueLo = std::min(f.valueLo, static_cast<float>(resolved.windowLo));
-    f.valueHi = std::max({f.valueHi, static_cast<float>(resolved.windowHi), f.valueLo + 1e-3f});
-    float pos = 0.0f, neg = 0.0f;
-    for (int64_t t = 0; t < f.steps; ++t) {
-        pos = std::max(pos, file.stepInfo(t).maxValue);
-        neg = std::max(neg, -file.stepInfo(t).minValue);
-    }
-    const Json* activity = meta.find("activity");
-    const Json* floorValue = activity ? activity->find("floor_threshold") : nullptr;
-    if (floorValue && floorValue->isNumber()) f.floorThreshold = static_cast<float>(floorValue->asNumber());
-    // Room above the data, so a threshold can hide everything; never below the current one.
-    f.posMax = std::max({pos, static_cast<float>(resolved.thresholdPos), f.floorThreshold, 1e-3f}) * 1.05f;
-    f.negMax = std::max({neg, static_cast<float>(resolved.thresholdNeg), f.floorThreshold, 1e-3f}) * 1.05f;
-    // The orbit's pivot and sphere, as the renderers place the camera (view.cpp).
-    const Grid& g = file.brickSpace();
-    const double nx = static_cast<double>(g.dims[0]), ny = static_cast<double>(g.dims[1]), nz = static_cast<double>(g.dims[2]);
-    f.centre = transformPoint(g.indexToWorld, {(nx - 1) / 2.0, (ny - 1) / 2.0, (nz - 1) / 2.0});
-    f.radius = 0.0;
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 corner = transformPoint(g.indexToWorld, {c & 1 ? nx - 0.5 : -0.5, c & 2 ? ny - 0.5 : -0.5, c & 4 ? nz - 0.5 : -0.5});
-        double d2 = 0.0;
-        for (size_t a = 0; a < 3; ++a) d2 += (corner[a] - f.centre[a]) * (corner[a] - f.centre[a]);
-        f.radius = std::max(f.radius, std::sqrt(d2));
-    }
-    return f;
-}
-
-int presetIndex(const OpacityTf& tf) {
-    for (int i = 0; i < static_cast<int>(std::size(kPresetNames)); ++i) {
-        const std::string name = kPresetNames[i];
-        if (tf.description.rfind(name + " (", 0) == 0) return i;
-    }
-    return -1;
 }
 
 // boldcast-<date>-<n>.png in the current directory, n the first number not taken.
@@ -217,10 +154,8 @@ float uiScaleOf(GLFWwindow* window) {
 
 class Player {
 public:
-    Player(const PlayerOptions& options, GLFWwindow* window) : options_(options), window_(window) {
-        settings_ = options.scene;
-        home_ = options.scene.camera;
-        rate_ = options.playbackRate;
+    Player(const PlayerOptions& options, GLFWwindow* window)
+        : options_(options), window_(window), state_(options.scene, options.playbackRate, options.frameBudgetMs) {
         if (!options.input.empty()) openFromCommandLine(options.input);
         updateTitle();
     }
@@ -231,25 +166,35 @@ public:
     // GLFW's C frames, so it is kept and rethrown from the loop.
     static void onKey(GLFWwindow* w, int key, int, int action, int mods) {
         guarded(w, [&](Player& p) {
-            if (action != GLFW_RELEASE && !ImGui::GetIO().WantCaptureKeyboard) p.key(key, mods, action == GLFW_REPEAT);
+            if (action == GLFW_RELEASE || ImGui::GetIO().WantCaptureKeyboard) return;
+            if (const std::optional<Key> k = keyOf(key))
+                p.state_.key(*k, (mods & GLFW_MOD_SHIFT) != 0, action == GLFW_REPEAT, p.now());
         });
     }
     static void onMouseButton(GLFWwindow* w, int button, int action, int) {
         guarded(w, [&](Player& p) {
-            if (action == GLFW_PRESS && p.dragButton_ < 0 && !ImGui::GetIO().WantCaptureMouse) {
-                p.dragButton_ = button;
-                glfwGetCursorPos(w, &p.lastX_, &p.lastY_);
-            } else if (action == GLFW_RELEASE && button == p.dragButton_) {
-                p.dragButton_ = -1;
+            const std::optional<PointerButton> b = buttonOf(button);
+            if (!b) return;
+            if (action == GLFW_PRESS && !p.state_.dragging() && !ImGui::GetIO().WantCaptureMouse) {
+                double x = 0.0, y = 0.0;
+                glfwGetCursorPos(w, &x, &y);
+                p.state_.press(*b, x, y);
+            } else if (action == GLFW_RELEASE) {
+                p.state_.release(*b);
             }
         });
     }
     static void onCursor(GLFWwindow* w, double x, double y) {
-        guarded(w, [&](Player& p) { p.drag(x, y); });
+        guarded(w, [&](Player& p) {
+            if (!p.state_.dragging()) return;
+            int ww = 0, wh = 0;
+            glfwGetWindowSize(w, &ww, &wh);
+            p.state_.moveTo(x, y, wh, p.now());
+        });
     }
     static void onScroll(GLFWwindow* w, double, double dy) {
         guarded(w, [&](Player& p) {
-            if (!ImGui::GetIO().WantCaptureMouse) p.zoomBy(std::pow(1.1, dy));
+            if (!ImGui::GetIO().WantCaptureMouse) p.state_.scroll(dy, p.now());
         });
     }
     static void onDrop(GLFWwindow* w, int count, const char** paths) {
@@ -270,6 +215,9 @@ private:
         }
     }
 
+    // Seconds on the steady clock: the time PlayerState is told.
+    double now() const { return secondsBetween(start_, Clock::now()); }
+
     struct Loaded {
         std::shared_ptr<const BcvFile> file;
         std::unique_ptr<GlRenderer> renderer;
@@ -280,63 +228,30 @@ private:
     void openDropped(const std::string& path);
     void updateTitle();
 
-    void changed() {
-        dirty_ = true;
-        lastChange_ = Clock::now();
-    }
-    void key(int key, int mods, bool repeat);
-    void drag(double x, double y);
-    void zoomBy(double factor);
-    void setTime(int64_t t);
-    void stepTime(int64_t delta);
-    void togglePlay();
-    void advancePlayback(double seconds);
-    double realRate() const { return facts_.trSeconds > 0 ? 1.0 / facts_.trSeconds : 1.0; }
-    double playbackRate() const { return rate_ > 0 ? rate_ : realRate(); }
-    void setMode(int mode);
-    void cycleLut(int step);
-    void setPreset(int index);
-    void scaleThresholds(double factor);
-    void scaleWindow(double factor);
-    void setCut(bool on);
-
-    RenderSettings frameSettings(int width, int height) const;
     void drawScene(int fbWidth, int fbHeight);
     void screenshot();
+
+    // The panel, a section per header.
     void panel();
+    void readout();
+    void timeSection();
+    void sceneSection();
+    void activitySection();
+    void viewSection();
+    void lutCombo(const char* label, ColourLut& lut);
     void helpOverlay();
     void messages();
 
     const PlayerOptions& options_;
     GLFWwindow* window_;
+    const Clock::time_point start_ = Clock::now();
+    PlayerState state_;
     Compositor compositor_;
     std::shared_ptr<const BcvFile> file_;
     std::unique_ptr<GlRenderer> renderer_;
-    FileFacts facts_;
-    RenderSettings settings_;  // resolved against file_ once one is open
-    Camera home_;              // R returns here
-    std::string message_;      // an error for the user, shown until dismissed
-    std::string status_;       // the last screenshot's path
+    std::string status_;  // the last screenshot's path
     std::exception_ptr pending_;
-
-    bool playing_ = false, loop_ = true, showPanel_ = true, showHelp_ = false, quit_ = false;
-    double timeF_ = 0.0;  // playback position in steps; settings_.time is its floor
-    double rate_ = 0.0;   // steps per second; 0: the run's real TR
-    bool cut_ = false;
-    double cutDepth_ = 0.0;  // mm from the centre toward the viewer
-    bool screenshotWanted_ = false;
-
-    int dragButton_ = -1;
-    double lastX_ = 0.0, lastY_ = 0.0;
-
-    // Adaptive resolution.
-    Clock::time_point lastChange_;
-    bool dirty_ = true;
-    double motionScale_ = 1.0;  // of the framebuffer, while the view moves; kept for the next motion
-    double drawnScale_ = 0.0;   // of the frame on screen
-    int framesAtScale_ = 0;     // consecutive frames drawn moving at motionScale_
-    int lastFbWidth_ = 0, lastFbHeight_ = 0;
-    double gpuMs_ = 0.0, cpuMs_ = 0.0;
+    double cpuMs_ = 0.0;
 };
 
 Player::Loaded Player::load(const std::string& path) const {
@@ -351,13 +266,8 @@ Player::Loaded Player::load(const std::string& path) const {
 void Player::adopt(Loaded loaded, const RenderSettings& resolved) {
     renderer_ = std::move(loaded.renderer);
     file_ = std::move(loaded.file);
-    settings_ = resolved;
-    facts_ = factsOf(*file_, settings_);
-    timeF_ = static_cast<double>(settings_.time);
-    playing_ = false;
-    if (cut_ && cutDepth_ > facts_.radius) cutDepth_ = 0.0;
+    state_.adopt(factsOf(*file_, resolved), resolved, now());
     updateTitle();
-    changed();
 }
 
 // A file that cannot be opened (or uploaded) is reported in the window, which then
@@ -367,10 +277,11 @@ void Player::openFromCommandLine(const std::string& path) {
     try {
         l = load(path);
     } catch (const Error& e) {
-        message_ = e.what();
+        state_.setMessage(e.what());
         std::fprintf(stderr, "boldcast-player: %s\n", e.what());
         return;
     }
+    const RenderSettings& settings_ = state_.settings();
     cmd::checkStartTime(settings_, *l.file);
     const RenderSettings resolved = l.renderer->resolved(settings_);
     adopt(std::move(l), resolved);
@@ -381,16 +292,11 @@ void Player::openFromCommandLine(const std::string& path) {
 void Player::openDropped(const std::string& path) {
     try {
         Loaded l = load(path);
-        RenderSettings s = settings_;
-        s.windowLo = s.windowHi = 0.0;
-        s.thresholdPos = s.thresholdNeg = -1.0;
-        s.time = 0;
-        if (!modeAvailable(*l.file, s.mode)) s.mode = shared::kModeCombined;
-        const RenderSettings resolved = l.renderer->resolved(s);
+        const RenderSettings resolved = l.renderer->resolved(state_.sceneFor(*l.file));
         adopt(std::move(l), resolved);
-        message_.clear();
+        state_.clearMessage();
     } catch (const Error& e) {
-        message_ = e.what();
+        state_.setMessage(e.what());
         std::fprintf(stderr, "boldcast-player: %s\n", e.what());
     }
 }
@@ -400,236 +306,20 @@ void Player::updateTitle() {
     glfwSetWindowTitle(window_, ("boldcast-player - " + name).c_str());
 }
 
-void Player::zoomBy(double factor) {
-    settings_.camera.zoom = std::clamp(settings_.camera.zoom * factor, 0.05, 50.0);
-    changed();
-}
-
-void Player::drag(double x, double y) {
-    if (dragButton_ < 0) return;
-    const double dx = x - lastX_, dy = y - lastY_;
-    lastX_ = x;
-    lastY_ = y;
-    if (dx == 0 && dy == 0) return;
-    Camera& c = settings_.camera;
-    if (dragButton_ == GLFW_MOUSE_BUTTON_LEFT) {
-        // The surface under the cursor follows it: dragging right brings the subject's right into view.
-        c.azimuthDeg = std::remainder(c.azimuthDeg + dx * kDegreesPerPixel, 360.0);
-        c.elevationDeg = std::clamp(c.elevationDeg + dy * kDegreesPerPixel, -89.9, 89.9);
-    } else {
-        // Pan is in half view heights; the image spans two of them over the window's height.
-        int ww = 0, wh = 0;
-        glfwGetWindowSize(window_, &ww, &wh);
-        const double perPixel = 2.0 / std::max(wh, 1);
-        c.panX -= dx * perPixel;
-        c.panY += dy * perPixel;
-    }
-    changed();
-}
-
-void Player::setTime(int64_t t) {
-    if (facts_.steps < 1) return;
-    t = std::clamp<int64_t>(t, 0, facts_.steps - 1);
-    timeF_ = static_cast<double>(t);
-    if (t != settings_.time) {
-        settings_.time = t;
-        changed();
-    }
-}
-
-void Player::stepTime(int64_t delta) {
-    playing_ = false;
-    if (facts_.steps < 1) return;
-    int64_t t = settings_.time + delta;
-    if (loop_) t = ((t % facts_.steps) + facts_.steps) % facts_.steps;
-    setTime(t);
-}
-
-void Player::togglePlay() {
-    if (!file_ || facts_.steps < 2) return;
-    playing_ = !playing_;
-    // At the end without looping, playing starts again from the first step.
-    if (playing_ && !loop_ && settings_.time >= facts_.steps - 1) setTime(0);
-    changed();
-}
-
-// The time advances by wall clock; it wraps when looping, else stops at the last step.
-void Player::advancePlayback(double seconds) {
-    if (facts_.steps < 2) {
-        playing_ = false;
-        return;
-    }
-    const double steps = static_cast<double>(facts_.steps);
-    timeF_ += seconds * playbackRate();
-    if (timeF_ >= steps) {
-        if (loop_) {
-            timeF_ = std::fmod(timeF_, steps);
-        } else {
-            timeF_ = steps - 1;
-            playing_ = false;
-        }
-    }
-    const auto t = static_cast<int64_t>(std::floor(timeF_));
-    if (t != settings_.time) {
-        settings_.time = t;
-        changed();
-    }
-}
-
-void Player::setMode(int mode) {
-    if (!file_ || !modeAvailable(*file_, mode)) return;
-    settings_.mode = mode;
-    changed();
-}
-
-void Player::cycleLut(int step) {
-    const std::vector<std::string> names = builtinLutNames();
-    const int n = static_cast<int>(names.size());
-    const auto at = std::find(names.begin(), names.end(), settings_.lut.name);
-    // A table from a file is not among the built-in ones: cycling starts at the first.
-    const int current = at == names.end() ? (step > 0 ? -1 : 0) : static_cast<int>(at - names.begin());
-    settings_.lut = builtinLut(names[static_cast<size_t>(((current + step) % n + n) % n)]);
-    changed();
-}
-
-void Player::setPreset(int index) {
-    settings_.tf = presetTf(kPresetNames[index]);
-    changed();
-}
-
-void Player::scaleThresholds(double factor) {
-    const double lowest = std::max<double>(facts_.floorThreshold, 1e-3);
-    settings_.thresholdPos = std::clamp(settings_.thresholdPos * factor, lowest, static_cast<double>(facts_.posMax));
-    settings_.thresholdNeg = std::clamp(settings_.thresholdNeg * factor, lowest, static_cast<double>(facts_.negMax));
-    changed();
-}
-
-void Player::scaleWindow(double factor) {
-    const double centre = (settings_.windowLo + settings_.windowHi) / 2.0;
-    const double half = std::max((settings_.windowHi - settings_.windowLo) / 2.0 * factor, 1e-3 * (facts_.valueHi - facts_.valueLo));
-    settings_.windowLo = centre - half;
-    settings_.windowHi = centre + half;
-    changed();
-}
-
-void Player::setCut(bool on) {
-    // The cut-away plane is one more clip plane; the shaders hold kMaxClipPlanes.
-    if (on && settings_.clips.size() >= static_cast<size_t>(kMaxClipPlanes)) {
-        message_ = "the cut-away plane needs a free clip plane, and --clip gave all " + std::to_string(kMaxClipPlanes);
-        return;
-    }
-    cut_ = on;
-    changed();
-}
-
-void Player::key(int key, int mods, bool repeat) {
-    const bool shift = (mods & GLFW_MOD_SHIFT) != 0;
-    // Keys that step a value repeat while held; toggles do not.
-    switch (key) {
-        case GLFW_KEY_LEFT: stepTime(-1); return;
-        case GLFW_KEY_RIGHT: stepTime(1); return;
-        case GLFW_KEY_UP: scaleThresholds(1.1); return;
-        case GLFW_KEY_DOWN: scaleThresholds(1 / 1.1); return;
-        case GLFW_KEY_LEFT_BRACKET: rate_ = std::max(playbackRate() / 1.25, 0.05); return;
-        case GLFW_KEY_RIGHT_BRACKET: rate_ = std::min(playbackRate() * 1.25, 1000.0); return;
-        case GLFW_KEY_A:
-            settings_.activityOpacity = std::clamp(settings_.activityOpacity + (shift ? -0.25 : 0.25), 0.0, 4.0);
-            changed();
-            return;
-        case GLFW_KEY_W: scaleWindow(shift ? 1 / 0.9 : 0.9); return;
-        case GLFW_KEY_COMMA: settings_.step = std::max(settings_.step / 1.25, 0.05); changed(); return;
-        case GLFW_KEY_PERIOD: settings_.step = std::min(settings_.step * 1.25, 8.0); changed(); return;
-        case GLFW_KEY_EQUAL:
-        case GLFW_KEY_KP_ADD: zoomBy(1.1); return;
-        case GLFW_KEY_MINUS:
-        case GLFW_KEY_KP_SUBTRACT: zoomBy(1 / 1.1); return;
-        default: break;
-    }
-    if (repeat) return;
-    switch (key) {
-        case GLFW_KEY_SPACE: togglePlay(); break;
-        case GLFW_KEY_HOME: playing_ = false; setTime(0); break;
-        case GLFW_KEY_END: playing_ = false; setTime(facts_.steps - 1); break;
-        case GLFW_KEY_L: loop_ = !loop_; break;
-        case GLFW_KEY_T: rate_ = 0.0; break;
-        case GLFW_KEY_M: if (file_) setMode(cycledMode(*file_, settings_.mode, shift ? -1 : 1)); break;
-        case GLFW_KEY_C: cycleLut(shift ? -1 : 1); break;
-        case GLFW_KEY_O: {
-            const int n = static_cast<int>(std::size(kPresetNames)), at = presetIndex(settings_.tf);
-            setPreset(at < 0 ? (shift ? n - 1 : 0) : ((at + (shift ? -1 : 1)) % n + n) % n);
-            break;
-        }
-        case GLFW_KEY_B:
-            settings_.blend = settings_.blend == shared::kBlendAdditive ? shared::kBlendActivityOverAnatomy : shared::kBlendAdditive;
-            changed();
-            break;
-        case GLFW_KEY_K: settings_.skip = !settings_.skip; changed(); break;
-        case GLFW_KEY_E: settings_.useErt = !settings_.useErt; changed(); break;
-        case GLFW_KEY_X: setCut(!cut_); break;
-        case GLFW_KEY_P: settings_.camera.perspective = !settings_.camera.perspective; changed(); break;
-        case GLFW_KEY_R: settings_.camera = home_; changed(); break;
-        case GLFW_KEY_S:
-        case GLFW_KEY_F12: screenshotWanted_ = true; break;
-        case GLFW_KEY_TAB: showPanel_ = !showPanel_; break;
-        case GLFW_KEY_H: showHelp_ = !showHelp_; break;
-        case GLFW_KEY_Q:
-        case GLFW_KEY_ESCAPE: quit_ = true; break;
-        default: break;
-    }
-}
-
-RenderSettings Player::frameSettings(int width, int height) const {
-    RenderSettings s = settings_;
-    s.width = width;
-    s.height = height;
-    if (cut_ && file_) {
-        // Through the centre (moved cutDepth_ toward the viewer), facing the viewer; the
-        // far side is kept, so the cut turns with the camera and always shows the inside.
-        const ViewRays rays = viewRays(*file_, s);
-        const Vec3 eye = transformPoint(file_->brickSpace().indexToWorld, {rays.eye[0], rays.eye[1], rays.eye[2]});
-        const Vec3& c = facts_.centre;
-        Vec3 n{eye[0] - c[0], eye[1] - c[1], eye[2] - c[2]};
-        const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-        for (double& x : n) x /= length;
-        s.clips.push_back({n, n[0] * c[0] + n[1] * c[1] + n[2] * c[2] + cutDepth_});
-    }
-    return s;
-}
-
 void Player::drawScene(int fbWidth, int fbHeight) {
-    if (fbWidth != lastFbWidth_ || fbHeight != lastFbHeight_) {
-        lastFbWidth_ = fbWidth;
-        lastFbHeight_ = fbHeight;
-        changed();
-    }
-    const bool moving = playing_ || dragButton_ >= 0 || secondsBetween(lastChange_, Clock::now()) < kStillSeconds;
-    // The GPU time arrives two draws late: the motion's scale is judged only on the
-    // third consecutive frame drawn at it.
-    if (moving && dirty_ && framesAtScale_ >= 3) {
-        if (gpuMs_ > options_.frameBudgetMs && motionScale_ > kMinScale) {
-            motionScale_ = std::max(kMinScale, motionScale_ * kScaleStep);
-            framesAtScale_ = 0;
-        } else if (motionScale_ < 1.0 && gpuMs_ / (kScaleStep * kScaleStep) < 0.8 * options_.frameBudgetMs) {
-            motionScale_ = std::min(1.0, motionScale_ / kScaleStep);
-            framesAtScale_ = 0;
-        }
-    }
-    if (!moving && drawnScale_ < 1.0) dirty_ = true;  // still: once at full resolution
-    if (!dirty_) return;
-    const double scale = moving ? motionScale_ : 1.0;
-    const int w = std::clamp(static_cast<int>(std::lround(fbWidth * scale)), 1, 16384);
-    const int h = std::clamp(static_cast<int>(std::lround(fbHeight * scale)), 1, 16384);
+    state_.setFramebufferSize(fbWidth, fbHeight, now());
+    const FramePlan plan = state_.planFrame(now());
+    if (!plan.draw) return;
+    const int w = std::clamp(static_cast<int>(std::lround(fbWidth * plan.scale)), 1, 16384);
+    const int h = std::clamp(static_cast<int>(std::lround(fbHeight * plan.scale)), 1, 16384);
     compositor_.resize(w, h);
     glBindFramebuffer(GL_FRAMEBUFFER, compositor_.framebuffer());
     glViewport(0, 0, w, h);
     glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
     glClear(GL_COLOR_BUFFER_BIT);
     RenderStats stats;
-    renderer_->draw(frameSettings(w, h), compositor_.framebuffer(), &stats);
-    if (stats.milliseconds > 0) gpuMs_ = stats.milliseconds;  // 0: no timing has arrived yet
-    drawnScale_ = scale;
-    framesAtScale_ = moving ? framesAtScale_ + 1 : 0;
-    dirty_ = false;
+    renderer_->draw(state_.frameSettings(*file_, w, h), compositor_.framebuffer(), &stats);
+    state_.frameDrawn(plan, stats.milliseconds);
 }
 
 // The current view at the window's full framebuffer size, as `boldcast render`
@@ -645,12 +335,12 @@ void Player::screenshot() {
     w = std::min(w, 16384);
     h = std::min(h, 16384);
     std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
-    renderer_->render(frameSettings(w, h), rgba.data());
+    renderer_->render(state_.frameSettings(*file_, w, h), rgba.data());
     const std::string path = nextScreenshotPath();
     try {
         cmd::writeImage(path, rgba, {}, w, h);
     } catch (const IoError& e) {
-        message_ = e.what();
+        state_.setMessage(e.what());
         return;
     }
     std::printf("%s\n", path.c_str());
@@ -659,12 +349,15 @@ void Player::screenshot() {
 }
 
 void Player::panel() {
-    if (!showPanel_) return;
+    if (!state_.showPanel()) return;
     ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
     ImGui::SetNextWindowSize(ImVec2(ImGui::GetFontSize() * 25.0f, 0), ImGuiCond_FirstUseEver);
     // Never taller than the window: the panel scrolls instead.
     ImGui::SetNextWindowSizeConstraints(ImVec2(0, 0), ImVec2(FLT_MAX, std::max(ImGui::GetMainViewport()->WorkSize.y - 20.0f, 100.0f)));
-    if (!ImGui::Begin("boldcast-player (Tab hides, H: help)", &showPanel_)) {
+    bool open = true;
+    const bool expanded = ImGui::Begin("boldcast-player (Tab hides, H: help)", &open);
+    state_.setShowPanel(open);
+    if (!expanded) {
         ImGui::End();
         return;
     }
@@ -674,139 +367,12 @@ void Player::panel() {
         return;
     }
     ImGui::PushItemWidth(ImGui::GetFontSize() * 14.0f);
-    // Frames are drawn only while something changes, so a rate means something only then.
-    if (playing_ || dragButton_ >= 0 || secondsBetween(lastChange_, Clock::now()) < kStillSeconds)
-        ImGui::Text("%.0f fps | CPU %.2f ms | GPU %.2f ms", static_cast<double>(ImGui::GetIO().Framerate), cpuMs_, gpuMs_);
-    else
-        ImGui::Text("still | CPU %.2f ms | GPU %.2f ms", cpuMs_, gpuMs_);
-    ImGui::Text("resolution %.0f%% (%dx%d of %dx%d)", drawnScale_ * 100, compositor_.width(), compositor_.height(), lastFbWidth_,
-                lastFbHeight_);
-    ImGui::TextWrapped("%s", file_->path().c_str());
-    ImGui::TextWrapped("%s | activity %s, %llu step uploads", renderer_->rendererName().c_str(),
-                       renderer_->activityResident() ? "resident" : "streaming",
-                       static_cast<unsigned long long>(renderer_->counters().activityUploads));
-
-    const auto lutCombo = [&](const char* label, ColourLut& lut) {
-        if (!ImGui::BeginCombo(label, lut.name.c_str())) return;
-        for (const std::string& name : builtinLutNames())
-            if (ImGui::Selectable(name.c_str(), name == lut.name)) {
-                lut = builtinLut(name);
-                changed();
-            }
-        ImGui::EndCombo();
-    };
-
-    if (facts_.steps > 0 && ImGui::CollapsingHeader("Time", ImGuiTreeNodeFlags_DefaultOpen)) {
-        int t = static_cast<int>(settings_.time);
-        if (ImGui::SliderInt("time step", &t, 0, static_cast<int>(facts_.steps - 1))) setTime(t);
-        if (ImGui::Button(playing_ ? "pause (Space)" : "play (Space)")) togglePlay();
-        ImGui::SameLine();
-        ImGui::Checkbox("loop (L)", &loop_);
-        float rate = static_cast<float>(playbackRate());
-        if (ImGui::SliderFloat("steps / s", &rate, 0.05f, 100.0f, "%.2f", ImGuiSliderFlags_Logarithmic)) rate_ = rate;
-        ImGui::SameLine();
-        if (ImGui::Button("TR (T)")) rate_ = 0.0;
-        ImGui::Text("TR %.3g s%s", facts_.trSeconds, rate_ > 0 ? "" : " (playing at the real TR)");
-    }
-
-    if (ImGui::CollapsingHeader("Scene", ImGuiTreeNodeFlags_DefaultOpen)) {
-        if (ImGui::BeginCombo("mode (M)", kModeNames[settings_.mode])) {
-            for (int m = 0; m < static_cast<int>(std::size(kModeNames)); ++m)
-                if (modeAvailable(*file_, m) && ImGui::Selectable(kModeNames[m], m == settings_.mode)) setMode(m);
-            ImGui::EndCombo();
-        }
-        if (ImGui::BeginCombo("blend (B)", kBlendNames[settings_.blend])) {
-            for (int b = 0; b < static_cast<int>(std::size(kBlendNames)); ++b)
-                if (ImGui::Selectable(kBlendNames[b], b == settings_.blend)) {
-                    settings_.blend = b;
-                    changed();
-                }
-            ImGui::EndCombo();
-        }
-        const int preset = presetIndex(settings_.tf);
-        if (ImGui::BeginCombo("opacity (O)", preset >= 0 ? kPresetNames[preset] : settings_.tf.description.c_str())) {
-            for (int i = 0; i < static_cast<int>(std::size(kPresetNames)); ++i)
-                if (ImGui::Selectable(kPresetNames[i], i == preset)) setPreset(i);
-            ImGui::EndCombo();
-        }
-        lutCombo("colours (C)", settings_.lut);
-        if (file_->hasStructural()) {
-            float lo = static_cast<float>(settings_.windowLo), hi = static_cast<float>(settings_.windowHi);
-            const float span = facts_.valueHi - facts_.valueLo;
-            if (ImGui::DragFloatRange2("window (W)", &lo, &hi, span / 500.0f, facts_.valueLo, facts_.valueHi, "lo %.4g", "hi %.4g")) {
-                // The renderers need LO < HI.
-                settings_.windowLo = lo;
-                settings_.windowHi = std::max(static_cast<double>(hi), lo + 1e-3 * static_cast<double>(span));
-                changed();
-            }
-        }
-        float step = static_cast<float>(settings_.step);
-        if (ImGui::SliderFloat("step (, .)", &step, 0.05f, 8.0f, "%.3f voxels", ImGuiSliderFlags_Logarithmic)) {
-            settings_.step = step;
-            changed();
-        }
-        if (ImGui::Checkbox("skipping (K)", &settings_.skip)) changed();
-        ImGui::SameLine();
-        if (ImGui::Checkbox("early termination (E)", &settings_.useErt)) changed();
-    }
-
-    if (facts_.steps > 0 && ImGui::CollapsingHeader("Activity", ImGuiTreeNodeFlags_DefaultOpen)) {
-        const float lowest = std::max(facts_.floorThreshold, 1e-3f);
-        float pos = static_cast<float>(settings_.thresholdPos), neg = static_cast<float>(settings_.thresholdNeg);
-        if (ImGui::SliderFloat("pos. threshold", &pos, lowest, facts_.posMax, "%.3f", ImGuiSliderFlags_Logarithmic)) {
-            settings_.thresholdPos = std::max(pos, lowest);
-            changed();
-        }
-        if (ImGui::SliderFloat("neg. threshold", &neg, lowest, facts_.negMax, "%.3f", ImGuiSliderFlags_Logarithmic)) {
-            settings_.thresholdNeg = std::max(neg, lowest);
-            changed();
-        }
-        float gain = static_cast<float>(settings_.activityOpacity);
-        if (ImGui::SliderFloat("opacity gain (A)", &gain, 0.0f, 4.0f, "%.2f")) {
-            settings_.activityOpacity = gain;
-            changed();
-        }
-        lutCombo("pos. colours", settings_.posLut);
-        lutCombo("neg. colours", settings_.negLut);
-    }
-
-    if (ImGui::CollapsingHeader("View")) {
-        Camera& c = settings_.camera;
-        float az = static_cast<float>(c.azimuthDeg), el = static_cast<float>(c.elevationDeg), zoom = static_cast<float>(c.zoom);
-        if (ImGui::SliderFloat("azimuth", &az, -180.0f, 180.0f, "%.1f deg")) {
-            c.azimuthDeg = az;
-            changed();
-        }
-        if (ImGui::SliderFloat("elevation", &el, -89.9f, 89.9f, "%.1f deg")) {
-            c.elevationDeg = el;
-            changed();
-        }
-        if (ImGui::SliderFloat("zoom", &zoom, 0.05f, 50.0f, "%.2f", ImGuiSliderFlags_Logarithmic)) {
-            c.zoom = zoom;
-            changed();
-        }
-        bool ortho = !c.perspective;
-        if (ImGui::Checkbox("orthographic (P)", &ortho)) {
-            c.perspective = !ortho;
-            changed();
-        }
-        ImGui::SameLine();
-        if (ImGui::Button("reset view (R)")) {
-            c = home_;
-            changed();
-        }
-        bool cut = cut_;
-        if (ImGui::Checkbox("cut-away (X)", &cut)) setCut(cut);
-        if (cut_) {
-            float depth = static_cast<float>(cutDepth_);
-            const float r = static_cast<float>(facts_.radius);
-            if (ImGui::SliderFloat("cut depth", &depth, -r, r, "%.1f mm")) {
-                cutDepth_ = depth;
-                changed();
-            }
-        }
-    }
-    if (ImGui::Button("screenshot (S)")) screenshotWanted_ = true;
+    readout();
+    if (state_.facts().steps > 0 && ImGui::CollapsingHeader("Time", ImGuiTreeNodeFlags_DefaultOpen)) timeSection();
+    if (ImGui::CollapsingHeader("Scene", ImGuiTreeNodeFlags_DefaultOpen)) sceneSection();
+    if (state_.facts().steps > 0 && ImGui::CollapsingHeader("Activity", ImGuiTreeNodeFlags_DefaultOpen)) activitySection();
+    if (ImGui::CollapsingHeader("View")) viewSection();
+    if (ImGui::Button("screenshot (S)")) state_.requestScreenshot();
     if (!status_.empty()) {
         ImGui::SameLine();
         ImGui::TextUnformatted(status_.c_str());
@@ -815,26 +381,173 @@ void Player::panel() {
     ImGui::End();
 }
 
+// Frame rate and times, the resolution, the file and the renderer.
+void Player::readout() {
+    const double gpuMs = state_.resolution().gpuMs();
+    // Frames are drawn only while something changes, so a rate means something only then.
+    if (state_.moving(now()))
+        ImGui::Text("%.0f fps | CPU %.2f ms | GPU %.2f ms", static_cast<double>(ImGui::GetIO().Framerate), cpuMs_, gpuMs);
+    else
+        ImGui::Text("still | CPU %.2f ms | GPU %.2f ms", cpuMs_, gpuMs);
+    ImGui::Text("resolution %.0f%% (%dx%d of %dx%d)", state_.resolution().drawnScale() * 100, compositor_.width(),
+                compositor_.height(), state_.framebufferWidth(), state_.framebufferHeight());
+    ImGui::TextWrapped("%s", file_->path().c_str());
+    ImGui::TextWrapped("%s | activity %s, %llu step uploads", renderer_->rendererName().c_str(),
+                       renderer_->activityResident() ? "resident" : "streaming",
+                       static_cast<unsigned long long>(renderer_->counters().activityUploads));
+}
+
+void Player::lutCombo(const char* label, ColourLut& lut) {
+    if (!ImGui::BeginCombo(label, lut.name.c_str())) return;
+    for (const std::string& name : builtinLutNames())
+        if (ImGui::Selectable(name.c_str(), name == lut.name)) {
+            lut = builtinLut(name);
+            state_.changed(now());
+        }
+    ImGui::EndCombo();
+}
+
+// Time step, play, loop and rate.
+void Player::timeSection() {
+    const FileFacts& facts = state_.facts();
+    int t = static_cast<int>(state_.settings().time);
+    if (ImGui::SliderInt("time step", &t, 0, static_cast<int>(facts.steps - 1))) state_.setTime(t, now());
+    if (ImGui::Button(state_.playing() ? "pause (Space)" : "play (Space)")) state_.togglePlay(now());
+    ImGui::SameLine();
+    bool loop = state_.loop();
+    if (ImGui::Checkbox("loop (L)", &loop)) state_.setLoop(loop);
+    float rate = static_cast<float>(state_.playbackRate());
+    if (ImGui::SliderFloat("steps / s", &rate, 0.05f, 100.0f, "%.2f", ImGuiSliderFlags_Logarithmic)) state_.setRate(rate);
+    ImGui::SameLine();
+    if (ImGui::Button("TR (T)")) state_.setRate(0.0);
+    ImGui::Text("TR %.3g s%s", facts.trSeconds, state_.atRealTr() ? " (playing at the real TR)" : "");
+}
+
+// Mode, blend, opacity preset, colours, window, step, skipping and early termination.
+void Player::sceneSection() {
+    const FileFacts& facts = state_.facts();
+    RenderSettings& s = state_.editSettings();
+    if (ImGui::BeginCombo("mode (M)", kModeNames[s.mode])) {
+        for (int m = 0; m < static_cast<int>(std::size(kModeNames)); ++m)
+            if (modeAvailable(facts, m) && ImGui::Selectable(kModeNames[m], m == s.mode)) state_.setMode(m, now());
+        ImGui::EndCombo();
+    }
+    if (ImGui::BeginCombo("blend (B)", kBlendNames[s.blend])) {
+        for (int b = 0; b < static_cast<int>(std::size(kBlendNames)); ++b)
+            if (ImGui::Selectable(kBlendNames[b], b == s.blend)) {
+                s.blend = b;
+                state_.changed(now());
+            }
+        ImGui::EndCombo();
+    }
+    const int preset = presetIndex(s.tf);
+    if (ImGui::BeginCombo("opacity (O)", preset >= 0 ? kPresetNames[preset] : s.tf.description.c_str())) {
+        for (int i = 0; i < static_cast<int>(std::size(kPresetNames)); ++i)
+            if (ImGui::Selectable(kPresetNames[i], i == preset)) state_.setPreset(i, now());
+        ImGui::EndCombo();
+    }
+    lutCombo("colours (C)", s.lut);
+    if (file_->hasStructural()) {
+        float lo = static_cast<float>(s.windowLo), hi = static_cast<float>(s.windowHi);
+        const float span = facts.valueHi - facts.valueLo;
+        if (ImGui::DragFloatRange2("window (W)", &lo, &hi, span / 500.0f, facts.valueLo, facts.valueHi, "lo %.4g", "hi %.4g")) {
+            // The renderers need LO < HI.
+            s.windowLo = lo;
+            s.windowHi = std::max(static_cast<double>(hi), lo + 1e-3 * static_cast<double>(span));
+            state_.changed(now());
+        }
+    }
+    float step = static_cast<float>(s.step);
+    if (ImGui::SliderFloat("step (, .)", &step, 0.05f, 8.0f, "%.3f voxels", ImGuiSliderFlags_Logarithmic)) {
+        s.step = step;
+        state_.changed(now());
+    }
+    if (ImGui::Checkbox("skipping (K)", &s.skip)) state_.changed(now());
+    ImGui::SameLine();
+    if (ImGui::Checkbox("early termination (E)", &s.useErt)) state_.changed(now());
+}
+
+// Thresholds, opacity gain and the activity's colours.
+void Player::activitySection() {
+    const FileFacts& facts = state_.facts();
+    RenderSettings& s = state_.editSettings();
+    const float lowest = std::max(facts.floorThreshold, 1e-3f);
+    float pos = static_cast<float>(s.thresholdPos), neg = static_cast<float>(s.thresholdNeg);
+    if (ImGui::SliderFloat("pos. threshold", &pos, lowest, facts.posMax, "%.3f", ImGuiSliderFlags_Logarithmic)) {
+        s.thresholdPos = std::max(pos, lowest);
+        state_.changed(now());
+    }
+    if (ImGui::SliderFloat("neg. threshold", &neg, lowest, facts.negMax, "%.3f", ImGuiSliderFlags_Logarithmic)) {
+        s.thresholdNeg = std::max(neg, lowest);
+        state_.changed(now());
+    }
+    float gain = static_cast<float>(s.activityOpacity);
+    if (ImGui::SliderFloat("opacity gain (A)", &gain, 0.0f, 4.0f, "%.2f")) {
+        s.activityOpacity = gain;
+        state_.changed(now());
+    }
+    lutCombo("pos. colours", s.posLut);
+    lutCombo("neg. colours", s.negLut);
+}
+
+// The camera, the projection and the cut-away plane.
+void Player::viewSection() {
+    Camera& c = state_.editSettings().camera;
+    float az = static_cast<float>(c.azimuthDeg), el = static_cast<float>(c.elevationDeg), zoom = static_cast<float>(c.zoom);
+    if (ImGui::SliderFloat("azimuth", &az, -180.0f, 180.0f, "%.1f deg")) {
+        c.azimuthDeg = az;
+        state_.changed(now());
+    }
+    if (ImGui::SliderFloat("elevation", &el, -89.9f, 89.9f, "%.1f deg")) {
+        c.elevationDeg = el;
+        state_.changed(now());
+    }
+    if (ImGui::SliderFloat("zoom", &zoom, 0.05f, 50.0f, "%.2f", ImGuiSliderFlags_Logarithmic)) {
+        c.zoom = zoom;
+        state_.changed(now());
+    }
+    bool ortho = !c.perspective;
+    if (ImGui::Checkbox("orthographic (P)", &ortho)) {
+        c.perspective = !ortho;
+        state_.changed(now());
+    }
+    ImGui::SameLine();
+    if (ImGui::Button("reset view (R)")) state_.resetView(now());
+    bool cut = state_.cut();
+    if (ImGui::Checkbox("cut-away (X)", &cut)) state_.setCut(cut, now());
+    if (state_.cut()) {
+        float depth = static_cast<float>(state_.cutDepth());
+        const float r = static_cast<float>(state_.facts().radius);
+        if (ImGui::SliderFloat("cut depth", &depth, -r, r, "%.1f mm")) state_.setCutDepth(depth, now());
+    }
+}
+
+// The binding table: pointer, scroll, keys.
 void Player::helpOverlay() {
-    if (!showHelp_) return;
+    if (!state_.showHelp()) return;
     const ImGuiViewport* view = ImGui::GetMainViewport();
     ImGui::SetNextWindowPos(ImVec2(view->WorkPos.x + view->WorkSize.x * 0.5f, view->WorkPos.y + view->WorkSize.y * 0.5f),
                             ImGuiCond_Always, ImVec2(0.5f, 0.5f));
     ImGui::SetNextWindowBgAlpha(0.85f);
-    if (ImGui::Begin("Keys and mouse (H closes)", &showHelp_, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoMove)) {
+    bool open = true;
+    if (ImGui::Begin("Keys and mouse (H closes)", &open, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoMove)) {
         if (ImGui::BeginTable("shortcuts", 2)) {
-            for (const Shortcut& s : kShortcuts) {
+            const auto row = [](const std::string& input, const char* what) {
                 ImGui::TableNextRow();
                 ImGui::TableNextColumn();
-                ImGui::TextUnformatted(s.keys);
+                ImGui::TextUnformatted(input.c_str());
                 ImGui::TableNextColumn();
-                ImGui::TextUnformatted(s.what);
-            }
+                ImGui::TextUnformatted(what);
+            };
+            for (const PointerBinding& b : pointerBindings()) row(pointerName(b.button), b.description);
+            row("scroll", kScrollDescription);
+            for (const KeyBinding& b : keyBindings()) row(inputName(b, false), b.description);
             ImGui::EndTable();
         }
         ImGui::TextUnformatted("Drop a .bcv file on the window to open it.");
     }
     ImGui::End();
+    state_.setShowHelp(open);
 }
 
 void Player::messages() {
@@ -848,7 +561,7 @@ void Player::messages() {
         ImGui::TextUnformatted("Drop a .bcv file on this window (H: help)");
         ImGui::End();
     }
-    if (message_.empty()) return;
+    if (state_.message().empty()) return;
     ImGui::SetNextWindowPos(ImVec2(view->WorkPos.x + view->WorkSize.x * 0.5f, view->WorkPos.y + view->WorkSize.y - 20.0f),
                             ImGuiCond_Always, ImVec2(0.5f, 1.0f));
     ImGui::SetNextWindowSizeConstraints(ImVec2(0, 0), ImVec2(view->WorkSize.x * 0.9f, view->WorkSize.y * 0.5f));
@@ -856,22 +569,20 @@ void Player::messages() {
     if (ImGui::Begin("Error", &open, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoMove)) {
         ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(1.0f, 0.55f, 0.5f, 1.0f));
         ImGui::PushTextWrapPos(view->WorkSize.x * 0.85f);
-        ImGui::TextUnformatted(message_.c_str());
+        ImGui::TextUnformatted(state_.message().c_str());
         ImGui::PopTextWrapPos();
         ImGui::PopStyleColor();
         if (ImGui::Button("dismiss")) open = false;
     }
     ImGui::End();
-    if (!open) message_.clear();
+    if (!open) state_.clearMessage();
 }
 
 void Player::run() {
     auto last = Clock::now();
-    while (!glfwWindowShouldClose(window_) && !quit_) {
+    while (!glfwWindowShouldClose(window_) && !state_.quitRequested()) {
         // Idle (nothing moving, the full-resolution frame shown): sleep until an event.
-        const bool idle = !playing_ && !dirty_ && drawnScale_ >= 1.0 && dragButton_ < 0 &&
-                          secondsBetween(lastChange_, Clock::now()) >= kStillSeconds;
-        if (idle) glfwWaitEventsTimeout(0.25);
+        if (state_.idle(now())) glfwWaitEventsTimeout(0.25);
         else glfwPollEvents();
         if (pending_) std::rethrow_exception(pending_);
         const auto frameStart = Clock::now();
@@ -883,8 +594,8 @@ void Player::run() {
             glfwWaitEventsTimeout(0.25);
             continue;
         }
-        // A stall (a dragged window, a slow disk) skips at most a second of playback.
-        if (playing_) advancePlayback(std::min(seconds, 1.0));
+        // A stall (a dragged window, a slow disk) skips at most kMaxStallSeconds of playback.
+        state_.advancePlayback(seconds, now());
 
         ImGui_ImplOpenGL3_NewFrame();
         ImGui_ImplGlfw_NewFrame();
@@ -895,15 +606,12 @@ void Player::run() {
         ImGui::Render();
 
         if (renderer_) drawScene(fbWidth, fbHeight);
-        if (screenshotWanted_) {
-            screenshotWanted_ = false;
-            screenshot();
-        }
+        if (state_.takeScreenshotRequest()) screenshot();
         compositor_.present(fbWidth, fbHeight, kBackground, renderer_ != nullptr);
         ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
         cpuMs_ = secondsBetween(frameStart, Clock::now()) * 1000.0;
         glfwSwapBuffers(window_);
-        if (playing_ && renderer_) renderer_->prefetch(settings_.time);
+        if (state_.playing() && renderer_) renderer_->prefetch(state_.settings().time);
     }
 }
 
