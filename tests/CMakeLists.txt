@@ -106,7 +106,7 @@ if(TARGET boldcast_player_state)
   target_link_libraries(player_app_tests PRIVATE boldcast_test_support boldcast_player_state)
   target_include_directories(player_app_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
   boldcast_warnings(player_app_tests)
-  catch_discover_tests(player_app_tests TEST_PREFIX "player_app/" PROPERTIES TIMEOUT 600)
+  catch_discover_tests(player_app_tests TEST_PREFIX "player_app/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
 endif()
 
 # The GL backend, on Mesa llvmpipe under a virtual X server (xvfb-run), against the CPU
