@@ -5,6 +5,8 @@ find_package(ZLIB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
 find_package(CLI11 REQUIRED)
+# The JSON parser behind boldcast::Json (Debian nlohmann-json3-dev, header-only).
+find_package(nlohmann_json 3.11 REQUIRED)
 # .bcv section compression (Debian liblz4-dev, libzstd-dev).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)

@@ -19,7 +19,7 @@ add_library(boldcast_formats
   src/orientation.cpp
 )
 target_include_directories(boldcast_formats PUBLIC include PRIVATE src)
-target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD)
+target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD nlohmann_json::nlohmann_json)
 boldcast_warnings(boldcast_formats)
 
 # boldcast_vdb: OpenVDB output and input, separate so that the NIfTI-only

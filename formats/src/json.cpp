@@ -1,4 +1,4 @@
-// JSON value, serialiser and strict RFC 8259 parser (see boldcast/json.h).
+// JSON value and serialiser; the strict RFC 8259 parsing is nlohmann::json's (see boldcast/json.h).
 #include "boldcast/json.h"
 
 #include "boldcast/error.h"
@@ -7,15 +7,21 @@
 #include <charconv>
 #include <cmath>
 #include <cstddef>
+#include <cstring>
+#include <iterator>
 #include <string>
 #include <system_error>
 #include <unordered_set>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 namespace boldcast {
 
 namespace {
 
 constexpr int kMaxDepth = 256;
+constexpr size_t kLinearLimit = 16;  // objects with more keys find duplicates through a hash set
 constexpr double kTwo53 = 9007199254740992.0;  // 2^53: integers below it are exact
 
 const char* typeName(Json::Type t) {
@@ -293,13 +299,61 @@ bool Json::operator==(const Json& other) const {
     return false;
 }
 
+namespace {
+
+// A pointer into the text that also publishes how far nlohmann's lexer has read,
+// so the handler can name the byte offset of an opening bracket or a key.
+struct TrackedChar {
+    using iterator_category = std::forward_iterator_tag;
+    using value_type = char;
+    using difference_type = std::ptrdiff_t;
+    using pointer = const char*;
+    using reference = const char&;
+
+    const char* p;
+    const char** readTo;
+
+    reference operator*() const { return *p; }
+    TrackedChar& operator++() {
+        *readTo = ++p;
+        return *this;
+    }
+    TrackedChar operator++(int) {
+        TrackedChar old = *this;
+        ++*this;
+        return old;
+    }
+    bool operator==(const TrackedChar& o) const { return p == o.p; }
+    bool operator!=(const TrackedChar& o) const { return p != o.p; }
+};
+
+bool isDigit(char c) { return c >= '0' && c <= '9'; }
+bool isHex(char c) { return isDigit(c) || (c >= 'a' && c <= 'f') || (c >= 'A' && c <= 'F'); }
+
+}  // namespace
+
 Json Json::parse(const std::string& text, const std::string& name) {
-    // A local class of a member function has the member function's access, so the
-    // parser can fill arr_/obj_ directly (no quadratic key lookups on large objects).
-    struct Parser {
+    // nlohmann's SAX parser checks the grammar, decodes strings and numbers; this handler
+    // builds the value, enforces the depth limit and unique keys, and turns nlohmann's
+    // errors into messages that name the byte where the problem starts. A local class of a
+    // member function may fill arr_/obj_ directly.
+    struct Handler {
+        using binary_t = nlohmann::json::binary_t;
+
         const std::string& s;
         const std::string& name;
-        size_t pos = 0;
+        const char* readTo;  // one past the last byte the lexer took from the text
+
+        struct Frame {
+            Json* container;
+            std::string key;                   // objects: the key of the member being read
+            std::unordered_set<std::string> seen;  // objects: filled once they pass kLinearLimit keys
+        };
+        Json root;
+        std::vector<Frame> stack;
+        bool rootDone = false;
+
+        size_t offsetRead() const { return static_cast<size_t>(readTo - s.data()); }
 
         [[noreturn]] void fail(size_t at, const std::string& what) const {
             size_t line = 1, lineStart = 0;
@@ -323,348 +377,282 @@ Json Json::parse(const std::string& text, const std::string& name) {
             return r;
         }
 
-        [[noreturn]] void expected(const std::string& what) const {
-            fail(pos, "expected " + what + ", got " + describe(pos));
-        }
-
-        void skipWs() {
-            while (pos < s.size()) {
-                const char c = s[pos];
-                if (c != ' ' && c != '\t' && c != '\n' && c != '\r') break;
-                ++pos;
+        // Where the value goes: the root, the open array, or the open object under its key.
+        Json* place(Json v) {
+            if (stack.empty()) {
+                root = std::move(v);
+                rootDone = true;
+                return &root;
             }
-        }
-
-        bool peekIs(char c) const { return pos < s.size() && s[pos] == c; }
-
-        Json value(int depth) {
-            skipWs();
-            if (pos >= s.size()) expected("a JSON value");
-            switch (s[pos]) {
-                case '{': return object(depth + 1);
-                case '[': return array(depth + 1);
-                case '"': return Json(string());
-                case 't': literal("true"); return Json(true);
-                case 'f': literal("false"); return Json(false);
-                case 'n': literal("null"); return Json();
-                default:
-                    if (s[pos] == '-' || (s[pos] >= '0' && s[pos] <= '9')) return Json(number());
-                    expected("a JSON value (object, array, string, number, true, false or null)");
+            Frame& f = stack.back();
+            if (f.container->type_ == Type::Array) {
+                f.container->arr_.push_back(std::move(v));
+                return &f.container->arr_.back();
             }
+            f.container->obj_.emplace_back(std::move(f.key), std::move(v));
+            return &f.container->obj_.back().second;
+        }
+        bool open(Json v) {
+            if (stack.size() >= static_cast<size_t>(kMaxDepth))
+                fail(offsetRead() - 1, "nesting depth exceeds the limit of " + std::to_string(kMaxDepth));
+            Json* c = place(std::move(v));
+            rootDone = false;
+            stack.push_back(Frame{c, {}, {}});
+            return true;
+        }
+        bool close() {
+            stack.pop_back();
+            rootDone = stack.empty();
+            return true;
         }
 
-        void literal(const char* word) {
-            const size_t start = pos;
-            for (const char* w = word; *w; ++w, ++pos) {
-                if (pos >= s.size() || s[pos] != *w)
-                    fail(start, std::string("invalid literal, expected '") + word + "'");
+        bool scalar(Json v) {
+            place(std::move(v));
+            return true;
+        }
+        bool null() { return scalar(Json()); }
+        bool boolean(bool b) { return scalar(Json(b)); }
+        // nlohmann reports "-0" as the signed integer 0: keep its sign.
+        bool number_integer(int64_t v) { return scalar(Json(v == 0 ? -0.0 : static_cast<double>(v))); }
+        bool number_unsigned(uint64_t v) { return scalar(Json(static_cast<double>(v))); }
+        bool number_float(double v, const std::string&) { return scalar(Json(v)); }
+        bool string(std::string& v) { return scalar(Json(std::move(v))); }
+        bool binary(binary_t&) { return false; }  // JSON text has no binary values
+        bool start_object(size_t) { return open(Json::object()); }
+        bool end_object() { return close(); }
+        bool start_array(size_t) { return open(Json::array()); }
+        bool end_array() { return close(); }
+
+        bool key(std::string& k) {
+            Frame& f = stack.back();
+            auto& members = f.container->obj_;
+            bool dup = false;
+            if (members.size() < kLinearLimit) {
+                for (const auto& m : members) dup = dup || m.first == k;
+                if (!dup && members.size() + 1 == kLinearLimit) {
+                    for (const auto& m : members) f.seen.insert(m.first);
+                    f.seen.insert(k);
+                }
+            } else {
+                dup = !f.seen.insert(k).second;
             }
-        }
-
-        void checkDepth(int depth) const {
-            if (depth > kMaxDepth)
-                fail(pos, "nesting depth exceeds the limit of " + std::to_string(kMaxDepth));
-        }
-
-        Json array(int depth) {
-            checkDepth(depth);
-            ++pos;  // '['
-            Json a = Json::array();
-            skipWs();
-            if (peekIs(']')) {
-                ++pos;
-                return a;
+            if (dup) {
+                std::string quoted;
+                appendEscaped(quoted, k);
+                fail(stringStart(offsetRead() - 1), "duplicate object key " + quoted);
             }
+            f.key = std::move(k);
+            return true;
+        }
+
+        // The opening quote of the string whose closing quote (or end) is at `end`: the
+        // nearest quote before it that no backslash escapes (UTF-8 bytes are never '"').
+        size_t stringStart(size_t end) const {
+            for (size_t i = end; i-- > 0;) {
+                if (s[i] != '"') continue;
+                size_t slashes = 0;
+                while (i > slashes && s[i - 1 - slashes] == '\\') ++slashes;
+                if (slashes % 2 == 0) return i;
+            }
+            return 0;
+        }
+
+        // The start of the number token that holds byte `at`, found by lexing forward, as
+        // greedily as nlohmann does, from the start of the run of number characters around
+        // it; `leadingZero` is set where it follows a "0" or "-0" token directly (nlohmann
+        // splits "012" into "0" and "12").
+        size_t numberStart(size_t at, bool& leadingZero) const {
+            auto numberChar = [&](size_t i) {
+                const char c = s[i];
+                return isDigit(c) || c == '-' || c == '+' || c == '.' || c == 'e' || c == 'E';
+            };
+            auto digitAt = [&](size_t i) { return i < s.size() && isDigit(s[i]); };
+            auto charAt = [&](size_t i, const char* set) { return i < s.size() && std::strchr(set, s[i]); };
+            size_t p = at;
+            while (p > 0 && numberChar(p - 1)) --p;
+            while (s[p] != '-' && !isDigit(s[p])) ++p;
+            size_t prevStart = std::string::npos;
             for (;;) {
-                a.arr_.push_back(value(depth));
-                skipWs();
-                if (peekIs(',')) {
-                    ++pos;
-                    skipWs();
-                    if (peekIs(']')) fail(pos, "trailing comma before ']' is not allowed");
-                    continue;
-                }
-                if (peekIs(']')) {
-                    ++pos;
-                    return a;
-                }
-                expected("',' or ']' after array element");
-            }
-        }
-
-        Json object(int depth) {
-            checkDepth(depth);
-            ++pos;  // '{'
-            Json o = Json::object();
-            skipWs();
-            if (peekIs('}')) {
-                ++pos;
-                return o;
-            }
-            std::unordered_set<std::string> seen;  // used once the object grows past a few keys
-            constexpr size_t kLinearLimit = 16;
-            for (;;) {
-                skipWs();
-                if (!peekIs('"')) {
-                    if (peekIs('}')) fail(pos, "trailing comma before '}' is not allowed");
-                    expected("string object key");
-                }
-                const size_t keyPos = pos;
-                std::string key = string();
-                bool dup = false;
-                if (o.obj_.size() < kLinearLimit) {
-                    for (const auto& m : o.obj_)
-                        if (m.first == key) dup = true;
-                    if (!dup && o.obj_.size() + 1 == kLinearLimit) {
-                        for (const auto& m : o.obj_) seen.insert(m.first);
-                        seen.insert(key);
-                    }
+                const size_t start = p;
+                if (s[p] == '-') ++p;
+                if (digitAt(p) && s[p] == '0') {
+                    ++p;
                 } else {
-                    dup = !seen.insert(key).second;
+                    while (digitAt(p)) ++p;
                 }
-                if (dup) {
-                    std::string quoted;
-                    appendEscaped(quoted, key);
-                    fail(keyPos, "duplicate object key " + quoted);
+                if (charAt(p, ".")) {
+                    ++p;
+                    while (digitAt(p)) ++p;
                 }
-                skipWs();
-                if (!peekIs(':')) expected("':' after object key");
-                ++pos;
-                Json v = value(depth);
-                o.obj_.emplace_back(std::move(key), std::move(v));
-                skipWs();
-                if (peekIs(',')) {
-                    ++pos;
-                    continue;
+                if (charAt(p, "eE")) {
+                    ++p;
+                    if (charAt(p, "+-")) ++p;
+                    while (digitAt(p)) ++p;
                 }
-                if (peekIs('}')) {
-                    ++pos;
-                    return o;
+                if (p > at) {
+                    leadingZero = prevStart != std::string::npos && s[start] != '-' && s[start - 1] == '0' &&
+                                  (start - prevStart == 1 || (start - prevStart == 2 && s[prevStart] == '-'));
+                    return start;
                 }
-                expected("',' or '}' after object member");
+                prevStart = start;
             }
         }
 
-        static int hexValue(char c) {
-            if (c >= '0' && c <= '9') return c - '0';
-            if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-            if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-            return -1;
+        // A token nlohmann did not expect at `at`; `context` is its parser state.
+        [[noreturn]] void unexpected(size_t at, const std::string& context) const {
+            const char c = at < s.size() ? s[at] : '\0';
+            const std::string got = ", got " + describe(at);
+            if (context == "object key") {
+                if (c == '}') fail(at, "trailing comma before '}' is not allowed");
+                fail(at, "expected string object key" + got);
+            }
+            if (context == "object separator") fail(at, "expected ':' after object key" + got);
+            if (context == "array") fail(at, "expected ',' or ']' after array element" + got);
+            if (context == "object") fail(at, "expected ',' or '}' after object member" + got);
+            if (rootDone) fail(at, "unexpected " + describe(at) + " after the JSON value");
+            if (at >= s.size()) fail(at, "expected a JSON value" + got);
+            if (c == ']' && !stack.empty() && stack.back().container->type_ == Type::Array)
+                fail(at, "trailing comma before ']' is not allowed");  // "[]" never gets here
+            fail(at, "expected a JSON value (object, array, string, number, true, false or null)" + got);
         }
 
-        // Reads the 4 hex digits of a \u escape; pos is at the backslash.
-        unsigned hex4() {
-            const size_t at = pos;
-            if (pos + 6 > s.size())
-                fail(at, "invalid \\u escape: expected 4 hex digits");
-            unsigned v = 0;
-            for (size_t i = pos + 2; i < pos + 6; ++i) {
-                const int h = hexValue(s[i]);
-                if (h < 0) fail(at, "invalid \\u escape: expected 4 hex digits, got " + describe(i));
-                v = (v << 4) | static_cast<unsigned>(h);
-            }
-            pos += 6;
-            return v;
+        // The start of the complete token that ends at `last`.
+        size_t tokenStart(size_t last, bool& leadingZero) const {
+            if (last >= s.size()) return last;
+            const char c = s[last];
+            if (isDigit(c)) return numberStart(last, leadingZero);
+            if (c == '"') return stringStart(last);
+            if (c == 'l') return last - 3;                                    // null
+            if (c == 'e') return s.compare(last - 3, 4, "true") == 0 ? last - 3 : last - 4;  // true, false
+            return last;  // one-byte token
         }
 
-        static void appendUtf8(std::string& out, unsigned cp) {
-            if (cp < 0x80) {
-                out += static_cast<char>(cp);
-            } else if (cp < 0x800) {
-                out += static_cast<char>(0xC0 | (cp >> 6));
-                out += static_cast<char>(0x80 | (cp & 0x3F));
-            } else if (cp < 0x10000) {
-                out += static_cast<char>(0xE0 | (cp >> 12));
-                out += static_cast<char>(0x80 | ((cp >> 6) & 0x3F));
-                out += static_cast<char>(0x80 | (cp & 0x3F));
-            } else {
-                out += static_cast<char>(0xF0 | (cp >> 18));
-                out += static_cast<char>(0x80 | ((cp >> 12) & 0x3F));
-                out += static_cast<char>(0x80 | ((cp >> 6) & 0x3F));
-                out += static_cast<char>(0x80 | (cp & 0x3F));
-            }
-        }
-
-        unsigned char byteAt(size_t i) const { return static_cast<unsigned char>(s[i]); }
-
-        // Validates one multi-byte UTF-8 sequence at pos (lead byte >= 0x80), appends it.
-        void utf8(std::string& out) {
-            const size_t start = pos;
-            const unsigned char c = byteAt(pos);
-            size_t len = 0;
-            unsigned char lo = 0x80, hi = 0xBF;  // allowed range of the second byte
-            if (c >= 0xC2 && c <= 0xDF) {
-                len = 2;
-            } else if (c >= 0xE0 && c <= 0xEF) {
-                len = 3;
-                if (c == 0xE0) lo = 0xA0;       // no overlong forms
-                else if (c == 0xED) hi = 0x9F;  // no UTF-16 surrogates
-            } else if (c >= 0xF0 && c <= 0xF4) {
-                len = 4;
-                if (c == 0xF0) lo = 0x90;
-                else if (c == 0xF4) hi = 0x8F;  // nothing above U+10FFFF
-            } else {
-                fail(start, "invalid UTF-8 in string: " + describe(start) +
-                                " cannot start a UTF-8 sequence");
-            }
-            for (size_t k = 1; k < len; ++k) {
-                const size_t i = start + k;
-                const unsigned char l = k == 1 ? lo : 0x80, h = k == 1 ? hi : 0xBF;
-                if (i >= s.size() || byteAt(i) < l || byteAt(i) > h)
-                    fail(start, "invalid UTF-8 in string: bad continuation " + describe(i) +
-                                    " in the sequence starting with " + describe(start));
-            }
-            out.append(s, start, len);
-            pos = start + len;
-        }
-
-        std::string string() {
-            const size_t open = pos;
-            ++pos;  // opening quote
-            std::string out;
-            for (;;) {
-                // Copy the run of plain printable ASCII in one go.
-                const size_t runStart = pos;
-                while (pos < s.size()) {
-                    const unsigned char c = byteAt(pos);
-                    if (c == '"' || c == '\\' || c < 0x20 || c >= 0x80) break;
-                    ++pos;
-                }
-                out.append(s, runStart, pos - runStart);
-                if (pos >= s.size()) fail(open, "unterminated string");
-                const unsigned char c = byteAt(pos);
-                if (c == '"') {
-                    ++pos;
-                    return out;
-                }
-                if (c < 0x20)
-                    fail(pos, "unescaped control character " + describe(pos) +
-                                  " in string (use a \\u escape)");
-                if (c >= 0x80) {
-                    utf8(out);
-                    continue;
-                }
-                escape(out);
-            }
-        }
-
-        // pos is at a backslash inside a string.
-        void escape(std::string& out) {
-            if (pos + 1 >= s.size()) fail(pos, "unterminated escape sequence in string");
-            const char e = s[pos + 1];
-            switch (e) {
-                case '"': out += '"'; break;
-                case '\\': out += '\\'; break;
-                case '/': out += '/'; break;
-                case 'b': out += '\b'; break;
-                case 'f': out += '\f'; break;
-                case 'n': out += '\n'; break;
-                case 'r': out += '\r'; break;
-                case 't': out += '\t'; break;
-                case 'u': {
-                    const size_t at = pos;
-                    unsigned cp = hex4();
-                    if (cp >= 0xDC00 && cp <= 0xDFFF)
-                        fail(at, "invalid \\u escape: lone low surrogate \\u" +
-                                     s.substr(at + 2, 4));
-                    if (cp >= 0xD800 && cp <= 0xDBFF) {
-                        if (pos + 1 >= s.size() || s[pos] != '\\' || s[pos + 1] != 'u')
-                            fail(at, "invalid \\u escape: lone high surrogate \\u" +
-                                         s.substr(at + 2, 4) +
-                                         " (expected a following low surrogate \\uDC00-\\uDFFF)");
-                        const size_t at2 = pos;
-                        const unsigned low = hex4();
-                        if (low < 0xDC00 || low > 0xDFFF)
-                            fail(at2, "invalid \\u escape: high surrogate \\u" +
-                                          s.substr(at + 2, 4) +
-                                          " must be followed by a low surrogate \\uDC00-\\uDFFF, got \\u" +
-                                          s.substr(at2 + 2, 4));
-                        cp = 0x10000 + ((cp - 0xD800) << 10) + (low - 0xDC00);
+        // The start of the literal nlohmann was reading when it met `last`, if it was one.
+        size_t literalStart(size_t last, const char*& word) const {
+            for (const char* w : {"true", "false", "null"}) {
+                for (size_t i = 1; w[i] && i <= last; ++i) {
+                    if (s.compare(last - i, i, w, i) == 0 && (last >= s.size() || s[last] != w[i])) {
+                        word = w;
+                        return last - i;
                     }
-                    appendUtf8(out, cp);
-                    return;  // hex4 advanced pos
                 }
-                default:
-                    fail(pos, "invalid escape sequence in string: backslash followed by " +
-                                  describe(pos + 1));
             }
-            pos += 2;
+            return std::string::npos;
         }
 
-        bool digitAt(size_t i) const { return i < s.size() && s[i] >= '0' && s[i] <= '9'; }
+        // nlohmann met a fault inside the token that starts at the returned offset.
+        size_t faultyTokenStart(size_t last, const std::string& what, bool& leadingZero) const {
+            if (what.find("invalid literal") != std::string::npos) {
+                const char* word = nullptr;
+                const size_t start = literalStart(last, word);
+                return start == std::string::npos ? last : start;
+            }
+            if (what.find("invalid string") != std::string::npos) return stringStart(last);
+            if (what.find("invalid number") != std::string::npos) return numberStart(last - 1, leadingZero);
+            return last;
+        }
 
-        double number() {
-            const size_t start = pos;
-            bool negative = false;
-            if (s[pos] == '-') {
-                negative = true;
-                ++pos;
-                if (!digitAt(pos)) expected("digit after '-'");
+        [[noreturn]] void lexerError(size_t last, const std::string& what, const std::string& context) const {
+            // A token that may not stand here at all is named by its first byte, before any
+            // fault inside it: only a value where a value may start, or a key, is read further.
+            bool leadingZero = false;
+            const size_t start = faultyTokenStart(last, what, leadingZero);
+            if (leadingZero) fail(start - 1, "leading zeros are not allowed in numbers");
+            const bool readsOn = (context == "value" && !rootDone) || (context == "object key" && s[start] == '"');
+            if (!readsOn) unexpected(start, context);
+            const bool atEnd = last >= s.size();
+            if (what.find("invalid literal") != std::string::npos) {
+                if (start == last) unexpected(last, context);
+                const char* word = nullptr;
+                literalStart(last, word);
+                fail(start, std::string("invalid literal, expected '") + word + "'");
             }
-            const size_t intStart = pos;
-            if (s[pos] == '0') {
-                ++pos;
-                if (digitAt(pos)) fail(intStart, "leading zeros are not allowed in numbers");
-            } else {
-                while (digitAt(pos)) ++pos;
+            if (what.find("missing closing quote") != std::string::npos)
+                fail(stringStart(last), "unterminated string");
+            if (what.find("control character") != std::string::npos)
+                fail(last, "unescaped control character " + describe(last) + " in string (use a \\u escape)");
+            if (what.find("forbidden character after backslash") != std::string::npos) {
+                if (atEnd) fail(last - 1, "unterminated escape sequence in string");
+                fail(last - 1, "invalid escape sequence in string: backslash followed by " + describe(last));
             }
-            const size_t intEnd = pos;
-            size_t fracStart = pos, fracEnd = pos;
-            if (peekIs('.')) {
-                ++pos;
-                if (!digitAt(pos)) expected("digit after decimal point");
-                fracStart = pos;
-                while (digitAt(pos)) ++pos;
-                fracEnd = pos;
+            if (what.find("must be followed by 4 hex digits") != std::string::npos) {
+                size_t u = last - 1;
+                while (isHex(s[u])) --u;  // back to the 'u'
+                if (u + 5 > s.size()) fail(u - 1, "invalid \\u escape: expected 4 hex digits");
+                fail(u - 1, "invalid \\u escape: expected 4 hex digits, got " + describe(last));
             }
-            long long exp10 = 0;
-            if (peekIs('e') || peekIs('E')) {
-                ++pos;
-                bool expNeg = false;
-                if (peekIs('+') || peekIs('-')) {
-                    expNeg = s[pos] == '-';
-                    ++pos;
-                }
-                if (!digitAt(pos)) expected("digit in exponent");
-                while (digitAt(pos)) {
-                    if (exp10 < 1000000000LL) exp10 = exp10 * 10 + (s[pos] - '0');
-                    ++pos;
-                }
-                if (expNeg) exp10 = -exp10;
+            if (what.find("must be followed by U+DC00..U+DFFF") != std::string::npos) {
+                // Either a complete \uXXXX that is no low surrogate ends at `last`, or the
+                // high surrogate stands alone (then `last` is just past it, or past its '\').
+                const bool second = last >= 11 && s[last - 5] == '\\' && s[last - 4] == 'u';
+                if (second)
+                    fail(last - 5, "invalid \\u escape: high surrogate \\u" + s.substr(last - 9, 4) +
+                                       " must be followed by a low surrogate \\uDC00-\\uDFFF, got \\u" +
+                                       s.substr(last - 3, 4));
+                const size_t high = s[last - 1] == '\\' ? last - 7 : last - 6;
+                fail(high, "invalid \\u escape: lone high surrogate \\u" + s.substr(high + 2, 4) +
+                               " (expected a following low surrogate \\uDC00-\\uDFFF)");
             }
-            double v = 0.0;
-            const auto r = std::from_chars(s.data() + start, s.data() + pos, v);
-            if (r.ec == std::errc::result_out_of_range) {
-                // Overflow or underflow? Value ~ 0.d1d2... x 10^mag with d1 the first
-                // significant digit; mag > 0 means |value| >= 1, hence overflow.
-                long long mag = 0;
-                size_t i = intStart;
-                while (i < intEnd && s[i] == '0') ++i;
-                if (i < intEnd) {
-                    mag = static_cast<long long>(intEnd - i);
-                } else {
-                    size_t j = fracStart;
-                    while (j < fracEnd && s[j] == '0') ++j;
-                    mag = -static_cast<long long>(j - fracStart);
-                }
-                if (mag + exp10 > 0)
-                    fail(start, "number " + s.substr(start, std::min<size_t>(pos - start, 40)) +
-                                    (pos - start > 40 ? "..." : "") +
-                                    " is out of range (overflows a double)");
-                return negative ? -0.0 : 0.0;  // underflow rounds to zero
+            if (what.find("must follow U+D800..U+DBFF") != std::string::npos)
+                fail(last - 5, "invalid \\u escape: lone low surrogate \\u" + s.substr(last - 3, 4));
+            if (what.find("ill-formed UTF-8") != std::string::npos) fail(utf8Start(last), utf8Problem(last));
+            if (what.find("expected digit after '-'") != std::string::npos)
+                fail(last, "expected digit after '-', got " + describe(last));
+            if (what.find("expected digit after '.'") != std::string::npos)
+                fail(last, "expected digit after decimal point, got " + describe(last));
+            if (what.find("exponent") != std::string::npos)
+                fail(last, "expected digit in exponent, got " + describe(last));
+            fail(last, what);
+        }
+
+        // The lead byte of the UTF-8 sequence that the bad byte at `last` belongs to: the bad
+        // byte itself where it stands where a sequence should start.
+        size_t utf8Start(size_t last) const {
+            size_t lead = last;
+            while (lead > 0 && (static_cast<unsigned char>(s[lead - 1]) & 0xC0) == 0x80) --lead;
+            if (lead == 0) return last;
+            const auto c = static_cast<unsigned char>(s[lead - 1]);
+            const size_t length = c >= 0xF0 ? 4 : c >= 0xE0 ? 3 : c >= 0xC0 ? 2 : 0;
+            return last - (lead - 1) < length ? lead - 1 : last;
+        }
+        std::string utf8Problem(size_t last) const {
+            const size_t start = utf8Start(last);
+            if (start == last) return "invalid UTF-8 in string: " + describe(start) + " cannot start a UTF-8 sequence";
+            return "invalid UTF-8 in string: bad continuation " + describe(last) + " in the sequence starting with " +
+                   describe(start);
+        }
+
+        bool parse_error(size_t position, const std::string&, const nlohmann::detail::exception& e) const {
+            const size_t last = position - 1;  // the byte the lexer read last (s.size(): the end)
+            const std::string what = e.what();
+            bool leadingZero = false;
+            if (e.id == 406) {  // nlohmann's "number overflow"
+                const size_t start = numberStart(last, leadingZero);
+                const size_t length = last + 1 - start;
+                fail(start, "number " + s.substr(start, std::min<size_t>(length, 40)) + (length > 40 ? "..." : "") +
+                                " is out of range (overflows a double)");
             }
-            if (r.ec != std::errc() || r.ptr != s.data() + pos)
-                fail(start, "invalid number");  // unreachable: the grammar was checked above
-            return v;
+            // "... syntax error while parsing CONTEXT - PROBLEM[; last read: '...'][; expected ...]"
+            const size_t c0 = what.find("while parsing ") + 14, c1 = what.find(" - ", c0);
+            const std::string context = what.substr(c0, c1 - c0);
+            const size_t lastRead = what.find("; last read: '", c1);
+            if (lastRead != std::string::npos) lexerError(last, what.substr(c1 + 3, lastRead - c1 - 3), context);
+            const size_t at = tokenStart(last, leadingZero);
+            if (leadingZero) fail(at - 1, "leading zeros are not allowed in numbers");
+            unexpected(at, context);
         }
     };
 
-    Parser p{text, name};
-    Json result = p.value(0);
-    p.skipWs();
-    if (p.pos != text.size())
-        p.fail(p.pos, "unexpected " + p.describe(p.pos) + " after the JSON value");
-    return result;
+    Handler h{text, name, text.data(), {}, {}, false};
+    // nlohmann skips a byte order mark, which strict JSON does not allow.
+    if (!text.empty() && text[0] == '\xEF') h.unexpected(0, "value");
+    const char* begin = text.data();
+    const char* end = begin + text.size();
+    nlohmann::json::sax_parse(TrackedChar{begin, &h.readTo}, TrackedChar{end, &h.readTo}, &h);
+    // nlohmann takes a NUL byte for the end of input; the first one ends the value.
+    const size_t nul = text.find('\0');
+    if (nul != std::string::npos) h.fail(nul, "unexpected " + h.describe(nul) + " after the JSON value");
+    return std::move(h.root);
 }
 
 }  // namespace boldcast
