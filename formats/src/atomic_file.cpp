@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <vector>
@@ -13,6 +14,17 @@ namespace boldcast {
 
 namespace {
 std::string errnoText() { return std::strerror(errno); }
+
+// umask() can only be read by setting it, and a file another thread creates while it
+// is 0 gets the wrong permissions: read it once per process.
+mode_t processUmask() {
+    static const mode_t mask = [] {
+        const mode_t m = ::umask(0);
+        ::umask(m);
+        return m;
+    }();
+    return mask;
+}
 }  // namespace
 
 AtomicFile::AtomicFile(std::string finalPath, const std::string& suffix) : final_(std::move(finalPath)) {
@@ -20,9 +32,7 @@ AtomicFile::AtomicFile(std::string finalPath, const std::string& suffix) : final
     const int fd = mkstemps(tmp_.data(), static_cast<int>(suffix.size()));
     if (fd < 0) throw IoError(final_, "cannot create a file here: " + errnoText());
     // mkstemp makes the file 0600; give it the usual permissions of a data file.
-    const mode_t mask = ::umask(0);
-    ::umask(mask);
-    ::fchmod(fd, 0666 & ~mask);
+    ::fchmod(fd, 0666 & ~processUmask());
     f_ = fdopen(fd, "w+b");
     if (!f_) {
         ::close(fd);
@@ -57,6 +67,7 @@ void AtomicFile::align(uint64_t alignment) {
 }
 
 void AtomicFile::patch(uint64_t offset, const void* data, size_t n) {
+    if (!f_) throw IoError(final_, "write after the file was handed over or committed");
     if (std::fseek(f_, static_cast<long>(offset), SEEK_SET) != 0 || std::fwrite(data, 1, n, f_) != n ||
         std::fseek(f_, 0, SEEK_END) != 0)
         throw IoError(final_, "write failed: " + errnoText());

@@ -7,10 +7,6 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Prune.h>
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -25,6 +21,7 @@
 #include <set>
 #include <utility>
 
+#include "boldcast/atomic_file.h"
 #include "boldcast/error.h"
 
 #ifndef BOLDCAST_VERSION_STRING
@@ -248,22 +245,13 @@ void stampContentUuid(std::fstream& f, const std::string& file) {
     f.write(uuid, static_cast<std::streamsize>(kUuidLength));
 }
 
-// Writes the grids to `path` via a temporary file in the same folder and a rename.
+// Writes the grids to `path` through an AtomicFile. The archive is written to a
+// stream on the temporary's name because the content UUID is stamped by reading
+// that stream back.
 void writeVdbFile(const std::string& path, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& meta) {
-    std::string tmp = path + ".tmp-XXXXXX";
-    const int fd = mkstemp(tmp.data());
-    if (fd < 0) throw IoError(path, std::string("cannot create a file here: ") + std::strerror(errno));
-    ::close(fd);
-    struct Cleanup {
-        const std::string& p;
-        bool keep = false;
-        ~Cleanup() {
-            if (!keep) ::unlink(p.c_str());
-        }
-    } cleanup{tmp};
-
+    AtomicFile file(path);
     {
-        std::fstream os(tmp, std::ios::in | std::ios::out | std::ios::binary | std::ios::trunc);
+        std::fstream os(file.handOver(), std::ios::in | std::ios::out | std::ios::binary | std::ios::trunc);
         if (!os) throw IoError(path, std::string("cannot open for writing: ") + std::strerror(errno));
         try {
             SeekableStreamArchive().writeTo(os, grids, meta);
@@ -278,12 +266,7 @@ void writeVdbFile(const std::string& path, const openvdb::GridCPtrVec& grids, co
         os.close();
         if (os.fail()) throw IoError(path, std::string("write failed: ") + std::strerror(errno));
     }
-    // mkstemp makes the file 0600; give it the usual permissions for a data file.
-    std::error_code ec;
-    fs::permissions(tmp, fs::perms(0644), ec);
-    if (std::rename(tmp.c_str(), path.c_str()) != 0)
-        throw IoError(path, std::string("cannot rename into place: ") + std::strerror(errno));
-    cleanup.keep = true;
+    file.commit();
 }
 
 // ---------------------------------------------------------------- reading

@@ -7,6 +7,7 @@
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -627,6 +628,27 @@ void writeRawGrid(const std::string& path, openvdb::GridBase::Ptr grid) {
 }
 
 }  // namespace
+
+TEST_CASE("vdb: overwriting a file leaves no temporary and the permissions of the umask", "[vdb]") {
+    const std::string dir = test::scratchDir("vdb_atomic");
+    const std::string path = dir + "/out.vdb";
+    const Scene s = makeScene({7, 5, 3}, obliqueAffine(), 0.5f, 2);
+    writeScene(s, path, sampleProvenance());
+    const auto first = readFileBytes(path);
+    Scene other = s;
+    other.steps[1].voxels[2] += 1.0f;
+    writeScene(other, path, sampleProvenance());
+    CHECK(readFileBytes(path) != first);
+    CHECK(readVdb(path).activity[1].volume.voxels[2] == other.steps[1].voxels[2]);
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+    CHECK(names == std::vector<std::string>{"out.vdb"});
+    const mode_t mask = ::umask(0);
+    ::umask(mask);
+    struct stat st {};
+    REQUIRE(::stat(path.c_str(), &st) == 0);
+    CHECK((st.st_mode & 0777) == (0666 & ~mask));
+}
 
 TEST_CASE("vdb: reading a missing file or a non-VDB file fails naming the file", "[vdb]") {
     const std::string dir = test::scratchDir("vdb_errors_files");
