@@ -26,6 +26,21 @@ std::string voxelName(const Grid& g, size_t i) {
 
 }  // namespace
 
+// The writer stores q = round((v - offset) / step), the quotient computed in double
+// (activity: offset 0, |q| <= 32767; structural: |q| <= 65535), and the reader returns
+// d = float32(offset + step * q) (activity: float32(q * step), one rounding). So
+//   |d - v| <= |offset + step q - v|           half a step, plus the double rounding
+//                                              of the quotient: step |q| 2^-52
+//            + |d - (offset + step q)|         float32 rounding of the result: half an
+//                                              ulp, 2^-24 |d| (1 + 2^-23), 2^-150 if subnormal
+//            + the double rounding of offset + step q: 2^-52 (|offset| + |d|).
+// With |q| < 65536 every double-rounding term, and the rounding of this sum and of the
+// comparison's subtraction, stay below 2^-40 (|offset| + |v| + |d| + 65536 step).
+double bcvQuantizationTolerance(double step, double offset, double source, double dequantized) {
+    return 0.5 * step + 0x1p-24 * std::fabs(dequantized) + 0x1p-149 +
+           0x1p-40 * (std::fabs(offset) + std::fabs(source) + std::fabs(dequantized) + 65536.0 * step);
+}
+
 Json verifyBcvAgainstVdb(const BcvFile& bcv, const std::string& vdbPath) {
     const VdbContent vdb = readVdb(vdbPath);
     Json summary = Json::object();
@@ -36,10 +51,10 @@ Json verifyBcvAgainstVdb(const BcvFile& bcv, const std::string& vdbPath) {
     if (bcv.hasStructural()) {
         const FloatVolume s = bcv.structuralVolume();
         sameGrid(s.grid, vdb.structural.grid, vdbPath, "structural");
-        const double tol = bcv.structuralScale() * 0.5 * (1 + 1e-5) + 1e-6 * std::fabs(bcv.structuralOffset());
         for (size_t i = 0; i < s.voxels.size(); ++i) {
             const float v = vdb.structural.voxels[i];
             if (v == 0.0f) continue;  // inactive in the .vdb (at or below its activity floor)
+            const double tol = bcvQuantizationTolerance(bcv.structuralScale(), bcv.structuralOffset(), v, s.voxels[i]);
             if (std::fabs(static_cast<double>(v) - s.voxels[i]) > tol)
                 throw FormatError(vdbPath, "grid structural " + voxelName(s.grid, i), toString(v),
                                   "the .bcv holds " + toString(s.voxels[i]) + " (tolerance " + toString(tol) + ")");
@@ -55,8 +70,9 @@ Json verifyBcvAgainstVdb(const BcvFile& bcv, const std::string& vdbPath) {
         if (step.timeIndex != t) throw FormatError(vdbPath, grid + " time_index", toString(step.timeIndex), "expected " + toString(t));
         const FloatVolume a = bcv.stepActivity(t);
         sameGrid(a.grid, step.volume.grid, vdbPath, grid);
-        const double tol = bcv.stepInfo(t).scale * 0.5 * (1 + 1e-4);
+        const double scale = bcv.stepInfo(t).scale;
         for (size_t i = 0; i < a.voxels.size(); ++i) {
+            const double tol = bcvQuantizationTolerance(scale, 0.0, step.volume.voxels[i], a.voxels[i]);
             if (std::fabs(static_cast<double>(step.volume.voxels[i]) - a.voxels[i]) > tol)
                 throw FormatError(vdbPath, grid + " " + voxelName(a.grid, i), toString(step.volume.voxels[i]),
                                   "the .bcv holds " + toString(a.voxels[i]) + " (tolerance " + toString(tol) + ")");
