@@ -25,7 +25,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   add_executable(fuzz_nifti fuzz_nifti.cpp ${boldcast_fuzz_formats_sources})
   target_include_directories(fuzz_nifti PRIVATE
     ${CMAKE_CURRENT_SOURCE_DIR}/../formats/include ${CMAKE_CURRENT_SOURCE_DIR}/../formats/src)
-  target_link_libraries(fuzz_nifti PRIVATE ZLIB::ZLIB Threads::Threads PkgConfig::LZ4 PkgConfig::ZSTD)
+  target_link_libraries(fuzz_nifti PRIVATE ZLIB::ZLIB Threads::Threads PkgConfig::LZ4 PkgConfig::ZSTD nlohmann_json::nlohmann_json)
   target_compile_options(fuzz_nifti PRIVATE ${BOLDCAST_FUZZ_FLAGS})
   target_link_options(fuzz_nifti PRIVATE ${BOLDCAST_FUZZ_FLAGS})
   boldcast_warnings(fuzz_nifti)
