@@ -633,7 +633,9 @@ Json Json::parse(const std::string& text, const std::string& name) {
                                 " is out of range (overflows a double)");
             }
             // "... syntax error while parsing CONTEXT - PROBLEM[; last read: '...'][; expected ...]"
-            const size_t c0 = what.find("while parsing ") + 14, c1 = what.find(" - ", c0);
+            const size_t from = what.find("while parsing ");
+            const size_t c0 = from + 14, c1 = from == std::string::npos ? from : what.find(" - ", c0);
+            if (c1 == std::string::npos) fail(last, what);  // a message of another form: pass it on
             const std::string context = what.substr(c0, c1 - c0);
             const size_t lastRead = what.find("; last read: '", c1);
             if (lastRead != std::string::npos) lexerError(last, what.substr(c1 + 3, lastRead - c1 - 3), context);
