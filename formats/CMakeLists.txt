@@ -26,7 +26,7 @@ target_include_directories(boldcast_formats
   PRIVATE src)
 set_target_properties(boldcast_formats PROPERTIES EXPORT_NAME formats)
 add_library(boldcast::formats ALIAS boldcast_formats)
-target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD)
+target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD nlohmann_json::nlohmann_json)
 boldcast_warnings(boldcast_formats)
 
 # boldcast_vdb: OpenVDB output and input, separate so that the NIfTI-only
