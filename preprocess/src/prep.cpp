@@ -11,11 +11,15 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <limits>
+#include <memory>
 #include <numeric>
+#include <random>
 
 #include "boldcast/bcv.h"
 #include "boldcast/design.h"
@@ -39,13 +43,15 @@ double seconds(Clock::time_point t0) { return std::chrono::duration<double>(Cloc
 class Progress {
 public:
     explicit Progress(bool enabled) : enabled_(enabled && ::isatty(2)) {}
-    void begin(const std::string& stage, uint64_t total) {
+    // The total is 1 until the stage gives its own (0 % reads the same at any total).
+    void begin(const std::string& stage) {
         stage_ = stage;
-        total_ = std::max<uint64_t>(total, 1);
+        total_ = 1;
         start_ = Clock::now();
         last_ = -1;
         update(0);
     }
+    void total(uint64_t n) { total_ = std::max<uint64_t>(n, 1); }
     void update(uint64_t done) {
         if (!enabled_) return;
         const int pct = static_cast<int>(100 * done / total_);
@@ -207,208 +213,264 @@ void validatePrepOptions(const PrepOptions& o) {
     bcvCodecFromName(o.codec);
 }
 
-Json runPrep(const PrepOptions& o) {
-    validatePrepOptions(o);
-    const auto tStart = Clock::now();
-    Progress progress(o.progress && !o.quiet);
+namespace {
+
+// What the stages of one run share: each stage reads what earlier ones set and
+// sets its own part.
+struct PrepContext {
+    PrepContext(const PrepOptions& options) : o(options), progress(options.progress && !options.quiet) {}
+
+    const PrepOptions& o;
+    Progress progress;
     Json stages = Json::array();
-    auto stageDone = [&](const char* name, Clock::time_point t0) {
-        Json s = Json::object();
-        s.set("stage", name);
-        s.set("seconds", seconds(t0));
-        stages.push(s);
-    };
     Json warnings = Json::array();
-    auto warn = [&](const std::string& w) {
+    void warn(const std::string& w) {
         warnings.push(w);
         if (!o.quiet) std::fprintf(stderr, "boldcast: warning: %s\n", w.c_str());
-    };
+    }
 
-    // Fail before any work when an output cannot be written.
-    checkWritableTarget(o.output, "-o");
-    checkWritableTarget(o.vdb, "--vdb");
-    checkWritableTarget(o.activityNifti, "--activity-nifti");
-    if (!o.vdbSequence.empty()) checkWritableTarget(fs::path(o.vdbSequence).lexically_normal().string(), "--vdb-sequence");
+    // read
+    NiftiImage func;
+    double tr = 0.0;
+    size_t K = 0;  // volumes skipped
+    size_t T = 0;  // volumes kept
+    Grid fgrid;
+    std::array<int64_t, 3> fd{};
+    uint64_t V = 0;
+    FloatVolume structural;
+    bool hasStruct = false;
+    Design design;
+    bool glm = false;
+    int polort = 0;
 
-    // ---- read
-    auto t0 = Clock::now();
-    progress.begin("reading", 1);
-    NiftiImage func = readNifti(o.func);
-    const NiftiHeader& fh = func.header;
+    // mask
+    std::vector<uint8_t> mask;
+    std::string maskSource;
+    double structLo = 0.0, structHi = 0.0;
+    uint64_t nonFiniteCount = 0, maskCount = 0;
+
+    // model (smoothing, detrending, noise, baseline or the GLM), results in `scratch`
+    std::array<double, 3> sigma{};
+    std::unique_ptr<ScratchVolumes> scratch;
+    std::vector<float> noiseUnits;  // per-voxel noise σ in the output units, for the thresholds
+    std::vector<float> tmap;        // events mode: the largest |t| of the task regressors
+    std::vector<float> powerMap;    // design-free: mean squared activity in noise sigmas
+    Baseline baseline;
+    std::vector<bool> restVolume;
+    std::unique_ptr<PolynomialDetrender> detrender;
+    double kernelNorm = 0.0;  // sqrt(Σk²): how temporal smoothing scales white noise
+    std::unique_ptr<OlsFit> ols;
+
+    // significance
+    double noiseMedian = 0.0, floorThr = 0.0, defaultThr = 0.0, powerCut = 0.0;
+    std::vector<uint8_t> significant;  // empty: every voxel passes
+    uint64_t significantCount = 0;
+
+    // write
+    uint64_t keptTotal = 0;
+};
+
+void stageRead(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    c.func = readNifti(o.func);
+    const NiftiHeader& fh = c.func.header;
     if (fh.ndim < 4 || fh.dims[3] < 2)
         throw FormatError(o.func, "dim[4]", fh.ndim < 4 ? "absent" : toString(fh.dims[3]), "prep needs a 4D run with at least 2 volumes");
     for (int i = 4; i < fh.ndim; ++i)
         if (fh.dims[i] != 1) throw FormatError(o.func, "dim[" + toString(i + 1) + "]", toString(fh.dims[i]), "5D+ runs are not supported");
     if (isColour(fh.datatype) || isComplex(fh.datatype))
         throw FormatError(o.func, "datatype", dataTypeName(fh.datatype), "prep needs scalar voxels");
-    double tr = o.tr;
-    if (tr == 0) {
-        tr = fh.trSeconds();
-        if (!(tr > 0)) throw FormatError(o.func, "pixdim[4]", toString(fh.pixdim[4]), "no usable TR in the header: give --tr SECONDS");
+    c.tr = o.tr;
+    if (c.tr == 0) {
+        c.tr = fh.trSeconds();
+        if (!(c.tr > 0)) throw FormatError(o.func, "pixdim[4]", toString(fh.pixdim[4]), "no usable TR in the header: give --tr SECONDS");
     }
     const size_t totalT = static_cast<size_t>(fh.dims[3]);
     if (static_cast<size_t>(o.skipVolumes) + 2 > totalT)
         throw FormatError("--skip-volumes", "", toString(o.skipVolumes), "leaves fewer than 2 of the " + toString(totalT) + " volumes");
-    const size_t K = static_cast<size_t>(o.skipVolumes);
-    const size_t T = totalT - K;
-    const Grid fgrid = gridOf(fh);
-    const std::array<int64_t, 3> fd = fgrid.dims;
-    const uint64_t V = fgrid.voxelCount();
+    c.K = static_cast<size_t>(o.skipVolumes);
+    c.T = totalT - c.K;
+    c.fgrid = gridOf(fh);
+    c.fd = c.fgrid.dims;
+    c.V = c.fgrid.voxelCount();
 
-    FloatVolume structural;
-    bool hasStruct = false;
     if (!o.structural.empty()) {
         const NiftiImage s = readNifti(o.structural);
         if (isColour(s.header.datatype)) throw FormatError(o.structural, "datatype", dataTypeName(s.header.datatype), "a structural volume must be scalar");
-        structural = FloatVolume(gridOf(s.header));
-        s.valuesToFloat(structural.voxels.data(), 0, structural.voxels.size());
+        c.structural = FloatVolume(gridOf(s.header));
+        s.valuesToFloat(c.structural.voxels.data(), 0, c.structural.voxels.size());
         size_t bad = 0;
-        for (float& v : structural.voxels)
+        for (float& v : c.structural.voxels)
             if (!std::isfinite(v)) {
                 v = 0.0f;
                 ++bad;
             }
-        if (bad) warn(o.structural + ": " + toString(bad) + " non-finite voxels set to 0");
-        hasStruct = true;
-        if (!boxesOverlap(structural.grid, fgrid))
-            throw FormatError(o.structural, "affine", "", "the structural (" + boxText(structural.grid) +
-                                                              ") and the functional run " + o.func + " (" + boxText(fgrid) +
+        if (bad) c.warn(o.structural + ": " + toString(bad) + " non-finite voxels set to 0");
+        c.hasStruct = true;
+        if (!boxesOverlap(c.structural.grid, c.fgrid))
+            throw FormatError(o.structural, "affine", "", "the structural (" + boxText(c.structural.grid) +
+                                                              ") and the functional run " + o.func + " (" + boxText(c.fgrid) +
                                                               ") do not overlap in world space");
     }
-    std::vector<Event> events;
-    Design design;
-    const bool glm = o.mode == "events" || (o.mode.empty() && !o.events.empty());
-    int polort = o.polort >= 0 ? o.polort : afniPolortOrder(T, tr);
+    c.glm = o.mode == "events" || (o.mode.empty() && !o.events.empty());
+    c.polort = o.polort >= 0 ? o.polort : afniPolortOrder(c.T, c.tr);
     if (!o.events.empty()) {
-        events = readEventsTsv(o.events);
+        std::vector<Event> events = readEventsTsv(o.events);
         // Onsets are from the start of the run as acquired; the kept run starts K volumes later.
-        for (Event& e : events) e.onset -= static_cast<double>(K) * tr;
-        design = buildDesign(events, T, tr, o.highpass > 0 ? 0 : polort, o.events);
-        for (const auto& w : design.warnings) warn(o.events + ": " + w);
+        for (Event& e : events) e.onset -= static_cast<double>(c.K) * c.tr;
+        c.design = buildDesign(events, c.T, c.tr, o.highpass > 0 ? 0 : c.polort, o.events);
+        for (const auto& w : c.design.warnings) c.warn(o.events + ": " + w);
     }
-    progress.end();
-    stageDone("read", t0);
+}
 
-    // ---- mean volume, non-finite voxels, mask
-    t0 = Clock::now();
-    progress.begin("mask", T);
+// The structural display window: given, or the robust 0.5 % / 99.5 % percentiles of its nonzero voxels.
+void structuralWindow(PrepContext& c) {
+    c.structLo = c.o.structWindowLo;
+    c.structHi = c.o.structWindowHi;
+    if (!c.hasStruct || c.structLo != 0 || c.structHi != 0) return;
+    std::vector<float> nz;
+    nz.reserve(c.structural.voxels.size());
+    for (float v : c.structural.voxels)
+        if (v != 0.0f) nz.push_back(v);
+    if (!nz.empty()) {
+        // Both percentiles from one copy: the high one lies in the partition above the low one.
+        const auto at = [&](double p) { return static_cast<std::ptrdiff_t>(p / 100.0 * static_cast<double>(nz.size() - 1)); };
+        std::nth_element(nz.begin(), nz.begin() + at(0.5), nz.end());
+        c.structLo = nz[static_cast<size_t>(at(0.5))];
+        std::nth_element(nz.begin() + at(0.5), nz.begin() + at(99.5), nz.end());
+        c.structHi = nz[static_cast<size_t>(at(99.5))];
+    }
+    if (!(c.structHi > c.structLo)) c.structHi = c.structLo + 1.0;
+}
+
+// A mask given with --mask, on the functional grid or (nearest neighbour) the structural one.
+void givenMask(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const std::array<int64_t, 3>& fd = c.fd;
+    const NiftiImage m = readNifti(o.mask);
+    const Grid mg = gridOf(m.header);
+    FloatVolume mv(mg);
+    m.valuesToFloat(mv.voxels.data(), 0, mv.voxels.size());
+    if (mg.dims == fd) {
+        for (uint64_t i = 0; i < c.V; ++i) c.mask[i] = mv.voxels[i] != 0.0f;
+        c.maskSource = "given (functional grid)";
+    } else if (c.hasStruct && mg.dims == c.structural.grid.dims) {
+        const Mat4 w2i = inverseAffine(mg.indexToWorld);
+        for (int64_t k = 0; k < fd[2]; ++k)
+            for (int64_t j = 0; j < fd[1]; ++j)
+                for (int64_t i = 0; i < fd[0]; ++i) {
+                    const Vec3 w = transformPoint(c.fgrid.indexToWorld, {double(i), double(j), double(k)});
+                    c.mask[c.fgrid.index(i, j, k)] = sampleNearest(mv, w2i, w) != 0.0f;
+                }
+        c.maskSource = "given (structural grid, nearest neighbour)";
+    } else {
+        throw FormatError(o.mask, "dim", toString(mg.dims[0]) + "x" + toString(mg.dims[1]) + "x" + toString(mg.dims[2]),
+                          "matches neither the functional grid " + toString(fd[0]) + "x" + toString(fd[1]) + "x" +
+                              toString(fd[2]) + (c.hasStruct ? " nor the structural grid" : ""));
+    }
+}
+
+// FSL FEAT's rule: 10 % of the robust (98th percentile) mean intensity; with a
+// structural, the voxel must also lie inside the head there.
+void automaticMask(PrepContext& c, const FloatVolume& meanVol) {
+    const std::array<int64_t, 3>& fd = c.fd;
+    const double p98 = percentile(meanVol.voxels, 98.0);
+    const float cut = static_cast<float>(0.1 * p98);
+    const Mat4 s2i = c.hasStruct ? inverseAffine(c.structural.grid.indexToWorld) : identity4();
+    const float structCut = static_cast<float>(c.structLo + 0.1 * (c.structHi - c.structLo));
+    for (int64_t k = 0; k < fd[2]; ++k)
+        for (int64_t j = 0; j < fd[1]; ++j)
+            for (int64_t i = 0; i < fd[0]; ++i) {
+                const uint64_t n = c.fgrid.index(i, j, k);
+                bool in = meanVol.voxels[n] > cut;
+                if (in && c.hasStruct) {
+                    const Vec3 w = transformPoint(c.fgrid.indexToWorld, {double(i), double(j), double(k)});
+                    in = sampleNearest(c.structural, s2i, w) > structCut;
+                }
+                c.mask[n] = in;
+            }
+    c.maskSource = c.hasStruct ? "auto (functional mean > 10% of its 98th percentile, inside the structural head)"
+                               : "auto (functional mean > 10% of its 98th percentile)";
+}
+
+// The mean volume and the voxels with NaN/Inf in some volume, then the brain mask without them.
+void stageMask(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const uint64_t V = c.V;
+    c.progress.total(c.T);
     std::vector<double> meanAcc(V, 0.0);
     std::vector<uint8_t> nonFinite(V, 0);
     {
         std::vector<float> vol(V);
-        for (size_t t = 0; t < T; ++t) {
-            func.valuesToFloat(vol.data(), (t + K) * V, V);
+        for (size_t t = 0; t < c.T; ++t) {
+            c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
             for (uint64_t i = 0; i < V; ++i) {
                 if (!std::isfinite(vol[i])) nonFinite[i] = 1;
                 else meanAcc[i] += vol[i];
             }
-            progress.update(t);
+            c.progress.update(t);
         }
     }
-    FloatVolume meanVol(fgrid);
-    for (uint64_t i = 0; i < V; ++i) meanVol.voxels[i] = static_cast<float>(meanAcc[i] / static_cast<double>(T));
+    FloatVolume meanVol(c.fgrid);
+    for (uint64_t i = 0; i < V; ++i) meanVol.voxels[i] = static_cast<float>(meanAcc[i] / static_cast<double>(c.T));
     meanAcc = {};
-    const uint64_t nonFiniteCount = static_cast<uint64_t>(std::count(nonFinite.begin(), nonFinite.end(), uint8_t(1)));
-    if (nonFiniteCount) warn(o.func + ": " + toString(nonFiniteCount) + " voxels have NaN/Inf values in some volume; they are masked out");
+    c.nonFiniteCount = static_cast<uint64_t>(std::count(nonFinite.begin(), nonFinite.end(), uint8_t(1)));
+    if (c.nonFiniteCount) c.warn(o.func + ": " + toString(c.nonFiniteCount) + " voxels have NaN/Inf values in some volume; they are masked out");
 
-    std::vector<uint8_t> mask(V, 0);
-    std::string maskSource;
-    double structLo = o.structWindowLo, structHi = o.structWindowHi;
-    if (hasStruct && structLo == 0 && structHi == 0) {
-        std::vector<float> nz;
-        nz.reserve(structural.voxels.size());
-        for (float v : structural.voxels)
-            if (v != 0.0f) nz.push_back(v);
-        if (!nz.empty()) {
-            // Both percentiles from one copy: the high one lies in the partition above the low one.
-            const auto at = [&](double p) { return static_cast<std::ptrdiff_t>(p / 100.0 * static_cast<double>(nz.size() - 1)); };
-            std::nth_element(nz.begin(), nz.begin() + at(0.5), nz.end());
-            structLo = nz[static_cast<size_t>(at(0.5))];
-            std::nth_element(nz.begin() + at(0.5), nz.begin() + at(99.5), nz.end());
-            structHi = nz[static_cast<size_t>(at(99.5))];
-        }
-        if (!(structHi > structLo)) structHi = structLo + 1.0;
-    }
-    if (!o.mask.empty()) {
-        const NiftiImage m = readNifti(o.mask);
-        const Grid mg = gridOf(m.header);
-        FloatVolume mv(mg);
-        m.valuesToFloat(mv.voxels.data(), 0, mv.voxels.size());
-        if (mg.dims == fd) {
-            for (uint64_t i = 0; i < V; ++i) mask[i] = mv.voxels[i] != 0.0f;
-            maskSource = "given (functional grid)";
-        } else if (hasStruct && mg.dims == structural.grid.dims) {
-            const Mat4 w2i = inverseAffine(mg.indexToWorld);
-            for (int64_t k = 0; k < fd[2]; ++k)
-                for (int64_t j = 0; j < fd[1]; ++j)
-                    for (int64_t i = 0; i < fd[0]; ++i) {
-                        const Vec3 w = transformPoint(fgrid.indexToWorld, {double(i), double(j), double(k)});
-                        mask[fgrid.index(i, j, k)] = sampleNearest(mv, w2i, w) != 0.0f;
-                    }
-            maskSource = "given (structural grid, nearest neighbour)";
-        } else {
-            throw FormatError(o.mask, "dim", toString(mg.dims[0]) + "x" + toString(mg.dims[1]) + "x" + toString(mg.dims[2]),
-                              "matches neither the functional grid " + toString(fd[0]) + "x" + toString(fd[1]) + "x" +
-                                  toString(fd[2]) + (hasStruct ? " nor the structural grid" : ""));
-        }
-    } else {
-        // FSL FEAT's rule: 10 % of the robust (98th percentile) mean intensity; with a
-        // structural, the voxel must also lie inside the head there.
-        const double p98 = percentile(meanVol.voxels, 98.0);
-        const float cut = static_cast<float>(0.1 * p98);
-        const Mat4 s2i = hasStruct ? inverseAffine(structural.grid.indexToWorld) : identity4();
-        const float structCut = static_cast<float>(structLo + 0.1 * (structHi - structLo));
-        for (int64_t k = 0; k < fd[2]; ++k)
-            for (int64_t j = 0; j < fd[1]; ++j)
-                for (int64_t i = 0; i < fd[0]; ++i) {
-                    const uint64_t n = fgrid.index(i, j, k);
-                    bool in = meanVol.voxels[n] > cut;
-                    if (in && hasStruct) {
-                        const Vec3 w = transformPoint(fgrid.indexToWorld, {double(i), double(j), double(k)});
-                        in = sampleNearest(structural, s2i, w) > structCut;
-                    }
-                    mask[n] = in;
-                }
-        maskSource = hasStruct ? "auto (functional mean > 10% of its 98th percentile, inside the structural head)"
-                               : "auto (functional mean > 10% of its 98th percentile)";
-    }
+    c.mask.assign(V, 0);
+    structuralWindow(c);
+    if (!o.mask.empty()) givenMask(c);
+    else automaticMask(c, meanVol);
     for (uint64_t i = 0; i < V; ++i)
-        if (nonFinite[i]) mask[i] = 0;
-    const uint64_t maskCount = static_cast<uint64_t>(std::count(mask.begin(), mask.end(), uint8_t(1)));
-    if (maskCount == 0) throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels", "the brain mask is empty");
-    progress.end();
-    stageDone("mask", t0);
+        if (nonFinite[i]) c.mask[i] = 0;
+    c.maskCount = static_cast<uint64_t>(std::count(c.mask.begin(), c.mask.end(), uint8_t(1)));
+    if (c.maskCount == 0) throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels", "the brain mask is empty");
+}
 
-    // ---- per-voxel model over slabs of slices
-    t0 = Clock::now();
-    const std::array<double, 3> sigma = o.fwhm > 0 ? fwhmToSigmaVoxels(o.fwhm, voxelSizes(fgrid)) : std::array<double, 3>{0, 0, 0};
-    const int64_t margin = static_cast<int64_t>(std::ceil(3.0 * sigma[2]));
+// What both models need: the smoothing σ, the scratch store and maps for the
+// results, the baseline, the detrender and (events mode) the fit. Both modes
+// check the baseline, so a bad --baseline fails alike in either.
+void prepareModel(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const size_t T = c.T;
+    c.sigma = o.fwhm > 0 ? fwhmToSigmaVoxels(o.fwhm, voxelSizes(c.fgrid)) : std::array<double, 3>{0, 0, 0};
+    const std::string scratchDir = fs::path(o.output).has_parent_path() ? fs::path(o.output).parent_path().string() : ".";
+    c.scratch = std::make_unique<ScratchVolumes>(c.V, T, scratchDir, 512ull << 20);
+    c.noiseUnits.assign(c.V, 0.0f);
+    c.tmap.assign(c.glm ? c.V : 0, 0.0f);
+    c.powerMap.assign(c.glm ? 0 : c.V, 0.0f);
+    c.baseline = parseBaseline(o.baseline);
+    if (c.baseline.kind == Baseline::First && c.baseline.first > T)
+        throw FormatError("--baseline", "N", toString(c.baseline.first), "more than the " + toString(T) + " kept volumes");
+    c.restVolume.assign(T, true);
+    if (!o.events.empty())
+        for (size_t t = 0; t < T; ++t) c.restVolume[t] = !c.design.inTask[t];
+    if (c.baseline.kind == Baseline::Rest && std::none_of(c.restVolume.begin(), c.restVolume.end(), [](bool b) { return b; }))
+        throw FormatError(o.events, "", "", "--baseline rest: every volume lies inside a task block");
+    c.detrender = std::make_unique<PolynomialDetrender>(T, o.highpass > 0 ? 0 : c.polort);
+    const std::vector<float> tkernel = gaussianKernel(o.tsigma);
+    c.kernelNorm = 0.0;
+    for (float k : tkernel) c.kernelNorm += static_cast<double>(k) * k;
+    c.kernelNorm = std::sqrt(c.kernelNorm);
+    if (c.glm) c.ols = std::make_unique<OlsFit>(c.design);
+}
+
+// Runs `perVoxel(x, voxel, work)` on the series x[0..T) of every in-mask voxel
+// (`voxel` its index in the functional grid, `work` per-thread scratch of 2T+16
+// floats) after spatial smoothing, slab of slices by slab, in parallel, and
+// stores the series it leaves in the scratch store. Out-of-mask series are 0.
+template <class PerVoxel>
+void modelSlabs(PrepContext& c, const PerVoxel& perVoxel) {
+    const PrepOptions& o = c.o;
+    const size_t T = c.T, K = c.K;
+    const uint64_t V = c.V;
+    const std::array<int64_t, 3>& fd = c.fd;
+    // The slab is read with a margin of 3σ slices, so its own slices smooth as in the whole volume.
+    const int64_t margin = static_cast<int64_t>(std::ceil(3.0 * c.sigma[2]));
     const int64_t slice = fd[0] * fd[1];
     // Slab height: keep the slab's float series around 256 MB.
     const int64_t slabSlices = std::clamp<int64_t>(static_cast<int64_t>((256ull << 20) / (sizeof(float) * static_cast<uint64_t>(slice) * T)), 1, fd[2]);
-    const std::string scratchDir = fs::path(o.output).has_parent_path() ? fs::path(o.output).parent_path().string() : ".";
-    ScratchVolumes scratch(V, T, scratchDir, 512ull << 20);
-    std::vector<float> noiseUnits(V, 0.0f);  // per-voxel noise σ in the output units, for the thresholds
-    std::vector<float> tmap(glm ? V : 0, 0.0f);
-    std::vector<float> powerMap(glm ? 0 : V, 0.0f);
-    const Baseline baseline = parseBaseline(o.baseline);
-    if (baseline.kind == Baseline::First && baseline.first > T)
-        throw FormatError("--baseline", "N", toString(baseline.first), "more than the " + toString(T) + " kept volumes");
-    std::vector<bool> restVolume(T, true);
-    if (!o.events.empty())
-        for (size_t t = 0; t < T; ++t) restVolume[t] = !design.inTask[t];
-    if (baseline.kind == Baseline::Rest && std::none_of(restVolume.begin(), restVolume.end(), [](bool b) { return b; }))
-        throw FormatError(o.events, "", "", "--baseline rest: every volume lies inside a task block");
-    const PolynomialDetrender detrender(T, o.highpass > 0 ? 0 : polort);
-    const std::vector<float> tkernel = gaussianKernel(o.tsigma);
-    double kernelNorm = 0.0;  // sqrt(Σk²): how temporal smoothing scales white noise
-    for (float k : tkernel) kernelNorm += static_cast<double>(k) * k;
-    kernelNorm = std::sqrt(kernelNorm);
-    std::unique_ptr<OlsFit> ols;
-    if (glm) ols = std::make_unique<OlsFit>(design);
-
-    const uint64_t slabs = static_cast<uint64_t>((fd[2] + slabSlices - 1) / slabSlices);
-    progress.begin(glm ? "smoothing + GLM" : "smoothing + temporal model", slabs);
+    c.progress.total(static_cast<uint64_t>((fd[2] + slabSlices - 1) / slabSlices));
     for (int64_t z0 = 0; z0 < fd[2]; z0 += slabSlices) {
         const int64_t z1 = std::min(fd[2], z0 + slabSlices);
         const int64_t zm0 = std::max<int64_t>(0, z0 - margin), zm1 = std::min(fd[2], z1 + margin);
@@ -418,21 +480,21 @@ Json runPrep(const PrepOptions& o) {
         const uint64_t keepFrom = static_cast<uint64_t>(slice * (z0 - zm0));
         FloatBuffer series;  // voxel-major: series[v * T + t], every element written below
         resizeLarge(series, static_cast<size_t>(keepVox * T));
-        const uint8_t* subMask = mask.data() + slice * zm0;
+        const uint8_t* subMask = c.mask.data() + slice * zm0;
+        // smooth: each volume of the slab, inside the mask.
         tbb::enumerable_thread_specific<std::vector<float>> subBuf;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, T, 1), [&](const tbb::blocked_range<size_t>& r) {
             std::vector<float>& sub = subBuf.local();
             sub.resize(subVox);
             for (size_t t = r.begin(); t < r.end(); ++t) {
-                func.valuesToFloat(sub.data(), (t + K) * V + static_cast<uint64_t>(slice * zm0), subVox);
+                c.func.valuesToFloat(sub.data(), (t + K) * V + static_cast<uint64_t>(slice * zm0), subVox);
                 for (uint64_t i = 0; i < subVox; ++i)
                     if (!subMask[i] || !std::isfinite(sub[i])) sub[i] = 0.0f;
-                if (o.fwhm > 0) smoothGaussian3D(sub.data(), subDims, sigma, subMask);
+                if (o.fwhm > 0) smoothGaussian3D(sub.data(), subDims, c.sigma, subMask);
                 for (uint64_t v = 0; v < keepVox; ++v) series[v * T + t] = sub[keepFrom + v];
             }
         });
         tbb::enumerable_thread_specific<std::vector<float>> work;
-        tbb::enumerable_thread_specific<OlsFit::Result> fits;
         const uint64_t base = static_cast<uint64_t>(slice * z0);
         tbb::parallel_for(tbb::blocked_range<uint64_t>(0, keepVox, 256), [&](const tbb::blocked_range<uint64_t>& r) {
             std::vector<float>& w = work.local();
@@ -440,124 +502,158 @@ Json runPrep(const PrepOptions& o) {
             for (uint64_t v = r.begin(); v < r.end(); ++v) {
                 float* x = series.data() + v * T;
                 const uint64_t gv = base + v;
-                if (!mask[gv]) {
+                if (!c.mask[gv]) {
                     std::fill(x, x + T, 0.0f);
                     continue;
                 }
-                double mean = 0.0;
-                for (size_t t = 0; t < T; ++t) mean += x[t];
-                mean /= static_cast<double>(T);
-                if (glm) {
-                    OlsFit::Result& fit = fits.local();
-                    if (o.highpass > 0) {
-                        highpassFsl(x, T, o.highpass, tr, w);
-                    }
-                    ols->fit(x, fit);
-                    double tbest = 0.0;
-                    for (double tv : fit.t)
-                        if (std::fabs(tv) > std::fabs(tbest)) tbest = tv;
-                    tmap[gv] = static_cast<float>(tbest);
-                    const double sd = std::sqrt(std::max(fit.sigma2, 0.0));
-                    const double unit = o.units == "z" ? (sd > 0 ? 1.0 / sd : 0.0)
-                                        : o.units == "psc" ? (mean > 0 ? 100.0 / mean : 0.0)
-                                                           : 1.0;
-                    noiseUnits[gv] = static_cast<float>(sd * unit);
-                    for (size_t t = 0; t < T; ++t) {
-                        double fitted = 0.0;
-                        for (size_t c = 0; c < design.taskCount; ++c) fitted += fit.beta[c] * design.X[c][t];
-                        x[t] = static_cast<float>(fitted * unit);
-                    }
-                    continue;
-                }
-                // Design-free: detrend, noise, temporal smoothing, baseline, units.
-                if (o.highpass > 0) {
-                    highpassFsl(x, T, o.highpass, tr, w);
-                    for (size_t t = 0; t < T; ++t) x[t] = static_cast<float>(x[t] - mean);
-                } else {
-                    detrender.detrend(x);
-                }
-                const double noise = robustNoiseSigma(x, T, w) * (o.tsigma > 0 ? kernelNorm : 1.0);
-                if (o.tsigma > 0) smoothGaussian1D(x, T, o.tsigma, w);
-                double b = 0.0;
-                switch (baseline.kind) {
-                    case Baseline::Median: b = median(x, T, w); break;
-                    case Baseline::Mean: b = std::accumulate(x, x + T, 0.0) / static_cast<double>(T); break;
-                    case Baseline::First: b = std::accumulate(x, x + baseline.first, 0.0) / static_cast<double>(baseline.first); break;
-                    case Baseline::Rest: {
-                        double s = 0.0;
-                        size_t n = 0;
-                        for (size_t t = 0; t < T; ++t)
-                            if (restVolume[t]) {
-                                s += x[t];
-                                ++n;
-                            }
-                        b = s / static_cast<double>(n);
-                        break;
-                    }
-                }
-                const double unit = o.units == "z" ? (noise > 0 ? 1.0 / noise : 0.0)
-                                    : o.units == "psc" ? (mean > 0 ? 100.0 / mean : 0.0)
-                                                       : 1.0;
-                noiseUnits[gv] = static_cast<float>(noise * unit);
-                double power = 0.0;  // mean squared activity in noise sigmas: ~1 for noise alone
-                for (size_t t = 0; t < T; ++t) {
-                    const double y = (x[t] - b) * unit;
-                    x[t] = static_cast<float>(y);
-                    const double zs = noise > 0 ? x[t] / (noise * unit) : 0.0;
-                    power += zs * zs;
-                }
-                powerMap[gv] = static_cast<float>(power / static_cast<double>(T));
+                perVoxel(x, gv, w);
             }
         });
         std::vector<float> column(keepVox);
         for (size_t t = 0; t < T; ++t) {
             for (uint64_t v = 0; v < keepVox; ++v) column[v] = series[v * T + t];
-            scratch.write(t, base, column.data(), keepVox);
+            c.scratch->write(t, base, column.data(), keepVox);
         }
-        progress.update(static_cast<uint64_t>(z1 / slabSlices));
+        c.progress.update(static_cast<uint64_t>(z1 / slabSlices));
     }
-    progress.end();
-    stageDone(glm ? "smoothing_glm" : "smoothing_temporal_model", t0);
+}
 
-    // ---- thresholds
+double seriesMean(const float* x, size_t T) {
+    double mean = 0.0;
+    for (size_t t = 0; t < T; ++t) mean += x[t];
+    return mean / static_cast<double>(T);
+}
+
+// The factor from signal to the output units: per noise σ (z), per cent of the mean (psc), or none (diff).
+double unitScale(const std::string& units, double noise, double mean) {
+    return units == "z" ? (noise > 0 ? 1.0 / noise : 0.0) : units == "psc" ? (mean > 0 ? 100.0 / mean : 0.0) : 1.0;
+}
+
+// detrend: FSL's high-pass (which restores the mean, removed here) or the Legendre polynomial.
+void detrend(const PrepContext& c, float* x, double mean, std::vector<float>& w) {
+    if (c.o.highpass > 0) {
+        highpassFsl(x, c.T, c.o.highpass, c.tr, w);
+        for (size_t t = 0; t < c.T; ++t) x[t] = static_cast<float>(x[t] - mean);
+    } else {
+        c.detrender->detrend(x);
+    }
+}
+
+// noise: the robust σ of the detrended series, as it will be after temporal smoothing.
+double noiseSigma(const PrepContext& c, const float* x, std::vector<float>& w) {
+    return robustNoiseSigma(x, c.T, w) * (c.o.tsigma > 0 ? c.kernelNorm : 1.0);
+}
+
+// baseline: the level activity is measured from.
+double baselineOf(const PrepContext& c, const float* x, std::vector<float>& w) {
+    const size_t T = c.T;
+    switch (c.baseline.kind) {
+        case Baseline::Median: return median(x, T, w);
+        case Baseline::Mean: return std::accumulate(x, x + T, 0.0) / static_cast<double>(T);
+        case Baseline::First: return std::accumulate(x, x + c.baseline.first, 0.0) / static_cast<double>(c.baseline.first);
+        case Baseline::Rest: {
+            double s = 0.0;
+            size_t n = 0;
+            for (size_t t = 0; t < T; ++t)
+                if (c.restVolume[t]) {
+                    s += x[t];
+                    ++n;
+                }
+            return s / static_cast<double>(n);
+        }
+    }
+    return 0.0;
+}
+
+// Design-free: smooth, detrend, noise, temporal smoothing, baseline, units; and each voxel's power.
+void stageTemporalModel(PrepContext& c) {
+    prepareModel(c);
+    const size_t T = c.T;
+    modelSlabs(c, [&c, T](float* x, uint64_t gv, std::vector<float>& w) {
+        const double mean = seriesMean(x, T);
+        detrend(c, x, mean, w);
+        const double noise = noiseSigma(c, x, w);
+        if (c.o.tsigma > 0) smoothGaussian1D(x, T, c.o.tsigma, w);
+        const double b = baselineOf(c, x, w);
+        const double unit = unitScale(c.o.units, noise, mean);
+        c.noiseUnits[gv] = static_cast<float>(noise * unit);
+        double power = 0.0;  // mean squared activity in noise sigmas: ~1 for noise alone
+        for (size_t t = 0; t < T; ++t) {
+            const double y = (x[t] - b) * unit;
+            x[t] = static_cast<float>(y);
+            const double zs = noise > 0 ? x[t] / (noise * unit) : 0.0;
+            power += zs * zs;
+        }
+        c.powerMap[gv] = static_cast<float>(power / static_cast<double>(T));
+    });
+}
+
+// Events mode: smooth, high-pass (the polynomial drift is in the design), the OLS fit;
+// the series becomes the fitted task signal in the units, and the largest |t| goes to the t map.
+void stageGlm(PrepContext& c) {
+    prepareModel(c);
+    const size_t T = c.T;
+    tbb::enumerable_thread_specific<OlsFit::Result> fits;
+    modelSlabs(c, [&c, &fits, T](float* x, uint64_t gv, std::vector<float>& w) {
+        const double mean = seriesMean(x, T);
+        OlsFit::Result& fit = fits.local();
+        if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);
+        c.ols->fit(x, fit);
+        double tbest = 0.0;
+        for (double tv : fit.t)
+            if (std::fabs(tv) > std::fabs(tbest)) tbest = tv;
+        c.tmap[gv] = static_cast<float>(tbest);
+        const double sd = std::sqrt(std::max(fit.sigma2, 0.0));
+        const double unit = unitScale(c.o.units, sd, mean);
+        c.noiseUnits[gv] = static_cast<float>(sd * unit);
+        for (size_t t = 0; t < T; ++t) {
+            double fitted = 0.0;
+            for (size_t k = 0; k < c.design.taskCount; ++k) fitted += fit.beta[k] * c.design.X[k][t];
+            x[t] = static_cast<float>(fitted * unit);
+        }
+    });
+}
+
+// Keeps the voxels of `map` above `cut` (in |value| for the t map) inside the mask, in clusters of
+// at least --min-cluster voxels (same sign), as the significant set.
+void keepSignificant(PrepContext& c, const std::vector<float>& map, double cut, bool absolute) {
+    FloatVolume sig(c.fgrid);
+    for (uint64_t i = 0; i < c.V; ++i)
+        sig.voxels[i] = c.mask[i] && (absolute ? std::fabs(map[i]) : map[i]) > cut ? map[i] : 0.0f;
+    c.significantCount = clusterCleanup(sig.voxels.data(), c.fd, static_cast<float>(cut), std::max<int64_t>(c.o.minCluster, 1));
+    c.significant.resize(c.V);
+    for (uint64_t i = 0; i < c.V; ++i) c.significant[i] = sig.voxels[i] != 0.0f;
+}
+
+// The floor and display thresholds, and the voxels that pass the significance test.
+void stageSignificance(PrepContext& c) {
+    const PrepOptions& o = c.o;
     std::vector<float> maskedNoise;
-    for (uint64_t i = 0; i < V; ++i)
-        if (mask[i] && noiseUnits[i] > 0) maskedNoise.push_back(noiseUnits[i]);
-    const double noiseMedian = o.units == "z" ? 1.0 : percentile(maskedNoise, 50.0);
-    double floorThr = o.floorThreshold >= 0 ? o.floorThreshold : (glm ? 0.0 : o.floorSigmas * noiseMedian);
-    const double defaultThr = std::max(floorThr, o.displaySigmas * noiseMedian);
-    std::vector<uint8_t> significant;
-    uint64_t significantCount = 0;
-    double powerCut = 0.0;
-    if (!glm && o.powerZ > 0) {
-        // Design-free significance: a voxel whose activity carries more power over the run
-        // than the brain's noise voxels (robust z of the mean squared activity > 3.1, FSL's
+    for (uint64_t i = 0; i < c.V; ++i)
+        if (c.mask[i] && c.noiseUnits[i] > 0) maskedNoise.push_back(c.noiseUnits[i]);
+    c.noiseMedian = o.units == "z" ? 1.0 : percentile(maskedNoise, 50.0);
+    c.floorThr = o.floorThreshold >= 0 ? o.floorThreshold : (c.glm ? 0.0 : o.floorSigmas * c.noiseMedian);
+    c.defaultThr = std::max(c.floorThr, o.displaySigmas * c.noiseMedian);
+    if (c.glm) {
+        // |t| above the threshold, in clusters of the same sign.
+        keepSignificant(c, c.tmap, o.tThreshold, true);
+    } else if (o.powerZ > 0) {
+        // Design-free: a voxel whose activity carries more power over the run than
+        // the brain's noise voxels (robust z of the mean squared activity > 3.1, FSL's
         // voxelwise default), in clusters of at least --min-cluster voxels.
         std::vector<float> p;
-        for (uint64_t i = 0; i < V; ++i)
-            if (mask[i] && noiseUnits[i] > 0) p.push_back(powerMap[i]);
+        for (uint64_t i = 0; i < c.V; ++i)
+            if (c.mask[i] && c.noiseUnits[i] > 0) p.push_back(c.powerMap[i]);
         const double med = percentile(p, 50.0);
         for (float& v : p) v = static_cast<float>(std::fabs(v - med));
         const double mad = 1.4826 * percentile(p, 50.0);
-        powerCut = med + o.powerZ * mad;
-        FloatVolume sig(fgrid);
-        for (uint64_t i = 0; i < V; ++i) sig.voxels[i] = mask[i] && powerMap[i] > powerCut ? powerMap[i] : 0.0f;
-        significantCount = clusterCleanup(sig.voxels.data(), fd, static_cast<float>(powerCut), std::max<int64_t>(o.minCluster, 1));
-        significant.resize(V);
-        for (uint64_t i = 0; i < V; ++i) significant[i] = sig.voxels[i] != 0.0f;
+        c.powerCut = med + o.powerZ * mad;
+        keepSignificant(c, c.powerMap, c.powerCut, false);
     }
-    if (glm) {
-        // Significance: |t| above the threshold, in clusters of the same sign.
-        FloatVolume sig(fgrid);
-        for (uint64_t i = 0; i < V; ++i)
-            sig.voxels[i] = mask[i] && std::fabs(tmap[i]) > o.tThreshold ? tmap[i] : 0.0f;
-        significantCount = clusterCleanup(sig.voxels.data(), fd, static_cast<float>(o.tThreshold), std::max<int64_t>(o.minCluster, 1));
-        significant.resize(V);
-        for (uint64_t i = 0; i < V; ++i) significant[i] = sig.voxels[i] != 0.0f;
-    }
+}
 
-    // ---- write: every output under a temporary name until the end
-    t0 = Clock::now();
+Json provenanceOf(const PrepContext& c) {
+    const PrepOptions& o = c.o;
     Json provenance = Json::object();
     provenance.set("tool", "boldcast prep");
     provenance.set("version", BOLDCAST_VERSION_STRING);
@@ -569,93 +665,170 @@ Json runPrep(const PrepOptions& o) {
     provenance.set("inputs", inputs);
     Json params = Json::object();
     params.set("skip_volumes", o.skipVolumes);
-    params.set("tr_seconds", tr);
+    params.set("tr_seconds", c.tr);
     params.set("tr_source", o.tr > 0 ? "--tr" : "header");
     params.set("detrend", o.highpass > 0 ? "highpass" : "polynomial");
-    params.set("polort", o.highpass > 0 ? Json() : Json(polort));
+    params.set("polort", o.highpass > 0 ? Json() : Json(c.polort));
     params.set("highpass_seconds", o.highpass > 0 ? Json(o.highpass) : Json());
     params.set("fwhm_mm", o.fwhm);
-    params.set("sigma_voxels", Json::arrayOf(sigma));
+    params.set("sigma_voxels", Json::arrayOf(c.sigma));
     params.set("tsigma_volumes", o.tsigma);
     params.set("baseline", o.baseline);
     params.set("units", o.units);
     params.set("min_cluster", static_cast<long long>(o.minCluster));
-    params.set("floor_threshold", floorThr);
-    params.set("t_threshold", glm ? Json(o.tThreshold) : Json());
-    params.set("power_z", glm ? Json() : Json(o.powerZ));
-    params.set("power_cut", glm || o.powerZ == 0 ? Json() : Json(powerCut));
-    params.set("default_threshold", defaultThr);
-    params.set("mask", maskSource);
-    params.set("mask_voxels", static_cast<unsigned long long>(maskCount));
+    params.set("floor_threshold", c.floorThr);
+    params.set("t_threshold", c.glm ? Json(o.tThreshold) : Json());
+    params.set("power_z", c.glm ? Json() : Json(o.powerZ));
+    params.set("power_cut", c.glm || o.powerZ == 0 ? Json() : Json(c.powerCut));
+    params.set("default_threshold", c.defaultThr);
+    params.set("mask", c.maskSource);
+    params.set("mask_voxels", static_cast<unsigned long long>(c.maskCount));
     params.set("brick_size", o.brickSize);
     params.set("codec", o.codec);
     provenance.set("parameters", params);
     if (!o.commandLine.empty()) provenance.set("command_line", Json::arrayOf(o.commandLine));
+    return provenance;
+}
+
+// The .bcv's metadata beside its grids: the activity's meaning, the display window, names, provenance.
+Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
+    const PrepOptions& o = c.o;
+    Json extra = Json::object();
+    Json act = Json::object();
+    act.set("mode", c.glm ? "events" : "design-free");
+    act.set("units", o.units);
+    act.set("default_threshold", c.defaultThr);
+    act.set("floor_threshold", c.floorThr);
+    act.set("threshold_rule", "1.0 x the median noise sigma in the units (z: 1.0), at least the floor; shown only in "
+                              "voxels that passed the significance test in clusters");
+    act.set("noise_sigma_median", c.noiseMedian);
+    extra.set("activity", act);
+    Json display = Json::object();
+    if (c.hasStruct) display.set("window", Json::arrayOf(std::vector<double>{c.structLo, c.structHi}));
+    extra.set("display", display);
+    Json names = Json::object();
+    names.set("functional", fs::path(o.func).filename().string());
+    if (c.hasStruct) names.set("structural", fs::path(o.structural).filename().string());
+    extra.set("datasets", names);
+    extra.set("provenance", provenance);
+    return extra;
+}
+
+// A folder written whole under a temporary name beside its destination
+// (.NAME.tmp-XXXXXX, unique: mkdir fails on a name in use and another is
+// drawn), renamed into place by commit(); destroyed uncommitted (an exception)
+// it is removed with what it holds.
+class AtomicFolder {
+public:
+    explicit AtomicFolder(const fs::path& target) : target_(target) {
+        static const char letters[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
+        std::random_device entropy;
+        std::mt19937_64 pick((static_cast<uint64_t>(entropy()) << 32) ^ entropy() ^ static_cast<uint64_t>(::getpid()));
+        const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+        for (int attempt = 0; attempt < 100; ++attempt) {
+            std::string name = "." + target.filename().string() + ".tmp-";
+            for (int i = 0; i < 6; ++i) name += letters[pick() % (sizeof letters - 1)];
+            const std::string candidate = (dir / name).string();
+            // Mode 0777 less the umask, as the folder made directly would have.
+            if (::mkdir(candidate.c_str(), 0777) == 0) {
+                tmp_ = candidate;
+                return;
+            }
+            if (errno != EEXIST) throw IoError(candidate, std::string("cannot create a temporary folder: ") + std::strerror(errno));
+        }
+        throw IoError(target.string(), "cannot find an unused temporary folder name beside it");
+    }
+    ~AtomicFolder() {
+        if (committed_) return;
+        std::error_code ec;
+        fs::remove_all(tmp_, ec);
+    }
+    AtomicFolder(const AtomicFolder&) = delete;
+    AtomicFolder& operator=(const AtomicFolder&) = delete;
+
+    const std::string& path() const { return tmp_; }
+    void commit() {
+        if (fs::exists(target_)) fs::remove_all(target_);  // a rerun replaces the previous folder
+        fs::rename(tmp_, target_);
+        committed_ = true;
+    }
+
+private:
+    fs::path target_;
+    std::string tmp_;
+    bool committed_ = false;
+};
+
+// clusters and write: each step is cleaned (significant voxels above the floor,
+// in clusters of at least --min-cluster voxels) and encoded in parallel batches,
+// then appended in order to every writer. Each writer writes under a temporary
+// name until the end.
+void stageWrite(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const size_t T = c.T;
+    const uint64_t V = c.V;
+    const NiftiHeader& fh = c.func.header;
+    const Json provenance = provenanceOf(c);
 
     BcvWriteOptions wo;
     wo.brickSize = o.brickSize;
     wo.codec = bcvCodecFromName(o.codec);
     BcvWriter bcv(o.output, wo);
-    if (hasStruct) bcv.setStructural(structural);
-    bcv.beginActivity(fgrid, static_cast<int64_t>(T), tr);
+    if (c.hasStruct) bcv.setStructural(c.structural);
+    bcv.beginActivity(c.fgrid, static_cast<int64_t>(T), c.tr);
     std::unique_ptr<VdbWriter> vdb;
     if (!o.vdb.empty()) {
         vdb = std::make_unique<VdbWriter>(o.vdb, provenance);
-        if (hasStruct) vdb->setStructural(structural, static_cast<float>(structLo));
+        if (c.hasStruct) vdb->setStructural(c.structural, static_cast<float>(c.structLo));
     }
+    std::unique_ptr<AtomicFolder> seqFolder;
     std::unique_ptr<VdbSequenceWriter> seq;
-    std::string seqTmp;
     if (!o.vdbSequence.empty()) {
-        const fs::path target = fs::path(o.vdbSequence).lexically_normal();
-        seqTmp = (target.has_parent_path() ? target.parent_path() : fs::path(".")).string() + "/." +
-                 target.filename().string() + ".tmp-" + toString(::getpid());
-        fs::remove_all(seqTmp);
-        seq = std::make_unique<VdbSequenceWriter>(seqTmp, provenance);
-        if (hasStruct) seq->writeStructural(structural, static_cast<float>(structLo));
+        seqFolder = std::make_unique<AtomicFolder>(fs::path(o.vdbSequence).lexically_normal());
+        seq = std::make_unique<VdbSequenceWriter>(seqFolder->path(), provenance);
+        if (c.hasStruct) seq->writeStructural(c.structural, static_cast<float>(c.structLo));
     }
     std::unique_ptr<NiftiStreamWriter> actNifti;
     if (!o.activityNifti.empty()) {
-        NiftiHeader h = makeHeader({fd[0], fd[1], fd[2], static_cast<int64_t>(T)}, DataType::Float32);
-        setAffine(h, fgrid.indexToWorld, fh.sformCode > 0 ? fh.sformCode : 1, fh.qformCode > 0 ? fh.qformCode : 1);
-        h.pixdim[4] = tr;
+        NiftiHeader h = makeHeader({c.fd[0], c.fd[1], c.fd[2], static_cast<int64_t>(T)}, DataType::Float32);
+        setAffine(h, c.fgrid.indexToWorld, fh.sformCode > 0 ? fh.sformCode : 1, fh.qformCode > 0 ? fh.qformCode : 1);
+        h.pixdim[4] = c.tr;
         h.xyztUnits = 2 | 8;
         h.intentName = o.units;
-        h.calMin = static_cast<float>(defaultThr);
-        h.calMax = static_cast<float>(defaultThr * 3);
+        h.calMin = static_cast<float>(c.defaultThr);
+        h.calMax = static_cast<float>(c.defaultThr * 3);
         h.description = "boldcast prep activity (" + o.units + ")";
         actNifti = std::make_unique<NiftiStreamWriter>(o.activityNifti, h);
     }
 
-    progress.begin("cleanup + writing", T);
-    // Steps are cleaned and encoded in parallel batches, then appended in order.
+    c.progress.total(T);
     const size_t batch = 16;
     std::vector<FloatBuffer> vols(batch);
     std::vector<BcvEncodedStep> encoded(batch);
     std::vector<uint64_t> kept(batch);
-    uint64_t keptTotal = 0;
-    FloatVolume step = (vdb || seq) ? FloatVolume(fgrid) : FloatVolume();  // one step for the VDB writers
+    FloatVolume step = (vdb || seq) ? FloatVolume(c.fgrid) : FloatVolume();  // one step for the VDB writers
     for (size_t t0b = 0; t0b < T; t0b += batch) {
         const size_t nb = std::min(batch, T - t0b);
         tbb::parallel_for(size_t(0), nb, [&](size_t b) {
             FloatBuffer& vol = vols[b];
             resizeLarge(vol, static_cast<size_t>(V));
-            scratch.read(t0b + b, vol.data());
-            if (glm) {
+            c.scratch->read(t0b + b, vol.data());
+            if (c.glm) {
                 for (uint64_t i = 0; i < V; ++i)
-                    if (!significant[i] || std::fabs(vol[i]) < floorThr) vol[i] = 0.0f;
+                    if (!c.significant[i] || std::fabs(vol[i]) < c.floorThr) vol[i] = 0.0f;
                 kept[b] = static_cast<uint64_t>(std::count_if(vol.begin(), vol.end(), [](float f) { return f != 0.0f; }));
             } else {
-                if (!significant.empty())
+                if (!c.significant.empty())
                     for (uint64_t i = 0; i < V; ++i)
-                        if (!significant[i]) vol[i] = 0.0f;
-                kept[b] = clusterCleanup(vol.data(), fd, static_cast<float>(floorThr), std::max<int64_t>(o.minCluster, 1));
+                        if (!c.significant[i]) vol[i] = 0.0f;
+                kept[b] = clusterCleanup(vol.data(), c.fd, static_cast<float>(c.floorThr), std::max<int64_t>(o.minCluster, 1));
             }
             encoded[b] = bcv.encodeStep(vol.data());
         });
         for (size_t b = 0; b < nb; ++b) {
             const size_t t = t0b + b;
-            const double seconds = static_cast<double>(t + K) * tr;
-            keptTotal += kept[b];
+            const double seconds = static_cast<double>(t + c.K) * c.tr;
+            c.keptTotal += kept[b];
             bcv.addEncodedStep(std::move(encoded[b]), seconds);
             if (vdb || seq) {
                 std::copy(vols[b].begin(), vols[b].end(), step.voxels.begin());
@@ -663,65 +836,95 @@ Json runPrep(const PrepOptions& o) {
                 if (seq) seq->writeStep(static_cast<int64_t>(t), seconds, step);
             }
             if (actNifti) actNifti->writeVolume(vols[b].data());
-            progress.update(t);
+            c.progress.update(t);
         }
     }
-    progress.end();
 
-    Json extra = Json::object();
-    Json act = Json::object();
-    act.set("mode", glm ? "events" : "design-free");
-    act.set("units", o.units);
-    act.set("default_threshold", defaultThr);
-    act.set("floor_threshold", floorThr);
-    act.set("threshold_rule", "1.0 x the median noise sigma in the units (z: 1.0), at least the floor; shown only in "
-                              "voxels that passed the significance test in clusters");
-    act.set("noise_sigma_median", noiseMedian);
-    extra.set("activity", act);
-    Json display = Json::object();
-    if (hasStruct) display.set("window", Json::arrayOf(std::vector<double>{structLo, structHi}));
-    extra.set("display", display);
-    Json names = Json::object();
-    names.set("functional", fs::path(o.func).filename().string());
-    if (hasStruct) names.set("structural", fs::path(o.structural).filename().string());
-    extra.set("datasets", names);
-    extra.set("provenance", provenance);
-
+    const Json extra = bcvMetadataOf(c, provenance);
     if (vdb) vdb->write();
     if (actNifti) actNifti->commit();
-    if (seq) {
-        const fs::path target = fs::path(o.vdbSequence).lexically_normal();
-        if (fs::exists(target)) fs::remove_all(target);  // a rerun replaces the previous sequence
-        fs::rename(seqTmp, target);
-    }
+    if (seqFolder) seqFolder->commit();
     bcv.finish(extra);
-    stageDone("cleanup_write", t0);
+}
 
+struct PrepStage {
+    const char* name;      // in the summary's "stages", with its seconds
+    const char* label;     // on the progress line
+    void (*run)(PrepContext&);
+    bool (*applies)(const PrepContext&);
+};
+
+bool always(const PrepContext&) { return true; }
+bool eventsMode(const PrepContext& c) { return c.glm; }
+bool designFree(const PrepContext& c) { return !c.glm; }
+
+// The pipeline, in order. A new stage is a function over PrepContext and one
+// row here: the loop in runPrep times it and reports its progress. A per-voxel
+// step (it sees one series at a time, slab by slab) goes into
+// stageTemporalModel / stageGlm instead.
+const PrepStage kStages[] = {
+    {"read", "reading", stageRead, always},
+    {"mask", "mask", stageMask, always},
+    {"smoothing_temporal_model", "smoothing + temporal model", stageTemporalModel, designFree},
+    {"smoothing_glm", "smoothing + GLM", stageGlm, eventsMode},
+    {"significance", "significance", stageSignificance, always},
+    {"cleanup_write", "cleanup + writing", stageWrite, always},
+};
+
+Json summaryOf(const PrepContext& c, Clock::time_point tStart) {
+    const PrepOptions& o = c.o;
     Json summary = Json::object();
     summary.set("output", o.output);
-    summary.set("mode", glm ? "events" : "design-free");
+    summary.set("mode", c.glm ? "events" : "design-free");
     summary.set("units", o.units);
-    summary.set("timesteps", static_cast<unsigned long long>(T));
-    summary.set("functional_dims", Json::arrayOf(fd));
-    summary.set("mask_voxels", static_cast<unsigned long long>(maskCount));
-    summary.set("nonfinite_voxels", static_cast<unsigned long long>(nonFiniteCount));
-    summary.set("significant_voxels", static_cast<unsigned long long>(significantCount));
-    if (!glm) summary.set("power_cut", powerCut);
-    summary.set("active_voxel_steps", static_cast<unsigned long long>(keptTotal));
-    summary.set("floor_threshold", floorThr);
-    summary.set("default_threshold", defaultThr);
-    summary.set("scratch_on_disk", scratch.onDisk());
-    summary.set("stages", stages);
+    summary.set("timesteps", static_cast<unsigned long long>(c.T));
+    summary.set("functional_dims", Json::arrayOf(c.fd));
+    summary.set("mask_voxels", static_cast<unsigned long long>(c.maskCount));
+    summary.set("nonfinite_voxels", static_cast<unsigned long long>(c.nonFiniteCount));
+    summary.set("significant_voxels", static_cast<unsigned long long>(c.significantCount));
+    if (!c.glm) summary.set("power_cut", c.powerCut);
+    summary.set("active_voxel_steps", static_cast<unsigned long long>(c.keptTotal));
+    summary.set("floor_threshold", c.floorThr);
+    summary.set("default_threshold", c.defaultThr);
+    summary.set("scratch_on_disk", c.scratch->onDisk());
+    summary.set("stages", c.stages);
     summary.set("seconds", seconds(tStart));
     summary.set("peak_rss_bytes", static_cast<unsigned long long>(peakRssBytes()));
-    summary.set("functional_bytes", static_cast<unsigned long long>(fh.dataBytes()));
+    summary.set("functional_bytes", static_cast<unsigned long long>(c.func.header.dataBytes()));
     Json sizes = Json::object();
     sizes.set("bcv", static_cast<unsigned long long>(fileBytes(o.output)));
     if (!o.vdb.empty()) sizes.set("vdb", static_cast<unsigned long long>(fileBytes(o.vdb)));
     if (!o.activityNifti.empty()) sizes.set("activity_nifti", static_cast<unsigned long long>(fileBytes(o.activityNifti)));
     summary.set("sizes", sizes);
-    summary.set("warnings", warnings);
+    summary.set("warnings", c.warnings);
     return summary;
+}
+
+}  // namespace
+
+Json runPrep(const PrepOptions& o) {
+    validatePrepOptions(o);
+    const auto tStart = Clock::now();
+    PrepContext c(o);
+
+    // Fail before any work when an output cannot be written.
+    checkWritableTarget(o.output, "-o");
+    checkWritableTarget(o.vdb, "--vdb");
+    checkWritableTarget(o.activityNifti, "--activity-nifti");
+    if (!o.vdbSequence.empty()) checkWritableTarget(fs::path(o.vdbSequence).lexically_normal().string(), "--vdb-sequence");
+
+    for (const PrepStage& stage : kStages) {
+        if (!stage.applies(c)) continue;
+        const auto t0 = Clock::now();
+        c.progress.begin(stage.label);
+        stage.run(c);
+        c.progress.end();
+        Json s = Json::object();
+        s.set("stage", stage.name);
+        s.set("seconds", seconds(t0));
+        c.stages.push(s);
+    }
+    return summaryOf(c, tStart);
 }
 
 DiceScore scoreAgainstTruth(const std::string& bcvPath, const std::string& truthNifti, const std::string& eventsTsv,
