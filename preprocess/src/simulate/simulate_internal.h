@@ -1,0 +1,242 @@
+// What the parts of `boldcast simulate` share (private to preprocess/src/simulate):
+// counter-based random numbers, the structural, the functional grid, and the
+// pieces each file makes for simulate() in simulate.cpp to put together.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "boldcast/affine.h"
+#include "boldcast/design.h"
+#include "boldcast/json.h"
+#include "boldcast/nifti.h"
+#include "boldcast/simulate.h"
+#include "boldcast/volume.h"
+
+namespace boldcast {
+namespace sim {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// ---------------------------------------------------------------------------
+// Counter-based random numbers.
+
+inline uint64_t splitmix64(uint64_t x) {
+    x += 0x9E3779B97F4A7C15ULL;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+    return x ^ (x >> 31);
+}
+
+// A 64-bit hash of (seed, stream, a, b): three SplitMix64 rounds.
+inline uint64_t counterHash(uint64_t seed, uint64_t stream, uint64_t a, uint64_t b) {
+    uint64_t x = splitmix64(seed ^ (stream * 0xD1B54A32D192ED03ULL));
+    x = splitmix64(x ^ a);
+    return splitmix64(x ^ (b * 0x8CB92BA72F3D8DD7ULL));
+}
+
+// Uniform in (0, 1) from the top 53 bits.
+inline double uniformOpen(uint64_t h) { return (static_cast<double>(h >> 11) + 0.5) * (1.0 / 9007199254740992.0); }
+
+// Two independent standard normals from one hash (Box-Muller on its two halves).
+inline void normalPair(uint64_t h, double& n1, double& n2) {
+    const double u1 = (static_cast<double>(h >> 32) + 0.5) * (1.0 / 4294967296.0);
+    const double u2 = static_cast<double>(h & 0xFFFFFFFFULL) * (1.0 / 4294967296.0);
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    const double a = 2.0 * kPi * u2;
+    n1 = r * std::cos(a);
+    n2 = r * std::sin(a);
+}
+
+// The same in single precision (24-bit uniforms: tails to 5.9 sigma), for the
+// per-voxel, per-volume noise where it is most of the run's cost.
+inline void normalPairFloat(uint64_t h, float& n1, float& n2) {
+    const float u1 = (static_cast<float>(h >> 40) + 0.5f) * (1.0f / 16777216.0f);
+    const float u2 = static_cast<float>((h >> 8) & 0xFFFFFFULL) * (1.0f / 16777216.0f);
+    const float r = std::sqrt(-2.0f * std::log(u1));
+    const float a = 6.28318530718f * u2;
+    n1 = r * std::cos(a);
+    n2 = r * std::sin(a);
+}
+
+enum Stream : uint64_t {
+    kStreamNoise = 1,      // (voxel, t): white noise and the coloured field
+    kStreamAir = 2,        // (voxel): Rayleigh background outside the head
+    kStreamDriftAmp = 3,   // (voxel)
+    kStreamDriftPhase = 4, // (voxel)
+    kStreamGlobal = 5,     // (k, 0): run-wide drift shape
+    kStreamTexture = 6,    // (voxel): analytic head texture
+};
+
+// ---------------------------------------------------------------------------
+// Grids.
+
+using Dims = std::array<int64_t, 3>;
+
+inline size_t voxelCount(const Dims& d) { return static_cast<size_t>(d[0] * d[1] * d[2]); }
+
+inline double columnNorm(const Mat4& a, int c) { return std::sqrt(a[0][c] * a[0][c] + a[1][c] * a[1][c] + a[2][c] * a[2][c]); }
+
+// Rotation by `degrees` in the plane of axes a -> b (a = 1, b = 2: about x; a = 0, b = 1: about z).
+Mat4 rotation(int a, int b, double degrees);
+// An affine's four rows for the JSON description (no "-0").
+Json affineRows(const Mat4& a);
+Json vec3Json(const Vec3& v);
+
+// Trilinear interpolation of two volumes on one grid at continuous index
+// (x, y, z). Outside the grid (beyond half a voxel of the outer centres) both
+// are 0; within that half voxel the edge values are used.
+template <class A, class B>
+void trilinear2(const A* a, const B* b, const std::array<int64_t, 3>& d, double x, double y, double z, double& va,
+                double& vb) {
+    va = vb = 0.0;
+    if (x < -0.5 || y < -0.5 || z < -0.5 || x > static_cast<double>(d[0]) - 0.5 || y > static_cast<double>(d[1]) - 0.5 ||
+        z > static_cast<double>(d[2]) - 0.5)
+        return;
+    auto split = [](double c, int64_t n, int64_t& i0, int64_t& i1, double& f) {
+        const double fl = std::floor(c);
+        i0 = static_cast<int64_t>(fl);
+        f = c - fl;
+        i1 = std::clamp<int64_t>(i0 + 1, 0, n - 1);
+        i0 = std::clamp<int64_t>(i0, 0, n - 1);
+    };
+    int64_t x0, x1, y0, y1, z0, z1;
+    double fx, fy, fz;
+    split(x, d[0], x0, x1, fx);
+    split(y, d[1], y0, y1, fy);
+    split(z, d[2], z0, z1, fz);
+    const int64_t idx[8] = {x0 + d[0] * (y0 + d[1] * z0), x1 + d[0] * (y0 + d[1] * z0), x0 + d[0] * (y1 + d[1] * z0),
+                            x1 + d[0] * (y1 + d[1] * z0), x0 + d[0] * (y0 + d[1] * z1), x1 + d[0] * (y0 + d[1] * z1),
+                            x0 + d[0] * (y1 + d[1] * z1), x1 + d[0] * (y1 + d[1] * z1)};
+    const double w[8] = {(1 - fx) * (1 - fy) * (1 - fz), fx * (1 - fy) * (1 - fz), (1 - fx) * fy * (1 - fz), fx * fy * (1 - fz),
+                         (1 - fx) * (1 - fy) * fz,       fx * (1 - fy) * fz,       (1 - fx) * fy * fz,       fx * fy * fz};
+    for (int c = 0; c < 8; ++c) {
+        va += w[c] * static_cast<double>(a[idx[c]]);
+        vb += w[c] * static_cast<double>(b[idx[c]]);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Binary morphology on the structural grid (morphology.cpp; masks are 0/1 bytes).
+
+// Erosion / dilation by a ball of `radius` mm (exact Euclidean distances, voxel spacing s).
+std::vector<uint8_t> erode(const std::vector<uint8_t>& m, const Dims& d, const Vec3& s, double radius);
+std::vector<uint8_t> dilate(const std::vector<uint8_t>& m, const Dims& d, const Vec3& s, double radius);
+// Keeps the largest 6-connected component of the set voxels.
+void keepLargestComponent(std::vector<uint8_t>& m, const Dims& d);
+// Fills holes slice by slice (k fixed).
+void fillHoles(std::vector<uint8_t>& m, const Dims& d);
+
+// ---------------------------------------------------------------------------
+// The structural and its masks (anatomy.cpp).
+
+struct Structural {
+    std::string source;            // "colin27", "analytic" or "nifti"
+    std::string path;              // the file read ("" for analytic)
+    Dims dims{};
+    Mat4 affine = identity4();
+    Vec3 spacing{1, 1, 1};
+    std::vector<float> t1;         // T1-like intensities on Colin27's scale (0..255)
+    std::vector<uint8_t> head, brain;
+    DataType storedType = DataType::UInt8;
+    std::vector<float> stored;     // intensities as read (unnormalised), for the output image
+    int formCode = 2;
+};
+
+// Colin27 when installed and no other source is given, the analytic head, or a NIfTI; with head and brain masks.
+Structural loadStructural(const SimulateOptions& o);
+// T2*-like intensity of a structural voxel (the functional baseline's source).
+float t2StarOf(float t1, bool head, bool brain);
+// The structural as the run's image, and its facts for the description in `info`.
+NiftiImage structuralImage(const Structural& s, SimulateSize size, Json& info);
+
+// ---------------------------------------------------------------------------
+// The functional grid and the anatomy on it (functional_grid.cpp).
+
+struct FunctionalGeometry {
+    Dims dims{};
+    Vec3 voxelMm{};
+    int64_t timepoints = 0;
+    double tr = 0.0;
+    double blockSeconds = 0.0;
+    double firstOnset = 0.0;
+};
+
+
+FunctionalGeometry functionalGeometry(SimulateSize size);
+
+constexpr double kTiltLeftRightDeg = 12.0;
+constexpr double kTiltSuperiorDeg = 5.0;
+// The oblique, i-flipped functional affine, centred on the structural's brain.
+Mat4 functionalAffine(const Structural& s, const FunctionalGeometry& g);
+
+constexpr double kAirRayleighSigma = 32.0;
+// Per functional voxel: the T2* map and head mask averaged over the voxel's
+// footprint, plus Rayleigh background (the air) where the head does not fill it.
+std::vector<float> functionalBaseline(const Structural& s, const FunctionalGeometry& g, const Mat4& A, uint64_t seed);
+
+// ---------------------------------------------------------------------------
+// The block design and the BOLD response (hemodynamics.cpp).
+
+// Blocks of blockSeconds on / off from firstOnset, whole blocks only.
+std::vector<Event> blockEvents(const FunctionalGeometry& g);
+// The block design's predicted response at each volume (t·TR), peak 1.
+std::vector<double> blockResponse(const std::vector<Event>& events, int64_t timepoints, double tr);
+// Per functional voxel: the peak fractional signal change of the regions
+// (`activation`) and the truth map (+1 / -1 inside a region's radius).
+void activationMaps(const Mat4& A, const Dims& fd, double activationPercent, std::vector<float>& activation, FloatVolume& truth);
+// The description's "design" and "regions".
+Json designJson(const FunctionalGeometry& g, const std::vector<Event>& events);
+Json regionsJson(const Mat4& A, const Dims& fd, double activationPercent);
+
+// ---------------------------------------------------------------------------
+// Noise and drift (noise.cpp).
+
+constexpr double kColouredFwhmMm = 6.0;
+constexpr double kDriftPeriodSeconds = 256.0;
+
+// A 1D Gaussian smoothing operator over n positions, renormalised at the
+// borders: weights[i * taps + m] for source position i + m - radius, and the
+// per-position variance Σw² that it gives white noise of unit variance.
+struct AxisKernel {
+    int radius = 0;
+    int taps = 1;
+    std::vector<float> weights;
+    std::vector<double> variance;
+};
+
+AxisKernel axisKernel(int64_t n, double sigma);
+// Separable smoothing of one volume: in -> out, with tmp scratch (all n voxels).
+void smoothVolume(const float* in, float* out, float* tmp, const Dims& d, const AxisKernel (&k)[3]);
+
+// The run-wide drift: linear and quadratic (Legendre) terms with random signs
+// and sizes, plus a slow sinusoid, per volume; each voxel scales them by its own
+// amplitude and shifts the sinusoid by its own phase (VoxelDrift).
+struct DriftShape {
+    double linear = 0.0, quadratic = 0.0, sinusoid = 0.0;
+    std::vector<float> poly, sinT, cosT;  // per volume, scaled to the drift percentage
+};
+DriftShape driftShape(uint64_t seed, int64_t timepoints, double tr, double driftPercent);
+
+struct VoxelDrift {
+    std::vector<float> amp, cosPhase, sinPhase;  // cos and sin already times amp
+};
+VoxelDrift voxelDrift(uint64_t seed, size_t voxels);
+
+// White noise smoothed to kColouredFwhmMm, and the per-voxel factor that
+// brings it back to unit variance.
+struct ColouredNoise {
+    AxisKernel kernels[3];
+    std::vector<float> fieldScale;
+};
+ColouredNoise colouredNoise(const Dims& fd, const Vec3& voxelMm);
+
+// The description's "noise".
+Json noiseJson(const SimulateOptions& o, const DriftShape& drift);
+
+}  // namespace sim
+}  // namespace boldcast

@@ -1,0 +1,85 @@
+// Writes a simulated run's five files.
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "boldcast/error.h"
+#include "boldcast/simulate.h"
+
+namespace boldcast {
+
+namespace {
+
+void writeTextAtomically(const std::string& path, const std::string& text) {
+    const std::string tmp = path + ".tmp." + std::to_string(static_cast<long long>(::getpid()));
+    FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) throw IoError(tmp, std::string("cannot create: ") + std::strerror(errno));
+    const size_t written = std::fwrite(text.data(), 1, text.size(), f);
+    const bool ok = written == text.size() && std::fflush(f) == 0;
+    const int err = errno;
+    if (std::fclose(f) != 0 || !ok) {
+        std::remove(tmp.c_str());
+        throw IoError(tmp, std::string("write failed: ") + std::strerror(err));
+    }
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+        const int e = errno;
+        std::remove(tmp.c_str());
+        throw IoError(path, std::string("cannot rename into place: ") + std::strerror(e));
+    }
+}
+
+std::string formatSeconds(double v) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.10g", v);
+    return buf;
+}
+
+}  // namespace
+
+std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::string& directory) {
+    namespace fs = std::filesystem;
+    const std::string where = directory.empty() ? std::string(".") : directory;
+    std::error_code ec;
+    fs::create_directories(where, ec);
+    if (ec || !fs::is_directory(where)) throw IoError(where, "cannot create the directory: " + ec.message());
+    const std::string dir = where.back() == '/' ? where : where + "/";
+    std::vector<std::string> paths;
+
+    const std::string structPath = dir + "struct.nii.gz";
+    writeNifti(structPath, run.structural);
+    paths.push_back(structPath);
+
+    const std::string funcPath = dir + "func.nii.gz";
+    writeNifti(funcPath, run.functional);
+    paths.push_back(funcPath);
+
+    std::string tsv = "onset\tduration\ttrial_type\n";
+    for (const Event& e : run.events)
+        tsv += formatSeconds(e.onset) + "\t" + formatSeconds(e.duration) + "\t" + (e.trialType.empty() ? "n/a" : e.trialType) + "\n";
+    const std::string eventsPath = dir + "events.tsv";
+    writeTextAtomically(eventsPath, tsv);
+    paths.push_back(eventsPath);
+
+    const Grid& grid = run.truth.grid;
+    NiftiHeader th = makeHeader({grid.dims[0], grid.dims[1], grid.dims[2]}, DataType::Float32);
+    const int code = run.functional.header.sformCode > 0 ? run.functional.header.sformCode : 2;
+    setAffine(th, grid.indexToWorld, code, code);
+    th.description = "boldcast simulate truth: +1 positive, -1 negative";
+    std::vector<uint8_t> truthBytes(run.truth.voxels.size() * sizeof(float));
+    if (!truthBytes.empty()) std::memcpy(truthBytes.data(), run.truth.voxels.data(), truthBytes.size());
+    const std::string truthPath = dir + "truth.nii.gz";
+    writeNifti(truthPath, NiftiImage(std::move(th), std::move(truthBytes)));
+    paths.push_back(truthPath);
+
+    const std::string jsonPath = dir + "simulation.json";
+    writeTextAtomically(jsonPath, run.description.dump(2) + "\n");
+    paths.push_back(jsonPath);
+    return paths;
+}
+
+}  // namespace boldcast
