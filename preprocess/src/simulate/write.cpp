@@ -1,37 +1,17 @@
 // Writes a simulated run's five files.
-#include <unistd.h>
-
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include "boldcast/atomic_file.h"
 #include "boldcast/error.h"
 #include "boldcast/simulate.h"
 
 namespace boldcast {
 
 namespace {
-
-void writeTextAtomically(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp." + std::to_string(static_cast<long long>(::getpid()));
-    FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw IoError(tmp, std::string("cannot create: ") + std::strerror(errno));
-    const size_t written = std::fwrite(text.data(), 1, text.size(), f);
-    const bool ok = written == text.size() && std::fflush(f) == 0;
-    const int err = errno;
-    if (std::fclose(f) != 0 || !ok) {
-        std::remove(tmp.c_str());
-        throw IoError(tmp, std::string("write failed: ") + std::strerror(err));
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        const int e = errno;
-        std::remove(tmp.c_str());
-        throw IoError(path, std::string("cannot rename into place: ") + std::strerror(e));
-    }
-}
 
 std::string formatSeconds(double v) {
     char buf[64];
@@ -62,7 +42,7 @@ std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::s
     for (const Event& e : run.events)
         tsv += formatSeconds(e.onset) + "\t" + formatSeconds(e.duration) + "\t" + (e.trialType.empty() ? "n/a" : e.trialType) + "\n";
     const std::string eventsPath = dir + "events.tsv";
-    writeTextAtomically(eventsPath, tsv);
+    AtomicFile::writeWhole(eventsPath, tsv);
     paths.push_back(eventsPath);
 
     const Grid& grid = run.truth.grid;
@@ -77,7 +57,7 @@ std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::s
     paths.push_back(truthPath);
 
     const std::string jsonPath = dir + "simulation.json";
-    writeTextAtomically(jsonPath, run.description.dump(2) + "\n");
+    AtomicFile::writeWhole(jsonPath, run.description.dump(2) + "\n");
     paths.push_back(jsonPath);
     return paths;
 }
