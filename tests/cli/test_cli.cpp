@@ -15,6 +15,7 @@
 #include "boldcast/vdb_io.h"
 #include "run_command.h"
 #include "test_paths.h"
+#include "verify_output.h"
 
 using namespace boldcast;
 
@@ -164,6 +165,31 @@ TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
     CHECK(r.code == 1);
     CHECK(r.err.find("ACTIVITY_VOLUME[2]") != std::string::npos);
     CHECK(r.err.find(bcvPath) != std::string::npos);
+}
+
+TEST_CASE("cli: simulate, then prep in events mode (psc) writes a .bcv and a .vdb that verify against each other", "[cli][prep]") {
+    const std::string dir = test::scratchDir("cli-prep");
+    Result r = run({"simulate", "-o", dir + "/sim", "--structural", "analytic"}, dir);
+    REQUIRE(r.code == 0);
+    const std::string bcvPath = dir + "/run.bcv", vdbPath = dir + "/run.vdb";
+    r = run({"prep", "--func", dir + "/sim/func.nii.gz", "--struct", dir + "/sim/struct.nii.gz", "--events", dir + "/sim/events.tsv",
+             "--units", "psc", "-o", bcvPath, "--vdb", vdbPath, "--quiet", "--json"},
+            dir);
+    REQUIRE(r.code == 0);
+    const Json s = Json::parse(r.out);
+    CHECK(s["mode"].asString() == "events");
+    CHECK(s["units"].asString() == "psc");
+    CHECK(s["timesteps"].asInt() == 126);
+    CHECK(s["significant_voxels"].asInt() > 0);
+    CHECK(s["sizes"]["vdb"].asInt() > 0);
+
+    r = run({"verify", bcvPath, "--against", vdbPath, "--json"}, dir);
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const Json v = Json::parse(r.out);
+    CHECK(v["ok"].asBool());
+    CHECK(v["vdb"]["timesteps"].asInt() == 126);
+    test::verifyOutput(bcvPath, vdbPath);
 }
 
 TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats, and bad flags name themselves", "[cli][render]") {

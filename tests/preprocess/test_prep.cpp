@@ -12,12 +12,12 @@
 #include <vector>
 
 #include "boldcast/bcv.h"
-#include "boldcast/bcv_vdb.h"
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
 #include "boldcast/prep.h"
 #include "boldcast/simulate.h"
 #include "test_paths.h"
+#include "verify_output.h"
 
 using namespace boldcast;
 namespace fs = std::filesystem;
@@ -64,12 +64,16 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
     const std::string dir = test::scratchDir("prep-dice");
     PrepOptions free = baseOptions(dir + "/free.bcv");
     free.activityNifti = dir + "/free_activity.nii.gz";
+    free.vdb = dir + "/free.vdb";
     const Json s = runPrep(free);
+    test::verifyOutput(free.output, free.vdb);
     const double dFree = dice(free.output);
 
     PrepOptions events = baseOptions(dir + "/events.bcv");
     events.events = simulatedDir() + "/events.tsv";
+    events.vdb = dir + "/events.vdb";
     runPrep(events);
+    test::verifyOutput(events.output, events.vdb);
     const double dEvents = dice(events.output);
 
     // The research's method: raw difference from the first volume, no filtering, one threshold.
@@ -82,6 +86,7 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
     seed.minCluster = 0;
     seed.powerZ = 0;
     runPrep(seed);
+    test::verifyOutput(seed.output);
     const double dSeed = dice(seed.output);
 
     INFO("design-free " << dFree << ", events " << dEvents << ", seed diff " << dSeed);
@@ -101,10 +106,8 @@ TEST_CASE("prep: output verifies, carries provenance, and --activity-nifti match
     o.vdbSequence = dir + "/seq";
     o.activityNifti = dir + "/activity.nii.gz";
     runPrep(o);
+    test::verifyOutput(o.output, o.vdb);
     const auto f = BcvFile::open(o.output);
-    f->verifyChecksums();
-    verifyBcvInvariants(*f);
-    verifyBcvAgainstVdb(*f, o.vdb);
     CHECK(f->hasStructural());
     CHECK(f->timesteps() == 126);
     CHECK(f->trSeconds() == Approx(3.0));
@@ -162,8 +165,10 @@ TEST_CASE("prep: byte-identical outputs at any thread count, and reruns replace 
     // The output names differ and nothing else may: the provenance records inputs, not outputs.
     CHECK(a == b);
     CHECK(bytesOf(o.vdb) == bytesOf(p.vdb));
+    test::verifyOutput(o.output, o.vdb);
     runPrep(o);
     CHECK(bytesOf(o.output) == a);
+    test::verifyOutput(o.output, o.vdb);
 }
 
 TEST_CASE("prep: functional-only runs brick the functional grid", "[prep]") {
@@ -172,11 +177,11 @@ TEST_CASE("prep: functional-only runs brick the functional grid", "[prep]") {
     o.structural.clear();
     o.units = "psc";
     runPrep(o);
+    test::verifyOutput(o.output);
     const auto f = BcvFile::open(o.output);
     CHECK_FALSE(f->hasStructural());
     CHECK(f->bricks().volumeDims == f->functionalGrid().dims);
     CHECK(f->metadata()["activity"]["units"].asString() == "psc");
-    verifyBcvInvariants(*f);
 }
 
 TEST_CASE("prep: bad inputs are clear errors and leave no output", "[prep]") {
@@ -220,8 +225,11 @@ TEST_CASE("prep: bad inputs are clear errors and leave no output", "[prep]") {
         expectError(o, "--tr");
         o.tr = 2.0;
         o.output = dir + "/notr.bcv";
+        o.vdb = dir + "/notr.vdb";
         CHECK_NOTHROW(runPrep(o));
+        test::verifyOutput(o.output, o.vdb);
         fs::remove(o.output);
+        fs::remove(o.vdb);
     }
     // Structural and functional that do not overlap: both boxes printed.
     {
@@ -249,6 +257,17 @@ TEST_CASE("prep: bad inputs are clear errors and leave no output", "[prep]") {
         PrepOptions o = baseOptions(dir + "/out.bcv");
         o.mask = dir + "/mask.nii";
         expectError(o, "matches neither");
+    }
+    // A failure after the sequence folder was written (the activity NIfTI cannot
+    // replace a folder): its temporary folder goes too, and no sequence appears.
+    {
+        fs::create_directory(dir + "/a-folder.nii.gz");
+        PrepOptions o = baseOptions(dir + "/out.bcv");
+        o.vdbSequence = dir + "/seq";
+        o.activityNifti = dir + "/a-folder.nii.gz";
+        expectError(o, "a-folder.nii.gz");
+        CHECK_FALSE(fs::exists(o.vdbSequence));
+        fs::remove(o.activityNifti);
     }
     // An unwritable output folder.
     {
@@ -289,7 +308,9 @@ TEST_CASE("prep: NaN voxels are masked, counted and reported", "[prep]") {
     o.quiet = true;
     o.progress = false;
     o.fwhm = 0;
+    o.vdb = dir + "/nan.vdb";
     const Json s = runPrep(o);
+    test::verifyOutput(o.output, o.vdb);
     CHECK(s["nonfinite_voxels"].asInt() == 2);
     REQUIRE(s["warnings"].size() >= 1);
     CHECK(s["warnings"][0].asString().find("NaN/Inf") != std::string::npos);
