@@ -9,14 +9,12 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <limits>
 #include <memory>
 #include <numeric>
 #include <random>
@@ -218,7 +216,7 @@ namespace {
 // What the stages of one run share: each stage reads what earlier ones set and
 // sets its own part.
 struct PrepContext {
-    PrepContext(const PrepOptions& options) : o(options), progress(options.progress && !options.quiet) {}
+    explicit PrepContext(const PrepOptions& options) : o(options), progress(options.progress && !options.quiet) {}
 
     const PrepOptions& o;
     Progress progress;
