@@ -72,7 +72,7 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
     PrepOptions events = baseOptions(dir + "/events.bcv");
     events.events = simulatedDir() + "/events.tsv";
     events.vdb = dir + "/events.vdb";
-    runPrep(events);
+    const Json se = runPrep(events);
     test::verifyOutput(events.output, events.vdb);
     const double dEvents = dice(events.output);
 
@@ -97,6 +97,17 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
     CHECK(dEvents > 10 * dSeed);
     CHECK(s["mode"].asString() == "design-free");
     CHECK(s["default_threshold"].asNumber() >= s["floor_threshold"].asNumber());
+    // Every stage that ran is timed, in order; each mode runs its own model.
+    auto stageNames = [](const Json& summary) {
+        std::vector<std::string> names;
+        for (size_t i = 0; i < summary["stages"].size(); ++i) {
+            names.push_back(summary["stages"][i]["stage"].asString());
+            CHECK(summary["stages"][i]["seconds"].asNumber() >= 0.0);
+        }
+        return names;
+    };
+    CHECK(stageNames(s) == std::vector<std::string>{"read", "mask", "smoothing_temporal_model", "significance", "cleanup_write"});
+    CHECK(stageNames(se) == std::vector<std::string>{"read", "mask", "smoothing_glm", "significance", "cleanup_write"});
 }
 
 TEST_CASE("prep: output verifies, carries provenance, and --activity-nifti matches the .bcv within quantization", "[prep]") {
