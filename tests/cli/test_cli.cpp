@@ -177,18 +177,18 @@ TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
     CHECK(r.err.find(bcvPath) != std::string::npos);
 }
 
-TEST_CASE("cli: simulate, then prep in events mode (psc) writes a .bcv and a .vdb that verify against each other", "[cli][prep]") {
+TEST_CASE("cli: simulate, then prep in events mode writes a .bcv and a .vdb that verify against each other", "[cli][prep]") {
     const std::string dir = test::scratchDir("cli-prep");
     Result r = run({"simulate", "-o", dir + "/sim", "--structural", "analytic"}, dir);
     REQUIRE(r.code == 0);
     const std::string bcvPath = dir + "/run.bcv", vdbPath = dir + "/run.vdb";
     r = run({"prep", "--func", dir + "/sim/func.nii.gz", "--struct", dir + "/sim/struct.nii.gz", "--events", dir + "/sim/events.tsv",
-             "--units", "psc", "-o", bcvPath, "--vdb", vdbPath, "--quiet", "--json"},
+             "-o", bcvPath, "--vdb", vdbPath, "--quiet", "--json"},
             dir);
     REQUIRE(r.code == 0);
     const Json s = Json::parse(r.out);
     CHECK(s["mode"].asString() == "events");
-    CHECK(s["units"].asString() == "psc");
+    CHECK(s["units"].asString() == "z");
     CHECK(s["timesteps"].asInt() == 126);
     CHECK(s["significant_voxels"].asInt() > 0);
     CHECK(s["sizes"]["vdb"].asInt() > 0);

@@ -85,8 +85,9 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
     seed.baseline = "first:1";
     seed.minCluster = 0;
     seed.powerZ = 0;
+    seed.vdb = dir + "/seed.vdb";
     runPrep(seed);
-    test::verifyOutput(seed.output);
+    test::verifyOutput(seed.output, seed.vdb);
     const double dSeed = dice(seed.output);
 
     INFO("design-free " << dFree << ", events " << dEvents << ", seed diff " << dSeed);
@@ -187,8 +188,9 @@ TEST_CASE("prep: functional-only runs brick the functional grid", "[prep]") {
     PrepOptions o = baseOptions(dir + "/f.bcv");
     o.structural.clear();
     o.units = "psc";
+    o.vdb = dir + "/f.vdb";
     runPrep(o);
-    test::verifyOutput(o.output);
+    test::verifyOutput(o.output, o.vdb);
     const auto f = BcvFile::open(o.output);
     CHECK_FALSE(f->hasStructural());
     CHECK(f->bricks().volumeDims == f->functionalGrid().dims);
