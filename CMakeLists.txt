@@ -13,7 +13,26 @@ option(BOLDCAST_PLAYER "Build the GLFW/OpenGL player (needs a display at run tim
 option(BOLDCAST_TESTS "Build the tests" ON)
 option(BOLDCAST_BENCH "Build the benchmarks" ON)
 option(BOLDCAST_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
-option(BOLDCAST_FORMATS_ONLY "Build only the formats library, its tests and the fuzz target" OFF)
+# The render core alone, as a port to another platform (emscripten) builds it: the
+# formats library without its OpenVDB part, the core (the .bcv reader, view, transfer
+# functions, LUTs, skip grid, CPU renderer), their tests and the fuzz target, from the
+# standard library, GLM, zlib, lz4 and zstd. No OpenVDB, Boost, OpenImageIO, TBB,
+# GLFW, OpenGL, Dear ImGui or CLI11 is looked for.
+option(BOLDCAST_CORE_ONLY "Build only the formats library and the render core (no OpenVDB, OIIO, TBB, GLFW, CLI11)" OFF)
+# The render core's parallel loops (player/include/boldcast/parallel.h).
+if(BOLDCAST_CORE_ONLY)
+  set(boldcast_parallel_default threads)
+else()
+  set(boldcast_parallel_default tbb)
+endif()
+set(BOLDCAST_PARALLEL ${boldcast_parallel_default} CACHE STRING "The render core's parallel loops: tbb or threads")
+set_property(CACHE BOLDCAST_PARALLEL PROPERTY STRINGS tbb threads)
+if(NOT BOLDCAST_PARALLEL MATCHES "^(tbb|threads)$")
+  message(FATAL_ERROR "BOLDCAST_PARALLEL = ${BOLDCAST_PARALLEL}: expected tbb or threads")
+endif()
+if(BOLDCAST_CORE_ONLY AND BOLDCAST_PARALLEL STREQUAL "tbb")
+  message(FATAL_ERROR "BOLDCAST_CORE_ONLY builds without TBB: BOLDCAST_PARALLEL must be threads")
+endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(BoldcastDeps)
@@ -25,7 +44,9 @@ if(BOLDCAST_SANITIZE)
 endif()
 
 add_subdirectory(formats)
-if(NOT BOLDCAST_FORMATS_ONLY)
+if(BOLDCAST_CORE_ONLY)
+  add_subdirectory(player)
+else()
   add_subdirectory(preprocess)
   add_subdirectory(player)
   # Before cmd/: `boldcast bench` links the suite library when it is built.

@@ -15,7 +15,7 @@ if(TARGET boldcast_player_core)
   target_link_libraries(bench_micro PRIVATE boldcast_player_core)
   boldcast_warnings(bench_micro)
   add_executable(bench_skip_picture skip_picture.cpp)
-  target_link_libraries(bench_skip_picture PRIVATE boldcast_player_core boldcast_cli)
+  target_link_libraries(bench_skip_picture PRIVATE boldcast_player_core boldcast_image_io)
   boldcast_warnings(bench_skip_picture)
 endif()
 

@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "boldcast/bcv.h"
+#include "boldcast/image_io.h"
 #include "boldcast/raycast.h"
 #include "boldcast/skip_grid.h"
-#include "scene_options.h"
 
 using namespace boldcast;
 
@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
         const RenderSettings view = demoView();
         std::vector<uint8_t> rgba(static_cast<size_t>(view.width) * view.height * 4);
         renderer.render(view, rgba.data());
-        cmd::writeImage(dir + "/skip_anatomy.png", rgba, {}, view.width, view.height);
+        writeImage(dir + "/skip_anatomy.png", rgba, {}, view.width, view.height);
 
         // The flags of the same settings, one value per voxel of the brick space:
         // 0 empty, 1 structural only, 2 activity possible.
@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
         s.tf = parseTf("0:0,0.4:0,0.45:0.012,0.55:0.012,0.6:0,0.9:0,0.95:0.35,1:0.35");
         s.lut = resolveLut("hot");
         cellRenderer.render(s, rgba.data());
-        cmd::writeImage(dir + "/skip_cells.png", rgba, {}, s.width, s.height);
+        writeImage(dir + "/skip_cells.png", rgba, {}, s.width, s.height);
         std::filesystem::remove(cellsPath);
         std::printf("wrote %s/skip_anatomy.png and %s/skip_cells.png\n", dir.c_str(), dir.c_str());
         return 0;

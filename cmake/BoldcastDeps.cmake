@@ -2,9 +2,7 @@
 # All come from Debian 12 packages (see ./run for the list).
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)
-find_package(TBB REQUIRED)
 find_package(glm REQUIRED)
-find_package(CLI11 REQUIRED)
 # .bcv section compression (Debian liblz4-dev, libzstd-dev).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
@@ -14,7 +12,10 @@ if(BOLDCAST_TESTS)
   find_package(Catch2 2.13 REQUIRED)
 endif()
 
-if(NOT BOLDCAST_FORMATS_ONLY)
+# BOLDCAST_CORE_ONLY stops here: the render core needs nothing more.
+if(NOT BOLDCAST_CORE_ONLY)
+  find_package(TBB REQUIRED)
+  find_package(CLI11 REQUIRED)
   # Debian's FindOpenVDB lives beside the library and needs Boost.Iostreams.
   list(APPEND CMAKE_MODULE_PATH "/usr/lib/x86_64-linux-gnu/cmake/OpenVDB" "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB")
   find_package(Boost REQUIRED COMPONENTS iostreams)

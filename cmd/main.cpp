@@ -7,6 +7,7 @@
 #include "boldcast/error.h"
 #include "boldcast_version.h"
 #include "commands.h"
+#include "scene_options.h"
 
 int main(int argc, char** argv) {
     CLI::App app{"boldcast: fast 4D fMRI volume rendering for weak hardware"};
@@ -37,6 +38,9 @@ int main(int argc, char** argv) {
     try {
         for (const CLI::App* sub : app.get_subcommands()) return actions.at(sub)();
         return 2;
+    } catch (const boldcast::SettingsError& e) {
+        std::fprintf(stderr, "boldcast: error: %s\n", boldcast::cmd::flagError(e).what());
+        return 1;
     } catch (const boldcast::Error& e) {
         std::fprintf(stderr, "boldcast: error: %s\n", e.what());
         return 1;

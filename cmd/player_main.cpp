@@ -42,6 +42,9 @@ int main(int argc, char** argv) {
         player.timeStep = scene.timeStep;
         player.statsJson = scene.statsJson;
         return boldcast::runPlayer(player);
+    } catch (const boldcast::SettingsError& e) {
+        std::fprintf(stderr, "boldcast-player: error: %s\n", boldcast::cmd::flagError(e).what());
+        return 1;
     } catch (const boldcast::Error& e) {
         std::fprintf(stderr, "boldcast-player: error: %s\n", e.what());
         return 1;

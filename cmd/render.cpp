@@ -6,7 +6,9 @@
 #include <memory>
 
 #include "boldcast/error.h"
+#include "boldcast/image_io.h"
 #include "boldcast/raycast.h"
+#include "boldcast/sequence.h"
 #include "commands.h"
 #include "scene_options.h"
 

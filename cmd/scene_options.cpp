@@ -1,14 +1,11 @@
-// The scene options shared by `boldcast render` and `boldcast-player`, and the outputs both write.
+// The scene options shared by `boldcast render` and `boldcast-player`.
 #include "scene_options.h"
 
-#include <OpenImageIO/imageio.h>
-
 #include <algorithm>
+#include <climits>
 #include <cmath>
-#include <cstdio>
-#include <fstream>
+#include <map>
 
-#include "boldcast/error.h"
 #include "commands.h"
 
 namespace boldcast::cmd {
@@ -24,10 +21,18 @@ int modeFromName(const std::string& m) {
     throw FormatError("--mode", "", m, "expected combined, structural, activity, mip or minip");
 }
 
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? 0.0 : v[v.size() / 2];
+// The core's checkSettings(), its errors under the flags' names; --size as typed.
+void checkScene(const RenderSettings& st, const SceneOptions& o) {
+    try {
+        checkSettings(st);
+    } catch (const SettingsError& e) {
+        if (e.settingsField() == "RenderSettings::width" || e.settingsField() == "RenderSettings::height")
+            throw FormatError("--size", "", o.size, e.reason());
+        throw flagError(e);
+    }
 }
+
+int clampToInt(double v) { return static_cast<int>(std::clamp(v, static_cast<double>(INT_MIN), static_cast<double>(INT_MAX))); }
 
 }  // namespace
 
@@ -64,12 +69,15 @@ RenderSettings sceneSettings(const SceneOptions& o) {
     const auto x = o.size.find('x');
     if (x == std::string::npos) throw FormatError("--size", "", o.size, "expected WIDTHxHEIGHT");
     const std::vector<double> wh = parseNumbers(o.size.substr(0, x) + "," + o.size.substr(x + 1), "--size", 2, 2);
-    // The renderers check the range too; here it comes first because the player sizes its windows from it.
-    if (!(wh[0] >= 1 && wh[0] <= 16384 && wh[1] >= 1 && wh[1] <= 16384))
-        throw FormatError("--size", "", o.size, "each side must be 1..16384 pixels");
+    // The core's range is of whole pixels, and a fractional side lies in it only when
+    // both whole numbers around it do: checking both keeps a side out of range reported
+    // as such, whole or not, before a fraction is.
+    for (const bool up : {false, true}) {
+        st.width = clampToInt(up ? std::ceil(wh[0]) : std::floor(wh[0]));
+        st.height = clampToInt(up ? std::ceil(wh[1]) : std::floor(wh[1]));
+        checkScene(st, o);
+    }
     if (wh[0] != std::floor(wh[0]) || wh[1] != std::floor(wh[1])) throw FormatError("--size", "", o.size, "needs whole numbers");
-    st.width = static_cast<int>(wh[0]);
-    st.height = static_cast<int>(wh[1]);
     st.time = o.time;
     st.camera.azimuthDeg = o.azimuth;
     st.camera.elevationDeg = o.elevation;
@@ -94,8 +102,6 @@ RenderSettings sceneSettings(const SceneOptions& o) {
         st.thresholdPos = t[0];
         st.thresholdNeg = t.size() > 1 ? t[1] : t[0];
     }
-    if (!(o.activityOpacity >= 0.0 && o.activityOpacity <= 4.0))
-        throw FormatError("--activity-opacity", "", toString(o.activityOpacity), "must be 0..4");
     st.activityOpacity = o.activityOpacity;
     if (!o.pan.empty()) {
         const auto p = parseNumbers(o.pan, "--pan", 2, 2);
@@ -112,88 +118,32 @@ RenderSettings sceneSettings(const SceneOptions& o) {
     st.camera.perspective = !o.ortho;
     if (o.frames < 1 || o.frames > 100000) throw FormatError("--frames", "", toString(o.frames), "must be 1..100000");
     if (o.timeStep < 0) throw FormatError("--time-step", "", toString(o.timeStep), "must be >= 0");
+    checkScene(st, o);
     return st;
 }
 
-void checkStartTime(const RenderSettings& s, const BcvFile& file) {
-    const int64_t steps = std::max<int64_t>(file.timesteps(), 1);
-    if (s.time < 0 || s.time >= steps)
-        throw FormatError("--time", "", toString(s.time), "outside 0.." + toString(steps - 1) + " of " + file.path());
-}
-
-double sequenceAzimuth(double azimuth0, int f, int frames, double orbitDeg) {
-    return azimuth0 + (frames > 1 ? orbitDeg * f / frames : 0.0);
-}
-
-int64_t sequenceTime(int64_t time0, int f, int timeStep, int64_t steps) {
-    return (time0 + static_cast<int64_t>(f) * timeStep) % steps;
-}
-
-void SequenceStats::add(const RenderStats& frame) {
-    msPerFrame.push_back(frame.milliseconds);
-    rays += frame.rays;
-    samples += frame.samples;
-    zeroOpacitySamples += frame.zeroOpacitySamples;
-    visibleFractionSum += frame.bricksVisibleFraction;
-}
-
-void writeStatsJson(const std::string& path, const SequenceStats& st, int width, int height, bool skip, bool ert,
-                    const Json& extra) {
-    const std::vector<double>& ms = st.msPerFrame;
-    const int frames = static_cast<int>(ms.size());
-    Json j = Json::object();
-    j.set("frames", frames);
-    j.set("width", width);
-    j.set("height", height);
-    const double med = median(ms);
-    j.set("fps_median", med > 0 ? 1000.0 / med : 0.0);
-    Json m = Json::object();
-    m.set("min", ms.empty() ? 0.0 : *std::min_element(ms.begin(), ms.end()));
-    m.set("median", med);
-    m.set("max", ms.empty() ? 0.0 : *std::max_element(ms.begin(), ms.end()));
-    j.set("ms_per_frame", m);
-    j.set("rays", static_cast<unsigned long long>(st.rays));
-    j.set("samples_total", static_cast<unsigned long long>(st.samples));
-    j.set("samples_per_ray_mean", st.rays ? static_cast<double>(st.samples) / static_cast<double>(st.rays) : 0.0);
-    j.set("bricks_visible_fraction", frames ? st.visibleFractionSum / frames : 0.0);
-    j.set("zero_opacity_samples", static_cast<unsigned long long>(st.zeroOpacitySamples));
-    j.set("skip", skip);
-    j.set("ert", ert);
-    for (const auto& [key, value] : extra.members()) j.set(key, value);
-
-    const std::string tmp = path + ".tmp-stats";
-    {
-        std::ofstream out(tmp);
-        out << j.dump(2) << "\n";
-        out.close();
-        if (!out) {
-            std::remove(tmp.c_str());
-            throw IoError(path, "cannot write");
-        }
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        throw IoError(path, "cannot write");
-    }
-}
-
-void writeImage(const std::string& path, const std::vector<uint8_t>& rgba, const std::vector<float>& rgbaFloat, int w,
-                int h) {
-    const auto dot = path.find_last_of('.');
-    // The temporary keeps the extension: OpenImageIO picks the format by it.
-    const std::string tmp = path + ".tmp-render" + (dot == std::string::npos ? std::string() : path.substr(dot));
-    auto out = OIIO::ImageOutput::create(path);
-    if (!out) throw IoError(path, "no image writer for this file type (" + OIIO::geterror() + ")");
-    const bool asFloat = !rgbaFloat.empty();
-    OIIO::ImageSpec spec(w, h, 4, asFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
-    if (!out->open(tmp, spec)) throw IoError(path, "cannot write: " + out->geterror());
-    const bool ok = asFloat ? out->write_image(OIIO::TypeDesc::FLOAT, rgbaFloat.data())
-                            : out->write_image(OIIO::TypeDesc::UINT8, rgba.data());
-    out->close();
-    if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        throw IoError(path, "cannot write: " + out->geterror());
-    }
+FormatError flagError(const SettingsError& e) {
+    static const std::map<std::string, std::string> flags = {
+        {"RenderSettings::width", "--size"},
+        {"RenderSettings::height", "--size"},
+        {"RenderSettings::step", "--step"},
+        {"RenderSettings::ert", "--ert"},
+        {"RenderSettings::activityOpacity", "--activity-opacity"},
+        {"RenderSettings::clips", "--clip"},
+        {"RenderSettings::windowLo/windowHi", "--window"},
+        {"RenderSettings::thresholdPos/thresholdNeg", "--threshold"},
+        {"RenderSettings::time", "--time"},
+        {"RenderSettings::mode", "--mode"},
+        {"GlOptions::activityBudgetMB", "--budget-mb"},
+        {"PlayerOptions::offscreen", "--offscreen"},
+        {"PlayerOptions::playbackRate", "--rate"},
+        {"PlayerOptions::frameBudgetMs", "--frame-budget-ms"},
+    };
+    const auto it = flags.find(e.settingsField());
+    const std::string& flag = it == flags.end() ? e.settingsField() : it->second;
+    // A flag is its own file ("--step = 0: ..."); one that does not fit a file follows its path.
+    if (e.settingsFile().empty()) return FormatError(flag, "", e.settingsValue(), e.reason());
+    return FormatError(e.settingsFile(), flag, e.settingsValue(), e.reason());
 }
 
 }  // namespace boldcast::cmd

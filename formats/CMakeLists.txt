@@ -22,9 +22,9 @@ target_include_directories(boldcast_formats PUBLIC include PRIVATE src)
 target_link_libraries(boldcast_formats PUBLIC ZLIB::ZLIB Threads::Threads PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD)
 boldcast_warnings(boldcast_formats)
 
-# boldcast_vdb: OpenVDB output and input, separate so that the NIfTI-only
-# sanitizer build (BOLDCAST_FORMATS_ONLY, no OpenVDB) keeps working.
-if(NOT BOLDCAST_FORMATS_ONLY)
+# boldcast_vdb: OpenVDB output and input, separate so that the render core builds
+# without OpenVDB (BOLDCAST_CORE_ONLY).
+if(NOT BOLDCAST_CORE_ONLY)
   add_library(boldcast_vdb src/vdb_io.cpp src/bcv_vdb.cpp)
   target_include_directories(boldcast_vdb PUBLIC include PRIVATE src)
   target_link_libraries(boldcast_vdb PUBLIC boldcast_formats OpenVDB::openvdb)

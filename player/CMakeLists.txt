@@ -1,12 +1,27 @@
-# boldcast_player_core: colour tables, transfer functions and the CPU raycaster (no display needed).
+# boldcast_player_core, the render core: view, colour tables, transfer functions, the
+# skip grid, the CPU raycaster and sequences (no display, no image library). Its
+# parallel loops run on TBB or on std::thread (BOLDCAST_PARALLEL).
 file(GLOB player_core_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(boldcast_player_core ${player_core_sources})
+add_library(boldcast_player_core ${player_core_sources} src/parallel/parallel_${BOLDCAST_PARALLEL}.cpp)
 target_include_directories(boldcast_player_core PUBLIC include PRIVATE src)
-target_link_libraries(boldcast_player_core PUBLIC boldcast_formats glm::glm TBB::tbb OpenImageIO::OpenImageIO)
+target_link_libraries(boldcast_player_core PUBLIC boldcast_formats glm::glm Threads::Threads)
+if(BOLDCAST_PARALLEL STREQUAL "tbb")
+  target_link_libraries(boldcast_player_core PRIVATE TBB::tbb)
+endif()
 boldcast_warnings(boldcast_player_core)
 # The CPU renderer's 8-lane vectors live in always-inlined code and never cross a call,
 # so GCC's note that passing them would change the ABI does not apply.
 target_compile_options(boldcast_player_core PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
+
+if(BOLDCAST_CORE_ONLY)
+  return()
+endif()
+
+# boldcast_image_io: image files through OpenImageIO, for the executables and the player.
+add_library(boldcast_image_io src/image_io/image_io.cpp)
+target_include_directories(boldcast_image_io PUBLIC include)
+target_link_libraries(boldcast_image_io PUBLIC boldcast_formats PRIVATE OpenImageIO::OpenImageIO)
+boldcast_warnings(boldcast_image_io)
 
 if(BOLDCAST_PLAYER)
   # boldcast_player_gl: the OpenGL 3.3 backend. The shaders in shaders/ and the shared
@@ -34,6 +49,6 @@ if(BOLDCAST_PLAYER)
   file(GLOB player_app_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/app/*.cpp)
   add_library(boldcast_player_app ${player_app_sources})
   target_include_directories(boldcast_player_app PUBLIC include PRIVATE src)
-  target_link_libraries(boldcast_player_app PUBLIC boldcast_player_gl glfw PkgConfig::IMGUI OpenImageIO::OpenImageIO)
+  target_link_libraries(boldcast_player_app PUBLIC boldcast_player_gl PRIVATE boldcast_image_io glfw PkgConfig::IMGUI)
   boldcast_warnings(boldcast_player_app)
 endif()

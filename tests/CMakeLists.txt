@@ -44,7 +44,7 @@ if(TARGET boldcast AND SYSTEM_PYTHON3 AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/nib
                    ${PROJECT_SOURCE_DIR}/../shared/data/nifti /usr/share/mricron/templates)
 endif()
 
-# OpenVDB I/O (not in the BOLDCAST_FORMATS_ONLY build).
+# OpenVDB I/O (not in the BOLDCAST_CORE_ONLY build).
 if(TARGET boldcast_vdb)
   file(GLOB vdb_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vdb/*.cpp)
   add_executable(vdb_tests ${vdb_test_sources})
@@ -70,9 +70,16 @@ endif()
 
 if(TARGET boldcast_player_core)
   file(GLOB player_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/player/*.cpp)
+  if(NOT TARGET boldcast_preprocess)
+    # BOLDCAST_CORE_ONLY: the golden images need prep's pipeline and OpenImageIO.
+    list(FILTER player_test_sources EXCLUDE REGEX "/test_golden\\.cpp$")
+  endif()
   if(player_test_sources)
     add_executable(player_tests ${player_test_sources})
-    target_link_libraries(player_tests PRIVATE boldcast_test_support boldcast_player_core boldcast_preprocess)
+    target_link_libraries(player_tests PRIVATE boldcast_test_support boldcast_player_core)
+    if(TARGET boldcast_preprocess)
+      target_link_libraries(player_tests PRIVATE boldcast_preprocess OpenImageIO::OpenImageIO)
+    endif()
     # The renderer's internal samplers, pinned to their scalar forms.
     target_include_directories(player_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
     # Eight-lane vectors in the sampler tests are inlined, never passed (see player/).

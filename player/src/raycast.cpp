@@ -3,11 +3,8 @@
 // with the formulas of render_shared.h, early ray termination.
 #include "boldcast/raycast.h"
 
-#include <tbb/blocked_range2d.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -15,6 +12,7 @@
 #include <type_traits>
 
 #include "boldcast/error.h"
+#include "boldcast/parallel.h"
 #include "boldcast/skip_grid.h"
 #include "boldcast/view.h"
 #include "samplers.h"
@@ -595,20 +593,24 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                       s.width,
                       rgba,
                       rgbaFloat};
-    tbb::enumerable_thread_specific<Accum> accum;
+    // Each tile counts on its own, then adds to the frame's totals: integer sums, in any order the same.
+    std::atomic<uint64_t> rays{0}, samples{0}, zero{0}, leaps{0};
     const TileFn renderTile = tileFunction();
-    tbb::parallel_for(tbb::blocked_range2d<int>(0, s.height, 16, 0, s.width, 16), [&](const tbb::blocked_range2d<int>& tile) {
-        renderTile(job, tile.rows().begin(), tile.rows().end(), tile.cols().begin(), tile.cols().end(), accum.local());
+    parallelTiles(0, s.height, 16, 0, s.width, 16, [&](int row0, int row1, int col0, int col1) {
+        Accum a;
+        renderTile(job, row0, row1, col0, col1, a);
+        rays.fetch_add(a.rays, std::memory_order_relaxed);
+        samples.fetch_add(a.samples, std::memory_order_relaxed);
+        zero.fetch_add(a.zero, std::memory_order_relaxed);
+        leaps.fetch_add(a.leaps, std::memory_order_relaxed);
     });
 
     if (stats) {
         RenderStats st;
-        for (const Accum& a : accum) {
-            st.rays += a.rays;
-            st.samples += a.samples;
-            st.zeroOpacitySamples += a.zero;
-            st.leaps += a.leaps;
-        }
+        st.rays = rays.load();
+        st.samples = samples.load();
+        st.zeroOpacitySamples = zero.load();
+        st.leaps = leaps.load();
         st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
         st.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         *stats = st;

@@ -1,9 +1,8 @@
 #include "boldcast/skip_grid.h"
 
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 
+#include "boldcast/parallel.h"
 #include "boldcast/transfer.h"
 
 namespace boldcast {
@@ -19,7 +18,7 @@ std::vector<bcv::MinMax16> reduceAxis(const std::array<int64_t, 3>& in, int axis
     out[static_cast<size_t>(axis)] = cells;
     std::vector<bcv::MinMax16> r(static_cast<size_t>(out[0] * out[1] * out[2]));
     const int64_t stride = axis == 0 ? 1 : (axis == 1 ? in[0] : in[0] * in[1]);
-    tbb::parallel_for(int64_t(0), out[2], [&](int64_t z) {
+    parallelFor(0, out[2], 1, [&](int64_t z) {
         for (int64_t y = 0; y < out[1]; ++y)
             for (int64_t x = 0; x < out[0]; ++x) {
                 int64_t p[3] = {x, y, z};
@@ -114,7 +113,8 @@ void SkipGrid::update(const RenderSettings& s) {
             const float sScale = static_cast<float>(f_.structuralScale()), sOffset = static_cast<float>(f_.structuralOffset());
             const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
             const float winInv = shared::windowInverse(winLo, winHi);
-            tbb::parallel_for(size_t(0), cells, [&](size_t i) {
+            parallelFor(0, static_cast<int64_t>(cells), 1, [&](int64_t ci) {
+                const size_t i = static_cast<size_t>(ci);
                 const float lo = sOffset + sScale * static_cast<float>(cellRange_[i].min);
                 const float hi = sOffset + sScale * static_cast<float>(cellRange_[i].max);
                 bool v;
@@ -135,7 +135,7 @@ void SkipGrid::update(const RenderSettings& s) {
             const auto& pd = dims_[L];
             std::vector<uint8_t>& parent = structFlags_[L];
             const std::vector<uint8_t>& child = structFlags_[L - 1];
-            tbb::parallel_for(int64_t(0), pd[2], [&](int64_t z) {
+            parallelFor(0, pd[2], 1, [&](int64_t z) {
                 for (int64_t y = 0; y < pd[1]; ++y)
                     for (int64_t x = 0; x < pd[0]; ++x) {
                         uint8_t b = 0;
@@ -218,7 +218,7 @@ void SkipGrid::update(const RenderSettings& s) {
             if (L == 0) padded0_[padIndex(x, y, z)] = b;
         };
         if (full || Li >= lb) {
-            tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            parallelFor(0, d[2], 1, [&](int64_t z) {
                 for (int64_t y = 0; y < d[1]; ++y)
                     for (int64_t x = 0; x < d[0]; ++x) compose(x, y, z);
             });
@@ -255,7 +255,7 @@ void emptyLevels(const SkipGrid& grid, const std::vector<std::vector<uint8_t>>& 
         const bool top = L + 1 == levels;
         const auto& ud = top ? d : grid.dims(L + 1);
         const int8_t level = static_cast<int8_t>(L);
-        tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+        parallelFor(0, d[2], 1, [&](int64_t z) {
             for (int64_t y = 0; y < d[1]; ++y) {
                 const size_t row = static_cast<size_t>(d[0] * (y + d[1] * z));
                 const int8_t* up = top ? nullptr : out[static_cast<size_t>(L + 1)].data() + ud[0] * ((y >> 1) + ud[1] * (z >> 1));
@@ -280,7 +280,7 @@ const uint8_t* SkipGrid::paddedCodes() {
     const std::vector<uint8_t>& f = flags_[0];
     const bool above = levels() > 1;
     if (above) emptyLevels(*this, flags_, kCellStructural | kCellActivity, emptyScratch_, 1);
-    tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+    parallelFor(0, d[2], 1, [&](int64_t z) {
         for (int64_t y = 0; y < d[1]; ++y) {
             const int8_t* up = above ? emptyScratch_[1].data() + dims_[1][0] * ((y >> 1) + dims_[1][1] * (z >> 1)) : nullptr;
             const uint8_t* row = f.data() + d[0] * (y + d[1] * z);

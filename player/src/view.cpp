@@ -49,19 +49,28 @@ void fileWindow(const BcvFile& f, double& lo, double& hi) {
 
 }  // namespace
 
+void checkSettings(const RenderSettings& s) {
+    if (s.width < 1 || s.width > 16384) throw SettingsError("", "RenderSettings::width", toString(s.width), "each side must be 1..16384 pixels");
+    if (s.height < 1 || s.height > 16384)
+        throw SettingsError("", "RenderSettings::height", toString(s.height), "each side must be 1..16384 pixels");
+    if (!(s.step > 0.01) || s.step > 16) throw SettingsError("", "RenderSettings::step", toString(s.step), "must be 0.01..16 voxels");
+    if (!(s.ert > 0) || s.ert > 1) throw SettingsError("", "RenderSettings::ert", toString(s.ert), "must be in (0, 1]");
+    if (!(s.activityOpacity >= 0) || s.activityOpacity > 4)
+        throw SettingsError("", "RenderSettings::activityOpacity", toString(s.activityOpacity), "must be 0..4");
+    if (s.clips.size() > static_cast<size_t>(kMaxClipPlanes))
+        throw SettingsError("", "RenderSettings::clips", toString(s.clips.size()) + " planes", "at most " + toString(kMaxClipPlanes));
+    // Both 0 stands for the file's window, which resolveSettings() makes sound.
+    if (!(s.windowLo == 0 && s.windowHi == 0) && !(s.windowHi > s.windowLo))
+        throw SettingsError("", "RenderSettings::windowLo/windowHi", toString(s.windowLo) + "," + toString(s.windowHi), "needs LO < HI");
+    if (s.mode < shared::kModeCombined || s.mode > shared::kModeMinIp)
+        throw SettingsError("", "RenderSettings::mode", toString(s.mode), "unknown mode");
+}
+
 RenderSettings resolveSettings(const BcvFile& f, const RenderSettings& in) {
+    checkSettings(in);
     RenderSettings s = in;
     const bool hasStruct = f.hasStructural(), hasFunc = f.timesteps() > 0;
-    if (s.width < 1 || s.height < 1 || s.width > 16384 || s.height > 16384)
-        throw FormatError("--size", "", toString(s.width) + "x" + toString(s.height), "each side must be 1..16384 pixels");
-    if (!(s.step > 0.01) || s.step > 16) throw FormatError("--step", "", toString(s.step), "must be 0.01..16 voxels");
-    if (!(s.ert > 0) || s.ert > 1) throw FormatError("--ert", "", toString(s.ert), "must be in (0, 1]");
-    if (!(s.activityOpacity >= 0) || s.activityOpacity > 4)
-        throw FormatError("--activity-opacity", "", toString(s.activityOpacity), "must be 0..4");
-    if (s.clips.size() > static_cast<size_t>(kMaxClipPlanes))
-        throw FormatError("--clip", "", toString(s.clips.size()) + " planes", "at most " + toString(kMaxClipPlanes));
     if (s.windowLo == 0 && s.windowHi == 0) fileWindow(f, s.windowLo, s.windowHi);
-    if (!(s.windowHi > s.windowLo)) throw FormatError("--window", "", toString(s.windowLo) + "," + toString(s.windowHi), "needs LO < HI");
     if (s.tf.table.empty()) s.tf = presetTf("translucent");
     if (s.lut.name.empty()) s.lut = builtinLut("gray");
     if (s.posLut.name.empty()) s.posLut = builtinLut("warm");
@@ -76,17 +85,17 @@ RenderSettings resolveSettings(const BcvFile& f, const RenderSettings& in) {
         s.thresholdPos = std::max(s.thresholdPos, floorThr);
         s.thresholdNeg = std::max(s.thresholdNeg, floorThr);
         if (!(s.thresholdPos > 0) || !(s.thresholdNeg > 0))
-            throw FormatError("--threshold", "", toString(s.thresholdPos) + "," + toString(s.thresholdNeg), "must be > 0");
+            throw SettingsError("", "RenderSettings::thresholdPos/thresholdNeg", toString(s.thresholdPos) + "," + toString(s.thresholdNeg),
+                                "must be > 0");
         if (s.time < 0 || s.time >= f.timesteps())
-            throw FormatError("--time", "", toString(s.time), "outside 0.." + toString(f.timesteps() - 1));
+            throw SettingsError("", "RenderSettings::time", toString(s.time), "outside 0.." + toString(f.timesteps() - 1));
     }
-    if (s.mode < shared::kModeCombined || s.mode > shared::kModeMinIp) throw FormatError("--mode", "", toString(s.mode), "unknown mode");
     if (!hasStruct && (s.mode == shared::kModeStructural || s.mode == shared::kModeMip || s.mode == shared::kModeMinIp))
-        throw FormatError(f.path(), "--mode",
-                          s.mode == shared::kModeStructural ? "structural" : (s.mode == shared::kModeMip ? "mip" : "minip"),
-                          "needs a structural volume, and this file has none (functional only)");
+        throw SettingsError(f.path(), "RenderSettings::mode",
+                            s.mode == shared::kModeStructural ? "structural" : (s.mode == shared::kModeMip ? "mip" : "minip"),
+                            "needs a structural volume, and this file has none (functional only)");
     if (!hasFunc && s.mode == shared::kModeActivity)
-        throw FormatError(f.path(), "--mode", "activity", "needs activity, and this file has none (structural only)");
+        throw SettingsError(f.path(), "RenderSettings::mode", "activity", "needs activity, and this file has none (structural only)");
     return s;
 }
 

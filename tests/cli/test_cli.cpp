@@ -3,8 +3,10 @@
 #include <OpenImageIO/imageio.h>
 
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
@@ -226,4 +228,42 @@ TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats, an
         CHECK(r.err.find(bad.second) != std::string::npos);
     }
     CHECK_FALSE(std::ifstream(dir + "/bad.png").good());
+}
+
+TEST_CASE("cli: concurrent renders write their images and stats into one folder, one file or their own", "[cli][render]") {
+    const std::string dir = test::scratchDir("cli-render-concurrent");
+    const std::string scene = dir + "/scene";
+    std::filesystem::create_directories(scene);
+    const std::string bcvPath = scene + "/scene.bcv";
+    writeScene(bcvPath, scene + "/scene.vdb");
+    const std::string out = dir + "/out";
+    std::filesystem::create_directories(out);
+    // Rounds of four renders at once: two onto the same image and statistics file,
+    // two onto files of their own; the script's exit names a render that failed.
+    const std::string script =
+        "for r in 1 2 3 4 5 6; do "
+        "\"$0\" render \"$1\" -o \"$2/same.png\" --size 16x16 --stats-json \"$2/same.json\" & a=$!; "
+        "\"$0\" render \"$1\" -o \"$2/same.png\" --size 16x16 --stats-json \"$2/same.json\" & b=$!; "
+        "\"$0\" render \"$1\" -o \"$2/c.png\" --size 16x16 --frames 2 --time-step 1 --contact-sheet --stats-json \"$2/c.json\" & c=$!; "
+        "\"$0\" render \"$1\" -o \"$2/d.png\" --size 24x16 --stats-json \"$2/d.json\" & d=$!; "
+        "wait $a || exit 10; wait $b || exit 11; wait $c || exit 12; wait $d || exit 13; "
+        "done";
+    const Result r = test::runCommand("/bin/sh", {"-c", script, BOLDCAST_EXE, bcvPath, out}, dir);
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    auto readJson = [](const std::string& path) {
+        std::ifstream in(path);
+        return Json::parse(std::string(std::istreambuf_iterator<char>(in), {}), path);
+    };
+    const Json same = readJson(out + "/same.json"), c = readJson(out + "/c.json"), d = readJson(out + "/d.json");
+    CHECK(same["frames"].asInt() == 1);
+    CHECK(same["width"].asInt() == 16);
+    CHECK(c["frames"].asInt() == 2);
+    CHECK(d["width"].asInt() == 24);
+    CHECK(d["height"].asInt() == 16);
+    std::vector<std::string> names;
+    for (const auto& e : std::filesystem::directory_iterator(out)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    // Only the outputs: no temporary left behind.
+    CHECK(names == std::vector<std::string>{"c.json", "c.png", "d.json", "d.png", "same.json", "same.png"});
 }

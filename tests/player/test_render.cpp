@@ -945,7 +945,7 @@ TEST_CASE("render: statistics count zero-opacity samples", "[render]") {
     }
 }
 
-TEST_CASE("render: bad settings throw naming the flag", "[render]") {
+TEST_CASE("render: bad settings throw naming the field", "[render]") {
     const SkipScene sc = makeSkipScene(test::scratchDir("render_errors") + "/a.bcv", {48, 48, 48}, false);
     CpuRenderer r(sc.file);
     RenderSettings good;
@@ -965,40 +965,40 @@ TEST_CASE("render: bad settings throw naming the flag", "[render]") {
     CHECK_NOTHROW(r.render(good, buf.data()));
 
     struct Bad {
-        const char* flag;
+        std::string field;
         RenderSettings s;
     };
     std::vector<Bad> bad;
-    auto add = [&](const char* flag, auto edit) {
+    auto add = [&](const std::string& field, auto edit) {
         RenderSettings s = good;
         edit(s);
-        bad.push_back({flag, s});
+        bad.push_back({field, s});
     };
-    add("--size", [](RenderSettings& s) { s.width = 0; });
-    add("--size", [](RenderSettings& s) { s.height = 0; });
-    add("--size", [](RenderSettings& s) { s.width = 16385; });
-    add("--step", [](RenderSettings& s) { s.step = 0; });
-    add("--step", [](RenderSettings& s) { s.step = -1; });
-    add("--step", [](RenderSettings& s) { s.step = 17; });
-    add("--step", [](RenderSettings& s) { s.step = std::nan(""); });
-    add("--ert", [](RenderSettings& s) { s.ert = 1.5; });
-    add("--ert", [](RenderSettings& s) { s.ert = 0; });
-    add("--window", [](RenderSettings& s) {
+    add("RenderSettings::width = 0", [](RenderSettings& s) { s.width = 0; });
+    add("RenderSettings::height = 0", [](RenderSettings& s) { s.height = 0; });
+    add("RenderSettings::width = 16385", [](RenderSettings& s) { s.width = 16385; });
+    add("RenderSettings::step = 0", [](RenderSettings& s) { s.step = 0; });
+    add("RenderSettings::step = -1", [](RenderSettings& s) { s.step = -1; });
+    add("RenderSettings::step = 17", [](RenderSettings& s) { s.step = 17; });
+    add("RenderSettings::step = nan", [](RenderSettings& s) { s.step = std::nan(""); });
+    add("RenderSettings::ert = 1.5", [](RenderSettings& s) { s.ert = 1.5; });
+    add("RenderSettings::ert = 0", [](RenderSettings& s) { s.ert = 0; });
+    add("RenderSettings::windowLo/windowHi = 5,5", [](RenderSettings& s) {
         s.windowLo = 5;
         s.windowHi = 5;
     });
-    add("--window", [](RenderSettings& s) {
+    add("RenderSettings::windowLo/windowHi = 200,100", [](RenderSettings& s) {
         s.windowLo = 200;
         s.windowHi = 100;
     });
-    add("--time", [&](RenderSettings& s) { s.time = sc.steps; });
-    add("--time", [](RenderSettings& s) { s.time = -1; });
-    add("--mode", [](RenderSettings& s) { s.mode = 5; });
-    add("--threshold", [](RenderSettings& s) { s.thresholdPos = 0; });
+    add("RenderSettings::time = " + std::to_string(sc.steps), [&](RenderSettings& s) { s.time = sc.steps; });
+    add("RenderSettings::time = -1", [](RenderSettings& s) { s.time = -1; });
+    add("RenderSettings::mode = 5", [](RenderSettings& s) { s.mode = 5; });
+    add("RenderSettings::thresholdPos/thresholdNeg = 0,0", [](RenderSettings& s) { s.thresholdPos = 0; });
     for (const Bad& b : bad) {
-        INFO(b.flag << ": " << describe(b.s));
-        CHECK_THROWS_AS(r.resolved(b.s), Error);
-        CHECK_THROWS_WITH(r.resolved(b.s), Catch::Contains(b.flag));
-        CHECK_THROWS_WITH(r.render(b.s, buf.data()), Catch::Contains(b.flag));
+        INFO(b.field << ": " << describe(b.s));
+        CHECK_THROWS_AS(r.resolved(b.s), SettingsError);
+        CHECK_THROWS_WITH(r.resolved(b.s), Catch::Contains(b.field));
+        CHECK_THROWS_WITH(r.render(b.s, buf.data()), Catch::Contains(b.field));
     }
 }

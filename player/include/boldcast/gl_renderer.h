@@ -40,6 +40,11 @@ struct GlOptions {
     int prefetchSteps = 2;
 };
 
+// The options' ranges; throws SettingsError naming the field (GlOptions::activityBudgetMB).
+// The renderer checks them when it is made; a front end that takes them from its
+// users can check them before it opens a window.
+void checkGlOptions(const GlOptions& options);
+
 // What the renderer has sent to the GPU so far (for tests and the readout).
 struct GlCounters {
     uint64_t activityUploads = 0;  // time steps uploaded (resident: each once)

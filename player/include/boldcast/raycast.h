@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "boldcast/bcv.h"
+#include "boldcast/error.h"
 #include "boldcast/lut.h"
 #include "boldcast/render_shared.h"
 #include "boldcast/transfer.h"
@@ -58,6 +59,31 @@ struct RenderSettings {
     int64_t time = 0;
     Camera camera;
 };
+
+// A render setting out of its range, or one the file cannot meet. It names the
+// field as the code spells it ("RenderSettings::step"), the value and why; a front
+// end that exposes the field under another name (cmd/: "--step") maps it for its
+// users. The message reads "[file: ]field = value: reason".
+class SettingsError : public FormatError {
+public:
+    SettingsError(std::string file, std::string field, std::string value, std::string reason)
+        : FormatError(file.empty() ? field : file, file.empty() ? "" : field, value, reason),
+          file_(std::move(file)), field_(std::move(field)), value_(std::move(value)), reason_(std::move(reason)) {}
+
+    const std::string& settingsFile() const { return file_; }  // empty when the setting is wrong for any file
+    const std::string& settingsField() const { return field_; }
+    const std::string& settingsValue() const { return value_; }
+    const std::string& reason() const { return reason_; }
+
+private:
+    std::string file_, field_, value_, reason_;
+};
+
+// The checks that need no file: size, step, ERT, activity gain, the number of clip
+// planes, the window's order and the mode; throws SettingsError. resolveSettings() (view.h) runs them
+// before those against the file; a front end that must know the settings are sound
+// before it opens anything (the player sizes its window from them) calls this.
+void checkSettings(const RenderSettings& settings);
 
 struct RenderStats {
     uint64_t rays = 0;           // rays that hit the volume box

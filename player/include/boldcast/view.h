@@ -17,7 +17,8 @@ namespace boldcast {
 using shared::kMaxClipPlanes;
 
 // The settings with every default resolved against the file (window, TF, LUTs,
-// thresholds), validated: errors name the flag and the value.
+// thresholds), validated by checkSettings() and against the file: SettingsErrors
+// name the field and the value.
 RenderSettings resolveSettings(const BcvFile& file, const RenderSettings& settings);
 
 // A clip plane in brick index space: points p with dot(n, p) <= c are kept.

@@ -30,10 +30,11 @@
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/image_io.h"
+#include "boldcast/sequence.h"
 #include "boldcast/view.h"
 #include "compositor.h"
 #include "player_modes.h"
-#include "scene_options.h"
 
 namespace boldcast::app {
 
@@ -371,7 +372,7 @@ void Player::openFromCommandLine(const std::string& path) {
         std::fprintf(stderr, "boldcast-player: %s\n", e.what());
         return;
     }
-    cmd::checkStartTime(settings_, *l.file);
+    checkStartTime(settings_, *l.file);
     const RenderSettings resolved = l.renderer->resolved(settings_);
     adopt(std::move(l), resolved);
 }
@@ -648,7 +649,7 @@ void Player::screenshot() {
     renderer_->render(frameSettings(w, h), rgba.data());
     const std::string path = nextScreenshotPath();
     try {
-        cmd::writeImage(path, rgba, {}, w, h);
+        writeImage(path, rgba, {}, w, h);
     } catch (const IoError& e) {
         message_ = e.what();
         return;

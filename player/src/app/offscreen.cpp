@@ -11,9 +11,10 @@
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/image_io.h"
+#include "boldcast/sequence.h"
 #include "gl_window.h"
 #include "player_modes.h"
-#include "scene_options.h"
 
 namespace boldcast::app {
 
@@ -22,7 +23,7 @@ int runOffscreen(const PlayerOptions& o) {
     // The file and the start time first: their errors need no display.
     const auto file = BcvFile::open(o.input);
     RenderSettings s = o.scene;
-    cmd::checkStartTime(s, *file);
+    checkStartTime(s, *file);
 
     GlfwSession glfw;
     // GlRenderer::render draws into its own framebuffer, so the hidden window's size does not matter.
@@ -42,17 +43,17 @@ int runOffscreen(const PlayerOptions& o) {
     const int64_t time0 = s.time;
     const double azimuth0 = s.camera.azimuthDeg;
     std::vector<uint8_t> rgba(static_cast<size_t>(s.width) * s.height * 4);
-    cmd::SequenceStats stats;
+    SequenceStats stats;
     for (int f = 0; f < o.frames; ++f) {
-        s.time = cmd::sequenceTime(time0, f, o.timeStep, steps);
-        s.camera.azimuthDeg = cmd::sequenceAzimuth(azimuth0, f, o.frames, o.orbitDeg);
+        s.time = sequenceTime(time0, f, o.timeStep, steps);
+        s.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbitDeg);
         RenderStats rs;
         renderer.render(s, rgba.data(), &rs);
         stats.add(rs);
         if (!o.outDir.empty()) {
             char name[32];
             std::snprintf(name, sizeof name, "frame_%04d.png", f);
-            cmd::writeImage((fs::path(o.outDir) / name).string(), rgba, {}, s.width, s.height);
+            writeImage((fs::path(o.outDir) / name).string(), rgba, {}, s.width, s.height);
         }
         // As during playback: the steps after this one stream in while it is shown.
         renderer.prefetch(s.time);
@@ -63,7 +64,7 @@ int runOffscreen(const PlayerOptions& o) {
         extra.set("gl_version", renderer.versionString());
         extra.set("activity_resident", renderer.activityResident());
         extra.set("activity_uploads", static_cast<unsigned long long>(renderer.counters().activityUploads));
-        cmd::writeStatsJson(o.statsJson, stats, s.width, s.height, s.skip, s.useErt, extra);
+        writeStatsJson(o.statsJson, stats, s.width, s.height, s.skip, s.useErt, extra);
     }
     return 0;
 }

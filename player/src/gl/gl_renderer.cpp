@@ -14,8 +14,8 @@
 #include <unordered_map>
 #include <vector>
 
-#include <tbb/parallel_for.h>
 
+#include "boldcast/parallel.h"
 #include "boldcast/skip_grid.h"
 #include "boldcast/view.h"
 #include "gl/program.h"
@@ -148,6 +148,13 @@ struct GlRenderer::Impl {
     }
 };
 
+void checkGlOptions(const GlOptions& o) {
+    if (!(o.activityBudgetMB > 0) || o.activityBudgetMB > 1e7)
+        throw SettingsError("", "GlOptions::activityBudgetMB", toString(o.activityBudgetMB), "must be a size in MB above 0");
+    if (o.prefetchSteps < 0 || o.prefetchSteps > 64)
+        throw SettingsError("", "GlOptions::prefetchSteps", toString(o.prefetchSteps), "must be 0..64");
+}
+
 GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& options)
     : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
     Impl& m = *impl_;
@@ -163,9 +170,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     glGetIntegerv(GL_MINOR_VERSION, &minor);
     if (major * 10 + minor < 33)
         throw GlError("OpenGL 3.3 is needed; this context is " + m.version + " (" + m.renderer + ")");
-    if (!(options.activityBudgetMB > 0)) throw FormatError("--budget-mb", "", toString(options.activityBudgetMB), "must be > 0");
-    if (options.prefetchSteps < 0 || options.prefetchSteps > 64)
-        throw FormatError("--prefetch", "", toString(options.prefetchSteps), "must be 0..64");
+    checkGlOptions(options);
     GLint max3d = 0;
     glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &max3d);
     m.n = m.f->brickSpace().dims;
@@ -355,7 +360,7 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
             const int64_t len = d[static_cast<size_t>(a)];
             std::swap(out, dilateScratch);
             const std::vector<uint8_t>& in = dilateScratch;
-            tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+            parallelFor(0, d[2], 1, [&](int64_t z) {
                 for (int64_t y = 0; y < d[1]; ++y)
                     for (int64_t x = 0; x < d[0]; ++x) {
                         const int64_t i = x + d[0] * (y + d[1] * z);
@@ -379,7 +384,7 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     const uint8_t* p0 = skip->paddedLevel0();
     const auto& d0 = skip->dims(0);
     const int64_t pw = cellDims[0], ph = cellDims[1];
-    tbb::parallel_for(int64_t(0), static_cast<int64_t>(cellDims[2]), [&](int64_t z) {
+    parallelFor(0, static_cast<int64_t>(cellDims[2]), 1, [&](int64_t z) {
         for (int64_t y = 0; y < ph; ++y) {
             const size_t prow = static_cast<size_t>(pw * (y + ph * z));
             const bool inside = z < d0[2] && y < d0[1];
