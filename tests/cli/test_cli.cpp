@@ -267,3 +267,26 @@ TEST_CASE("cli: concurrent renders write their images and stats into one folder,
     // Only the outputs: no temporary left behind.
     CHECK(names == std::vector<std::string>{"c.json", "c.png", "d.json", "d.png", "same.json", "same.png"});
 }
+
+TEST_CASE("cli: the render core's settings errors read under the flags' names", "[cli][render]") {
+    const std::string dir = test::scratchDir("cli-render-flag-errors");
+    const std::string bcvPath = dir + "/scene.bcv";
+    writeScene(bcvPath, dir + "/scene.vdb");
+    for (const auto& bad : std::vector<std::pair<std::vector<std::string>, std::string>>{
+             {{"--step", "0"}, "--step = 0: must be 0.01..16 voxels"},
+             {{"--ert", "2"}, "--ert = 2: must be in (0, 1]"},
+             {{"--size", "0.5x10"}, "--size = 0.5x10: each side must be 1..16384 pixels"},
+             {{"--size", "16384.5x10"}, "--size = 16384.5x10: each side must be 1..16384 pixels"},
+             {{"--size", "99999999999x2"}, "--size = 99999999999x2: each side must be 1..16384 pixels"},
+             {{"--size", "10.5x10"}, "--size = 10.5x10: needs whole numbers"},
+             {{"--window", "5,3"}, "--window = 5,3: needs LO < HI"},
+             {{"--activity-opacity", "5"}, "--activity-opacity = 5: must be 0..4"},
+             {{"--time", "99"}, "--time = 99: outside 0..2 of " + bcvPath}}) {
+        std::vector<std::string> args = {"render", bcvPath, "-o", dir + "/bad.png"};
+        args.insert(args.end(), bad.first.begin(), bad.first.end());
+        const Result r = run(args, dir);
+        CHECK(r.code == 1);
+        CHECK(r.err == "boldcast: error: " + bad.second + "\n");
+    }
+    CHECK_FALSE(std::filesystem::exists(dir + "/bad.png"));
+}
