@@ -32,11 +32,13 @@
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/image_io.h"
+#include "boldcast/sequence.h"
+#include "boldcast/view.h"
 #include "compositor.h"
 #include "key_bindings.h"
 #include "player_modes.h"
 #include "player_state.h"
-#include "scene_options.h"
 
 namespace boldcast::app {
 
@@ -281,9 +283,8 @@ void Player::openFromCommandLine(const std::string& path) {
         std::fprintf(stderr, "boldcast-player: %s\n", e.what());
         return;
     }
-    const RenderSettings& settings_ = state_.settings();
-    cmd::checkStartTime(settings_, *l.file);
-    const RenderSettings resolved = l.renderer->resolved(settings_);
+    checkStartTime(state_.settings(), *l.file);
+    const RenderSettings resolved = l.renderer->resolved(state_.settings());
     adopt(std::move(l), resolved);
 }
 
@@ -338,7 +339,7 @@ void Player::screenshot() {
     renderer_->render(state_.frameSettings(*file_, w, h), rgba.data());
     const std::string path = nextScreenshotPath();
     try {
-        cmd::writeImage(path, rgba, {}, w, h);
+        writeImage(path, rgba, {}, w, h);
     } catch (const IoError& e) {
         state_.setMessage(e.what());
         return;
