@@ -146,3 +146,7 @@ if(TARGET boldcast)
                    -DVERSION=${PROJECT_VERSION} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_consumer.cmake)
   set_tests_properties(install/find_package_consumer PROPERTIES TIMEOUT 600)
 endif()
+
+# The README's layout table against the tree.
+add_test(NAME docs/layout_table_matches_tree
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/docs/layout_table.cmake)
