@@ -6,24 +6,15 @@
 vec4 classify(vec3 p, float t, bool activity, Ray r) {
     vec4 K = vec4(0.0f);
 #if (BC_PARTS & 1) != 0
-    K = tableEntry(tableIndex(windowValue(structuralValue(p), uWinLo, uWinInv)), 0);
+    K = tableEntry(tableIndex(windowValue(structuralValue(p), uWinLo, uWinInv)), kTableStructural);
 #endif
 #if (BC_PARTS & 2) != 0
     if (activity) {
-        float v = activityValue(r.fo + t * r.fd);
-        float lp = activityLevel(v, uThrPos), ln = activityLevel(-v, uThrNeg);
-        if (lp >= 0.0f || ln >= 0.0f) {
-            bool positive = lp >= 0.0f;
-            float level = positive ? lp : ln;
-            float aa = correctOpacity(activityOpacity(level, uActGain), uDt);
-            vec3 rgb = tableEntry(tableIndex(level), positive ? 2 : 3).rgb;
-#if BC_OVER
-            float alpha = overOpacity(aa, K.a);
-            K = vec4(alpha * rgb, alpha);
-#else
-            K = vec4(additiveBlend(K.r, aa, rgb.r), additiveBlend(K.g, aa, rgb.g), additiveBlend(K.b, aa, rgb.b),
-                     additiveBlend(K.a, aa, 1.0f));
-#endif
+        float level, aa;
+        bool positive;
+        if (activityHit(activityValue(r.fo + t * r.fd), uThrPos, uThrNeg, uActGain, uDt, level, positive, aa)) {
+            vec3 rgb = tableEntry(tableIndex(level), positive ? kTablePositive : kTableNegative).rgb;
+            K = blendActivity(K, aa, rgb, BC_OVER != 0);
         }
     }
 #endif
@@ -64,7 +55,7 @@ void main() {
 #if BC_SKIP
     // Only the span between the first and the last flagged sample is marched, every
     // sample in it: a GPU runs a SIMD group's branches for all its lanes, so a test
-    // per sample (measured, on llvmpipe) costs more than the samples it would drop.
+    // per sample costs more than the samples it would drop (as measured on llvmpipe).
     flaggedSpan(r, 0, k, kLast, k, kLast);
 #if BC_PARTS == 3
     // Activity, the costly part, only over its own span within it: structural before,

@@ -1,6 +1,5 @@
 // MIP and MinIP of the window-normalised structural value (extremum of raycast.cpp):
 // the extreme's colour from the structural LUT, opaque where the ray found anything.
-uniform float uQuantSlack;  // a hundredth of the structural quantization step
 
 void main() {
     Ray r;
@@ -29,6 +28,6 @@ void main() {
         if (BC_MAX != 0 ? ext >= 1.0f : ext <= 0.0f) break;
     }
     bool found = BC_MAX != 0 ? ext > 0.0f : ext < 1.0f;
-    outColour = found ? vec4(tableEntry(tableIndex(ext), 1).rgb, 1.0f) : vec4(0.0f);
+    outColour = found ? vec4(tableEntry(tableIndex(ext), kTableLut).rgb, 1.0f) : vec4(0.0f);
     COUNTS(vec4(1.0f, samples, zeros, 0.0f));
 }

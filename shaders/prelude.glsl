@@ -1,6 +1,7 @@
-// The raycaster's shared prelude: uniforms, rays, samplers and skip cells, the GLSL
-// twin of player/src/raycast.cpp. render_shared.h (the constants and per-sample
-// formulas) comes before this file; one file per mode follows it.
+// The raycaster's prelude: the frame's uniform block, the samplers, and what only the
+// GPU's march does (the flagged span of a ray, the texture fetches), beside
+// player/src/raycast.cpp. render_shared.h (the constants and the per-sample and per-ray
+// formulas both backends run) comes before this file; one file per mode follows it.
 //
 // Space: the brick grid's continuous index space (voxel centres at integers). Rays
 // and tables come from view.h exactly as the CPU renderer gets them.
@@ -14,39 +15,46 @@
 //   BC_COUNT  1: write per-pixel sample counts to the second colour attachment
 //   BC_MAX    (extremum.frag) 1: MIP, 0: MinIP
 
-// Rays: q = uBase + u·uDu + v·uDv is the direction (perspective, from uEye) or the
-// origin (orthographic, along uDir), u and v affine in the pixel (see ViewRays).
-uniform vec3 uBase, uDu, uDv, uEye, uDir;
-uniform bool uPerspective;
-uniform float uUScale, uUOffset, uVScale, uVOffset;
-uniform float uHeight;  // pixels: row 0 is the image's top, as on the CPU
-uniform vec3 uBoxHi;    // the volume box is [-0.5, uBoxHi]
-uniform int uPlaneCount;
-uniform vec4 uPlanes[kMaxClipPlanes];  // xyz normal, w offset (keeps dot(n, p) <= w)
-uniform bool uHasFunc;
-uniform vec4 uToFunc[3];  // rows of the brick index -> functional index affine map
+// The frame's parameters: one std140 uniform block at binding point 0, mirrored by
+// FrameBlock in player/src/gl/gl_renderer.cpp (which pins every offset). Byte offsets:
+//
+//     0 +---------------------------------------+
+//       | uRays (ViewRays, render_shared.h)     |  the camera's rays, the box, the clip planes
+//   288 +-----------------------+---------------+
+//       | uInvDims (vec3)       | uSQuant       |  1 / structural dims; texel -> value scale
+//   304 | uInvFuncDims          | uSOffset      |  1 / functional dims; value offset
+//   320 | uCellMax (ivec3)      | uInvCell      |  the padded level 0's last cell; 1 / cell edge
+//   336 | uCellSize | uHeight   | uWinLo        | uWinInv
+//   352 | uThrPos   | uThrNeg   | uDt           | uInvDt
+//   368 | uErt      | uActGain  | uQuantSlack   | uMaxSteps (int)
+//   384 +---------------------------------------+
+layout(std140) uniform Frame {
+    ViewRays uRays;
+    vec3 uInvDims;
+    float uSQuant;
+    vec3 uInvFuncDims;
+    float uSOffset;
+    ivec3 uCellMax;
+    float uInvCell;
+    float uCellSize;
+    float uHeight;  // pixels: row 0 is the image's top, as on the CPU
+    float uWinLo, uWinInv, uThrPos, uThrNeg, uDt, uInvDt, uErt, uActGain;
+    float uQuantSlack;  // a hundredth of the structural quantization step (extremum.frag)
+    int uMaxSteps;      // more loop iterations than any ray has lattice samples
+};
 
 // Volumes: the structural texels (unsigned normalised) dequantize as
 // texel · uSQuant + uSOffset; activity texels hold the values themselves.
 uniform sampler3D uStructural;
-uniform vec3 uInvDims;  // 1 / structural (brick space) dims
-uniform float uSQuant, uSOffset;
 uniform sampler3D uActivity;
-uniform vec3 uInvFuncDims;
 
-// Tables (kTfSize × 4, fetched, never filtered): row 0 the structural opacity and
-// premultiplied colour, 1 the structural LUT, 2 and 3 the positive and negative maps.
+// Tables (kTfSize × kTableRows, fetched, never filtered): see kTableStructural.
 uniform sampler2D uTables;
-uniform float uWinLo, uWinInv, uThrPos, uThrNeg, uDt, uInvDt, uErt, uActGain;
-uniform int uMaxSteps;  // more loop iterations than any ray has lattice samples
 
 // Skip cells (SkipGrid's padded level 0, a cell edge of uCellSize voxels), two codes
 // per cell (render_shared.h's emptyCellCode). Red, for any part; green, for the
 // activity part alone.
 uniform usampler3D uCells;
-uniform float uInvCell;
-uniform float uCellSize;
-uniform ivec3 uCellMax;  // the padded level 0's last cell
 
 // Outputs: premultiplied colour, and per pixel (ray hit, samples, zero-opacity samples).
 layout(location = 0) out vec4 outColour;
@@ -57,80 +65,11 @@ layout(location = 1) out vec4 outCounts;
 #define COUNTS(v)
 #endif
 
-// Stands in for the CPU's +infinity of 1/d on an axis the ray runs parallel to.
-const float kHuge = 1e30f;
+// The pixel's ray, clipped to the volume box and the clip planes (render_shared.h).
+bool makeRay(out Ray r) { return pixelRay(uRays, gl_FragCoord.x - 0.5f, uHeight - 0.5f - gl_FragCoord.y, r); }
 
-struct Ray {
-    vec3 o, d;
-    vec3 invD, ahead, inward;
-    vec3 fo, fd;  // the ray in functional index space
-    float t0, c0, c1;
-};
-
-// The pixel's ray, clipped to the volume box and the clip planes (RayGen of raycast.cpp).
-bool makeRay(out Ray r) {
-    float px = gl_FragCoord.x - 0.5f, py = uHeight - 0.5f - gl_FragCoord.y;
-    float u = px * uUScale + uUOffset, v = py * uVScale + uVOffset;
-    vec3 q = uBase + u * uDu + v * uDv;
-    if (uPerspective) {
-        r.o = uEye;
-        r.d = q * (1.0f / sqrt(dot(q, q)));
-    } else {
-        r.o = q;
-        r.d = uDir;
-    }
-    float t0 = 0.0f, t1 = kHuge;
-    for (int a = 0; a < 3; ++a) {
-        if (abs(r.d[a]) < 1e-12f) {
-            if (r.o[a] < -0.5f || r.o[a] > uBoxHi[a]) return false;
-            r.invD[a] = kHuge;
-            r.ahead[a] = 1.0f;
-            r.inward[a] = kLeapMargin;
-            continue;
-        }
-        r.invD[a] = 1.0f / r.d[a];
-        r.ahead[a] = r.invD[a] > 0.0f ? 1.0f : 0.0f;
-        r.inward[a] = r.invD[a] > 0.0f ? kLeapMargin : -kLeapMargin;
-        float ta = (-0.5f - r.o[a]) * r.invD[a], tb = (uBoxHi[a] - r.o[a]) * r.invD[a];
-        t0 = max(t0, min(ta, tb));
-        t1 = min(t1, max(ta, tb));
-    }
-    if (!(t1 > t0)) return false;
-    float c0 = t0, c1 = t1;
-    for (int i = 0; i < uPlaneCount; ++i) {
-        float a = dot(uPlanes[i].xyz, r.o), b = dot(uPlanes[i].xyz, r.d);
-        if (abs(b) < 1e-12f) {
-            if (a > uPlanes[i].w) return false;
-            continue;
-        }
-        float t = (uPlanes[i].w - a) / b;
-        if (b > 0.0f) c1 = min(c1, t);
-        else c0 = max(c0, t);
-    }
-    r.t0 = t0;
-    r.c0 = c0;
-    r.c1 = c1;
-    r.fo = vec3(0.0f);
-    r.fd = vec3(0.0f);
-    if (uHasFunc) {
-        for (int i = 0; i < 3; ++i) {
-            r.fo[i] = dot(uToFunc[i].xyz, r.o) + uToFunc[i].w;
-            r.fd[i] = dot(uToFunc[i].xyz, r.d);
-        }
-    }
-    return c1 > c0;
-}
-
-// The first lattice index k with t0 + k·dt >= ta (firstSample of raycast.cpp), at
-// most uMaxSteps: a leap's "never" (a face the ray runs parallel to, kHuge away) must
-// not overflow the conversion to int.
-int firstSample(float t0, float ta) {
-    float u = clamp((ta - t0) * uInvDt, 0.0f, float(uMaxSteps));
-    int k = int(u);
-    for (int i = 0; i < 4 && k > 0 && t0 + float(k - 1) * uDt >= ta; ++i) --k;
-    for (int i = 0; i < 4 && t0 + float(k) * uDt < ta; ++i) ++k;
-    return k;
-}
+// The first lattice index k with t0 + k·dt >= ta (render_shared.h).
+int firstSample(float t0, float ta) { return firstSample(t0, uDt, uInvDt, uMaxSteps, ta); }
 
 // The level-0 cell of a position (cellOf of raycast.cpp) and its code in a channel
 // (0: any part, 1: activity).
@@ -138,15 +77,8 @@ ivec3 cellOf(vec3 p) { return clamp(ivec3(p * uInvCell), ivec3(0), uCellMax); }
 int cellCode(ivec3 c, int channel) { return int(texelFetch(uCells, c, 0)[channel]); }
 
 // From an empty level-0 cell of code `code`, forward: where the ray is about to leave
-// the largest empty cell around it (leapExit of raycast.cpp). The far face on each
-// axis is moved kLeapMargin back inside, so that every lattice sample before it lies
-// in the cell whatever the rounding of its position.
-float leapExit(ivec3 c, int code, Ray r) {
-    int L = emptyCellLevel(code);
-    vec3 face = (vec3(c >> L) + r.ahead) * (uCellSize * float(1 << L)) - r.inward;
-    vec3 t = (face - r.o) * r.invD;
-    return min(t.x, min(t.y, t.z));
-}
+// the largest empty cell around it (render_shared.h).
+float leapExit(ivec3 c, int code, Ray r) { return leapExit(c, code, uCellSize, r); }
 
 // The same backward: where the ray entered that cell (its near faces moved
 // kLeapMargin inside), so that every lattice sample after it lies in the cell.

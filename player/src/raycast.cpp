@@ -23,21 +23,7 @@ namespace boldcast {
 
 namespace {
 
-using shared::kLeapMargin;
-
-struct V3 {
-    float x, y, z;
-};
-
-struct Ray {
-    V3 o, d;        // brick-space index coordinates; |d| = 1 voxel per unit t
-    float invD[3];  // 1 / d per axis (+infinite where d is 0), for the leaps
-    float ahead[3]; // 1 where invD > 0, else 0: which face of a cell the ray leaves by
-    float inward[3];  // ±kLeapMargin: that face moved back inside the cell
-    V3 fo{}, fd{};  // the same ray in functional index coordinates (zero without activity)
-    float t0, t1;   // volume box (the lattice starts at t0)
-    float c0, c1;   // after the clip planes
-};
+using shared::Ray;
 
 using cpu::ActivitySampler;
 using cpu::F4;
@@ -55,16 +41,27 @@ struct Frame {
     const float (*pos)[3];
     const float (*neg)[3];
     float winLo, winInv, thrPos, thrNeg, dt, invDt, ert, actGain;
+    int maxSteps;  // more than any ray's lattice samples (see shared::firstSample)
 };
 
 // The skip cells of the frame (see SkipGrid).
 struct SkipView {
-    int64_t cell = 2;
-    float invCell = 0.5f;
-    const uint8_t* padded = nullptr;  // level 0, padded, as codes (SkipGrid::paddedCodes)
-    int shiftY = 0, shiftZ = 0;
-    int64_t padDimZ = 1;
+    float cellSize, invCell;          // the level-0 cell edge (voxels) and its inverse
+    const uint8_t* padded;            // level 0, padded, as codes (SkipGrid::paddedCodes)
+    int shiftY, shiftZ;
+    int64_t padDimZ;
     int leapLevel = 0;  // the level whose cells first span the leap voxels (or the top)
+
+    SkipView(SkipGrid& grid, int leapVoxels)
+        : cellSize(static_cast<float>(grid.cellSize())),
+          invCell(1.0f / static_cast<float>(grid.cellSize())),
+          padded(grid.paddedCodes()),
+          shiftY(grid.paddedShiftY()),
+          shiftZ(grid.paddedShiftZ()),
+          padDimZ(grid.paddedDimZ()) {
+        // Dims below 2³¹ (checked when opened) make at most 32 levels: every code fits a byte.
+        while (leapLevel + 1 < grid.levels() && (int64_t(grid.cellSize()) << leapLevel) < leapVoxels) ++leapLevel;
+    }
 };
 
 // A ray's running state.
@@ -75,45 +72,19 @@ struct RayAcc {
     uint64_t samples = 0, zero = 0, leaps = 0;
 };
 
-// The first lattice index k with t0 + k·dt >= ta, in the float arithmetic the
-// loops use (so a leap never drops a sample it should keep).
-BC_INLINE int64_t firstSample(float t0, float dt, float invDt, float ta) {
-    const float u = (ta - t0) * invDt;  // an estimate, corrected below
-    int64_t k = u > 0.0f ? static_cast<int64_t>(u) : 0;
-    while (k > 0 && t0 + static_cast<float>(k - 1) * dt >= ta) --k;
-    while (t0 + static_cast<float>(k) * dt < ta) ++k;
-    return k;
-}
+// The first lattice index k with t0 + k·dt >= ta (render_shared.h).
+BC_INLINE int64_t firstSample(const Frame& fr, float t0, float ta) { return shared::firstSample(t0, fr.dt, fr.invDt, fr.maxSteps, ta); }
 
-// Empty-space leaping. A sample lies in level-0 cell (cx, cy, cz), whose code
-// (SkipGrid::paddedCodes) says it is empty and the level L of the largest empty
-// cell holding it: return the ray parameter where the ray is about to leave that
-// cell. Every sample before it lies inside the empty cell, so its opacity is
-// exactly zero: skipping changes no pixel.
-BC_INLINE float leapExit(const SkipView& sk, const Ray& r, int64_t cx, int64_t cy, int64_t cz, int code) {
-    const int L = shared::emptyCellLevel(code);
-    const float size = static_cast<float>(sk.cell << L);
-    // The far face on each axis, moved kLeapMargin voxels back inside the cell: a
-    // sample's footprint stays in the cell's range only while its computed position
-    // does, and rounding could carry one a hair past the face. An axis the ray runs
-    // parallel to has invD = +inf and counts as ascending: its face lies strictly
-    // ahead, so its t is +inf.
-    const auto face = [&](int64_t c, int a) { return (static_cast<float>(c >> L) + r.ahead[a]) * size - r.inward[a]; };
-    const float tx = (face(cx, 0) - r.o.x) * r.invD[0];
-    const float ty = (face(cy, 1) - r.o.y) * r.invD[1];
-    const float tz = (face(cz, 2) - r.o.z) * r.invD[2];
-    return std::min(tx, std::min(ty, tz));
-}
+// Where the ray leaves the largest empty cell around level-0 cell c (render_shared.h).
+BC_INLINE float leapExit(const SkipView& sk, const Ray& r, glm::ivec3 c, int code) { return shared::leapExit(c, code, sk.cellSize, r); }
 
 // The level-0 cell of a sample position (index space; cell c spans [c·S, (c+1)·S),
 // and cell 0 also the half voxel [−½, 0) of the volume box below it, where
 // truncation toward zero gives 0; a rounding step past the far faces lands in a
 // flagged pad cell of the padded level 0); returns its code.
-BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t& cx, int64_t& cy, int64_t& cz) {
-    cx = static_cast<int32_t>(x * sk.invCell);
-    cy = static_cast<int32_t>(y * sk.invCell);
-    cz = static_cast<int32_t>(z * sk.invCell);
-    return sk.padded[cx | (cy << sk.shiftY) | (cz << sk.shiftZ)];
+BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, glm::ivec3& c) {
+    c = glm::ivec3(static_cast<int32_t>(x * sk.invCell), static_cast<int32_t>(y * sk.invCell), static_cast<int32_t>(z * sk.invCell));
+    return sk.padded[c.x | (c.y << sk.shiftY) | (c.z << sk.shiftZ)];
 }
 
 // Front-to-back compositing of one ray's samples t0 + k·dt in [c0, c1), W
@@ -128,8 +99,7 @@ BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, int64_t&
 template <class Vox, bool kSkip, bool kOver, int W>
 BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
                uint8_t want, const Ray& r, RayAcc& acc) {
-    const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, thrP = fr.thrPos, thrN = fr.thrNeg,
-                ert = fr.ert;
+    const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, ert = fr.ert;
     const F4* table = fr.structural;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
     const uint8_t* padded = sk.padded;
@@ -144,7 +114,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     F4 C = acc.c;
     float T = acc.transmittance;
     uint64_t nSamples = 0, nZero = 0, nLeaps = 0;
-    for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
+    for (int64_t k = firstSample(fr, t0, r.c0);;) {
         // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
         const FW t = t0 + (static_cast<float>(k) + lane) * dt;
         if (!(t[0] < tEnd)) break;
@@ -169,23 +139,23 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             if (!bits[0] && shared::emptyCellLevel(code0) >= sk.leapLevel) {
                 // Leap from empty cell to empty cell (one position each, not W) until a
                 // sample lands in a flagged cell; the step then restarts there.
-                int64_t lx = cx[0], ly = cy[0], lz = cz[0];
+                glm::ivec3 c(cx[0], cy[0], cz[0]);
                 int code = code0;
                 bool end = false;
                 for (;;) {
                     ++nLeaps;
-                    const float tLeap = leapExit(sk, r, lx, ly, lz, code);
+                    const float tLeap = leapExit(sk, r, c, code);
                     if (!(tLeap < tEnd)) {
                         end = true;
                         break;
                     }
-                    k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
+                    k = std::max(k + 1, firstSample(fr, t0, tLeap));
                     const float tk = t0 + static_cast<float>(k) * dt;
                     if (!(tk < tEnd)) {
                         end = true;
                         break;
                     }
-                    code = cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, lx, ly, lz);
+                    code = cellOf(sk, ox + tk * dx, oy + tk * dy, oz + tk * dz, c);
                     if (code & shared::kCellFlagBits) break;
                 }
                 if (end) break;
@@ -206,19 +176,12 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             if (bits[l] & kCellActivity) {
                 const float tl = t[l];
                 const float v = activity(r.fo.x + tl * r.fd.x, r.fo.y + tl * r.fd.y, r.fo.z + tl * r.fd.z);
-                const float lp = shared::activityLevel(v, thrP), ln = shared::activityLevel(-v, thrN);
-                if (lp >= 0.0f || ln >= 0.0f) {
-                    const bool positive = lp >= 0.0f;
-                    const float level = positive ? lp : ln;
-                    const float aa = shared::correctOpacity(shared::activityOpacity(level, fr.actGain), dt);
+                float level, aa;
+                bool positive;
+                if (shared::activityHit(v, fr.thrPos, fr.thrNeg, fr.actGain, dt, level, positive, aa)) {
                     const float* rgb = positive ? fr.pos[shared::tableIndex(level)] : fr.neg[shared::tableIndex(level)];
-                    if (kOver) {
-                        const float alpha = shared::overOpacity(aa, K[3]);
-                        K = F4{alpha * rgb[0], alpha * rgb[1], alpha * rgb[2], alpha};
-                    } else {
-                        K = F4{shared::additiveBlend(K[0], aa, rgb[0]), shared::additiveBlend(K[1], aa, rgb[1]),
-                               shared::additiveBlend(K[2], aa, rgb[2]), shared::additiveBlend(K[3], aa, 1.0f)};
-                    }
+                    const glm::vec4 b = shared::blendActivity(glm::vec4(K[0], K[1], K[2], K[3]), aa, glm::vec3(rgb[0], rgb[1], rgb[2]), kOver);
+                    K = F4{b.r, b.g, b.b, b.a};
                 }
             }
             ++nSamples;
@@ -249,22 +212,22 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
 template <class Vox, bool kSkip, bool kMax>
 BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler&, const SkipView& sk, uint8_t,
               const Ray& r, RayAcc& acc) {
-    const float dt = fr.dt, invDt = fr.invDt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
+    const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
     float ext = acc.extreme;
     uint64_t nSamples = 0, nZero = 0, nLeaps = 0;
-    for (int64_t k = firstSample(t0, dt, invDt, r.c0);;) {
+    for (int64_t k = firstSample(fr, t0, r.c0);;) {
         const float t = t0 + static_cast<float>(k) * dt;
         if (!(t < tEnd)) break;
         const float x = ox + t * dx, y = oy + t * dy, z = oz + t * dz;
         if constexpr (kSkip) {
-            int64_t cx, cy, cz;
-            const int code = cellOf(sk, x, y, z, cx, cy, cz);
+            glm::ivec3 c;
+            const int code = cellOf(sk, x, y, z, c);
             if (!(code & shared::kCellFlagBits)) {
                 ++nLeaps;
-                const float tLeap = leapExit(sk, r, cx, cy, cz, code);
+                const float tLeap = leapExit(sk, r, c, code);
                 if (!(tLeap < tEnd)) break;
-                k = std::max(k + 1, firstSample(t0, dt, invDt, tLeap));
+                k = std::max(k + 1, firstSample(fr, t0, tLeap));
                 continue;
             }
         }
@@ -281,100 +244,9 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
     acc.leaps += nLeaps;
 }
 
-// Rays in brick-index space, affine in the pixel (see ViewRays): with u, v the
-// image-plane coordinates, the direction (perspective) or the origin
-// (orthographic) is base + u·du + v·dv.
-struct RayGen {
-    V3 base, du, dv, fixedO, fixedD;
-    bool perspective;
-    float uScale, uOffset, vScale, vOffset;
-    float boxHi[3];
-    const IndexPlane* planes;
-    size_t planeCount;
-    bool hasFunc;
-    float toFunc[3][4];
-
-    explicit RayGen(const ViewRays& v)
-        : base{v.base[0], v.base[1], v.base[2]},
-          du{v.du[0], v.du[1], v.du[2]},
-          dv{v.dv[0], v.dv[1], v.dv[2]},
-          fixedO{v.eye[0], v.eye[1], v.eye[2]},
-          fixedD{v.dir[0], v.dir[1], v.dir[2]},
-          perspective(v.perspective),
-          uScale(v.uScale),
-          uOffset(v.uOffset),
-          vScale(v.vScale),
-          vOffset(v.vOffset),
-          boxHi{v.boxHi[0], v.boxHi[1], v.boxHi[2]},
-          planes(v.planes.data()),
-          planeCount(v.planes.size()),
-          hasFunc(v.hasFunc) {
-        std::memcpy(toFunc, v.toFunc, sizeof toFunc);
-    }
-
-    BC_INLINE bool operator()(int px, int py, Ray& r) const {
-        const float u = static_cast<float>(px) * uScale + uOffset, v = static_cast<float>(py) * vScale + vOffset;
-        const V3 q = {base.x + u * du.x + v * dv.x, base.y + u * du.y + v * dv.y, base.z + u * du.z + v * dv.z};
-        V3 o, d;
-        if (perspective) {
-            o = fixedO;
-            const float inv = 1.0f / std::sqrt(q.x * q.x + q.y * q.y + q.z * q.z);  // t in voxels of the brick space
-            d = {q.x * inv, q.y * inv, q.z * inv};
-        } else {
-            o = q;
-            d = fixedD;
-        }
-        const float oa[3] = {o.x, o.y, o.z}, da[3] = {d.x, d.y, d.z};
-        float t0 = 0.0f, t1 = INFINITY;
-        for (int a = 0; a < 3; ++a) {
-            if (std::fabs(da[a]) < 1e-12f) {
-                if (oa[a] < -0.5f || oa[a] > boxHi[a]) return false;
-                r.invD[a] = INFINITY;
-                r.ahead[a] = 1.0f;
-                r.inward[a] = kLeapMargin;
-                continue;
-            }
-            r.invD[a] = 1.0f / da[a];
-            r.ahead[a] = r.invD[a] > 0.0f ? 1.0f : 0.0f;
-            r.inward[a] = r.invD[a] > 0.0f ? kLeapMargin : -kLeapMargin;
-            float ta = (-0.5f - oa[a]) * r.invD[a], tb = (boxHi[a] - oa[a]) * r.invD[a];
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::max(t0, ta);
-            t1 = std::min(t1, tb);
-        }
-        if (!(t1 > t0)) return false;
-        float c0 = t0, c1 = t1;
-        for (size_t i = 0; i < planeCount; ++i) {
-            const IndexPlane& p = planes[i];
-            const float a = p.n[0] * o.x + p.n[1] * o.y + p.n[2] * o.z, b = p.n[0] * d.x + p.n[1] * d.y + p.n[2] * d.z;
-            if (std::fabs(b) < 1e-12f) {
-                if (a > p.c) return false;
-                continue;
-            }
-            const float t = (p.c - a) / b;
-            if (b > 0) c1 = std::min(c1, t);
-            else c0 = std::max(c0, t);
-        }
-        r.o = o;
-        r.d = d;
-        if (hasFunc) {
-            r.fo = {toFunc[0][0] * o.x + toFunc[0][1] * o.y + toFunc[0][2] * o.z + toFunc[0][3],
-                    toFunc[1][0] * o.x + toFunc[1][1] * o.y + toFunc[1][2] * o.z + toFunc[1][3],
-                    toFunc[2][0] * o.x + toFunc[2][1] * o.y + toFunc[2][2] * o.z + toFunc[2][3]};
-            r.fd = {toFunc[0][0] * d.x + toFunc[0][1] * d.y + toFunc[0][2] * d.z, toFunc[1][0] * d.x + toFunc[1][1] * d.y + toFunc[1][2] * d.z,
-                    toFunc[2][0] * d.x + toFunc[2][1] * d.y + toFunc[2][2] * d.z};
-        }
-        r.t0 = t0;
-        r.t1 = t1;
-        r.c0 = c0;
-        r.c1 = c1;
-        return c1 > c0;
-    }
-};
-
 // Everything one frame's tiles read.
 struct TileJob {
-    RayGen rays;
+    ViewRays rays;
     Frame fr;
     SkipView sk;
     ActivitySampler activity;
@@ -397,7 +269,7 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
             uint8_t* out = j.rgba + pixel * 4;
             float* outF = j.rgbaFloat ? j.rgbaFloat + pixel * 4 : nullptr;
             Ray r;
-            if (!j.rays(px, py, r)) {
+            if (!shared::pixelRay(j.rays, static_cast<float>(px), static_cast<float>(py), r)) {
                 std::memset(out, 0, 4);
                 if (outF) std::fill(outF, outF + 4, 0.0f);
                 continue;
@@ -450,8 +322,8 @@ void renderTileBaseline(const TileJob& j, int y0, int y1, int x0, int x1, Accum&
 using TileFn = void (*)(const TileJob&, int, int, int, int, Accum&);
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(BOLDCAST_NO_CPU_DISPATCH)
-// The same with x86-64-v3 (AVX2, FMA) and eight samples per step: about 1.3x the
-// baseline's frame rate here. Only this function and what it inlines are compiled
+// The same with x86-64-v3 (AVX2, FMA) and eight samples per step (bench/README.md
+// has the figures). Only this function and what it inlines are compiled
 // for v3, so no baseline path can reach an AVX instruction.
 __attribute__((target("arch=x86-64-v3"))) void renderTileV3(const TileJob& j, int y0, int y1, int x0, int x1, Accum& a) {
     if (j.use16) tileFor<uint16_t, 8>(j, j.s16, y0, y1, x0, x1, a);
@@ -550,7 +422,6 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     m.skip->update(s);
 
     const ViewRays view = viewRays(*m.f, s);
-    const RayGen gen(view);
 
     const Frame fr{structuralTable,
                    tables.lut,
@@ -562,25 +433,17 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                    static_cast<float>(s.thresholdNeg),
                    dt,
                    1.0f / dt,
-                   s.useErt ? static_cast<float>(s.ert) : 2.0f,
-                   static_cast<float>(s.activityOpacity)};
+                   s.useErt ? static_cast<float>(s.ert) : shared::kErtOff,
+                   static_cast<float>(s.activityOpacity),
+                   maxLatticeSteps(m.n, s.step)};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
-    SkipView sk;
-    SkipGrid& grid = *m.skip;
-    // Dims below 2³¹ (checked when opened) make at most 32 levels: every code fits a byte.
-    sk.cell = grid.cellSize();
-    sk.invCell = 1.0f / static_cast<float>(grid.cellSize());
-    while (sk.leapLevel + 1 < grid.levels() && (sk.cell << sk.leapLevel) < m.leapVoxels) ++sk.leapLevel;
-    sk.padded = grid.paddedCodes();
-    sk.shiftY = grid.paddedShiftY();
-    sk.shiftZ = grid.paddedShiftZ();
-    sk.padDimZ = grid.paddedDimZ();
+    const SkipView sk(*m.skip, m.leapVoxels);
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
     const bool over = s.blend == shared::kBlendActivityOverAnatomy;
     // The structural sampler for the file's voxel type (uint8 with no voxels when the file
     // has no structural volume: its loops then never sample it).
     // (the constructor checked the sizes against the 32-bit index arithmetic).
-    const TileJob job{gen,
+    const TileJob job{view,
                       fr,
                       sk,
                       activity,

@@ -1,4 +1,4 @@
-// The CPU renderer's volume samplers and the lane-parallel (4 or 8 lanes) forms
+// The CPU renderer's volume samplers and the lane-parallel (4 or 8 lanes) uses
 // of the shared classification formulas (render_shared.h). Internal to the
 // player core; the tests include it to pin every lane-parallel form to its
 // scalar original, lane for lane and bit for bit.
@@ -31,12 +31,10 @@ struct Lanes {
     typedef int32_t I __attribute__((vector_size(4 * W)));
 };
 
-// shared::clamp lane by lane, in the operand order of maxps/minps (see there).
+// shared::clamp lane by lane (render_shared.h), in the operand order of maxps/minps.
 template <class V>
 BC_INLINE V clampV(V x, float lo, float hi) {
-    const V l = V{} + lo, h = V{} + hi;
-    x = l < x ? x : l;
-    return x < h ? x : h;
+    return shared::clamp(x, lo, hi);
 }
 template <class V>
 BC_INLINE V minV(V x, float hi) {
@@ -44,21 +42,15 @@ BC_INLINE V minV(V x, float hi) {
     return x < h ? x : h;
 }
 BC_INLINE F4 clamp4(F4 x, float lo, float hi) { return clampV(x, lo, hi); }
-// shared::windowValue and shared::tableIndex, lane by lane.
-template <class V>
-BC_INLINE V windowValueV(V v, float lo, float invWidth) {
-    return clampV((v - lo) * invWidth, 0.0f, 1.0f);
-}
-BC_INLINE F4 windowValue4(F4 v, float lo, float invWidth) { return windowValueV(v, lo, invWidth); }
-BC_INLINE I4 tableIndex4(F4 x) {
-    return __builtin_convertvector(clamp4(x, 0.0f, 1.0f) * static_cast<float>(shared::kTfSize - 1) + 0.5f, I4);
-}
+// shared::windowValue and shared::tableIndex, lane by lane: the shared formulas on
+// the lane vectors, each lane's table coordinate truncated as tableIndex does it.
+BC_INLINE F4 windowValue4(F4 v, float lo, float invWidth) { return shared::windowValue(v, lo, invWidth); }
+BC_INLINE I4 tableIndex4(F4 x) { return __builtin_convertvector(shared::tableCoordinate(clamp4(x, 0.0f, 1.0f)), I4); }
 // shared::tableIndex(shared::windowValue(v, lo, invWidth)): tableIndex's own clamp is
 // the identity on windowValue's output, so it is left out.
 template <int W>
 BC_INLINE typename Lanes<W>::I windowedIndex(typename Lanes<W>::F v, float lo, float invWidth) {
-    return __builtin_convertvector(windowValueV(v, lo, invWidth) * static_cast<float>(shared::kTfSize - 1) + 0.5f,
-                                   typename Lanes<W>::I);
+    return __builtin_convertvector(shared::tableCoordinate(shared::windowValue(v, lo, invWidth)), typename Lanes<W>::I);
 }
 BC_INLINE I4 windowedIndex4(F4 v, float lo, float invWidth) { return windowedIndex<4>(v, lo, invWidth); }
 

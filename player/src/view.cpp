@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/glm.hpp>
+#include <glm/gtc/constants.hpp>
+
 #include "boldcast/affine.h"
 #include "boldcast/error.h"
 
@@ -11,23 +14,21 @@ namespace boldcast {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-double dot3(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross3(const Vec3& a, const Vec3& b) {
-    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+// formats' Mat4 is row-major (m[row][col]); GLM's matrices are column-major (m[col][row]).
+glm::dmat4 columnMajor(const Mat4& m) {
+    glm::dmat4 r(0.0);
+    for (int row = 0; row < 4; ++row)
+        for (int col = 0; col < 4; ++col) r[col][row] = m[static_cast<size_t>(row)][static_cast<size_t>(col)];
+    return r;
 }
-Vec3 normalize3(const Vec3& a) {
-    const double n = std::sqrt(dot3(a, a));
-    return {a[0] / n, a[1] / n, a[2] / n};
-}
-Vec3 linear(const Mat4& m, const Vec3& v) {
-    return {m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2], m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-            m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2]};
-}
-void put(float out[3], const Vec3& v) {
-    for (int a = 0; a < 3; ++a) out[a] = static_cast<float>(v[static_cast<size_t>(a)]);
-}
+glm::dvec3 dvec(const Vec3& v) { return {v[0], v[1], v[2]}; }
+// An affine map's linear part times v, then its translation: the sums in the order of
+// formats' transformPoint (GLM's dmat4 · dvec4 adds the columns pairwise, which rounds differently).
+glm::dvec3 linear(const glm::dmat4& m, const glm::dvec3& v) { return glm::dmat3(m) * v; }
+glm::dvec3 point(const glm::dmat4& m, const glm::dvec3& p) { return linear(m, p) + glm::dvec3(m[3]); }
+// v / |v|, divided (glm::normalize multiplies by an inverse square root, which rounds differently).
+glm::dvec3 unit(const glm::dvec3& v) { return v / glm::length(v); }
+double radians(double degrees) { return degrees * glm::pi<double>() / 180.0; }
 
 // The file's display window: prep's, else the structural value range.
 void fileWindow(const BcvFile& f, double& lo, double& hi) {
@@ -92,61 +93,62 @@ RenderSettings resolveSettings(const BcvFile& f, const RenderSettings& in) {
 
 ViewRays viewRays(const BcvFile& f, const RenderSettings& s) {
     const Grid& space = f.brickSpace();
-    const Mat4& i2w = space.indexToWorld;
-    const Mat4 w2i = inverseAffine(i2w);
+    const glm::dmat4 i2w = columnMajor(space.indexToWorld);
+    const glm::dmat4 w2i = columnMajor(inverseAffine(space.indexToWorld));
     const double nx = static_cast<double>(space.dims[0]), ny = static_cast<double>(space.dims[1]),
                  nz = static_cast<double>(space.dims[2]);
     // Orbit about the box centre at the distance where the bounding sphere fills the field of view.
-    const Vec3 centre = transformPoint(i2w, {(nx - 1) / 2.0, (ny - 1) / 2.0, (nz - 1) / 2.0});
+    const glm::dvec3 centre = point(i2w, {(nx - 1) / 2.0, (ny - 1) / 2.0, (nz - 1) / 2.0});
     double radius = 0;
     for (int c = 0; c < 8; ++c) {
-        const Vec3 corner = transformPoint(i2w, {c & 1 ? nx - 0.5 : -0.5, c & 2 ? ny - 0.5 : -0.5, c & 4 ? nz - 0.5 : -0.5});
-        const Vec3 d = {corner[0] - centre[0], corner[1] - centre[1], corner[2] - centre[2]};
-        radius = std::max(radius, std::sqrt(dot3(d, d)));
+        const glm::dvec3 corner = point(i2w, {c & 1 ? nx - 0.5 : -0.5, c & 2 ? ny - 0.5 : -0.5, c & 4 ? nz - 0.5 : -0.5});
+        radius = std::max(radius, glm::length(corner - centre));
     }
-    const double az = s.camera.azimuthDeg * kPi / 180.0;
-    const double el = std::clamp(s.camera.elevationDeg, -89.9, 89.9) * kPi / 180.0;
-    const Vec3 back = {std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el)};  // centre -> eye
-    const Vec3 forward = {-back[0], -back[1], -back[2]};
-    const Vec3 right = normalize3(cross3(forward, {0, 0, 1}));
-    const Vec3 up = cross3(right, forward);
-    const double halfFov = s.camera.fovDeg * kPi / 360.0;
+    const double az = radians(s.camera.azimuthDeg);
+    const double el = radians(std::clamp(s.camera.elevationDeg, -89.9, 89.9));
+    const glm::dvec3 back = {std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el)};  // centre -> eye
+    const glm::dvec3 forward = -back;
+    const glm::dvec3 right = unit(glm::cross(forward, {0.0, 0.0, 1.0}));
+    const glm::dvec3 up = glm::cross(right, forward);
+    const double halfFov = s.camera.fovDeg * glm::pi<double>() / 360.0;
     const double dist = radius / std::sin(halfFov);
-    const Vec3 eye = {centre[0] + back[0] * dist, centre[1] + back[1] * dist, centre[2] + back[2] * dist};
+    const glm::dvec3 eye = centre + back * dist;
     const double zoom = s.camera.zoom > 0 ? s.camera.zoom : 1.0;
     const double halfH = s.camera.perspective ? std::tan(halfFov) / zoom : radius / zoom;
     const double aspect = static_cast<double>(s.width) / s.height;
 
-    ViewRays v;
-    const Vec3 eyeIdx = transformPoint(w2i, eye);
-    const Vec3 fwdIdx = linear(w2i, forward);
-    put(v.base, s.camera.perspective ? fwdIdx : eyeIdx);
-    put(v.du, linear(w2i, {right[0] * halfH, right[1] * halfH, right[2] * halfH}));
-    put(v.dv, linear(w2i, {up[0] * halfH, up[1] * halfH, up[2] * halfH}));
-    put(v.eye, eyeIdx);
-    put(v.dir, normalize3(fwdIdx));
-    v.perspective = s.camera.perspective;
+    ViewRays v{};
+    const glm::dvec3 eyeIdx = point(w2i, eye);
+    const glm::dvec3 fwdIdx = linear(w2i, forward);
+    v.base = glm::vec3(s.camera.perspective ? fwdIdx : eyeIdx);
+    v.du = glm::vec3(linear(w2i, right * halfH));
+    v.dv = glm::vec3(linear(w2i, up * halfH));
+    v.eye = glm::vec3(eyeIdx);
+    v.dir = glm::vec3(unit(fwdIdx));
+    v.perspective = s.camera.perspective ? 1 : 0;
     v.uScale = static_cast<float>(2.0 / s.width * aspect);
     v.uOffset = static_cast<float>((1.0 / s.width - 1.0) * aspect + s.camera.panX);
     v.vScale = static_cast<float>(-2.0 / s.height);
     v.vOffset = static_cast<float>(1.0 - 1.0 / s.height + s.camera.panY);
     for (int a = 0; a < 3; ++a) v.boxHi[a] = static_cast<float>(space.dims[static_cast<size_t>(a)]) - 0.5f;
-    // Clip planes in brick-index space: (Lᵀn)·p <= offset - n·T.
+    // Clip planes in brick-index space: (Lᵀn)·p <= offset - n·T, for index -> world p ↦ L·p + T.
+    const glm::dmat3 L(i2w);
+    const glm::dvec3 T(i2w[3]);
     for (const ClipPlane& cp : s.clips) {
-        const Vec3 nw = normalize3(cp.normal);
-        Vec3 ni{};
-        for (int a = 0; a < 3; ++a) ni[a] = i2w[0][a] * nw[0] + i2w[1][a] * nw[1] + i2w[2][a] * nw[2];
-        const double c = cp.offset / std::sqrt(dot3(cp.normal, cp.normal)) - (nw[0] * i2w[0][3] + nw[1] * i2w[1][3] + nw[2] * i2w[2][3]);
-        IndexPlane p;
-        put(p.n, ni);
-        p.c = static_cast<float>(c);
-        v.planes.push_back(p);
+        const glm::dvec3 n = dvec(cp.normal), nw = unit(n);
+        // nw · L, a row vector times L, is Lᵀn.
+        v.planes[v.planeCount++] = glm::vec4(glm::vec3(nw * L), static_cast<float>(cp.offset / glm::length(n) - glm::dot(nw, T)));
     }
-    v.hasFunc = f.timesteps() > 0;
-    const Mat4 toFunc = v.hasFunc ? multiply(inverseAffine(f.functionalGrid().indexToWorld), i2w) : Mat4{};
+    v.hasFunc = f.timesteps() > 0 ? 1 : 0;
+    const Mat4 toFunc = v.hasFunc ? multiply(inverseAffine(f.functionalGrid().indexToWorld), space.indexToWorld) : Mat4{};
     for (size_t i = 0; i < 3; ++i)
-        for (size_t j = 0; j < 4; ++j) v.toFunc[i][j] = static_cast<float>(toFunc[i][j]);
+        for (size_t j = 0; j < 4; ++j) v.toFunc[i][static_cast<int>(j)] = static_cast<float>(toFunc[i][j]);
     return v;
+}
+
+int maxLatticeSteps(const std::array<int64_t, 3>& n, double step) {
+    const double diag = std::sqrt(static_cast<double>(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
+    return static_cast<int>(std::ceil(diag / step)) + 8;
 }
 
 void frameTables(const RenderSettings& s, FrameTables& t) {

@@ -25,6 +25,8 @@
 #include "boldcast/transfer.h"
 #include "test_paths.h"
 
+#include <glm/gtc/constants.hpp>
+
 namespace {
 
 using namespace boldcast;
@@ -34,7 +36,7 @@ using shared::kModeMinIp;
 using shared::kModeMip;
 using shared::kModeStructural;
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = glm::pi<double>();
 // The elevation of a cube's diagonal: atan(1/√2).
 const double kDiagonalElevation = std::atan(1.0 / std::sqrt(2.0)) * 180.0 / kPi;
 

@@ -18,6 +18,7 @@
 #include "boldcast/render_shared.h"
 #include "boldcast/skip_grid.h"
 #include "boldcast/transfer.h"
+#include "boldcast/view.h"
 #include "samplers.h"
 #include "test_paths.h"
 
@@ -168,6 +169,54 @@ RenderSettings structuralFullWindow() {
 }
 
 }  // namespace
+
+TEST_CASE("shared rays: firstSample is the first lattice index at or past a parameter, in the loops' float arithmetic",
+          "[render][samplers]") {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> t0s(0.0f, 400.0f), dts(0.01f, 4.0f), spans(-5.0f, 3000.0f);
+    for (int i = 0; i < 20000; ++i) {
+        const float t0 = t0s(rng), dt = dts(rng), invDt = 1.0f / dt, ta = t0 + spans(rng) * dt;
+        const int maxSteps = 3000 + 8;
+        const int k = shared::firstSample(t0, dt, invDt, maxSteps, ta);
+        INFO("t0 " << t0 << " dt " << dt << " ta " << ta);
+        REQUIRE(k >= 0);
+        CHECK(t0 + static_cast<float>(k) * dt >= ta);
+        if (k > 0) CHECK(!(t0 + static_cast<float>(k - 1) * dt >= ta));
+    }
+    // A leap that never ends (a face kFar away) lands past every sample a ray can have.
+    CHECK(shared::firstSample(1.0f, 0.5f, 2.0f, 100, shared::kFar) >= 100);
+}
+
+TEST_CASE("shared rays: pixelRay clips to the box and the planes, and leapExit leaves the largest empty cell", "[render][samplers]") {
+    // Orthographic, one ray from (-10, 2, 3) along +x through the box [-0.5, 9.5]³.
+    ViewRays v{};
+    v.base = {-10.0f, 2.0f, 3.0f};
+    v.dir = {1.0f, 0.0f, 0.0f};
+    v.perspective = 0;
+    v.boxHi = {9.5f, 9.5f, 9.5f};
+    shared::Ray r;
+    REQUIRE(shared::pixelRay(v, 0.0f, 0.0f, r));
+    CHECK(r.t0 == 9.5f);
+    CHECK(r.c0 == 9.5f);
+    CHECK(r.c1 == 19.5f);
+    CHECK(r.invD.x == 1.0f);
+    CHECK(r.invD.y == shared::kFar);
+    CHECK(r.invD.z == shared::kFar);
+    CHECK((r.ahead.x == 1.0f && r.ahead.y == 1.0f && r.ahead.z == 1.0f));
+    CHECK((r.inward.x == shared::kLeapMargin && r.inward.y == shared::kLeapMargin));
+    CHECK((r.fo.x == 0.0f && r.fd.x == 0.0f));  // no functional grid
+    // Level-0 cells of 4 voxels; cell (3, 0, 0) lies in an empty level-1 cell spanning x in [8, 16).
+    CHECK(shared::leapExit(glm::ivec3(3, 0, 0), shared::emptyCellCode(1), 4.0f, r) == 16.0f - shared::kLeapMargin + 10.0f);
+
+    // Keeps x <= 5: the ray ends there.
+    v.planes[v.planeCount++] = glm::vec4(1.0f, 0.0f, 0.0f, 5.0f);
+    REQUIRE(shared::pixelRay(v, 0.0f, 0.0f, r));
+    CHECK(r.c0 == 9.5f);
+    CHECK(r.c1 == 15.0f);
+    // Keeps y <= 1, which the ray, parallel to it at y = 2, never enters.
+    v.planes[v.planeCount++] = glm::vec4(0.0f, 1.0f, 0.0f, 1.0f);
+    CHECK_FALSE(shared::pixelRay(v, 0.0f, 0.0f, r));
+}
 
 TEST_CASE("skip grid: cells nest in the file's bricks", "[render][skip]") {
     std::vector<float> values;

@@ -1,5 +1,7 @@
-// A 4x4 row-major affine in double precision: index -> world (RAS+, mm).
-// Kept deliberately tiny; the renderer converts to GLM where it needs to.
+// A 4x4 affine in double precision: index -> world (RAS+, mm), row-major
+// (m[row][col], as NIfTI writes its srow_x/y/z rows and as the whole tree indexes
+// it) where GLM's matrices are column-major (m[col][row]). The renderer's camera
+// (player/src/view.cpp) converts to glm::dmat4 and does its vector work with GLM.
 #pragma once
 
 #include <array>

@@ -86,8 +86,8 @@ public:
     // A ray leaps over empty space only from an empty cell of at least this edge (voxels);
     // smaller gaps it steps through, fetching nothing where a whole step is empty. A
     // leap is a chain of dependent loads and a mispredicted exit, a step in empty
-    // cells a few independent instructions: on Colin27 the default is 1.06-1.25x faster
-    // than leaping from 16-voxel cells (measured, bench_render). Images and sample counts do
+    // cells a few independent instructions, so on real heads this default beats leaping
+    // from 16-voxel cells (bench/README.md has the figures). Images and sample counts do
     // not depend on it; the tests lower it to leap on small volumes.
     static constexpr int kDefaultLeapVoxels = 64;
     void setLeapVoxels(int voxels);

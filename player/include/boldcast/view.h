@@ -5,6 +5,7 @@
 // the classification tables.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -20,30 +21,14 @@ using shared::kMaxClipPlanes;
 // thresholds), validated: errors name the flag and the value.
 RenderSettings resolveSettings(const BcvFile& file, const RenderSettings& settings);
 
-// A clip plane in brick index space: points p with dot(n, p) <= c are kept.
-struct IndexPlane {
-    float n[3];
-    float c;
-};
-
-// The camera's rays in brick index space (voxel centres at integers; |d| = 1
-// voxel per unit of t), affine in the pixel. For pixel (px, py), with row 0 at
-// the top: u = px·uScale + uOffset, v = py·vScale + vOffset (pixel centres), and
-// q = base + u·du + v·dv is the ray's direction before normalisation
-// (perspective, origin `eye`) or its origin (orthographic, direction `dir`).
-// Computed in double, handed over in float: both backends start from these
-// exact floats.
-struct ViewRays {
-    float base[3], du[3], dv[3];
-    float eye[3], dir[3];
-    bool perspective = true;
-    float uScale = 0, uOffset = 0, vScale = 0, vOffset = 0;
-    float boxHi[3];  // the volume box is [-0.5, boxHi] on each axis
-    std::vector<IndexPlane> planes;
-    bool hasFunc = false;
-    float toFunc[3][4];  // brick index -> functional index (affine)
-};
+// The camera's rays in brick index space (render_shared.h): computed in double,
+// handed over in float, so that both backends start from these exact floats.
+using shared::ViewRays;
 ViewRays viewRays(const BcvFile& file, const RenderSettings& resolved);
+
+// More lattice steps than any ray through a brick grid of these dims has at this step
+// (voxels): firstSample's bound.
+int maxLatticeSteps(const std::array<int64_t, 3>& dims, double step);
 
 // The frame's tables over the window-normalised value, colours in [0, 1]: the
 // structural part's step-corrected opacity α with its colour premultiplied by it

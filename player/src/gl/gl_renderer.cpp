@@ -1,5 +1,5 @@
-// The GL backend: uploads, per-frame uniforms and the draw. The march itself is in
-// shaders/ (prelude.glsl + one file per mode), the twin of raycast.cpp.
+// The GL backend: uploads, the per-frame uniform block and the draw. The march itself
+// is in shaders/ (prelude.glsl + one file per mode) and render_shared.h, beside raycast.cpp.
 #include "boldcast/gl_renderer.h"
 
 #include <GL/glcorearb.h>
@@ -7,11 +7,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <iterator>
-#include <string>
 #include <map>
-#include <unordered_map>
+#include <string>
 #include <vector>
 
 #include <tbb/parallel_for.h>
@@ -31,16 +31,46 @@ std::vector<gl::SourcePart> embedded(std::initializer_list<const char*> names) {
     return parts;
 }
 
-// A linked program and its uniform locations, looked up once by name.
-struct Program {
-    GLuint id = 0;
-    std::unordered_map<std::string, GLint> loc;
-    GLint at(const char* name) {
-        auto it = loc.find(name);
-        if (it == loc.end()) it = loc.emplace(name, glGetUniformLocation(id, name)).first;
-        return it->second;
-    }
+// The shaders' uniform block `Frame` (prelude.glsl, where its layout is drawn), byte
+// for byte as std140 lays it out; uploaded whole once per frame.
+struct FrameBlock {
+    ViewRays rays;
+    glm::vec3 invDims;
+    float sQuant;
+    glm::vec3 invFuncDims;
+    float sOffset;
+    glm::ivec3 cellMax;
+    float invCell;
+    float cellSize, height, winLo, winInv, thrPos, thrNeg, dt, invDt, ert, actGain;
+    float quantSlack;
+    int32_t maxSteps;
 };
+// std140: a struct at a multiple of 16 and as long as its members rounded up to 16, a
+// vec3 at a multiple of 16 with a scalar after it in the same 16 bytes, a vec4 array
+// at a stride of 16, an int or a bool as 4 bytes.
+static_assert(offsetof(ViewRays, base) == 0 && offsetof(ViewRays, uScale) == 12, "std140");
+static_assert(offsetof(ViewRays, du) == 16 && offsetof(ViewRays, uOffset) == 28, "std140");
+static_assert(offsetof(ViewRays, dv) == 32 && offsetof(ViewRays, vScale) == 44, "std140");
+static_assert(offsetof(ViewRays, eye) == 48 && offsetof(ViewRays, vOffset) == 60, "std140");
+static_assert(offsetof(ViewRays, dir) == 64 && offsetof(ViewRays, perspective) == 76, "std140");
+static_assert(offsetof(ViewRays, boxHi) == 80 && offsetof(ViewRays, planeCount) == 92, "std140");
+static_assert(offsetof(ViewRays, planes) == 96 && sizeof(ViewRays::planes) == 16 * kMaxClipPlanes, "std140");
+static_assert(offsetof(ViewRays, toFunc) == 224 && sizeof(ViewRays::toFunc) == 48, "std140");
+static_assert(offsetof(ViewRays, hasFunc) == 272 && offsetof(ViewRays, pad2) == 284 && sizeof(ViewRays) == 288, "std140");
+static_assert(offsetof(FrameBlock, rays) == 0, "std140");
+static_assert(offsetof(FrameBlock, invDims) == 288 && offsetof(FrameBlock, sQuant) == 300, "std140");
+static_assert(offsetof(FrameBlock, invFuncDims) == 304 && offsetof(FrameBlock, sOffset) == 316, "std140");
+static_assert(offsetof(FrameBlock, cellMax) == 320 && offsetof(FrameBlock, invCell) == 332, "std140");
+static_assert(offsetof(FrameBlock, cellSize) == 336 && offsetof(FrameBlock, height) == 340, "std140");
+static_assert(offsetof(FrameBlock, winLo) == 344 && offsetof(FrameBlock, winInv) == 348, "std140");
+static_assert(offsetof(FrameBlock, thrPos) == 352 && offsetof(FrameBlock, thrNeg) == 356, "std140");
+static_assert(offsetof(FrameBlock, dt) == 360 && offsetof(FrameBlock, invDt) == 364, "std140");
+static_assert(offsetof(FrameBlock, ert) == 368 && offsetof(FrameBlock, actGain) == 372, "std140");
+static_assert(offsetof(FrameBlock, quantSlack) == 376 && offsetof(FrameBlock, maxSteps) == 380, "std140");
+static_assert(sizeof(FrameBlock) == 384, "std140");
+constexpr GLuint kFrameBinding = 0;  // the uniform buffer binding point of the block
+// Texture units of the samplers.
+constexpr GLint kUnitStructural = 0, kUnitActivity = 1, kUnitTables = 2, kUnitCells = 3;
 
 std::string glString(GLenum e) {
     const GLubyte* s = glGetString(e);
@@ -88,8 +118,9 @@ struct GlRenderer::Impl {
     // commands' recording, not the rasterization, so frames are timed by the clock.
     bool software = false;
     // Programs by configuration (see the BC_ macros of prelude.glsl), compiled on first use.
-    std::map<int, Program> programs;
+    std::map<int, GLuint> programs;
     GLuint vao = 0;
+    GLuint frameBuffer = 0;  // the uniform buffer of FrameBlock
     GLuint structural = 0, tables = 0, cells = 0, noActivity = 0;
     std::array<int64_t, 3> n{}, fn{};
     float sQuant = 1, sOffset = 0;
@@ -129,15 +160,16 @@ struct GlRenderer::Impl {
     GLuint activityFor(int64_t t);
     void updateCells(const RenderSettings& s);
     void updateTables(const RenderSettings& s);
-    Program& program(const RenderSettings& s, uint8_t want, bool count);
+    GLuint program(const RenderSettings& s, uint8_t want, bool count);
     void drawFrame(const RenderSettings& s, bool count);
     void ensureTarget(int w, int h);
 
     // Here rather than in ~GlRenderer, so that a constructor that throws half-way
     // releases what it made (deleting the name 0 is a no-op).
     ~Impl() {
-        for (auto& p : programs) glDeleteProgram(p.second.id);
+        for (auto& p : programs) glDeleteProgram(p.second);
         glDeleteVertexArrays(1, &vao);
+        glDeleteBuffers(1, &frameBuffer);
         GLuint tex[] = {structural, tables, cells, noActivity, colourTex, countTex};
         glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
         if (!act.empty()) glDeleteTextures(static_cast<GLsizei>(act.size()), act.data());
@@ -179,6 +211,10 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     defaults.width = defaults.height = 1;
     m.program(resolveSettings(*m.f, defaults), sampledParts(*m.f, defaults.mode), false);
     glGenVertexArrays(1, &m.vao);
+    glGenBuffers(1, &m.frameBuffer);
+    glBindBuffer(GL_UNIFORM_BUFFER, m.frameBuffer);
+    glBufferData(GL_UNIFORM_BUFFER, sizeof(FrameBlock), nullptr, GL_DYNAMIC_DRAW);
+    glBindBuffer(GL_UNIFORM_BUFFER, 0);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
 
@@ -244,8 +280,8 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     glBindTexture(GL_TEXTURE_2D, m.tables);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, shared::kTfSize, 4, 0, GL_RGBA, GL_FLOAT, nullptr);
-    m.tableData.assign(static_cast<size_t>(shared::kTfSize) * 4 * 4, 0.0f);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, shared::kTfSize, shared::kTableRows, 0, GL_RGBA, GL_FLOAT, nullptr);
+    m.tableData.assign(static_cast<size_t>(shared::kTfSize) * shared::kTableRows * 4, 0.0f);
     glGenQueries(2, m.queries);
     glGenQueries(1, &m.renderQuery);
     check("setting up the renderer", m.renderer);
@@ -336,8 +372,8 @@ void GlRenderer::prefetch(int64_t time) {
 // 1/256: for MIP any value above the window's low end counts, so a cell counts as empty
 // there only when its neighbours are too. The other modes classify through the
 // opacity table, whose range test is widened by one entry, which absorbs that error
-// for windows no narrower than the data's range (and dilating costs them a quarter of
-// their speed on llvmpipe, measured).
+// for windows no narrower than the data's range (and dilating would cost them speed
+// on llvmpipe, as measured).
 void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     skip->update(s);
     if (!s.skip || skip->generation() == cellGeneration) return;  // the shader reads no cells / nothing changed
@@ -411,24 +447,24 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
 void GlRenderer::Impl::updateTables(const RenderSettings& s) {
     FrameTables t;
     frameTables(s, t);
-    const size_t row = static_cast<size_t>(shared::kTfSize) * 4;
+    const auto row = [](int r) { return static_cast<size_t>(r) * static_cast<size_t>(shared::kTfSize) * 4; };
     for (int i = 0; i < shared::kTfSize; ++i) {
         const size_t e = static_cast<size_t>(i) * 4;
-        for (size_t c = 0; c < 4; ++c) tableData[e + c] = t.structural[i][c];
-        for (size_t c = 0; c < 3; ++c) {
-            tableData[row + e + c] = t.lut[i][c];
-            tableData[2 * row + e + c] = t.pos[i][c];
-            tableData[3 * row + e + c] = t.neg[i][c];
+        for (size_t c = 0; c < 4; ++c) tableData[row(shared::kTableStructural) + e + c] = t.structural[i][c];
+        const float(*const rgb[3])[3] = {t.lut, t.pos, t.neg};
+        const int rows[3] = {shared::kTableLut, shared::kTablePositive, shared::kTableNegative};
+        for (int k = 0; k < 3; ++k) {
+            for (size_t c = 0; c < 3; ++c) tableData[row(rows[k]) + e + c] = rgb[k][i][c];
+            tableData[row(rows[k]) + e + 3] = 1.0f;
         }
-        tableData[row + e + 3] = tableData[2 * row + e + 3] = tableData[3 * row + e + 3] = 1.0f;
     }
     if (tableData == tableUploaded) return;
     glBindTexture(GL_TEXTURE_2D, tables);
-    glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, shared::kTfSize, 4, GL_RGBA, GL_FLOAT, tableData.data());
+    glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, shared::kTfSize, shared::kTableRows, GL_RGBA, GL_FLOAT, tableData.data());
     tableUploaded = tableData;
 }
 
-Program& GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count) {
+GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count) {
     const bool ext = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
     const bool over = !ext && s.blend == shared::kBlendActivityOverAnatomy;
     const bool max = s.mode == shared::kModeMip;
@@ -442,9 +478,25 @@ Program& GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool c
     std::vector<gl::SourcePart> fragment = {{"(configuration)", options}};
     for (gl::SourcePart& part : embedded({"render_shared.h", "prelude.glsl", ext ? "extremum.frag" : "composite.frag"}))
         fragment.push_back(std::move(part));
-    Program p;
-    p.id = gl::buildProgram(embedded({"fullscreen.vert"}), fragment);
-    return programs.emplace(key, std::move(p)).first->second;
+    const GLuint id = gl::buildProgram(embedded({"fullscreen.vert"}), fragment);
+    // The block and the samplers are bound once: to binding point 0 and the texture units.
+    const GLuint block = glGetUniformBlockIndex(id, "Frame");
+    GLint blockSize = 0;
+    if (block != GL_INVALID_INDEX) glGetActiveUniformBlockiv(id, block, GL_UNIFORM_BLOCK_DATA_SIZE, &blockSize);
+    if (block == GL_INVALID_INDEX || blockSize != static_cast<GLint>(sizeof(FrameBlock))) {
+        glDeleteProgram(id);
+        throw GlError("the shaders' uniform block Frame is " + toString(blockSize) + " bytes where FrameBlock is " +
+                      toString(sizeof(FrameBlock)) + " (" + renderer + ")");
+    }
+    glUniformBlockBinding(id, block, kFrameBinding);
+    glUseProgram(id);
+    glUniform1i(glGetUniformLocation(id, "uStructural"), kUnitStructural);
+    glUniform1i(glGetUniformLocation(id, "uActivity"), kUnitActivity);
+    glUniform1i(glGetUniformLocation(id, "uTables"), kUnitTables);
+    glUniform1i(glGetUniformLocation(id, "uCells"), kUnitCells);
+    glUseProgram(0);
+    check("binding a program's block and samplers", renderer);
+    return programs.emplace(key, id).first->second;
 }
 
 // Sets the frame's state and draws one full-viewport triangle into the bound framebuffer.
@@ -455,67 +507,44 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     updateCells(s);
     updateTables(s);
     const GLuint actTex = wantAct ? activityFor(s.time) : noActivity;
-    const ViewRays v = viewRays(*f, s);
-    Program& p = program(s, want, count);
-    glUseProgram(p.id);
-    glUniform3fv(p.at("uBase"), 1, v.base);
-    glUniform3fv(p.at("uDu"), 1, v.du);
-    glUniform3fv(p.at("uDv"), 1, v.dv);
-    glUniform3fv(p.at("uEye"), 1, v.eye);
-    glUniform3fv(p.at("uDir"), 1, v.dir);
-    glUniform1i(p.at("uPerspective"), v.perspective);
-    glUniform1f(p.at("uUScale"), v.uScale);
-    glUniform1f(p.at("uUOffset"), v.uOffset);
-    glUniform1f(p.at("uVScale"), v.vScale);
-    glUniform1f(p.at("uVOffset"), v.vOffset);
-    glUniform1f(p.at("uHeight"), static_cast<float>(s.height));
-    glUniform3fv(p.at("uBoxHi"), 1, v.boxHi);
-    float planes[kMaxClipPlanes][4] = {};
-    for (size_t i = 0; i < v.planes.size(); ++i) {
-        std::copy(v.planes[i].n, v.planes[i].n + 3, planes[i]);
-        planes[i][3] = v.planes[i].c;
-    }
-    glUniform1i(p.at("uPlaneCount"), static_cast<GLint>(v.planes.size()));
-    glUniform4fv(p.at("uPlanes"), kMaxClipPlanes, &planes[0][0]);
-    glUniform1i(p.at("uHasFunc"), v.hasFunc);
-    glUniform4fv(p.at("uToFunc"), 3, &v.toFunc[0][0]);
-    const float invDims[3] = {1.0f / static_cast<float>(n[0]), 1.0f / static_cast<float>(n[1]), 1.0f / static_cast<float>(n[2])};
-    glUniform3fv(p.at("uInvDims"), 1, invDims);
-    glUniform1f(p.at("uSQuant"), sQuant);
-    glUniform1f(p.at("uSOffset"), sOffset);
-    glUniform1f(p.at("uQuantSlack"), 0.01f * std::fabs(sQuant) / (f->structuralType() == BcvStructuralType::UInt16 ? 65535.0f : 255.0f));
-    const float invFunc[3] = {hasFunc ? 1.0f / static_cast<float>(fn[0]) : 1.0f, hasFunc ? 1.0f / static_cast<float>(fn[1]) : 1.0f,
-                              hasFunc ? 1.0f / static_cast<float>(fn[2]) : 1.0f};
-    glUniform3fv(p.at("uInvFuncDims"), 1, invFunc);
+    FrameBlock u{};
+    u.rays = viewRays(*f, s);
+    u.invDims = glm::vec3(1.0f / static_cast<float>(n[0]), 1.0f / static_cast<float>(n[1]), 1.0f / static_cast<float>(n[2]));
+    u.sQuant = sQuant;
+    u.sOffset = sOffset;
+    u.quantSlack = 0.01f * std::fabs(sQuant) / (f->structuralType() == BcvStructuralType::UInt16 ? 65535.0f : 255.0f);
+    u.invFuncDims = hasFunc ? glm::vec3(1.0f / static_cast<float>(fn[0]), 1.0f / static_cast<float>(fn[1]), 1.0f / static_cast<float>(fn[2]))
+                            : glm::vec3(1.0f);
     const float dt = static_cast<float>(s.step);
     const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
-    glUniform1f(p.at("uWinLo"), winLo);
-    glUniform1f(p.at("uWinInv"), shared::windowInverse(winLo, winHi));
-    glUniform1f(p.at("uThrPos"), static_cast<float>(s.thresholdPos));
-    glUniform1f(p.at("uThrNeg"), static_cast<float>(s.thresholdNeg));
-    glUniform1f(p.at("uDt"), dt);
-    glUniform1f(p.at("uInvDt"), 1.0f / dt);
-    glUniform1f(p.at("uErt"), s.useErt ? static_cast<float>(s.ert) : 2.0f);
-    glUniform1f(p.at("uActGain"), static_cast<float>(s.activityOpacity));
-    const double diag = std::sqrt(static_cast<double>(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
-    glUniform1i(p.at("uMaxSteps"), static_cast<GLint>(std::ceil(diag / s.step)) + 8);
-    glUniform1f(p.at("uInvCell"), 1.0f / static_cast<float>(skip->cellSize()));
-    glUniform1f(p.at("uCellSize"), static_cast<float>(skip->cellSize()));
-    glUniform3i(p.at("uCellMax"), cellDims[0] - 1, cellDims[1] - 1, cellDims[2] - 1);
+    u.height = static_cast<float>(s.height);
+    u.winLo = winLo;
+    u.winInv = shared::windowInverse(winLo, winHi);
+    u.thrPos = static_cast<float>(s.thresholdPos);
+    u.thrNeg = static_cast<float>(s.thresholdNeg);
+    u.dt = dt;
+    u.invDt = 1.0f / dt;
+    u.ert = s.useErt ? static_cast<float>(s.ert) : shared::kErtOff;
+    u.actGain = static_cast<float>(s.activityOpacity);
+    u.maxSteps = maxLatticeSteps(n, s.step);
+    u.invCell = 1.0f / static_cast<float>(skip->cellSize());
+    u.cellSize = static_cast<float>(skip->cellSize());
+    u.cellMax = glm::ivec3(cellDims[0] - 1, cellDims[1] - 1, cellDims[2] - 1);
+    glBindBuffer(GL_UNIFORM_BUFFER, frameBuffer);
+    glBufferSubData(GL_UNIFORM_BUFFER, 0, sizeof u, &u);
+    glBindBuffer(GL_UNIFORM_BUFFER, 0);
+    glBindBufferBase(GL_UNIFORM_BUFFER, kFrameBinding, frameBuffer);
 
-    glActiveTexture(GL_TEXTURE0);
+    glUseProgram(program(s, want, count));
+    glActiveTexture(GL_TEXTURE0 + kUnitStructural);
     glBindTexture(GL_TEXTURE_3D, structural);
-    glActiveTexture(GL_TEXTURE1);
+    glActiveTexture(GL_TEXTURE0 + kUnitActivity);
     glBindTexture(GL_TEXTURE_3D, actTex);
-    glActiveTexture(GL_TEXTURE2);
+    glActiveTexture(GL_TEXTURE0 + kUnitTables);
     glBindTexture(GL_TEXTURE_2D, tables);
-    glActiveTexture(GL_TEXTURE3);
+    glActiveTexture(GL_TEXTURE0 + kUnitCells);
     glBindTexture(GL_TEXTURE_3D, cells);
     glActiveTexture(GL_TEXTURE0);
-    glUniform1i(p.at("uStructural"), 0);
-    glUniform1i(p.at("uActivity"), 1);
-    glUniform1i(p.at("uTables"), 2);
-    glUniform1i(p.at("uCells"), 3);
 
     glViewport(0, 0, s.width, s.height);
     glDisable(GL_BLEND);
