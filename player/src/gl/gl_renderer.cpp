@@ -447,16 +447,20 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
 void GlRenderer::Impl::updateTables(const RenderSettings& s) {
     FrameTables t;
     frameTables(s, t);
-    const auto row = [](int r) { return static_cast<size_t>(r) * static_cast<size_t>(shared::kTfSize) * 4; };
+    // Entry i of row r of the table texture (RGBA).
+    const auto entry = [&](int r, int i) {
+        return tableData.data() + (static_cast<size_t>(r) * shared::kTfSize + static_cast<size_t>(i)) * 4;
+    };
     for (int i = 0; i < shared::kTfSize; ++i) {
-        const size_t e = static_cast<size_t>(i) * 4;
-        for (size_t c = 0; c < 4; ++c) tableData[row(shared::kTableStructural) + e + c] = t.structural[i][c];
-        const float(*const rgb[3])[3] = {t.lut, t.pos, t.neg};
-        const int rows[3] = {shared::kTableLut, shared::kTablePositive, shared::kTableNegative};
-        for (int k = 0; k < 3; ++k) {
-            for (size_t c = 0; c < 3; ++c) tableData[row(rows[k]) + e + c] = rgb[k][i][c];
-            tableData[row(rows[k]) + e + 3] = 1.0f;
-        }
+        std::copy(t.structural[i], t.structural[i] + 4, entry(shared::kTableStructural, i));
+        const auto colour = [&](int r, const float* rgb) {
+            float* e = entry(r, i);
+            std::copy(rgb, rgb + 3, e);
+            e[3] = 1.0f;
+        };
+        colour(shared::kTableLut, t.lut[i]);
+        colour(shared::kTablePositive, t.pos[i]);
+        colour(shared::kTableNegative, t.neg[i]);
     }
     if (tableData == tableUploaded) return;
     glBindTexture(GL_TEXTURE_2D, tables);
