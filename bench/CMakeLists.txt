@@ -1,6 +1,6 @@
 # Benchmarks (not run by CTest). See bench/README.md.
 add_executable(bench_nifti_read nifti_read_bench.cpp)
-target_link_libraries(bench_nifti_read PRIVATE boldcast_formats)
+target_link_libraries(bench_nifti_read PRIVATE boldcast_formats glm::glm)
 boldcast_warnings(bench_nifti_read)
 
 add_executable(bench_bcv bcv_bench.cpp)

@@ -24,13 +24,15 @@
 #include <string>
 #include <vector>
 
+#include <glm/gtc/constants.hpp>
+
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = glm::pi<double>();
 
 double msSince(Clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

@@ -3,5 +3,5 @@ file(GLOB preprocess_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*
 add_library(boldcast_preprocess ${preprocess_sources})
 add_library(boldcast::preprocess ALIAS boldcast_preprocess)
 target_include_directories(boldcast_preprocess PUBLIC include PRIVATE src)
-target_link_libraries(boldcast_preprocess PUBLIC boldcast_formats boldcast_vdb TBB::tbb)
+target_link_libraries(boldcast_preprocess PUBLIC boldcast_formats boldcast_vdb TBB::tbb PRIVATE glm::glm)
 boldcast_warnings(boldcast_preprocess)

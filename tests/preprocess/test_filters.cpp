@@ -5,6 +5,7 @@
 // and a plain BFS flood fill for cluster labelling.
 #include <catch2/catch.hpp>
 
+#include <glm/gtc/constants.hpp>
 #include <tbb/global_control.h>
 
 #include <algorithm>
@@ -26,7 +27,7 @@ using namespace boldcast;
 using Dims = std::array<int64_t, 3>;
 
 const double kFwhmPerSigma = 2.0 * std::sqrt(2.0 * std::log(2.0));
-const double kPi = 3.14159265358979323846;
+const double kPi = glm::pi<double>();
 
 double dbl(int64_t v) { return static_cast<double>(v); }
 double dbl(size_t v) { return static_cast<double>(v); }

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <glm/gtc/constants.hpp>
+
 #include "boldcast/affine.h"
 #include "boldcast/design.h"
 #include "boldcast/json.h"
@@ -20,7 +22,7 @@
 namespace boldcast {
 namespace sim {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = glm::pi<double>();
 
 // ---------------------------------------------------------------------------
 // Counter-based random numbers.
