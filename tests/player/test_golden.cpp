@@ -11,6 +11,7 @@
 #include "boldcast/raycast.h"
 #include "boldcast/simulate.h"
 #include "test_paths.h"
+#include "verify_output.h"
 
 using namespace boldcast;
 
@@ -47,9 +48,11 @@ TEST_CASE("golden images: ch2 with simulated activity at three views", "[render]
     po.func = dir + "/func.nii.gz";
     po.structural = dir + "/struct.nii.gz";
     po.output = dir + "/run.bcv";
+    po.vdb = dir + "/run.vdb";
     po.quiet = true;
     po.progress = false;
     runPrep(po);
+    test::verifyOutput(po.output, po.vdb);
     CpuRenderer r(BcvFile::open(po.output));
 
     struct View {

@@ -18,6 +18,7 @@
 #include "boldcast/simulate.h"
 #include "gl/program.h"
 #include "test_paths.h"
+#include "verify_output.h"
 
 using namespace boldcast;
 
@@ -52,9 +53,11 @@ const std::string& runBcv() {
         po.func = dir + "/func.nii.gz";
         po.structural = dir + "/struct.nii.gz";
         po.output = dir + "/run.bcv";
+        po.vdb = dir + "/run.vdb";
         po.quiet = true;
         po.progress = false;
         runPrep(po);
+        test::verifyOutput(po.output, po.vdb);
         return po.output;
     }();
     return path;
