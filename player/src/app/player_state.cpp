@@ -11,9 +11,13 @@
 #include "boldcast/transfer.h"
 #include "boldcast/view.h"
 
+#include <glm/geometric.hpp>  // after render_shared.h (through the headers above), which sets GLM up
+
 namespace boldcast::app {
 
 namespace {
+
+glm::dvec3 toGlm(const Vec3& v) { return {v[0], v[1], v[2]}; }
 
 bool modeAvailableIn(bool hasStructural, int64_t steps, int mode) {
     if (mode == shared::kModeActivity) return steps > 0;
@@ -55,9 +59,7 @@ FileFacts factsOf(const BcvFile& file, const RenderSettings& resolved) {
     f.radius = 0.0;
     for (int c = 0; c < 8; ++c) {
         const Vec3 corner = transformPoint(g.indexToWorld, {c & 1 ? nx - 0.5 : -0.5, c & 2 ? ny - 0.5 : -0.5, c & 4 ? nz - 0.5 : -0.5});
-        double d2 = 0.0;
-        for (size_t a = 0; a < 3; ++a) d2 += (corner[a] - f.centre[a]) * (corner[a] - f.centre[a]);
-        f.radius = std::max(f.radius, std::sqrt(d2));
+        f.radius = std::max(f.radius, glm::distance(toGlm(corner), toGlm(f.centre)));
     }
     return f;
 }
@@ -349,12 +351,10 @@ RenderSettings PlayerState::frameSettings(const BcvFile& file, int width, int he
         // Through the centre (moved cutDepth_ toward the viewer), facing the viewer; the
         // far side is kept, so the cut turns with the camera and always shows the inside.
         const ViewRays rays = viewRays(file, s);
-        const Vec3 eye = transformPoint(file.brickSpace().indexToWorld, {rays.eye[0], rays.eye[1], rays.eye[2]});
-        const Vec3& c = facts_.centre;
-        Vec3 n{eye[0] - c[0], eye[1] - c[1], eye[2] - c[2]};
-        const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-        for (double& x : n) x /= length;
-        s.clips.push_back({n, n[0] * c[0] + n[1] * c[1] + n[2] * c[2] + cutDepth_});
+        const glm::dvec3 eye = toGlm(transformPoint(file.brickSpace().indexToWorld, {rays.eye[0], rays.eye[1], rays.eye[2]}));
+        const glm::dvec3 c = toGlm(facts_.centre);
+        const glm::dvec3 n = (eye - c) / glm::length(eye - c);
+        s.clips.push_back({{n.x, n.y, n.z}, glm::dot(n, c) + cutDepth_});
     }
     return s;
 }
