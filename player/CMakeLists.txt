@@ -6,6 +6,9 @@ add_library(boldcast_player_core ${player_core_sources} src/parallel/parallel_${
 add_library(boldcast::render ALIAS boldcast_player_core)
 target_include_directories(boldcast_player_core PUBLIC include PRIVATE src)
 target_link_libraries(boldcast_player_core PUBLIC boldcast_formats glm::glm Threads::Threads)
+# GLM's functions always inlined wherever the core's formulas are compiled, whatever
+# a file includes first (render_shared.h explains why).
+target_compile_definitions(boldcast_player_core PUBLIC GLM_FORCE_INLINE)
 if(BOLDCAST_PARALLEL STREQUAL "tbb")
   target_link_libraries(boldcast_player_core PRIVATE TBB::tbb)
 endif()

@@ -116,7 +116,8 @@ TEST_CASE("atomic file: the suffix ends the temporary's name", "[atomic_file]") 
     CHECK(startsWith(tmp, "frame.png.tmp-"));
     CHECK(tmp.size() == std::string("frame.png.tmp-XXXXXX.png").size());
     CHECK(tmp.substr(tmp.size() - 4) == ".png");
-    CHECK(tmp.find('X') == std::string::npos);  // mkstemps replaced the template
+    // mkstemps replaced the template (its random letters may include an X, not all six).
+    CHECK(tmp.substr(std::string("frame.png.tmp-").size(), 6) != "XXXXXX");
     CHECK(f.handOver() == dir + "/" + tmp);
 }
 

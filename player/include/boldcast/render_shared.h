@@ -25,9 +25,11 @@
 // GLM's functions always inlined, as BC_FN is: the CPU's loops are also compiled for
 // x86-64-v3, where GCC fuses multiplies and adds, so a formula's rounding there must
 // not depend on whether the inliner chose to inline it (an out-of-line copy is
-// compiled for the baseline, without fused operations).
+// compiled for the baseline, without fused operations). The build defines
+// GLM_FORCE_INLINE for every user of the render core; a build that does not must
+// include this header before any other GLM header.
 #if defined(GLM_SETUP_INCLUDED) && !defined(GLM_FORCE_INLINE)
-#error "boldcast/render_shared.h must come before any other GLM include"
+#error "boldcast/render_shared.h must come before any other GLM include (or define GLM_FORCE_INLINE)"
 #endif
 #ifndef GLM_FORCE_INLINE
 #define GLM_FORCE_INLINE

@@ -11,7 +11,7 @@
 #include "boldcast/transfer.h"
 #include "boldcast/view.h"
 
-#include <glm/geometric.hpp>  // after render_shared.h (through the headers above), which sets GLM up
+#include <glm/geometric.hpp>
 
 namespace boldcast::app {
 
