@@ -20,7 +20,8 @@ endforeach()
 if(EXISTS ${SCRATCH}/prefix/include/boldcast/vdb_io.h)
   message(FATAL_ERROR "the install tree has the OpenVDB header vdb_io.h, whose library is not installed")
 endif()
-run("configuring the consumer" ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/install/consumer -B ${SCRATCH}/build
+# Ninja, as ./run installs it (make may be absent on a minimal machine).
+run("configuring the consumer" ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/install/consumer -B ${SCRATCH}/build -G Ninja
     -DCMAKE_PREFIX_PATH=${SCRATCH}/prefix -DCMAKE_BUILD_TYPE=Release)
 run("building the consumer" ${CMAKE_COMMAND} --build ${SCRATCH}/build)
 run("the consumer" ${SCRATCH}/build/consumer ${NIFTI} ${SCRATCH}/ch2.bcv)
