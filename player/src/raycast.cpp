@@ -401,8 +401,6 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const auto start = std::chrono::steady_clock::now();
     Impl& m = *impl_;
     const RenderSettings s = resolved(settings);
-    const float dt = static_cast<float>(s.step);
-    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
     FrameTables tables;
     frameTables(s, tables);
     alignas(16) F4 structuralTable[shared::kTfSize];
@@ -421,19 +419,9 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
 
     const ViewRays view = viewRays(*m.f, s);
 
-    const Frame fr{structuralTable,
-                   tables.lut,
-                   tables.pos,
-                   tables.neg,
-                   winLo,
-                   shared::windowInverse(winLo, winHi),
-                   static_cast<float>(s.thresholdPos),
-                   static_cast<float>(s.thresholdNeg),
-                   dt,
-                   1.0f / dt,
-                   s.useErt ? static_cast<float>(s.ert) : shared::kErtOff,
-                   static_cast<float>(s.activityOpacity),
-                   maxLatticeSteps(m.n, s.step)};
+    const FrameScalars sc = frameScalars(s, m.n);
+    const Frame fr{structuralTable, tables.lut, tables.pos, tables.neg, sc.winLo, sc.winInv, sc.thrPos, sc.thrNeg,
+                   sc.dt, sc.invDt, sc.ert, sc.actGain, sc.maxSteps};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
     const SkipView sk(*m.skip, m.leapVoxels);
     const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;

@@ -160,6 +160,20 @@ int maxLatticeSteps(const std::array<int64_t, 3>& n, double step) {
     return static_cast<int>(std::ceil(diag / step)) + 8;
 }
 
+FrameScalars frameScalars(const RenderSettings& s, const std::array<int64_t, 3>& n) {
+    FrameScalars f;
+    f.winLo = static_cast<float>(s.windowLo);
+    f.winInv = shared::windowInverse(f.winLo, static_cast<float>(s.windowHi));
+    f.thrPos = static_cast<float>(s.thresholdPos);
+    f.thrNeg = static_cast<float>(s.thresholdNeg);
+    f.dt = static_cast<float>(s.step);
+    f.invDt = 1.0f / f.dt;
+    f.ert = s.useErt ? static_cast<float>(s.ert) : shared::kErtOff;
+    f.actGain = static_cast<float>(s.activityOpacity);
+    f.maxSteps = maxLatticeSteps(n, s.step);
+    return f;
+}
+
 void frameTables(const RenderSettings& s, FrameTables& t) {
     const float dt = static_cast<float>(s.step);
     for (int i = 0; i < shared::kTfSize; ++i) {

@@ -31,6 +31,18 @@ ViewRays viewRays(const BcvFile& file, const RenderSettings& resolved);
 // (voxels): firstSample's bound.
 int maxLatticeSteps(const std::array<int64_t, 3>& dims, double step);
 
+// The per-frame scalars both backends' loops read (the CPU's Frame, the GL's uniform
+// block), derived once here from resolved settings so that the two cannot differ.
+struct FrameScalars {
+    float winLo, winInv;     // the structural window's low end and 1 / its width
+    float thrPos, thrNeg;    // activity thresholds
+    float dt, invDt;         // the sample step (voxels) and its inverse
+    float ert;               // early-termination opacity (shared::kErtOff when off)
+    float actGain;           // the activity-opacity gain
+    int maxSteps;            // maxLatticeSteps of the brick grid
+};
+FrameScalars frameScalars(const RenderSettings& resolved, const std::array<int64_t, 3>& brickDims);
+
 // The frame's tables over the window-normalised value, colours in [0, 1]: the
 // structural part's step-corrected opacity α with its colour premultiplied by it
 // (α·r, α·g, α·b, α), the structural LUT (for MIP/MinIP) and the activity maps.

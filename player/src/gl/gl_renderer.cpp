@@ -524,18 +524,17 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     u.quantSlack = 0.01f * std::fabs(sQuant) / (f->structuralType() == BcvStructuralType::UInt16 ? 65535.0f : 255.0f);
     u.invFuncDims = hasFunc ? glm::vec3(1.0f / static_cast<float>(fn[0]), 1.0f / static_cast<float>(fn[1]), 1.0f / static_cast<float>(fn[2]))
                             : glm::vec3(1.0f);
-    const float dt = static_cast<float>(s.step);
-    const float winLo = static_cast<float>(s.windowLo), winHi = static_cast<float>(s.windowHi);
+    const FrameScalars sc = frameScalars(s, n);
     u.height = static_cast<float>(s.height);
-    u.winLo = winLo;
-    u.winInv = shared::windowInverse(winLo, winHi);
-    u.thrPos = static_cast<float>(s.thresholdPos);
-    u.thrNeg = static_cast<float>(s.thresholdNeg);
-    u.dt = dt;
-    u.invDt = 1.0f / dt;
-    u.ert = s.useErt ? static_cast<float>(s.ert) : shared::kErtOff;
-    u.actGain = static_cast<float>(s.activityOpacity);
-    u.maxSteps = maxLatticeSteps(n, s.step);
+    u.winLo = sc.winLo;
+    u.winInv = sc.winInv;
+    u.thrPos = sc.thrPos;
+    u.thrNeg = sc.thrNeg;
+    u.dt = sc.dt;
+    u.invDt = sc.invDt;
+    u.ert = sc.ert;
+    u.actGain = sc.actGain;
+    u.maxSteps = sc.maxSteps;
     u.invCell = 1.0f / static_cast<float>(skip->cellSize());
     u.cellSize = static_cast<float>(skip->cellSize());
     u.cellMax = glm::ivec3(cellDims[0] - 1, cellDims[1] - 1, cellDims[2] - 1);
