@@ -3,7 +3,6 @@
 #   find_package(boldcast 0.1 REQUIRED)
 #   target_link_libraries(app PRIVATE boldcast::formats)
 # (tests/install/ builds such a consumer against an install tree).
-include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 set(BOLDCAST_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/boldcast)

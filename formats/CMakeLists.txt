@@ -33,7 +33,7 @@ boldcast_warnings(boldcast_formats)
 # without OpenVDB (BOLDCAST_CORE_ONLY).
 if(NOT BOLDCAST_CORE_ONLY)
   add_library(boldcast_vdb src/vdb_io.cpp src/bcv_vdb.cpp)
-  target_include_directories(boldcast_vdb PUBLIC include PRIVATE src)
+  target_include_directories(boldcast_vdb PRIVATE src)
   target_link_libraries(boldcast_vdb PUBLIC boldcast_formats OpenVDB::openvdb)
   add_library(boldcast::vdb ALIAS boldcast_vdb)
   boldcast_warnings(boldcast_vdb)

@@ -8,6 +8,10 @@ target_compile_definitions(boldcast_test_support PUBLIC
   BOLDCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BOLDCAST_MRICRON_DIR="/usr/share/mricron")
 set(skip_code 77)
+# catch_discover_tests with the skip code among the properties (every call here ends in PROPERTIES ...).
+function(boldcast_discover_tests target)
+  catch_discover_tests(${target} ${ARGN} SKIP_RETURN_CODE ${skip_code})
+endfunction()
 
 # The GL tests (and the player's) run under a virtual X server when xvfb-run is
 # installed; without it on the display the tests find, and skipped when there is none.
@@ -25,7 +29,7 @@ target_link_libraries(formats_tests PRIVATE boldcast_test_support)
 boldcast_warnings(formats_tests)
 # One CTest entry per Catch2 test case so failures are reported by name.
 include(Catch)
-catch_discover_tests(formats_tests TEST_PREFIX "formats/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+boldcast_discover_tests(formats_tests TEST_PREFIX "formats/" PROPERTIES TIMEOUT 600)
 
 if(TARGET boldcast)
   file(GLOB cli_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
@@ -35,14 +39,14 @@ if(TARGET boldcast)
     target_compile_definitions(cli_tests PRIVATE BOLDCAST_EXE="$<TARGET_FILE:boldcast>")
     add_dependencies(cli_tests boldcast)
     boldcast_warnings(cli_tests)
-    catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "~[player-cli]" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+    boldcast_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "~[player-cli]" PROPERTIES TIMEOUT 600)
     # boldcast-player --offscreen, under a virtual X server as player_gl (the second
     # discovery sees the emulator set here).
     if(TARGET boldcast-player)
       target_compile_definitions(cli_tests PRIVATE BOLDCAST_PLAYER_EXE="$<TARGET_FILE:boldcast-player>")
       add_dependencies(cli_tests boldcast-player)
       set_target_properties(cli_tests PROPERTIES CROSSCOMPILING_EMULATOR "${gl_emulator}")
-      catch_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "[player-cli]" PROPERTIES TIMEOUT 600 RESOURCE_LOCK xvfb SKIP_RETURN_CODE ${skip_code})
+      boldcast_discover_tests(cli_tests TEST_PREFIX "cli/" TEST_SPEC "[player-cli]" PROPERTIES TIMEOUT 600 RESOURCE_LOCK xvfb)
     endif()
   endif()
 endif()
@@ -64,7 +68,7 @@ if(TARGET boldcast_vdb)
   target_link_libraries(vdb_tests PRIVATE boldcast_test_support boldcast_vdb)
   target_compile_definitions(vdb_tests PRIVATE BOLDCAST_VDB_PRINT="/usr/bin/vdb_print")
   boldcast_warnings(vdb_tests)
-  catch_discover_tests(vdb_tests TEST_PREFIX "vdb/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+  boldcast_discover_tests(vdb_tests TEST_PREFIX "vdb/" PROPERTIES TIMEOUT 600)
 endif()
 
 if(TARGET boldcast_preprocess)
@@ -77,7 +81,7 @@ if(TARGET boldcast_preprocess)
       add_dependencies(preprocess_tests boldcast)
     endif()
     boldcast_warnings(preprocess_tests)
-    catch_discover_tests(preprocess_tests TEST_PREFIX "preprocess/" PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE ${skip_code})
+    boldcast_discover_tests(preprocess_tests TEST_PREFIX "preprocess/" PROPERTIES TIMEOUT 900)
   endif()
 endif()
 
@@ -98,7 +102,7 @@ if(TARGET boldcast_player_core)
     # Eight-lane vectors in the sampler tests are inlined, never passed (see player/).
     target_compile_options(player_tests PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
     boldcast_warnings(player_tests)
-    catch_discover_tests(player_tests TEST_PREFIX "player/" PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE ${skip_code})
+    boldcast_discover_tests(player_tests TEST_PREFIX "player/" PROPERTIES TIMEOUT 900)
     # The baseline (SSE2/NEON, four samples per step) loop too, where the CPU would pick
     # the x86-64-v3 one: the same closed forms, skip identity and golden images.
     add_test(NAME player/baseline_loop COMMAND player_tests "[render],[golden]")
@@ -113,7 +117,7 @@ if(TARGET boldcast_player_state)
   target_link_libraries(player_app_tests PRIVATE boldcast_test_support boldcast_player_state)
   target_include_directories(player_app_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
   boldcast_warnings(player_app_tests)
-  catch_discover_tests(player_app_tests TEST_PREFIX "player_app/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+  boldcast_discover_tests(player_app_tests TEST_PREFIX "player_app/" PROPERTIES TIMEOUT 600)
 endif()
 
 # The GL backend, on Mesa llvmpipe under a virtual X server (xvfb-run), against the CPU
@@ -125,7 +129,7 @@ if(TARGET boldcast_player_gl)
   target_include_directories(player_gl_tests PRIVATE ${PROJECT_SOURCE_DIR}/player/src)
   set_target_properties(player_gl_tests PROPERTIES CROSSCOMPILING_EMULATOR "${gl_emulator}")
   boldcast_warnings(player_gl_tests)
-  catch_discover_tests(player_gl_tests TEST_PREFIX "player_gl/" PROPERTIES TIMEOUT 900 RESOURCE_LOCK xvfb SKIP_RETURN_CODE ${skip_code})
+  boldcast_discover_tests(player_gl_tests TEST_PREFIX "player_gl/" PROPERTIES TIMEOUT 900 RESOURCE_LOCK xvfb)
 endif()
 
 # `boldcast bench`'s report writers (its suite runs end to end in cli/).
@@ -135,7 +139,7 @@ if(TARGET boldcast_bench)
   target_link_libraries(bench_tests PRIVATE boldcast_test_support boldcast_bench OpenImageIO::OpenImageIO)
   target_include_directories(bench_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench/src)
   boldcast_warnings(bench_tests)
-  catch_discover_tests(bench_tests TEST_PREFIX "bench/" PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+  boldcast_discover_tests(bench_tests TEST_PREFIX "bench/" PROPERTIES TIMEOUT 600)
 endif()
 
 # The install tree and its CMake package, used by a program outside the tree.

@@ -80,8 +80,6 @@ std::string slurp(const std::string& path) {
     return ss.str();
 }
 
-void writeText(const std::string& path, const std::string& text) { AtomicFile::writeWhole(path, text); }
-
 // Runs fn in a child process: its wall time and peak resident memory. A child that
 // throws or dies is an Error naming `what` and the child's message or signal.
 struct ChildRun {
@@ -331,7 +329,9 @@ void writeCellImage(const std::string& dir, const Cell& c, const std::vector<uin
     for (const char ch : c.scene) name += std::isalnum(static_cast<unsigned char>(ch)) ? ch : '-';
     name += "_skip" + std::to_string(c.skip) + "_ert" + std::to_string(c.ert) + ".rgba";
     fs::create_directories(dir);
-    AtomicFile::writeWhole(dir + "/" + name, std::string(rgba.begin(), rgba.end()));
+    AtomicFile f(dir + "/" + name);
+    f.write(rgba.data(), rgba.size());
+    f.commit();
 }
 
 // Every scene of a dataset in the four configurations on one backend.
@@ -514,7 +514,7 @@ double niivueFps(const std::string& dir, const std::string& args, int frames, st
         return -1;
     }
     for (auto at = page.find(from); at != std::string::npos; at = page.find(from, at + to.size())) page.replace(at, from.size(), to);
-    writeText(dir + "/run.mjs", page);
+    AtomicFile::writeWhole(dir + "/run.mjs", page);
     const std::string p = std::to_string(port);
     const std::string cmd = "cd " + shellQuote(dir) + " && { /usr/bin/python3 -m http.server " + p + " --bind 127.0.0.1 > http.log 2>&1 & srv=$!; " +
                             "for i in $(seq 100); do /usr/bin/python3 -c \"import urllib.request; urllib.request.urlopen('http://127.0.0.1:" + p +
@@ -614,7 +614,7 @@ Results runSuite(const SuiteOptions& o) {
         const std::string part = work + "/.cells-" + backend + "-" + dataset + ".json";
         const ChildRun run = inChild(backend + " renders of the " + dataset + " dataset", work, [&] {
             const Results r = backend == "cpu" ? cpuRuns(dataset, bcv, o) : glRuns(dataset, bcv, o);
-            writeText(part, toJson(r).dump());
+            AtomicFile::writeWhole(part, toJson(r).dump());
         });
         return std::make_pair(resultsFromJson(Json::parse(slurp(part), part)), run);
     };
@@ -642,7 +642,7 @@ Results runSuite(const SuiteOptions& o) {
         double decompressedMB = 0;
         const ChildRun read = inChild("reading " + func, work, [&] {
             const NiftiImage img = readNifti(func);
-            writeText(work + "/.bytes", std::to_string(img.byteCount()));
+            AtomicFile::writeWhole(work + "/.bytes", std::to_string(img.byteCount()));
         });
         decompressedMB = std::stod(slurp(work + "/.bytes")) / (1024.0 * 1024.0);
         const double gz = gunzipSeconds(func);

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
+#include <system_error>
 #include <vector>
 
 #include "boldcast/error.h"
@@ -84,12 +86,8 @@ const std::string& AtomicFile::handOver() {
 
 void AtomicFile::commit() {
     if (committed_) throw IoError(final_, "committed twice");
-    if (f_) {
-        if (std::fflush(f_) != 0 || std::ferror(f_)) throw IoError(final_, "write failed: " + errnoText());
-        const int rc = std::fclose(f_);
-        f_ = nullptr;
-        if (rc != 0) throw IoError(final_, "write failed: " + errnoText());
-    }
+    if (f_ && (std::fflush(f_) != 0 || std::ferror(f_))) throw IoError(final_, "write failed: " + errnoText());
+    handOver();  // closes the stream
     if (std::rename(tmp_.c_str(), final_.c_str()) != 0) throw IoError(final_, "cannot rename into place: " + errnoText());
     committed_ = true;
 }
@@ -98,6 +96,28 @@ void AtomicFile::writeWhole(const std::string& path, const std::string& bytes) {
     AtomicFile f(path);
     f.write(bytes);
     f.commit();
+}
+
+AtomicFolder::AtomicFolder(const std::string& finalPath) : final_(finalPath) {
+    namespace fs = std::filesystem;
+    const fs::path target(final_);
+    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    tmp_ = (dir / ("." + target.filename().string() + ".tmp-XXXXXX")).string();
+    if (!::mkdtemp(tmp_.data())) throw IoError(final_, "cannot create a temporary folder beside it: " + errnoText());
+    // mkdtemp makes the folder 0700; give it the permissions of one made directly.
+    ::chmod(tmp_.c_str(), 0777 & ~processUmask());
+}
+
+AtomicFolder::~AtomicFolder() {
+    if (committed_) return;
+    std::error_code ec;
+    std::filesystem::remove_all(tmp_, ec);
+}
+
+void AtomicFolder::commit() {
+    std::filesystem::remove_all(final_);  // a rerun replaces the previous folder
+    std::filesystem::rename(tmp_, final_);
+    committed_ = true;
 }
 
 }  // namespace boldcast

@@ -10,15 +10,13 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
-#include <numeric>
-#include <random>
 
+#include "boldcast/atomic_file.h"
 #include "boldcast/bcv.h"
 #include "boldcast/design.h"
 #include "boldcast/error.h"
@@ -548,8 +546,8 @@ double baselineOf(const PrepContext& c, const float* x, std::vector<float>& w) {
     const size_t T = c.T;
     switch (c.baseline.kind) {
         case Baseline::Median: return median(x, T, w);
-        case Baseline::Mean: return std::accumulate(x, x + T, 0.0) / static_cast<double>(T);
-        case Baseline::First: return std::accumulate(x, x + c.baseline.first, 0.0) / static_cast<double>(c.baseline.first);
+        case Baseline::Mean: return seriesMean(x, T);
+        case Baseline::First: return seriesMean(x, c.baseline.first);
         case Baseline::Rest: {
             double s = 0.0;
             size_t n = 0;
@@ -713,51 +711,6 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
     return extra;
 }
 
-// A folder written whole under a temporary name beside its destination
-// (.NAME.tmp-XXXXXX, unique: mkdir fails on a name in use and another is
-// drawn), renamed into place by commit(); destroyed uncommitted (an exception)
-// it is removed with what it holds.
-class AtomicFolder {
-public:
-    explicit AtomicFolder(const fs::path& target) : target_(target) {
-        static const char letters[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
-        std::random_device entropy;
-        std::mt19937_64 pick((static_cast<uint64_t>(entropy()) << 32) ^ entropy() ^ static_cast<uint64_t>(::getpid()));
-        const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-        for (int attempt = 0; attempt < 100; ++attempt) {
-            std::string name = "." + target.filename().string() + ".tmp-";
-            for (int i = 0; i < 6; ++i) name += letters[pick() % (sizeof letters - 1)];
-            const std::string candidate = (dir / name).string();
-            // Mode 0777 less the umask, as the folder made directly would have.
-            if (::mkdir(candidate.c_str(), 0777) == 0) {
-                tmp_ = candidate;
-                return;
-            }
-            if (errno != EEXIST) throw IoError(candidate, std::string("cannot create a temporary folder: ") + std::strerror(errno));
-        }
-        throw IoError(target.string(), "cannot find an unused temporary folder name beside it");
-    }
-    ~AtomicFolder() {
-        if (committed_) return;
-        std::error_code ec;
-        fs::remove_all(tmp_, ec);
-    }
-    AtomicFolder(const AtomicFolder&) = delete;
-    AtomicFolder& operator=(const AtomicFolder&) = delete;
-
-    const std::string& path() const { return tmp_; }
-    void commit() {
-        if (fs::exists(target_)) fs::remove_all(target_);  // a rerun replaces the previous folder
-        fs::rename(tmp_, target_);
-        committed_ = true;
-    }
-
-private:
-    fs::path target_;
-    std::string tmp_;
-    bool committed_ = false;
-};
-
 // clusters and write: each step is cleaned (significant voxels above the floor,
 // in clusters of at least --min-cluster voxels) and encoded in parallel batches,
 // then appended in order to every writer. Each writer writes under a temporary
@@ -783,7 +736,7 @@ void stageWrite(PrepContext& c) {
     std::unique_ptr<AtomicFolder> seqFolder;
     std::unique_ptr<VdbSequenceWriter> seq;
     if (!o.vdbSequence.empty()) {
-        seqFolder = std::make_unique<AtomicFolder>(fs::path(o.vdbSequence).lexically_normal());
+        seqFolder = std::make_unique<AtomicFolder>(fs::path(o.vdbSequence).lexically_normal().string());
         seq = std::make_unique<VdbSequenceWriter>(seqFolder->path(), provenance);
         if (c.hasStruct) seq->writeStructural(c.structural, static_cast<float>(c.structLo));
     }

@@ -48,4 +48,23 @@ private:
     bool committed_ = false;
 };
 
+// A folder written whole the same way: under a unique temporary name beside its
+// destination (.NAME.tmp-XXXXXX, made by mkdtemp, with the permissions the folder
+// made directly would have), renamed into place by commit(), which replaces an
+// earlier folder of that name; destroyed uncommitted, it is removed with what it holds.
+class AtomicFolder {
+public:
+    explicit AtomicFolder(const std::string& finalPath);
+    ~AtomicFolder();
+    AtomicFolder(const AtomicFolder&) = delete;
+    AtomicFolder& operator=(const AtomicFolder&) = delete;
+
+    const std::string& path() const { return tmp_; }  // where to write the folder's files
+    void commit();
+
+private:
+    std::string final_, tmp_;
+    bool committed_ = false;
+};
+
 }  // namespace boldcast

@@ -177,7 +177,7 @@ public:
         guarded(w, [&](Player& p) {
             const std::optional<PointerButton> b = buttonOf(button);
             if (!b) return;
-            if (action == GLFW_PRESS && !p.state_.dragging() && !ImGui::GetIO().WantCaptureMouse) {
+            if (action == GLFW_PRESS && !ImGui::GetIO().WantCaptureMouse) {  // PlayerState ignores a press mid-drag
                 double x = 0.0, y = 0.0;
                 glfwGetCursorPos(w, &x, &y);
                 p.state_.press(*b, x, y);
@@ -533,16 +533,13 @@ void Player::helpOverlay() {
     bool open = true;
     if (ImGui::Begin("Keys and mouse (H closes)", &open, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoMove)) {
         if (ImGui::BeginTable("shortcuts", 2)) {
-            const auto row = [](const std::string& input, const char* what) {
+            forEachInputRow(false, [](const std::string& input, const char* what) {
                 ImGui::TableNextRow();
                 ImGui::TableNextColumn();
                 ImGui::TextUnformatted(input.c_str());
                 ImGui::TableNextColumn();
                 ImGui::TextUnformatted(what);
-            };
-            for (const PointerBinding& b : pointerBindings()) row(pointerName(b.button), b.description);
-            row("scroll", kScrollDescription);
-            for (const KeyBinding& b : keyBindings()) row(inputName(b, false), b.description);
+            });
             ImGui::EndTable();
         }
         ImGui::TextUnformatted("Drop a .bcv file on the window to open it.");

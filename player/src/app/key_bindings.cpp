@@ -128,12 +128,15 @@ const char* pointerName(PointerButton button) {
     return "?";
 }
 
-std::string keyBindingsMarkdown() {
-    std::string md = "| input | action |\n|---|---|\n";
-    const auto row = [&](const std::string& input, const char* description) { md += "| " + input + " | " + description + " |\n"; };
+void forEachInputRow(bool markdown, const std::function<void(const std::string& input, const char* description)>& row) {
     for (const PointerBinding& b : pointerBindings()) row(pointerName(b.button), b.description);
     row("scroll", kScrollDescription);
-    for (const KeyBinding& b : keyBindings()) row(inputName(b, true), b.description);
+    for (const KeyBinding& b : keyBindings()) row(inputName(b, markdown), b.description);
+}
+
+std::string keyBindingsMarkdown() {
+    std::string md = "| input | action |\n|---|---|\n";
+    forEachInputRow(true, [&](const std::string& input, const char* description) { md += "| " + input + " | " + description + " |\n"; });
     return md;
 }
 

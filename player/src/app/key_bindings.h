@@ -5,6 +5,7 @@
 // when they do not).
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,10 @@ const PointerBinding* findPointerBinding(PointerButton button);
 const char* keyName(Key key);
 std::string inputName(const KeyBinding& binding, bool markdown);
 const char* pointerName(PointerButton button);
+
+// Every input as a row (input name, description) in the order the help overlay and the
+// docs list them: the pointer rows, the scroll row, then the key rows in the table's order.
+void forEachInputRow(bool markdown, const std::function<void(const std::string& input, const char* description)>& row);
 
 // The docs/player.md table of every input: a header, the pointer rows, the scroll row,
 // then the key rows in the table's order, one line each ending in a newline.
