@@ -35,21 +35,44 @@ std::string text(const Json& j, const char* key, const std::string& path, const 
 
 BcvFile::~BcvFile() = default;
 
+namespace {
+
+// A whole file, memory-mapped: every range is there.
+class MappedBytes : public BcvBytes {
+public:
+    explicit MappedBytes(std::shared_ptr<const MappedFile> map) : map_(std::move(map)) {}
+    uint64_t size() const override { return map_->size(); }
+    const uint8_t* bytes(uint64_t offset, uint64_t size) const override {
+        if (!has(offset, size)) throw BytesMissing(map_->path(), {offset, size});
+        return map_->data() + offset;
+    }
+    bool has(uint64_t offset, uint64_t size) const override { return offset <= map_->size() && size <= map_->size() - offset; }
+    void release(uint64_t, uint64_t) override {}
+
+private:
+    std::shared_ptr<const MappedFile> map_;
+};
+
+}  // namespace
+
 std::shared_ptr<const BcvFile> BcvFile::open(const std::string& path) {
+    return open(std::make_shared<MappedBytes>(MappedFile::open(path)), path);
+}
+
+std::shared_ptr<const BcvFile> BcvFile::open(std::shared_ptr<BcvBytes> bytes, const std::string& path) {
     std::shared_ptr<BcvFile> f(new BcvFile());
     f->path_ = path;
-    auto map = MappedFile::open(path);
-    f->data_ = map->data();
-    f->size_ = map->size();
-    f->map_ = map;
+    f->size_ = bytes->size();
+    f->bytes_ = std::move(bytes);
 
     if (f->size_ < sizeof(bcv::FileHeader))
         throw FormatError(path, "header", toString(f->size_) + " bytes", "file is too short for the 64-byte .bcv header");
     bcv::FileHeader h;
-    std::memcpy(&h, f->data_, sizeof h);
+    const uint8_t* head = f->at(0, sizeof h);
+    std::memcpy(&h, head, sizeof h);
     if (std::memcmp(h.magic, bcv::kMagic, 8) != 0)
         throw FormatError(path, "magic", "", "not a .bcv file (the first 8 bytes are not \\x89BCV\\r\\n\\x1a\\n)");
-    const uint32_t hcrc = static_cast<uint32_t>(crc32_z(0L, f->data_, offsetof(bcv::FileHeader, headerCrc32)));
+    const uint32_t hcrc = static_cast<uint32_t>(crc32_z(0L, head, offsetof(bcv::FileHeader, headerCrc32)));
     if (hcrc != h.headerCrc32)
         throw FormatError(path, "header_crc32", toString(h.headerCrc32), "header checksum mismatch (computed " + toString(hcrc) + "): the header is corrupt");
     if (h.major != bcv::kMajor)
@@ -70,12 +93,13 @@ std::shared_ptr<const BcvFile> BcvFile::open(const std::string& path) {
     const uint64_t tableBytes = uint64_t(h.sectionCount) * sizeof(bcv::SectionEntry);
     if (h.tableOffset % bcv::kSectionAlign != 0 || h.tableOffset < sizeof h || h.tableOffset + tableBytes != f->size_)
         throw FormatError(path, "table_offset", toString(h.tableOffset), "the section table must fill the end of the file, 64-byte aligned");
-    const uint32_t tcrc = static_cast<uint32_t>(crc32_z(0L, f->data_ + h.tableOffset, tableBytes));
+    const uint8_t* table = f->at(h.tableOffset, tableBytes);
+    const uint32_t tcrc = static_cast<uint32_t>(crc32_z(0L, table, tableBytes));
     if (tcrc != h.tableCrc32)
         throw FormatError(path, "table_crc32", toString(h.tableCrc32), "section table checksum mismatch (computed " + toString(tcrc) + ")");
 
     std::vector<bcv::SectionEntry> all(h.sectionCount);
-    std::memcpy(all.data(), f->data_ + h.tableOffset, tableBytes);
+    std::memcpy(all.data(), table, tableBytes);
     for (const auto& e : all) {
         const std::string name = bcvSectionName(e);
         if (!knownKind(e.kind)) {
@@ -103,6 +127,7 @@ std::shared_ptr<const BcvFile> BcvFile::open(const std::string& path) {
         if (c.offset < p.offset + p.size)
             throw FormatError(path, bcvSectionName(c), "offset " + toString(c.offset), "overlaps " + bcvSectionName(p));
     }
+    if (auto* ranges = dynamic_cast<BcvRanges*>(f->bytes_.get())) ranges->setSections(f->sections_);
     f->verified_ = std::make_unique<std::atomic<bool>[]>(f->sections_.size());
     for (size_t i = 0; i < f->sections_.size(); ++i) f->verified_[i] = false;
 
@@ -203,7 +228,7 @@ size_t BcvFile::findSection(bcv::SectionKind kind, uint32_t index) const {
 
 const uint8_t* BcvFile::verified(size_t i) const {
     const bcv::SectionEntry& e = sections_[i];
-    const uint8_t* p = data_ + e.offset;
+    const uint8_t* p = at(e.offset, e.size);
     if (!verified_[i].load(std::memory_order_acquire)) {
         const uint32_t crc = static_cast<uint32_t>(crc32_z(0L, p, e.size));
         if (crc != e.crc32)
@@ -241,8 +266,8 @@ const bcv::StepInfo& BcvFile::stepInfo(int64_t t) const {
 }
 
 const bcv::ActivityBound* BcvFile::stepBounds(int64_t t) const {
-    stepInfo(t);
-    return reinterpret_cast<const bcv::ActivityBound*>(data_ + sections_[infoSection_[static_cast<size_t>(t)]].offset + sizeof(bcv::StepInfo));
+    const uint8_t* info = reinterpret_cast<const uint8_t*>(&stepInfo(t));
+    return reinterpret_cast<const bcv::ActivityBound*>(info + sizeof(bcv::StepInfo));
 }
 
 const bcv::ActivityBound* BcvFile::unionBounds() const {
@@ -298,6 +323,7 @@ FloatVolume BcvFile::structuralVolume() const {
 
 void BcvFile::verifyChecksums() const {
     for (size_t i = 0; i < sections_.size(); ++i) verified(i);
+    const uint8_t* data_ = at(0, size_);  // every byte, padding included
     bcv::FileHeader h;
     std::memcpy(&h, data_, sizeof h);
     for (uint8_t r : h.reserved)
@@ -318,6 +344,127 @@ void BcvFile::verifyChecksums() const {
         for (uint64_t i = at; i < s.first; ++i)
             if (data_[i] != 0) throw FormatError(path_, "padding", "offset " + toString(i), "a byte between sections is not zero");
         at = std::max(at, s.second);
+    }
+}
+
+std::vector<ByteRange> BcvFile::staticRanges() const {
+    std::vector<ByteRange> out;
+    const auto add = [&](size_t i) { out.push_back({sections_[i].offset, sections_[i].size}); };
+    if (hasStructural_) {
+        add(structSection_);
+        add(octreeSection_);
+    }
+    if (timesteps_ > 0) add(unionSection_);
+    return out;
+}
+
+std::vector<ByteRange> BcvFile::stepRanges(int64_t t) const {
+    if (t < 0 || t >= timesteps_) throw Error(path_ + ": time step " + toString(t) + " outside 0.." + toString(timesteps_ - 1));
+    std::vector<ByteRange> out;
+    for (size_t i : {infoSection_[static_cast<size_t>(t)], volumeSection_[static_cast<size_t>(t)]})
+        out.push_back({sections_[i].offset, sections_[i].size});
+    return out;
+}
+
+bool BcvFile::stepLoaded(int64_t t) const {
+    for (const ByteRange& r : stepRanges(t))
+        if (!bytes_->has(r.offset, r.size)) return false;
+    return true;
+}
+
+void BcvFile::releaseStep(int64_t t) const {
+    for (size_t i : {infoSection_.at(static_cast<size_t>(t)), volumeSection_.at(static_cast<size_t>(t))}) {
+        bytes_->release(sections_[i].offset, sections_[i].size);
+        verified_[i].store(false, std::memory_order_release);
+    }
+}
+
+// BcvRanges: chunks by offset, none overlapping another.
+
+const std::vector<uint8_t>* BcvRanges::find(uint64_t offset, uint64_t size, uint64_t& start) const {
+    auto it = std::upper_bound(chunks_.begin(), chunks_.end(), offset, [](uint64_t o, const auto& c) { return o < c.first; });
+    if (it == chunks_.begin()) return nullptr;
+    --it;
+    if (offset + size > it->first + it->second.size()) return nullptr;
+    start = it->first;
+    return &it->second;
+}
+
+const uint8_t* BcvRanges::bytes(uint64_t offset, uint64_t size) const {
+    uint64_t start = 0;
+    const std::vector<uint8_t>* c = offset <= size_ && size <= size_ - offset ? find(offset, size, start) : nullptr;
+    if (!c) throw BytesMissing("bytes", {offset, size});
+    return c->data() + (offset - start);
+}
+
+bool BcvRanges::has(uint64_t offset, uint64_t size) const {
+    uint64_t start = 0;
+    return offset <= size_ && size <= size_ - offset && find(offset, size, start) != nullptr;
+}
+
+void BcvRanges::store(uint64_t offset, const uint8_t* data, uint64_t size) {
+    uint64_t start = 0;
+    // Bytes already held stay where they are: views of them may be in use.
+    if (size == 0 || find(offset, size, start)) return;
+    // What the new piece overlaps is replaced by it, with the old bytes beyond its ends kept.
+    uint64_t lo = offset, hi = offset + size;
+    std::vector<uint8_t> merged;
+    auto first = std::upper_bound(chunks_.begin(), chunks_.end(), offset, [](uint64_t o, const auto& c) { return o < c.first; });
+    if (first != chunks_.begin() && std::prev(first)->first + std::prev(first)->second.size() > offset) --first;
+    auto last = first;
+    while (last != chunks_.end() && last->first < hi) ++last;
+    if (first != last) {
+        lo = std::min(lo, first->first);
+        hi = std::max(hi, std::prev(last)->first + std::prev(last)->second.size());
+    }
+    merged.resize(hi - lo);
+    for (auto it = first; it != last; ++it) {
+        std::memcpy(merged.data() + (it->first - lo), it->second.data(), it->second.size());
+        held_ -= it->second.size();
+    }
+    std::memcpy(merged.data() + (offset - lo), data, size);
+    held_ += merged.size();
+    const auto at = chunks_.erase(first, last);
+    chunks_.insert(at, {lo, std::move(merged)});
+}
+
+void BcvRanges::supply(uint64_t offset, const uint8_t* data, uint64_t size) {
+    if (offset > size_ || size > size_ - offset)
+        throw Error("bytes " + std::to_string(offset) + ".." + std::to_string(offset + size) + " lie outside the file of " +
+                    std::to_string(size_) + " bytes");
+    if (sections_.empty()) return store(offset, data, size);
+    // One chunk per section (and per gap between them), so that a section can be released alone.
+    uint64_t at = offset;
+    const uint64_t end = offset + size;
+    auto s = std::upper_bound(sections_.begin(), sections_.end(), at, [](uint64_t o, const ByteRange& r) { return o < r.offset; });
+    if (s != sections_.begin() && std::prev(s)->offset + std::prev(s)->size > at) --s;
+    while (at < end) {
+        uint64_t stop = end;
+        if (s != sections_.end()) {
+            if (s->offset > at) stop = std::min(end, s->offset);  // the gap before the section
+            else stop = std::min(end, s->offset + s->size), ++s;
+        }
+        store(at, data + (at - offset), stop - at);
+        at = stop;
+    }
+}
+
+void BcvRanges::setSections(const std::vector<bcv::SectionEntry>& sections) {
+    sections_.clear();
+    for (const auto& e : sections)
+        if (e.size > 0) sections_.push_back({e.offset, e.size});
+    std::sort(sections_.begin(), sections_.end(), [](const ByteRange& a, const ByteRange& b) { return a.offset < b.offset; });
+}
+
+void BcvRanges::release(uint64_t offset, uint64_t size) {
+    const uint64_t end = offset + size;
+    for (auto it = chunks_.begin(); it != chunks_.end();) {
+        if (it->first >= offset && it->first + it->second.size() <= end) {
+            held_ -= it->second.size();
+            it = chunks_.erase(it);
+        } else {
+            ++it;
+        }
     }
 }
 

@@ -1193,3 +1193,91 @@ TEST_CASE("bcv writer: misuse is rejected and leaves no file behind", "[bcv]") {
     CHECK_FALSE(fs::exists(path));
     CHECK(dirEmpty());
 }
+
+namespace {
+
+std::vector<uint8_t> fileBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+TEST_CASE("a .bcv read from byte ranges as they arrive: header, table, metadata, then sections on demand", "[bcv][ranges]") {
+    const std::string path = test::scratchDir("bcv_ranges") + "/run.bcv";
+    Case c;
+    c.options.codec = bcv::Codec::Zstd;
+    const Written w = writeCase(path, c);
+    const std::vector<uint8_t> all = fileBytes(path);
+    const auto mapped = BcvFile::open(path);
+
+    auto ranges = std::make_shared<BcvRanges>(all.size());
+    const auto supply = [&](ByteRange r) { ranges->supply(r.offset, all.data() + r.offset, r.size); };
+    // Open asks for exactly what it lacks, one range at a time: the header, the table, the metadata.
+    std::vector<ByteRange> asked;
+    std::shared_ptr<const BcvFile> f;
+    for (int round = 0; round < 8 && !f; ++round) {
+        try {
+            f = BcvFile::open(ranges, "https://host/run.bcv");
+        } catch (const BytesMissing& e) {
+            asked.push_back(e.range());
+            supply(e.range());
+        }
+    }
+    REQUIRE(f);
+    REQUIRE(asked.size() == 3);
+    CHECK(asked[0] == ByteRange{0, 64});
+    const auto& sections = mapped->sections();
+    const uint64_t tableBytes = sections.size() * sizeof(bcv::SectionEntry);
+    CHECK(asked[1] == ByteRange{all.size() - tableBytes, tableBytes});
+    CHECK(asked[2].size == std::find_if(sections.begin(), sections.end(), [](const bcv::SectionEntry& e) {
+                               return e.kind == static_cast<uint32_t>(bcv::SectionKind::Metadata);
+                           })->size);
+    CHECK(f->timesteps() == c.steps);
+    CHECK(f->path() == "https://host/run.bcv");
+
+    // Before its sections arrive a step is not loaded, and using it says which bytes are missing.
+    CHECK_FALSE(f->stepLoaded(2));
+    CHECK_THROWS_AS(f->structuralVoxels(), BytesMissing);
+    for (ByteRange r : f->staticRanges()) supply(r);
+    const size_t structBytes = c.sgrid.voxelCount();
+    REQUIRE(std::memcmp(f->structuralVoxels(), mapped->structuralVoxels(), structBytes) == 0);
+    CHECK(f->structuralOctree().levels.size() == mapped->structuralOctree().levels.size());
+
+    // One request spanning both of a step's sections (they are adjacent in the file) is
+    // split per section, so either can be released alone.
+    const std::vector<ByteRange> step2 = f->stepRanges(2);
+    REQUIRE(step2.size() == 2);
+    const uint64_t lo = std::min(step2[0].offset, step2[1].offset);
+    const uint64_t hi = std::max(step2[0].offset + step2[0].size, step2[1].offset + step2[1].size);
+    ranges->supply(lo, all.data() + lo, hi - lo);
+    REQUIRE(f->stepLoaded(2));
+    CHECK_FALSE(f->stepLoaded(1));
+    const FloatVolume a = f->stepActivity(2), b = mapped->stepActivity(2);
+    CHECK(a.voxels == b.voxels);
+    const uint64_t held = ranges->heldBytes();
+    f->releaseStep(2);
+    CHECK_FALSE(f->stepLoaded(2));
+    CHECK(ranges->heldBytes() < held);
+
+    // Bytes that come back corrupt are verified again, not trusted from the first time.
+    std::vector<uint8_t> bad(all.begin() + static_cast<std::ptrdiff_t>(step2[1].offset),
+                             all.begin() + static_cast<std::ptrdiff_t>(step2[1].offset + step2[1].size));
+    bad[bad.size() / 2] ^= 0x40;
+    supply(step2[0]);
+    ranges->supply(step2[1].offset, bad.data(), bad.size());
+    REQUIRE(f->stepLoaded(2));
+    try {
+        f->stepActivity(2);
+        FAIL("a corrupt step was accepted");
+    } catch (const FormatError& e) {
+        CHECK_THAT(e.what(), Catch::Contains("https://host/run.bcv") && Catch::Contains("checksum mismatch"));
+    }
+
+    // A range outside the file is refused; a file shorter than its header says is truncated.
+    CHECK_THROWS_WITH(ranges->supply(all.size() - 4, all.data(), 8), Catch::Contains("outside the file"));
+    auto truncated = std::make_shared<BcvRanges>(all.size() / 2);
+    truncated->supply(0, all.data(), 64);
+    CHECK_THROWS_WITH(BcvFile::open(truncated, "half.bcv"), Catch::Contains("half.bcv") && Catch::Contains("file_size") &&
+                                                                 Catch::Contains("truncated"));
+}

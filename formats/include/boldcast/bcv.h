@@ -2,9 +2,10 @@
 //
 // The writer streams: the structural volume and its octree first, then one
 // time step at a time (a 1200-step run is never in memory at once), then the
-// union bounds, the metadata and the section table. The reader maps the file,
-// validates the header, the table and the metadata at open, and verifies each
-// other section's checksum the first time it is used.
+// union bounds, the metadata and the section table. The reader maps the file
+// (or, in the web player, reads byte ranges as they arrive: BcvBytes), validates
+// the header, the table and the metadata at open, and verifies each other
+// section's checksum the first time it is used.
 #pragma once
 
 #include <atomic>
@@ -16,10 +17,71 @@
 
 #include "boldcast/bcv_layout.h"
 #include "boldcast/bricks.h"
+#include "boldcast/error.h"
 #include "boldcast/json.h"
 #include "boldcast/volume.h"
 
 namespace boldcast {
+
+// A span of a file's bytes.
+struct ByteRange {
+    uint64_t offset = 0, size = 0;
+    bool operator==(const ByteRange& o) const { return offset == o.offset && size == o.size; }
+};
+
+// The bytes a range source does not hold yet: the caller fetches them, hands them
+// over (BcvRanges::supply) and asks again. Not a fault of the file.
+class BytesMissing : public Error {
+public:
+    BytesMissing(const std::string& name, ByteRange range)
+        : Error(name + ": bytes " + std::to_string(range.offset) + ".." + std::to_string(range.offset + range.size) +
+                " are not loaded yet"),
+          range_(range) {}
+    ByteRange range() const { return range_; }
+
+private:
+    ByteRange range_;
+};
+
+// Where a .bcv's bytes come from: a memory-mapped file, or byte ranges fetched as
+// they are needed (BcvRanges). The reader asks for whole sections (and the header
+// and the table), never for a span across two of them.
+class BcvBytes {
+public:
+    virtual ~BcvBytes() = default;
+    virtual uint64_t size() const = 0;
+    // The bytes [offset, offset + size), valid until release() of a range holding
+    // them or the source's end. Throws BytesMissing when they are not here.
+    virtual const uint8_t* bytes(uint64_t offset, uint64_t size) const = 0;
+    virtual bool has(uint64_t offset, uint64_t size) const = 0;
+    // Frees the held ranges that lie inside [offset, offset + size) (a mapped file: no-op).
+    virtual void release(uint64_t offset, uint64_t size) = 0;
+};
+
+// A .bcv arriving in pieces: ranges are copied in as they arrive and kept until
+// released. Once the section table is known (setSections, which BcvFile::open
+// calls), a supplied range is stored section by section, so that one request
+// spanning several sections can later be released one section at a time.
+class BcvRanges : public BcvBytes {
+public:
+    // `size`: the whole file's, from the server (Content-Range) or the File object.
+    explicit BcvRanges(uint64_t size) : size_(size) {}
+    uint64_t size() const override { return size_; }
+    const uint8_t* bytes(uint64_t offset, uint64_t size) const override;
+    bool has(uint64_t offset, uint64_t size) const override;
+    void release(uint64_t offset, uint64_t size) override;
+    // Copies [offset, offset + size); throws Error when it lies outside the file.
+    void supply(uint64_t offset, const uint8_t* data, uint64_t size);
+    void setSections(const std::vector<bcv::SectionEntry>& sections);
+    uint64_t heldBytes() const { return held_; }
+
+private:
+    const std::vector<uint8_t>* find(uint64_t offset, uint64_t size, uint64_t& start) const;
+    void store(uint64_t offset, const uint8_t* data, uint64_t size);
+    uint64_t size_ = 0, held_ = 0;
+    std::vector<ByteRange> sections_;  // by offset
+    std::vector<std::pair<uint64_t, std::vector<uint8_t>>> chunks_;  // by offset
+};
 
 enum class BcvStructuralType { UInt8, UInt16 };
 enum class BcvActivityType { Int8, Int16 };
@@ -84,6 +146,10 @@ class BcvFile {
 public:
     // Maps and validates. Throws FormatError naming the file and the section or field.
     static std::shared_ptr<const BcvFile> open(const std::string& path);
+    // The same over any byte source, `name` standing for the path in messages. A
+    // range source that lacks the header, the table or the metadata throws
+    // BytesMissing naming the range: supply it and open again.
+    static std::shared_ptr<const BcvFile> open(std::shared_ptr<BcvBytes> bytes, const std::string& name);
     ~BcvFile();
 
     const std::string& path() const { return path_; }
@@ -122,14 +188,25 @@ public:
     // Verifies every section checksum and that bytes outside sections are zero.
     void verifyChecksums() const;
 
+    // For a byte source that loads on demand. What the first frame needs besides
+    // a time step (the structural volume, its octree, the activity union), and a
+    // time step's sections (its info and its volume).
+    std::vector<ByteRange> staticRanges() const;
+    std::vector<ByteRange> stepRanges(int64_t t) const;
+    bool stepLoaded(int64_t t) const;
+    // Drops step t's bytes from the source; they are verified again when they return.
+    // Views of that step (stepVolume, stepBounds) must no longer be in use.
+    void releaseStep(int64_t t) const;
+
 private:
     BcvFile() = default;
     const uint8_t* verified(size_t section) const;
     size_t findSection(bcv::SectionKind kind, uint32_t index) const;  // throws when absent
 
+    const uint8_t* at(uint64_t offset, uint64_t size) const { return bytes_->bytes(offset, size); }
+
     std::string path_;
-    std::shared_ptr<const void> map_;
-    const uint8_t* data_ = nullptr;
+    std::shared_ptr<BcvBytes> bytes_;
     uint64_t size_ = 0;
     uint16_t major_ = 0, minor_ = 0;
     std::vector<bcv::SectionEntry> sections_;
