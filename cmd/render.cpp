@@ -46,7 +46,7 @@ Action addRender(CLI::App& app) {
     auto c = std::make_shared<RenderCli>();
     CLI::App* sub = app.add_subcommand("render", "Render a .bcv with the CPU raycaster to PNG (or any OpenImageIO format)");
     sub->add_option("input", c->input, "The .bcv from prep")->required();
-    sub->add_option("-o,--output", c->output, "Image file (.png 8-bit; .exr/.tif float), or a printf pattern (frame_%04d.png) for sequences")->required();
+    sub->add_option("-o,--output", c->output, "Image file (.png 8-bit; .exr/.tif float; .rgba the raw premultiplied bytes), or a printf pattern (frame_%04d.png) for sequences")->required();
     addSceneOptions(*sub, c->scene);
     sub->add_flag("--contact-sheet", c->contactSheet, "One image: a grid of time steps (every --time-step, --frames of them)");
     return [c]() {

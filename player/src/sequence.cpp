@@ -15,6 +15,8 @@ double median(std::vector<double> v) {
     return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
+}  // namespace
+
 Json statsJson(const SequenceStats& st, int width, int height, bool skip, bool ert, const Json& extra) {
     const std::vector<double>& ms = st.msPerFrame;
     const int frames = static_cast<int>(ms.size());
@@ -39,8 +41,6 @@ Json statsJson(const SequenceStats& st, int width, int height, bool skip, bool e
     for (const auto& [key, value] : extra.members()) j.set(key, value);
     return j;
 }
-
-}  // namespace
 
 void checkStartTime(const RenderSettings& s, const BcvFile& file) {
     const int64_t steps = std::max<int64_t>(file.timesteps(), 1);

@@ -236,6 +236,31 @@ TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats, an
     REQUIRE(sizeOf(dir + "/f.exr", w, h, type));
     CHECK(type == "float");
 
+    // .rgba: the renderer's premultiplied bytes as they are. The PNG of the same frame
+    // holds them un-premultiplied; OpenImageIO reads it back premultiplied, to within a
+    // unit of rounding.
+    r = run({"render", bcvPath, "-o", dir + "/one.rgba", "--size", "64x48", "--time", "1"}, dir);
+    REQUIRE(r.code == 0);
+    {
+        std::ifstream raw(dir + "/one.rgba", std::ios::binary);
+        const std::string bytes(std::istreambuf_iterator<char>(raw), {});
+        REQUIRE(bytes.size() == 64u * 48u * 4u);
+        auto png = OIIO::ImageInput::open(dir + "/one.png");
+        REQUIRE(png);
+        std::vector<uint8_t> px(bytes.size());
+        REQUIRE(png->read_image(OIIO::TypeDesc::UINT8, px.data()));
+        size_t covered = 0, alphaDiffers = 0;
+        for (size_t i = 0; i < px.size(); i += 4) {
+            const int a = static_cast<uint8_t>(bytes[i + 3]);
+            alphaDiffers += a != px[i + 3];
+            if (a == 0) continue;
+            ++covered;
+            for (size_t c = 0; c < 3; ++c)
+                CHECK(std::abs(static_cast<int>(px[i + c]) - static_cast<uint8_t>(bytes[i + c])) <= 1);
+        }
+        CHECK(alphaDiffers == 0);
+        CHECK(covered > 0);
+    }
     r = run({"render", bcvPath, "-o", dir + "/seq_%03d.png", "--size", "16x16", "--frames", "3", "--orbit", "90", "--time-step", "1"}, dir);
     REQUIRE(r.code == 0);
     for (const char* f : {"/seq_000.png", "/seq_001.png", "/seq_002.png"}) CHECK(sizeOf(dir + f, w, h, type));

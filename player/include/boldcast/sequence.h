@@ -35,7 +35,9 @@ struct SequenceStats {
 // max}, `rays`, `samples_total`, `samples_per_ray_mean`, `bricks_visible_fraction`,
 // `zero_opacity_samples`, `skip`, `ert`, then the members of `extra` (an object),
 // through AtomicFile: under a unique temporary name renamed into place, so
-// concurrent writers into one folder never meet.
+// concurrent writers into one folder never meet. statsJson is the document itself
+// (the web player's scripted mode shows it in the page).
+Json statsJson(const SequenceStats& stats, int width, int height, bool skip, bool ert, const Json& extra = Json::object());
 void writeStatsJson(const std::string& path, const SequenceStats& stats, int width, int height, bool skip, bool ert,
                     const Json& extra = Json::object());
 

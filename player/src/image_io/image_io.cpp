@@ -12,6 +12,12 @@ namespace boldcast {
 
 void writeImage(const std::string& path, const std::vector<uint8_t>& rgba, const std::vector<float>& rgbaFloat, int w,
                 int h) {
+    if (std::filesystem::path(path).extension() == ".rgba") {
+        // The renderer's bytes as they are: premultiplied, row 0 at the top, no header.
+        if (!rgbaFloat.empty()) throw IoError(path, ".rgba holds 8-bit pixels; write float images as .exr or .tif");
+        AtomicFile::writeWhole(path, std::string(rgba.begin(), rgba.end()));
+        return;
+    }
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw IoError(path, "no image writer for this file type (" + OIIO::geterror() + ")");
     // The temporary keeps the extension: OpenImageIO picks the format by it.
