@@ -25,6 +25,43 @@ add_library(boldcast::player_state ALIAS boldcast_player_state)
 target_link_libraries(boldcast_player_state PUBLIC boldcast_player_core)
 boldcast_warnings(boldcast_player_state)
 
+if(EMSCRIPTEN OR (BOLDCAST_PLAYER AND NOT BOLDCAST_CORE_ONLY))
+  if(EMSCRIPTEN)
+    set(boldcast_glsl_es 1)
+  else()
+    set(boldcast_glsl_es 0)
+  endif()
+  # boldcast_player_gl: the OpenGL 3.3 backend, or under emscripten the same sources for
+  # OpenGL ES 3.0 / WebGL2 (BOLDCAST_GLES). The shaders in shaders/ and the shared header
+  # are embedded into the library at build time (rebuilt when any of them changes), after
+  # the preamble of the GLSL dialect.
+  file(GLOB shader_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/shaders/*.glsl ${PROJECT_SOURCE_DIR}/shaders/*.vert
+       ${PROJECT_SOURCE_DIR}/shaders/*.frag)
+  set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp)
+  add_custom_command(
+    OUTPUT ${embedded}
+    COMMAND ${CMAKE_COMMAND} -DSHADER_DIR=${PROJECT_SOURCE_DIR}/shaders
+            -DSHARED_HEADER=${CMAKE_CURRENT_SOURCE_DIR}/include/boldcast/render_shared.h -DOUT=${embedded}
+            -DGLSL_ES=${boldcast_glsl_es}
+            -P ${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake
+    DEPENDS ${shader_files} ${CMAKE_CURRENT_SOURCE_DIR}/include/boldcast/render_shared.h
+            ${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake
+    COMMENT "Embedding shaders")
+  file(GLOB player_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/*.cpp)
+  add_library(boldcast_player_gl ${player_gl_sources} ${embedded})
+  add_library(boldcast::gl ALIAS boldcast_player_gl)
+  target_include_directories(boldcast_player_gl PUBLIC include PRIVATE src)
+  if(EMSCRIPTEN)
+    # emscripten's GLES3 headers and its WebGL2 library (linked by the page's module).
+    target_compile_definitions(boldcast_player_gl PUBLIC BOLDCAST_GLES)
+    target_link_libraries(boldcast_player_gl PUBLIC boldcast_player_core)
+  else()
+    target_compile_definitions(boldcast_player_gl PUBLIC GL_GLEXT_PROTOTYPES)
+    target_link_libraries(boldcast_player_gl PUBLIC boldcast_player_core OpenGL::GL)
+  endif()
+  boldcast_warnings(boldcast_player_gl)
+endif()
+
 if(BOLDCAST_CORE_ONLY)
   return()
 endif()
@@ -37,26 +74,6 @@ target_link_libraries(boldcast_image_io PUBLIC boldcast_formats PRIVATE OpenImag
 boldcast_warnings(boldcast_image_io)
 
 if(BOLDCAST_PLAYER)
-  # boldcast_player_gl: the OpenGL 3.3 backend. The shaders in shaders/ and the shared
-  # header are embedded into the library at build time (rebuilt when any of them changes).
-  file(GLOB shader_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/shaders/*.glsl ${PROJECT_SOURCE_DIR}/shaders/*.vert
-       ${PROJECT_SOURCE_DIR}/shaders/*.frag)
-  set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp)
-  add_custom_command(
-    OUTPUT ${embedded}
-    COMMAND ${CMAKE_COMMAND} -DSHADER_DIR=${PROJECT_SOURCE_DIR}/shaders
-            -DSHARED_HEADER=${CMAKE_CURRENT_SOURCE_DIR}/include/boldcast/render_shared.h -DOUT=${embedded}
-            -P ${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake
-    DEPENDS ${shader_files} ${CMAKE_CURRENT_SOURCE_DIR}/include/boldcast/render_shared.h
-            ${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake
-    COMMENT "Embedding shaders")
-  file(GLOB player_gl_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/*.cpp)
-  add_library(boldcast_player_gl ${player_gl_sources} ${embedded})
-  add_library(boldcast::gl ALIAS boldcast_player_gl)
-  target_include_directories(boldcast_player_gl PUBLIC include PRIVATE src)
-  target_compile_definitions(boldcast_player_gl PUBLIC GL_GLEXT_PROTOTYPES)
-  target_link_libraries(boldcast_player_gl PUBLIC boldcast_player_core OpenGL::GL)
-  boldcast_warnings(boldcast_player_gl)
 
   # boldcast_player_app: the interactive window (GLFW, Dear ImGui) and the offscreen mode.
   pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)

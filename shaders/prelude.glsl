@@ -14,6 +14,7 @@
 //   BC_OVER   1: activity over anatomy; 0: additive
 //   BC_COUNT  1: write per-pixel sample counts to the second colour attachment
 //   BC_MAX    (extremum.frag) 1: MIP, 0: MinIP
+//   BC_ACTIVITY_PAD  texels of zero border around the activity textures (GLES: 1; desktop: 0)
 
 // The frame's parameters: one std140 uniform block at binding point 0, mirrored by
 // FrameBlock in player/src/gl/gl_renderer.cpp (which pins every offset). Byte offsets:
@@ -129,5 +130,7 @@ void raySamples(Ray r, out int kFrom, out int kTo) {
 // level 0 explicitly: the volumes have no mip levels, and an implicit level would make
 // software rasterizers compute derivatives for every sample.
 float structuralValue(vec3 p) { return textureLod(uStructural, (p + 0.5f) * uInvDims, 0.0f).r * uSQuant + uSOffset; }
-float activityValue(vec3 f) { return textureLod(uActivity, (f + 0.5f) * uInvFuncDims, 0.0f).r; }
+// GLES has no clamp-to-border: there the activity textures carry BC_ACTIVITY_PAD texels
+// of zeros around the grid, and uInvFuncDims is 1 / their size, border included.
+float activityValue(vec3 f) { return textureLod(uActivity, (f + (0.5f + float(BC_ACTIVITY_PAD))) * uInvFuncDims, 0.0f).r; }
 vec4 tableEntry(int index, int row) { return texelFetch(uTables, ivec2(index, row), 0); }

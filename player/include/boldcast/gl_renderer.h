@@ -1,4 +1,5 @@
-// The GL backend of the raycasting core: OpenGL 3.3 core, GLSL 330. The shaders
+// The GL backend of the raycasting core: OpenGL 3.3 core, GLSL 330, or built with
+// BOLDCAST_GLES, OpenGL ES 3.0 / WebGL2 and GLSL ES 3.00 from the same files. The shaders
 // (shaders/, embedded at build time) include render_shared.h, take their rays
 // and tables from view.h exactly as the CPU renderer does, and skip with the
 // same SkipGrid cells, so for the same settings the two backends give the same
@@ -38,6 +39,10 @@ struct GlOptions {
     // Streaming: how many steps after the current one are uploaded ahead (through
     // pixel-buffer objects) while the current one is shown.
     int prefetchSteps = 2;
+    // false: no step is uploaded when the renderer is made; each goes up when it is first
+    // shown (or prefetched), into up to the budget's worth of slots — for a player whose
+    // steps arrive over the network (the web player) and are not all there yet.
+    bool uploadAtOpen = true;
 };
 
 // The options' ranges; throws SettingsError naming the field (GlOptions::activityBudgetMB).

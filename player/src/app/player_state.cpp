@@ -42,11 +42,20 @@ FileFacts factsOf(const BcvFile& file, const RenderSettings& resolved) {
     f.valueLo = std::min(f.valueLo, static_cast<float>(resolved.windowLo));
     f.valueHi = std::max({f.valueHi, static_cast<float>(resolved.windowHi), f.valueLo + 1e-3f});
     float pos = 0.0f, neg = 0.0f;
-    for (int64_t t = 0; t < f.steps; ++t) {
-        pos = std::max(pos, file.stepInfo(t).maxValue);
-        neg = std::max(neg, -file.stepInfo(t).minValue);
-    }
     const Json* activity = meta.find("activity");
+    // The writer records the extremes over all steps (activity.range, from the same
+    // floats as the steps' infos), so a player streaming the steps need not read every
+    // step's info first; a file without it has them read.
+    const Json* valueRange = activity ? activity->find("range") : nullptr;
+    if (valueRange && valueRange->isArray() && valueRange->size() == 2 && (*valueRange)[0].isNumber() && (*valueRange)[1].isNumber()) {
+        pos = std::max(pos, static_cast<float>((*valueRange)[1].asNumber()));
+        neg = std::max(neg, -static_cast<float>((*valueRange)[0].asNumber()));
+    } else {
+        for (int64_t t = 0; t < f.steps; ++t) {
+            pos = std::max(pos, file.stepInfo(t).maxValue);
+            neg = std::max(neg, -file.stepInfo(t).minValue);
+        }
+    }
     const Json* floorValue = activity ? activity->find("floor_threshold") : nullptr;
     if (floorValue && floorValue->isNumber()) f.floorThreshold = static_cast<float>(floorValue->asNumber());
     // Room above the data, so a threshold can hide everything; never below the current one.

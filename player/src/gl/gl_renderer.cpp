@@ -2,7 +2,7 @@
 // is in shaders/ (prelude.glsl + one file per mode) and render_shared.h, beside raycast.cpp.
 #include "boldcast/gl_renderer.h"
 
-#include <GL/glcorearb.h>
+#include "gl/gl_api.h"
 
 #include <algorithm>
 #include <chrono>
@@ -71,6 +71,14 @@ static_assert(sizeof(FrameBlock) == 384, "std140");
 constexpr GLuint kFrameBinding = 0;  // the uniform buffer binding point of the block
 // Texture units of the samplers.
 constexpr GLint kUnitStructural = 0, kUnitActivity = 1, kUnitTables = 2, kUnitCells = 3;
+#ifdef BOLDCAST_GLES
+// GLES has no clamp-to-border: the activity textures carry a border of zero texels
+// (never written) and the shader shifts its coordinates by it (BC_ACTIVITY_PAD), so
+// that a sample beyond the grid blends toward 0 exactly as the desktop's border does.
+constexpr int kActivityPad = 1;
+#else
+constexpr int kActivityPad = 0;
+#endif
 
 std::string glString(GLenum e) {
     const GLubyte* s = glGetString(e);
@@ -100,12 +108,31 @@ GLuint makeTexture3D(GLenum filter, GLenum wrap) {
     glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, static_cast<GLint>(filter));
     glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, static_cast<GLint>(filter == GL_NEAREST_MIPMAP_NEAREST ? GL_NEAREST : filter));
     for (GLenum w : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) glTexParameteri(GL_TEXTURE_3D, w, static_cast<GLint>(wrap));
+#ifndef BOLDCAST_GLES
     if (wrap == GL_CLAMP_TO_BORDER) {
         const float zero[4] = {0, 0, 0, 0};
         glTexParameterfv(GL_TEXTURE_3D, GL_TEXTURE_BORDER_COLOR, zero);
     }
+#endif
     return t;
 }
+
+#ifdef BOLDCAST_GLES
+constexpr GLenum kActivityWrap = GL_CLAMP_TO_EDGE;  // the zero border is in the texture
+
+// The context's extensions (GLES 3 lists them one by one).
+bool hasExtension(const char* name) {
+    GLint n = 0;
+    glGetIntegerv(GL_NUM_EXTENSIONS, &n);
+    for (GLint i = 0; i < n; ++i) {
+        const GLubyte* e = glGetStringi(GL_EXTENSIONS, static_cast<GLuint>(i));
+        if (e && std::strstr(reinterpret_cast<const char*>(e), name)) return true;
+    }
+    return false;
+}
+#else
+constexpr GLenum kActivityWrap = GL_CLAMP_TO_BORDER;
+#endif
 
 }  // namespace
 
@@ -117,6 +144,9 @@ struct GlRenderer::Impl {
     // A software rasterizer (Mesa llvmpipe, softpipe): its timer queries time the
     // commands' recording, not the rasterization, so frames are timed by the clock.
     bool software = false;
+    // Frames timed by the clock to a finished frame: on a software rasterizer, and on
+    // GLES (WebGL2 has no timer queries without an extension that browsers withhold).
+    bool wallClock = false;
     // Programs by configuration (see the BC_ macros of prelude.glsl), compiled on first use.
     std::map<int, GLuint> programs;
     GLuint vao = 0;
@@ -134,6 +164,7 @@ struct GlRenderer::Impl {
     GLuint pbo[2] = {0, 0};
     int pboNext = 0;
     std::vector<uint8_t> scratch;
+    std::vector<float> floats;  // GLES: a step's values on their way up
 
     // Skip cells: the two codes of each padded level-0 cell (see prelude.glsl), as last uploaded.
     std::unique_ptr<SkipGrid> skip;
@@ -196,12 +227,24 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     m.version = glString(GL_VERSION);
     for (const char* soft : {"llvmpipe", "softpipe", "SWR", "Software Rasterizer"})
         if (m.renderer.find(soft) != std::string::npos) m.software = true;
+    m.wallClock = m.software;
+#ifdef BOLDCAST_GLES
+    m.wallClock = true;
+#endif
     if (m.version.empty()) throw GlError("no current OpenGL context");
+#ifdef BOLDCAST_GLES
+    if (m.version.rfind("OpenGL ES 3", 0) != 0)
+        throw GlError("OpenGL ES 3.0 (WebGL2) is needed; this context is " + m.version + " (" + m.renderer + ")");
+    // Activity and 16-bit structural volumes are float textures, filtered.
+    if (!hasExtension("OES_texture_float_linear"))
+        throw GlError("this WebGL2 context cannot filter float textures (no OES_texture_float_linear) (" + m.renderer + ")");
+#else
     GLint major = 0, minor = 0;
     glGetIntegerv(GL_MAJOR_VERSION, &major);
     glGetIntegerv(GL_MINOR_VERSION, &minor);
     if (major * 10 + minor < 33)
         throw GlError("OpenGL 3.3 is needed; this context is " + m.version + " (" + m.renderer + ")");
+#endif
     checkGlOptions(options);
     GLint max3d = 0;
     glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &max3d);
@@ -227,8 +270,27 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     m.structural = makeTexture3D(GL_LINEAR, GL_CLAMP_TO_EDGE);
     if (m.f->hasStructural()) {
         const bool u16 = m.f->structuralType() == BcvStructuralType::UInt16;
+#ifdef BOLDCAST_GLES
+        // GLES 3.0 has no 16-bit normalised textures: q / 65535 as floats, the value a GL_R16 texel reads as.
+        if (u16) {
+            const size_t count = static_cast<size_t>(m.n[0] * m.n[1] * m.n[2]);
+            std::vector<float> unorm(count);
+            const uint8_t* q = m.f->structuralVoxels();
+            for (size_t i = 0; i < count; ++i) {
+                uint16_t v;
+                std::memcpy(&v, q + 2 * i, 2);
+                unorm[i] = static_cast<float>(v) / 65535.0f;
+            }
+            glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, static_cast<GLsizei>(m.n[0]), static_cast<GLsizei>(m.n[1]),
+                         static_cast<GLsizei>(m.n[2]), 0, GL_RED, GL_FLOAT, unorm.data());
+        } else {
+            glTexImage3D(GL_TEXTURE_3D, 0, GL_R8, static_cast<GLsizei>(m.n[0]), static_cast<GLsizei>(m.n[1]),
+                         static_cast<GLsizei>(m.n[2]), 0, GL_RED, GL_UNSIGNED_BYTE, m.f->structuralVoxels());
+        }
+#else
         glTexImage3D(GL_TEXTURE_3D, 0, u16 ? GL_R16 : GL_R8, static_cast<GLsizei>(m.n[0]), static_cast<GLsizei>(m.n[1]),
                      static_cast<GLsizei>(m.n[2]), 0, GL_RED, u16 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_BYTE, m.f->structuralVoxels());
+#endif
         m.sQuant = static_cast<float>(m.f->structuralScale() * (u16 ? 65535.0 : 255.0));
         m.sOffset = static_cast<float>(m.f->structuralOffset());
     } else {
@@ -237,7 +299,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     }
     check("uploading the structural volume", m.renderer);
 
-    m.noActivity = makeTexture3D(GL_LINEAR, GL_CLAMP_TO_BORDER);
+    m.noActivity = makeTexture3D(GL_LINEAR, kActivityWrap);
     const float zero = 0.0f;
     glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, 1, 1, 1, 0, GL_RED, GL_FLOAT, &zero);
     const int64_t steps = m.f->timesteps();
@@ -248,19 +310,23 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
                 throw GlError(m.f->path() + ": functional grid " + dimsText(m.fn) + " exceeds this GPU's 3D texture limit of " +
                               toString(max3d) + " (" + m.renderer + ")");
         const double stepMB = static_cast<double>(m.fn[0] * m.fn[1] * m.fn[2]) * 4.0 / (1024.0 * 1024.0);
-        m.resident = static_cast<double>(steps) * stepMB <= options.activityBudgetMB;
+        m.resident = options.uploadAtOpen && static_cast<double>(steps) * stepMB <= options.activityBudgetMB;
         const int64_t slots =
             m.resident ? steps
                        : std::min<int64_t>(steps, std::max<int64_t>(2 + options.prefetchSteps,
                                                                     static_cast<int64_t>(options.activityBudgetMB / stepMB)));
+#ifndef BOLDCAST_GLES
         glGenBuffers(2, m.pbo);
+#endif
         m.act.resize(static_cast<size_t>(slots));
         m.slotStep.assign(m.act.size(), -1);
         m.slotUse.assign(m.act.size(), 0);
         for (GLuint& t : m.act) {
-            t = makeTexture3D(GL_LINEAR, GL_CLAMP_TO_BORDER);
-            glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, static_cast<GLsizei>(m.fn[0]), static_cast<GLsizei>(m.fn[1]),
-                         static_cast<GLsizei>(m.fn[2]), 0, GL_RED, GL_FLOAT, nullptr);
+            t = makeTexture3D(GL_LINEAR, kActivityWrap);
+            // Zero-filled by the GL (WebGL: by the spec), so the GLES border stays 0.
+            glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, static_cast<GLsizei>(m.fn[0] + 2 * kActivityPad),
+                         static_cast<GLsizei>(m.fn[1] + 2 * kActivityPad), static_cast<GLsizei>(m.fn[2] + 2 * kActivityPad), 0,
+                         GL_RED, GL_FLOAT, nullptr);
         }
         check("allocating the activity textures", m.renderer);
         if (m.resident)
@@ -308,6 +374,25 @@ void GlRenderer::Impl::uploadStep(int64_t t, GLuint tex) {
     const uint8_t* q = f->stepVolume(t, scratch);
     const float scale = static_cast<float>(f->stepInfo(t).scale);
     const bool i16 = f->activityType() == BcvActivityType::Int16;
+    const auto dequantize = [&](float* dst) {
+        if (i16) {
+            for (size_t i = 0; i < count; ++i) {
+                int16_t v;
+                std::memcpy(&v, q + 2 * i, 2);
+                dst[i] = static_cast<float>(v) * scale;
+            }
+        } else {
+            for (size_t i = 0; i < count; ++i) dst[i] = static_cast<float>(static_cast<int8_t>(q[i])) * scale;
+        }
+    };
+#ifdef BOLDCAST_GLES
+    // WebGL2 maps no buffers: the values go up from client memory, inside the zero border.
+    floats.resize(count);
+    dequantize(floats.data());
+    glBindTexture(GL_TEXTURE_3D, tex);
+    glTexSubImage3D(GL_TEXTURE_3D, 0, kActivityPad, kActivityPad, kActivityPad, static_cast<GLsizei>(fn[0]),
+                    static_cast<GLsizei>(fn[1]), static_cast<GLsizei>(fn[2]), GL_RED, GL_FLOAT, floats.data());
+#else
     glBindBuffer(GL_PIXEL_UNPACK_BUFFER, pbo[pboNext]);
     pboNext ^= 1;
     glBufferData(GL_PIXEL_UNPACK_BUFFER, static_cast<GLsizeiptr>(count * sizeof(float)), nullptr, GL_STREAM_DRAW);
@@ -318,20 +403,13 @@ void GlRenderer::Impl::uploadStep(int64_t t, GLuint tex) {
         check("mapping an activity upload buffer", renderer);
         throw GlError("mapping an activity upload buffer failed (" + renderer + ")");
     }
-    if (i16) {
-        for (size_t i = 0; i < count; ++i) {
-            int16_t v;
-            std::memcpy(&v, q + 2 * i, 2);
-            dst[i] = static_cast<float>(v) * scale;
-        }
-    } else {
-        for (size_t i = 0; i < count; ++i) dst[i] = static_cast<float>(static_cast<int8_t>(q[i])) * scale;
-    }
+    dequantize(dst);
     glUnmapBuffer(GL_PIXEL_UNPACK_BUFFER);
     glBindTexture(GL_TEXTURE_3D, tex);
     glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, static_cast<GLsizei>(fn[0]), static_cast<GLsizei>(fn[1]), static_cast<GLsizei>(fn[2]),
                     GL_RED, GL_FLOAT, nullptr);
     glBindBuffer(GL_PIXEL_UNPACK_BUFFER, 0);
+#endif
     check("uploading an activity time step", renderer);
     ++counters.activityUploads;
     counters.activityBytes += count * sizeof(float);
@@ -481,7 +559,7 @@ GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool cou
     const int key = (ext ? 1 : 0) | (s.skip ? 2 : 0) | (parts << 2) | (over ? 16 : 0) | (count ? 32 : 0) | (max ? 64 : 0);
     auto it = programs.find(key);
     if (it != programs.end()) return it->second;
-    const std::string options = "#define BC_SKIP " + std::to_string(s.skip ? 1 : 0) + "\n#define BC_PARTS " + std::to_string(parts) +
+    const std::string options = "#define BC_ACTIVITY_PAD " + std::to_string(kActivityPad) + "\n#define BC_SKIP " + std::to_string(s.skip ? 1 : 0) + "\n#define BC_PARTS " + std::to_string(parts) +
                                 "\n#define BC_OVER " + std::to_string(over ? 1 : 0) + "\n#define BC_COUNT " +
                                 std::to_string(count ? 1 : 0) + "\n#define BC_MAX " + std::to_string(max ? 1 : 0) + "\n";
     std::vector<gl::SourcePart> fragment = {{"(configuration)", options}};
@@ -522,8 +600,9 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     u.sQuant = sQuant;
     u.sOffset = sOffset;
     u.quantSlack = 0.01f * std::fabs(sQuant) / (f->structuralType() == BcvStructuralType::UInt16 ? 65535.0f : 255.0f);
-    u.invFuncDims = hasFunc ? glm::vec3(1.0f / static_cast<float>(fn[0]), 1.0f / static_cast<float>(fn[1]), 1.0f / static_cast<float>(fn[2]))
-                            : glm::vec3(1.0f);
+    // Of the activity texture, its border included.
+    const auto texels = [&](int a) { return static_cast<float>(fn[static_cast<size_t>(a)] + 2 * kActivityPad); };
+    u.invFuncDims = hasFunc ? glm::vec3(1.0f / texels(0), 1.0f / texels(1), 1.0f / texels(2)) : glm::vec3(1.0f);
     const FrameScalars sc = frameScalars(s, n);
     u.height = static_cast<float>(s.height);
     u.winLo = sc.winLo;
@@ -570,11 +649,20 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
     Impl& m = *impl_;
     const RenderSettings s = resolveSettings(*file_, settings);
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
-    if (m.software) {
-        // The CPU is the GPU: the frame's work is the wall time until it is finished.
+    if (m.wallClock) {
+        // The CPU is the GPU (or the GPU cannot be timed): the frame's work is the wall
+        // time until it is finished.
         const auto start = std::chrono::steady_clock::now();
         m.drawFrame(s, false);
         glFinish();
+#ifdef BOLDCAST_GLES
+        // A browser's finish() need not wait for the GPU process; a read of one pixel does.
+        if (stats) {
+            uint8_t px[4];
+            glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
+            glReadPixels(0, 0, 1, 1, GL_RGBA, GL_UNSIGNED_BYTE, px);
+        }
+#endif
         if (stats) {
             *stats = RenderStats{};
             stats->milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -582,6 +670,7 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
         }
         return;
     }
+#ifndef BOLDCAST_GLES
     // The query issued two frames ago is read now (normally long finished, so this
     // does not wait for the GPU); its time is reported.
     const int q = m.queryNext;
@@ -602,6 +691,7 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
         stats->milliseconds = ms;
         stats->bricksVisibleFraction = m.skip->bricksVisibleFraction();
     }
+#endif
 }
 
 void GlRenderer::Impl::ensureTarget(int w, int h) {
@@ -618,6 +708,10 @@ void GlRenderer::Impl::ensureTarget(int w, int h) {
         glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, GL_RGBA, type, nullptr);
         return t;
     };
+#ifdef BOLDCAST_GLES
+    if (!hasExtension("EXT_color_buffer_float"))
+        throw GlError("this WebGL2 context cannot render to float textures (no EXT_color_buffer_float) (" + renderer + ")");
+#endif
     colourTex = makeTarget(GL_RGBA8, GL_UNSIGNED_BYTE);
     countTex = makeTarget(GL_RGBA32F, GL_FLOAT);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
@@ -638,9 +732,13 @@ void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSta
     const RenderSettings s = resolveSettings(*file_, settings);
     m.ensureTarget(s.width, s.height);
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+#ifndef BOLDCAST_GLES
     glBeginQuery(GL_TIME_ELAPSED, m.renderQuery);
+#endif
     m.drawFrame(s, stats != nullptr);
+#ifndef BOLDCAST_GLES
     glEndQuery(GL_TIME_ELAPSED);
+#endif
     const size_t w = static_cast<size_t>(s.width), h = static_cast<size_t>(s.height);
     std::vector<uint8_t> rows(w * h * 4);
     glReadBuffer(GL_COLOR_ATTACHMENT0);
@@ -658,9 +756,11 @@ void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSta
             st.zeroOpacitySamples += static_cast<uint64_t>(counts[4 * i + 2]);
         }
         GLuint64 ns = 0;
+#ifndef BOLDCAST_GLES
         glGetQueryObjectui64v(m.renderQuery, GL_QUERY_RESULT, &ns);
-        st.milliseconds = m.software ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()
-                                     : static_cast<double>(ns) * 1e-6;
+#endif
+        st.milliseconds = m.wallClock ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()
+                                      : static_cast<double>(ns) * 1e-6;
         st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
         *stats = st;
     }

@@ -1,6 +1,6 @@
 #include "gl/program.h"
 
-#include <GL/glcorearb.h>
+#include "gl/gl_api.h"
 
 #include <cctype>
 #include <sstream>
@@ -17,7 +17,7 @@ const char* embeddedSource(const std::string& name) {
 }
 
 std::string joinSources(const std::vector<SourcePart>& parts) {
-    std::string out = "#version 330 core\n";
+    std::string out = kGlslPreamble;
     for (size_t i = 0; i < parts.size(); ++i) {
         out += "#line " + std::to_string(i * kLineStride + 1) + " " + std::to_string(i) + "\n";
         for (const char ch : parts[i].text) out += static_cast<unsigned char>(ch) < 0x80 ? ch : ' ';

@@ -1,5 +1,6 @@
 // Building GLSL programs from named parts, so that compile errors point home:
-// the parts are joined after one `#version 330 core` line, part N behind a
+// the parts are joined after the preamble (kGlslPreamble: `#version 330 core`, or for
+// GLSL ES `#version 300 es` and the precision lines), part N behind a
 // `#line N·kLineStride+1 N` directive, and the positions in a failed compile's log
 // are mapped back to "name:LINE". The part is read from the line number, not the
 // source-string number, because some drivers (Mesa, for errors found after
@@ -26,7 +27,7 @@ std::string joinSources(const std::vector<SourcePart>& parts);
 // A line number that names no part is left as it is.
 std::string mapLog(const std::string& log, const std::vector<SourcePart>& parts);
 // Compiles and links a program; throws ShaderError with the mapped log of the first
-// stage that fails, or the link log. Needs a current GL 3.3 context.
+// stage that fails, or the link log. Needs a current GL 3.3 (or ES 3.0) context.
 unsigned buildProgram(const std::vector<SourcePart>& vertex, const std::vector<SourcePart>& fragment);
 
 }  // namespace boldcast::gl

@@ -11,6 +11,9 @@ struct EmbeddedSource {
     const char* text;
 };
 extern const EmbeddedSource kEmbeddedSources[];
+// The lines before every stage's source, chosen when the sources were embedded
+// (cmake/EmbedShaders.cmake, GLSL_ES): the version, and for GLSL ES the precisions.
+extern const char* const kGlslPreamble;
 extern const int kEmbeddedSourceCount;
 
 // The embedded file of that name; throws ShaderError when there is none.
