@@ -25,18 +25,26 @@ if(BOLDCAST_CORE_ONLY)
 else()
   set(boldcast_parallel_default tbb)
 endif()
-set(BOLDCAST_PARALLEL ${boldcast_parallel_default} CACHE STRING "The render core's parallel loops: tbb or threads")
-set_property(CACHE BOLDCAST_PARALLEL PROPERTY STRINGS tbb threads)
-if(NOT BOLDCAST_PARALLEL MATCHES "^(tbb|threads)$")
-  message(FATAL_ERROR "BOLDCAST_PARALLEL = ${BOLDCAST_PARALLEL}: expected tbb or threads")
+# serial: plain loops on the calling thread, for the single-threaded wasm build of the web
+# player (no threads, so no SharedArrayBuffer).
+set(BOLDCAST_PARALLEL ${boldcast_parallel_default} CACHE STRING "The render core's parallel loops: tbb, threads or serial")
+set_property(CACHE BOLDCAST_PARALLEL PROPERTY STRINGS tbb threads serial)
+if(NOT BOLDCAST_PARALLEL MATCHES "^(tbb|threads|serial)$")
+  message(FATAL_ERROR "BOLDCAST_PARALLEL = ${BOLDCAST_PARALLEL}: expected tbb, threads or serial")
 endif()
 if(BOLDCAST_CORE_ONLY AND BOLDCAST_PARALLEL STREQUAL "tbb")
-  message(FATAL_ERROR "BOLDCAST_CORE_ONLY builds without TBB: BOLDCAST_PARALLEL must be threads")
+  message(FATAL_ERROR "BOLDCAST_CORE_ONLY builds without TBB: BOLDCAST_PARALLEL must be threads or serial")
 endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(GNUInstallDirs)
-include(BoldcastDeps)
+# emscripten (emcmake): the codecs from their C sources in web/node_modules, the header-only
+# libraries from Debian's headers, the flags of every wasm object and of the node tests.
+if(EMSCRIPTEN)
+  include(WebDeps)
+else()
+  include(BoldcastDeps)
+endif()
 include(BoldcastWarnings)
 
 if(BOLDCAST_SANITIZE)
@@ -63,4 +71,7 @@ if(BOLDCAST_TESTS)
   add_subdirectory(tests)
 endif()
 
-include(BoldcastInstall)
+# No install tree for wasm: its codecs are this build's own static libraries, not packages.
+if(NOT EMSCRIPTEN)
+  include(BoldcastInstall)
+endif()

@@ -7,6 +7,9 @@
 
 add_executable(fuzz_nifti_replay fuzz_nifti.cpp standalone_main.cpp)
 target_link_libraries(fuzz_nifti_replay PRIVATE boldcast_formats)
+if(TARGET boldcast_web_node)
+  target_link_libraries(fuzz_nifti_replay PRIVATE boldcast_web_node)  # a node program under emscripten
+endif()
 boldcast_warnings(fuzz_nifti_replay)
 
 if(BOLDCAST_TESTS)

@@ -4,6 +4,11 @@
 add_library(boldcast_test_support STATIC support/catch_main.cpp support/md5.cpp support/test_paths.cpp support/run_command.cpp)
 target_include_directories(boldcast_test_support PUBLIC support)
 target_link_libraries(boldcast_test_support PUBLIC Catch2::Catch2 boldcast_formats)
+# Under emscripten every test executable is a node program (CTest's emulator, from the
+# toolchain file, is node, and catch_discover_tests lists the cases through it too).
+if(TARGET boldcast_web_node)
+  target_link_libraries(boldcast_test_support PUBLIC boldcast_web_node)
+endif()
 target_compile_definitions(boldcast_test_support PUBLIC
   BOLDCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BOLDCAST_MRICRON_DIR="/usr/share/mricron")
