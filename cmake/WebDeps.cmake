@@ -39,6 +39,17 @@ if(NOT DEFINED ENV{NODE_PATH} AND EXISTS /usr/share/nodejs/acorn)
   set_property(GLOBAL PROPERTY RULE_LAUNCH_LINK "${CMAKE_COMMAND} -E env NODE_PATH=/usr/share/nodejs")
 endif()
 
+# emcmake names node --experimental-wasm-threads as CTest's emulator; node 16.4+ has wasm
+# threads without it and node 20 refuses it as a bad option.
+if("--experimental-wasm-threads" IN_LIST CMAKE_CROSSCOMPILING_EMULATOR)
+  list(GET CMAKE_CROSSCOMPILING_EMULATOR 0 web_node)
+  execute_process(COMMAND "${web_node}" --experimental-wasm-threads -e 0 RESULT_VARIABLE web_node_rc OUTPUT_QUIET ERROR_QUIET)
+  if(NOT web_node_rc EQUAL 0)
+    list(REMOVE_ITEM CMAKE_CROSSCOMPILING_EMULATOR "--experimental-wasm-threads")
+    set(CMAKE_CROSSCOMPILING_EMULATOR "${CMAKE_CROSSCOMPILING_EMULATOR}" CACHE STRING "The emulator for the target system" FORCE)
+  endif()
+endif()
+
 find_package(Threads REQUIRED)
 
 # --- header-only libraries from Debian -------------------------------------------------

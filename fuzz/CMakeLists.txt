@@ -19,7 +19,8 @@ if(BOLDCAST_TESTS)
   set_tests_properties(fuzz/nifti_corpus_replay PROPERTIES TIMEOUT 300)
 endif()
 
-if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+# Not under emscripten: wasm has no libFuzzer.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang" AND NOT EMSCRIPTEN)
   set(BOLDCAST_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
                           -fno-omit-frame-pointer -g)
   # The formats library's own source list, so the fuzz binary never drifts from it.

@@ -13,6 +13,10 @@
 #include <system_error>
 #include <unordered_set>
 #include <vector>
+#if defined(__EMSCRIPTEN__)
+#include <cstdio>  // shortestRoundTrip()
+#include <cstdlib>
+#endif
 
 #include <nlohmann/json.hpp>
 
@@ -82,6 +86,44 @@ void appendEscaped(std::string& out, const std::string& s) {
     out += '"';
 }
 
+#if defined(__EMSCRIPTEN__)
+// emscripten 3.1.6's libc++ has no std::to_chars(double): its shortest round-trip form by
+// hand. The fewest significant digits that read back as v (printf rounds correctly, so the
+// first count that round-trips gives to_chars' digits), written as %f or %e would, whichever
+// is shorter, %f on a tie, as to_chars chooses.
+struct ShortestChars {
+    char* ptr;
+};
+ShortestChars shortestRoundTrip(char* first, char* last, double v) {
+    char sci[40];
+    int n = 0;
+    for (int digits = 1; digits <= 17; ++digits) {
+        n = std::snprintf(sci, sizeof sci, "%.*e", digits - 1, v);
+        if (std::strtod(sci, nullptr) == v) break;
+    }
+    const bool negative = sci[0] == '-';
+    const char* e = std::strchr(sci, 'e');
+    const long exponent = std::strtol(e + 1, nullptr, 10);
+    std::string digits;
+    for (const char* p = sci + negative; p != e; ++p)
+        if (*p != '.') digits += *p;
+    std::string fixed;
+    if (exponent < 0) {
+        fixed = "0." + std::string(static_cast<size_t>(-exponent - 1), '0') + digits;
+    } else if (digits.size() <= static_cast<size_t>(exponent) + 1) {
+        fixed = digits + std::string(static_cast<size_t>(exponent) + 1 - digits.size(), '0');
+    } else {
+        fixed = digits.substr(0, static_cast<size_t>(exponent) + 1) + "." + digits.substr(static_cast<size_t>(exponent) + 1);
+    }
+    const size_t sciSize = static_cast<size_t>(n) - negative;
+    std::string s = negative ? "-" : "";
+    s += fixed.size() <= sciSize ? fixed : std::string(sci + negative, sciSize);
+    const size_t size = std::min(s.size(), static_cast<size_t>(last - first));
+    std::memcpy(first, s.data(), size);
+    return {first + size};
+}
+#endif
+
 void appendNumber(std::string& out, double v) {
     if (!std::isfinite(v)) {
         out += "null";
@@ -97,7 +139,11 @@ void appendNumber(std::string& out, double v) {
         out.append(buf, r.ptr);
         return;
     }
+#if defined(__EMSCRIPTEN__)
+    const auto r = shortestRoundTrip(buf, buf + sizeof buf, v);
+#else
     const auto r = std::to_chars(buf, buf + sizeof buf, v);  // shortest round-trip form
+#endif
     // Normalise the exponent: "1e+300" -> "1e300", "1e-07" -> "1e-7".
     const char* end = r.ptr;
     const char* p = buf;

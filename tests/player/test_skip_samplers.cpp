@@ -85,9 +85,11 @@ void checkSampler(const std::array<int32_t, 3>& n, uint32_t seed) {
         for (int l = 0; l < 4; ++l) {
             const float one = s(x[l], y[l], z[l]);
             INFO("dims " << n[0] << "x" << n[1] << "x" << n[2] << " at (" << x[l] << ", " << y[l] << ", " << z[l] << ")");
-            CHECK(std::memcmp(&one, &four[l], sizeof(float)) == 0);
-            CHECK(std::memcmp(&one, &eight[l], sizeof(float)) == 0);
-            CHECK(std::memcmp(&one, &eight[7 - l], sizeof(float)) == 0);
+            // Lanes copied out first: clang takes no address of a vector element.
+            const float lane4 = four[l], lane8 = eight[l], lane8r = eight[7 - l];
+            CHECK(std::memcmp(&one, &lane4, sizeof(float)) == 0);
+            CHECK(std::memcmp(&one, &lane8, sizeof(float)) == 0);
+            CHECK(std::memcmp(&one, &lane8r, sizeof(float)) == 0);
             const double ref = offset + scale * trilinearReference(v, n, x[l], y[l], z[l]);
             CHECK(std::fabs(static_cast<double>(one) - ref) <= 1e-5 * (sizeof(Vox) == 1 ? 255.0 : 65535.0));
         }
