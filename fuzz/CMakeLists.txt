@@ -7,6 +7,9 @@
 
 add_executable(fuzz_nifti_replay fuzz_nifti.cpp standalone_main.cpp)
 target_link_libraries(fuzz_nifti_replay PRIVATE boldcast_formats)
+if(TARGET boldcast_web_node)
+  target_link_libraries(fuzz_nifti_replay PRIVATE boldcast_web_node)  # a node program under emscripten
+endif()
 boldcast_warnings(fuzz_nifti_replay)
 
 if(BOLDCAST_TESTS)
@@ -16,7 +19,8 @@ if(BOLDCAST_TESTS)
   set_tests_properties(fuzz/nifti_corpus_replay PROPERTIES TIMEOUT 300)
 endif()
 
-if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+# Not under emscripten: wasm has no libFuzzer.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang" AND NOT EMSCRIPTEN)
   set(BOLDCAST_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
                           -fno-omit-frame-pointer -g)
   # The formats library's own source list, so the fuzz binary never drifts from it.
