@@ -65,6 +65,10 @@ else()
   add_subdirectory(cmd)
 endif()
 add_subdirectory(fuzz)
+# The web player's module (emscripten only): web/src over the render core and the GLES renderer.
+if(EMSCRIPTEN)
+  add_subdirectory(web)
+endif()
 
 if(BOLDCAST_TESTS)
   enable_testing()

@@ -13,6 +13,11 @@ if(BOLDCAST_PARALLEL STREQUAL "tbb")
   target_link_libraries(boldcast_player_core PRIVATE TBB::tbb)
 endif()
 boldcast_warnings(boldcast_player_core)
+# No fused multiply-adds where the source has a multiply and an add: GCC contracts them
+# by default (on an AVX2 machine the x86-64-v3 loop would round differently from the
+# baseline loop), and WebAssembly has no FMA, so images are the same bytes on every
+# machine and in the browser only when no compiler contracts.
+target_compile_options(boldcast_player_core PUBLIC -ffp-contract=off)
 # The CPU renderer's 8-lane vectors live in always-inlined code and never cross a call,
 # so GCC's note that passing them would change the ABI does not apply.
 target_compile_options(boldcast_player_core PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)

@@ -732,6 +732,10 @@ void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSta
     const RenderSettings s = resolveSettings(*file_, settings);
     m.ensureTarget(s.width, s.height);
     glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+    // The counts' attachment only when the program writes it (GLES refuses a draw buffer
+    // the fragment shader has no output for).
+    const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, stats ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
+    glDrawBuffers(2, bufs);
 #ifndef BOLDCAST_GLES
     glBeginQuery(GL_TIME_ELAPSED, m.renderQuery);
 #endif
