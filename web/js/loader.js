@@ -17,10 +17,10 @@ const rangeUnsupported = (url) => new LoadError(
   'serve the folder with `./run web serve`');
 
 function httpError(url, res) {
-  return new LoadError(`${url}: HTTP ${res.status} ${res.statusText || STATUS_TEXT[res.status] || ''}`.trimEnd());
+  return new LoadError(`${url}: HTTP ${res.status} ${STATUS_TEXT[res.status] || res.statusText}`.trimEnd());
 }
 
-// HTTP/2 responses carry no reason phrase; the common ones, so the message still reads well.
+// The standard reason phrases (HTTP/2 carries none, and servers word their own).
 const STATUS_TEXT = {
   400: 'Bad Request', 401: 'Unauthorized', 403: 'Forbidden', 404: 'Not Found', 410: 'Gone',
   416: 'Range Not Satisfiable', 500: 'Internal Server Error', 502: 'Bad Gateway', 503: 'Service Unavailable',

@@ -398,6 +398,7 @@ async function boot() {
   try {
     options = parsePageOptions(params);
     document.body.classList.toggle('scripted', options.scripted);
+    if (options.scripted) scriptSize(params);  // a bad size fails before any download
     const scene = parseScene(params);
     showBusy('loading the player…');
     wasm = await loadModule();
