@@ -126,13 +126,15 @@ function bytesSource(name, bytes) {
 }
 
 // A local file (picker or drop): slices are read on demand, so a multi-GB file is not copied.
-export function openFileSource(file) {
+export function openFileSource(file, { onBytes }) {
   return {
     name: file.name,
     size: file.size,
     read: async (offset, size) => {
       try {
-        return new Uint8Array(await file.slice(offset, offset + size).arrayBuffer());
+        const bytes = new Uint8Array(await file.slice(offset, offset + size).arrayBuffer());
+        onBytes?.(bytes.length);
+        return bytes;
       } catch (e) {
         throw new LoadError(`${file.name}: could not read the file: ${e.message}`);
       }

@@ -211,10 +211,12 @@ function tick(s) {
 
 function stopSession(s) {
   s.stopped = true;
+  panel.setReady(false);
   cancelAnimationFrame(s.raf);
   s.abort.abort();
   s.loader?.close();
   s.resizeObserver?.disconnect();
+  if (s.onWindowResize) window.removeEventListener('resize', s.onWindowResize);
 }
 
 // ---- opening a file --------------------------------------------------------------------
@@ -267,11 +269,15 @@ async function openFile(openSource, label, fileUrl, scene) {
       wasm.stateReset({});
     }
     panel.setBackend(describeBackend(s));
+    panel.setReady(true);
     panel.setHelp(wasm.keyBindings());
     sizeCanvas(s);
     if (!options.scripted) {
       s.resizeObserver = new ResizeObserver(() => sizeCanvas(s));
       s.resizeObserver.observe(stage);
+      // A browser zoom changes devicePixelRatio without resizing the stage.
+      s.onWindowResize = () => sizeCanvas(s);
+      window.addEventListener('resize', s.onWindowResize);
     }
     showBusy('drawing the first frame…');
     const firstFrame = new Promise((resolve) => { s.onFirstFrame = resolve; });
@@ -299,7 +305,7 @@ function openUrl(url, scene) {
 
 function openLocalFile(file) {
   const scene = { reset: wasm ? carriedScene() : {}, set: {} };
-  return openFile(async () => openFileSource(file), file.name, null, scene);
+  return openFile(async (opts) => openFileSource(file, opts), file.name, null, scene);
 }
 
 // ---- panel actions ---------------------------------------------------------------------

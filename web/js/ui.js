@@ -30,6 +30,16 @@ export class Panel {
     this.frameTimes = [];
     this.lastState = null;
     this.wire();
+    this.setReady(false);
+  }
+
+  // Until a file is open only the file controls work.
+  setReady(ready) {
+    const keep = new Set([this.el.url, this.el.file, this.el['url-form'].querySelector('button')]);
+    for (const control of this.el.panel.querySelectorAll('input, select, button')) {
+      if (!keep.has(control)) control.disabled = !ready;
+    }
+    if (ready) this.el['cut-depth'].disabled = !(this.lastState && this.lastState.cut);
   }
 
   wire() {
