@@ -7,8 +7,10 @@ const STALL_MS = 30000;            // a request that brings no bytes for this lo
 const WHOLE_BODY_LIMIT = 64 << 20; // a server without Range support is tolerated up to this size
 const PROBE_BYTES = 64;
 const MERGE_GAP = 4096;            // ranges closer than this are fetched as one request
-const MAX_REQUEST_BYTES = 16 << 20;
+const MAX_REQUEST_BYTES = 16 << 20; // one merged request at most (the static ranges)
+const PREFETCH_BYTES = 4 << 20;     // a prefetch request: small, so the nearest steps come first
 const MAX_IN_FLIGHT = 3;
+const DIRECTION_STEP = 8;           // a step change this small shows the playback direction
 
 export class LoadError extends Error {}
 
@@ -255,11 +257,20 @@ export class Loader {
     return this.inFlight.get(t) ?? this.fetchSteps([t]);
   }
 
+  // Every step of a list (a script's), kept resident whatever the budget.
   async ensureSteps(steps) {
     this.pinned = new Set(steps);
-    const missing = steps.filter((t) => !this.isResident(t) && !this.inFlight.has(t));
-    for (let i = 0; i < missing.length; i += 8) await this.fetchSteps(missing.slice(i, i + 8));
+    const missing = steps.filter((t) => !this.isResident(t) && !this.inFlight.has(t)).sort((a, b) => a - b);
+    const perRequest = this.stepsPerRequest();
+    const runs = [];
+    for (let i = 0; i < missing.length; i += perRequest) runs.push(missing.slice(i, i + perRequest));
+    const worker = async () => { while (runs.length) await this.fetchSteps(runs.shift()); };
+    await Promise.all(Array.from({ length: MAX_IN_FLIGHT }, worker));
     await Promise.all(steps.map((t) => this.inFlight.get(t)).filter(Boolean));
+  }
+
+  stepsPerRequest() {
+    return Math.max(1, Math.floor(PREFETCH_BYTES / Math.max(1, this.info.step_bytes)));
   }
 
   // Steps in the order they will be shown from t on, in the playback direction, wrapping.
@@ -292,14 +303,15 @@ export class Loader {
   pump(wanted) {
     if (this.closed || !this.info || this.failure) return;
     if (this.lastWanted >= 0 && wanted !== this.lastWanted) {
+      // Playback and the arrow keys move a few steps at a time; a jump says nothing.
       const n = this.info.timesteps;
       const forward = ((wanted - this.lastWanted) % n + n) % n;
-      this.direction = forward <= n / 2 ? 1 : -1;
+      if (forward <= DIRECTION_STEP) this.direction = 1;
+      else if (n - forward <= DIRECTION_STEP) this.direction = -1;
     }
     this.lastWanted = wanted;
     const order = this.keepOrder(wanted);
-    const stepBytes = Math.max(1, this.info.step_bytes);
-    const perRequest = Math.max(1, Math.floor(MAX_REQUEST_BYTES / stepBytes));
+    const perRequest = this.stepsPerRequest();
     let i = 0;
     while (this.requests < MAX_IN_FLIGHT && i < order.length) {
       while (i < order.length && (this.resident.has(order[i]) || this.inFlight.has(order[i]))) i++;
