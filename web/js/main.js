@@ -221,8 +221,9 @@ function stopSession(s) {
 
 // ---- opening a file --------------------------------------------------------------------
 
-// The scene a later file starts with: the view of the one before.
+// The scene a later file starts with: the view of the one before (if one was shown).
 function carriedScene() {
+  if (!session?.backend) return {};
   const last = wasm.get();
   const scene = {};
   for (const key of ['azimuth', 'elevation', 'zoom', 'preset', 'lut', 'skip', 'ert', 'blend']) {
