@@ -23,6 +23,7 @@ let options;            // parsePageOptions(params)
 let wasm = null;        // wrapModule(the module)
 let session = null;     // the open file: {loader, abort, backend, canvas, ctx2d, fileUrl, ...}
 let firstFrameAt = 0;   // performance.now() of the first frame drawn, for the stats
+let moduleFile = '';    // which build runs: boldcast.js or boldcast-mt.js
 
 // ---- messages --------------------------------------------------------------------------
 
@@ -67,6 +68,8 @@ function notice(text) {
   noticeTimer = setTimeout(() => { messageLine.hidden = true; }, 4000);
 }
 
+const roundMs = (ms) => Math.round(ms * 10) / 10;
+
 const errorText = (e) => (e instanceof ModuleError || e instanceof LoadError ? e.message : String(e.message || e));
 
 // ---- the module ------------------------------------------------------------------------
@@ -74,6 +77,7 @@ const errorText = (e) => (e instanceof ModuleError || e instanceof LoadError ? e
 async function loadModule() {
   // The pthreads build needs SharedArrayBuffer, which only a cross-origin-isolated page has.
   const file = self.crossOriginIsolated ? 'boldcast-mt.js' : 'boldcast.js';
+  moduleFile = file;
   let factory;
   try {
     factory = (await import(`../${file}`)).default;
@@ -127,6 +131,7 @@ function describeBackend(s) {
   let text = `${info.backend === 'webgl2' ? 'WebGL2' : 'CPU'}: ${info.renderer}`;
   if (s.fallbackReason) text += ` (fell back from WebGL2: ${s.fallbackReason})`;
   else if (s.backend === 'cpu') text += ' (asked for with backend=cpu)';
+  text += moduleFile === 'boldcast-mt.js' ? ' · threaded module' : ' · single-threaded module';
   return text;
 }
 
@@ -289,8 +294,8 @@ async function openFile(openSource, label, fileUrl, scene) {
       await runScript({
         api: wasm, loader: s.loader, params, backend: s.backend,
         timing: {
-          open_to_first_frame_ms: firstFrameAt - bootStart,
-          page_to_first_frame_ms: firstFrameAt,  // performance.now() counts from navigation start
+          open_to_first_frame_ms: roundMs(firstFrameAt - bootStart),
+          page_to_first_frame_ms: roundMs(firstFrameAt),  // performance.now() counts from navigation start
         },
       });
     }
