@@ -46,7 +46,9 @@ export class Panel {
     const { el, actions } = this;
     for (const slider of [el.time, el['thr-pos'], el['thr-neg'], el['cut-depth']]) {
       slider.addEventListener('pointerdown', () => { slider.dataset.held = '1'; });
-      slider.addEventListener('pointerup', () => { slider.dataset.held = '0'; });
+      for (const done of ['pointerup', 'pointercancel', 'change']) {
+        slider.addEventListener(done, () => { slider.dataset.held = '0'; });
+      }
     }
     el.play.addEventListener('click', () => actions.key(0));
     el.time.addEventListener('input', () => actions.set({ time: Number(el.time.value), playing: false }));
