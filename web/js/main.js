@@ -177,13 +177,17 @@ function drawCpuFrame(s) {
 
 function tick(s) {
   if (s.stopped) return;
-  let rc;
   try {
-    rc = wasm.frame();
+    drawFrame(s);
   } catch (e) {
-    showError(errorText(e));
+    showError(errorText(e));  // a module error, or a trap inside the module
     return;
   }
+  if (!s.stopped && !s.scriptDone) s.raf = requestAnimationFrame(() => tick(s));
+}
+
+function drawFrame(s) {
+  const rc = wasm.frame();
   const now = performance.now();
   if (rc === 1) {
     if (s.backend === 'cpu') drawCpuFrame(s);
@@ -200,18 +204,13 @@ function tick(s) {
     const text = `buffering step ${wanted}`;
     if (buffering.textContent !== text) buffering.textContent = text;
     buffering.hidden = false;
-    s.loader.ensureStep(wanted).catch(() => {});
+    s.loader.ensureStep(wanted).catch(() => {});  // a failure shows through loader.failure
   } else {
     buffering.hidden = true;
   }
   if (!options.scripted) s.loader.pump(wanted);
-  if (s.loader.failure) {
-    showError(errorText(s.loader.failure));
-    return;
-  }
+  if (s.loader.failure) throw s.loader.failure;
   panel.update(wasm.get(), now / 1000);
-  if (s.scriptDone) return;
-  s.raf = requestAnimationFrame(() => tick(s));
 }
 
 function stopSession(s) {
@@ -405,6 +404,13 @@ document.addEventListener('drop', (e) => {
 });
 
 // ---- boot ------------------------------------------------------------------------------
+
+// In scripted mode nothing may leave a test waiting: an uncaught error becomes the result.
+function failScript(text) {
+  if (options?.scripted && !document.getElementById('boldcast-stats')) showError(text);
+}
+window.addEventListener('error', (e) => failScript(e.message || String(e.error)));
+window.addEventListener('unhandledrejection', (e) => failScript(errorText(e.reason ?? 'unhandled rejection')));
 
 async function boot() {
   try {

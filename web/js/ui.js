@@ -112,7 +112,7 @@ export class Panel {
   // The time between the last drawn frames, for the readout.
   frameDrawn(now) {
     this.frameTimes.push(now);
-    if (this.frameTimes.length > 30) this.frameTimes.shift();
+    if (this.frameTimes.length > 120) this.frameTimes.shift();
   }
 
   setHelp(bindings) {
@@ -173,13 +173,12 @@ export class Panel {
     show(select, value);
   }
 
+  // fps over the frames drawn in the last second (the module draws nothing while still).
   showReadout(state, now) {
-    const times = this.frameTimes;
-    const recent = times.length > 1 && now - times[times.length - 1] < 0.5;
+    const recent = this.frameTimes.filter((t) => now - t < 1);
     let text;
-    if (recent) {
-      const span = times[times.length - 1] - times[0];
-      const fps = (times.length - 1) / span;
+    if (recent.length > 2) {
+      const fps = (recent.length - 1) / (recent[recent.length - 1] - recent[0]);
       text = `${fps.toFixed(fps < 10 ? 1 : 0)} fps · frame ${fmt(state.frame_ms)} ms`;
       if (state.scale && state.scale < 1) text += ` · resolution ×${fmt(state.scale, 2)}`;
     } else {
