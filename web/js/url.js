@@ -1,5 +1,11 @@
 // The view in the page's URL: parsed at boot into the scene bc_state_reset takes (numbers as
 // numbers, switches as booleans), and written back from bc_get() for "copy link".
+//
+//   file=URL (default demo.bcv beside the page)   budget=MB (512)   backend=webgl2|cpu
+//   time=STEP azimuth=DEG elevation=DEG zoom=X mode=NAME threshold=V or V_POS,V_NEG
+//   (or threshold_pos / threshold_neg) preset=NAME lut=NAME skip=0|1 ert=0|1 blend=NAME
+//   clip=NX,NY,NZ,D cut=0|1 cut_depth=MM activity_opacity=X rate=STEPS_PER_S
+//   scripted mode (script.js): frames=N orbit=DEG timestep=K size=W|WxH shot=1
 
 const NUMBER_KEYS = ['time', 'azimuth', 'elevation', 'zoom', 'threshold', 'threshold_pos', 'threshold_neg',
   'activity_opacity', 'cut_depth', 'rate'];
