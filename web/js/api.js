@@ -15,7 +15,7 @@ export function wrapModule(M) {
     fileJson: fn('bc_file_json', 'string', []),
     stepRanges: fn('bc_step_ranges', 'string', ['number']),
     stepResident: fn('bc_step_resident', 'number', ['number']),
-    evictStep: fn('bc_evict_step', null, ['number']),
+    evictStep: fn('bc_evict_step', 'number', ['number']),
     residentBytes: fn('bc_resident_bytes', 'number', []),
     rendererCreate: fn('bc_renderer_create', 'number', ['number', 'string']),
     rendererJson: fn('bc_renderer_json', 'string', []),
@@ -59,7 +59,7 @@ export function wrapModule(M) {
     }
   };
 
-  const now = () => performance.now() / 1000;  // the player state's clock is in seconds
+  const now = () => performance.now();  // the module takes the page's clock in ms
 
   return {
     raw,
@@ -72,7 +72,8 @@ export function wrapModule(M) {
     fileInfo: () => JSON.parse(raw.fileJson()),
     stepRanges: (t) => JSON.parse(raw.stepRanges(t)),
     stepResident: (t) => raw.stepResident(t) === 1,
-    evictStep: (t) => raw.evictStep(t),
+    // false when the module keeps the step (the one on screen, or the one last drawn)
+    evictStep: (t) => check(raw.evictStep(t)) === 1,
     residentBytes: () => raw.residentBytes(),
     rendererCreate: (backend, selector) => check(raw.rendererCreate(backend, selector)),
     rendererInfo: () => JSON.parse(raw.rendererJson()),

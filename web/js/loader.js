@@ -293,8 +293,7 @@ export class Loader {
       .sort((a, b) => ahead(b) - ahead(a));
     while (this.resident.size + this.inFlight.size + adding > this.stepCapacity && outside.length) {
       const s = outside.shift();
-      this.api.evictStep(s);
-      this.resident.delete(s);
+      if (this.api.evictStep(s)) this.resident.delete(s);
     }
   }
 

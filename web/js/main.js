@@ -135,7 +135,9 @@ function describeBackend(s) {
   return text;
 }
 
-// Drawing buffer = CSS size x devicePixelRatio; scripted runs use their fixed size.
+// Drawing buffer = CSS size x devicePixelRatio; scripted runs use their fixed size. The
+// module sizes a WebGL canvas' buffer itself (smaller while the view moves; the CSS stretches
+// it); the page sizes the CPU backend's 2D canvas.
 function sizeCanvas(s) {
   let width, height;
   if (options.scripted) {
@@ -147,12 +149,14 @@ function sizeCanvas(s) {
     width = Math.max(1, Math.round(r.width * devicePixelRatio));
     height = Math.max(1, Math.round(r.height * devicePixelRatio));
   }
-  if (s.canvas.width !== width || s.canvas.height !== height || !s.sized) {
+  if (s.bufferWidth === width && s.bufferHeight === height) return;
+  s.bufferWidth = width;
+  s.bufferHeight = height;
+  if (s.backend === 'cpu') {
     s.canvas.width = width;
     s.canvas.height = height;
-    s.sized = true;
-    wasm.resize(width, height);
   }
+  wasm.resize(width, height);
 }
 
 // The CPU renderer's frame, over black, stretched to the canvas.
@@ -189,8 +193,9 @@ function tick(s) {
 function drawFrame(s) {
   const rc = wasm.frame();
   const now = performance.now();
+  // 2 may follow a drawn frame too (playback holding at the last step it has)
+  if (s.backend === 'cpu' && rc !== 0) drawCpuFrame(s);
   if (rc === 1) {
-    if (s.backend === 'cpu') drawCpuFrame(s);
     panel.frameDrawn(now / 1000);
     if (!s.firstFrame) {
       s.firstFrame = true;
@@ -326,9 +331,12 @@ function setState(values) {
   }
 }
 
+// The view as it is, at the full size of the canvas: a one-frame script of the current
+// scene, read back by bc_script_shot.
 async function saveImage() {
   if (!live()) return;
   try {
+    wasm.script({ frames: 1, width: session.bufferWidth, height: session.bufferHeight });
     wasm.scriptShot();
     const { width, height, bytes } = wasm.pixels();
     const png = await encodePng(opaqueOverBlack(bytes), width, height);
@@ -379,7 +387,10 @@ const panel = new Panel({
 
 attachPointer(stage, live);
 attachKeys(live, (code) => {
-  if (code === 'Escape' && wasm.get().help) return wasm.key(20, false, false);  // as H: close the help
+  if (code === 'Escape' && wasm.get().help) {
+    wasm.set({ help: false });
+    return true;
+  }
   if (code === 'KeyS') {
     saveImage();
     return true;

@@ -139,8 +139,18 @@ export class Panel {
       `t = ${state.seconds.toFixed(1)} s · step ${state.time}/${state.timesteps}`;
     show(el.time, state.time);
     el.time.setAttribute('aria-valuetext', el['time-text'].textContent);
-    if (!last || last.threshold_max_pos !== state.threshold_max_pos) el['thr-pos'].max = String(state.threshold_max_pos);
-    if (!last || last.threshold_max_neg !== state.threshold_max_neg) el['thr-neg'].max = String(state.threshold_max_neg);
+    if (!last || last.threshold_max_pos !== state.threshold_max_pos || last.threshold_max_neg !== state.threshold_max_neg ||
+        last.threshold_floor !== state.threshold_floor) {
+      // from prep's floor to just above the strongest activity, as the desktop's sliders
+      const floor = String(state.threshold_floor ?? 0);
+      el['thr-pos'].min = el['thr-neg'].min = floor;
+      el['thr-pos'].max = String(state.threshold_max_pos);
+      el['thr-neg'].max = String(state.threshold_max_neg);
+    }
+    if ((!last || last.radius !== state.radius) && state.radius > 0) {
+      el['cut-depth'].min = String(-state.radius);  // the cut moves through the volume's bounding sphere
+      el['cut-depth'].max = String(state.radius);
+    }
     show(el['thr-pos'], state.threshold_pos);
     show(el['thr-neg'], state.threshold_neg);
     el['thr-pos-value'].textContent = fmt(state.threshold_pos);

@@ -2,14 +2,14 @@
 // numbers, switches as booleans), and written back from bc_get() for "copy link".
 //
 //   file=URL (default demo.bcv beside the page)   budget=MB (512)   backend=webgl2|cpu
-//   time=STEP azimuth=DEG elevation=DEG zoom=X mode=NAME threshold=V or V_POS,V_NEG
+//   time=STEP azimuth=DEG elevation=DEG zoom=X mode=NAME threshold=V or POS,NEG
 //   (or threshold_pos / threshold_neg) preset=NAME lut=NAME skip=0|1 ert=0|1 blend=NAME
-//   clip=NX,NY,NZ,D cut=0|1 cut_depth=MM activity_opacity=X rate=STEPS_PER_S
+//   clip=NX,NY,NZ,D cut=0|1 cut_depth=MM activity_opacity=X step=VOXELS ortho=0|1 rate=STEPS_PER_S
 //   scripted mode (script.js): frames=N orbit=DEG timestep=K size=W|WxH shot=1
 
 const NUMBER_KEYS = ['time', 'azimuth', 'elevation', 'zoom', 'threshold', 'threshold_pos', 'threshold_neg',
-  'activity_opacity', 'cut_depth', 'rate'];
-const BOOLEAN_KEYS = ['skip', 'ert', 'cut'];
+  'activity_opacity', 'step', 'cut_depth', 'rate'];
+const BOOLEAN_KEYS = ['skip', 'ert', 'cut', 'ortho'];
 const STRING_KEYS = ['mode', 'preset', 'lut', 'blend', 'clip'];
 // bc_state_reset takes the scene; these few only bc_set takes, so they go to it after the reset.
 const SET_ONLY_KEYS = ['activity_opacity', 'cut_depth', 'rate'];
@@ -35,14 +35,8 @@ export function parseScene(params) {
   for (const key of NUMBER_KEYS) {
     if (!params.has(key)) continue;
     const text = params.get(key);
-    // threshold=POS,NEG as on the desktop's command line
-    const pair = key === 'threshold' ? text.split(',') : null;
-    if (pair && pair.length === 2) {
-      scene.threshold_pos = parseNumber(pair[0]);
-      scene.threshold_neg = parseNumber(pair[1]);
-    } else {
-      scene[key] = parseNumber(text);
-    }
+    // threshold=POS,NEG (as on the desktop's command line) goes as text: the module reads it
+    scene[key] = key === 'threshold' && text.includes(',') ? text : parseNumber(text);
   }
   for (const key of BOOLEAN_KEYS) if (params.has(key)) scene[key] = parseBoolean(params.get(key));
   for (const key of STRING_KEYS) if (params.has(key)) scene[key] = params.get(key);
@@ -81,15 +75,15 @@ export function viewUrl(state, { fileUrl, params }) {
   out.set('elevation', String(round(state.elevation, 1)));
   out.set('zoom', String(round(state.zoom, 3)));
   out.set('mode', state.mode);
-  if (state.threshold_pos === state.threshold_neg) {
-    out.set('threshold', String(round(state.threshold_pos, 4)));
-  } else {
-    out.set('threshold_pos', String(round(state.threshold_pos, 4)));
-    out.set('threshold_neg', String(round(state.threshold_neg, 4)));
-  }
+  const pos = round(state.threshold_pos, 4), neg = round(state.threshold_neg, 4);
+  out.set('threshold', pos === neg ? String(pos) : `${pos},${neg}`);
   out.set('preset', state.preset);
   out.set('lut', state.lut);
   if (state.blend) out.set('blend', state.blend);
+  if (state.ortho) out.set('ortho', '1');
+  if (state.activity_opacity !== undefined && state.activity_opacity !== 1) {
+    out.set('activity_opacity', String(round(state.activity_opacity, 3)));
+  }
   out.set('skip', state.skip ? '1' : '0');
   out.set('ert', state.ert ? '1' : '0');
   if (state.cut) {
