@@ -24,6 +24,7 @@ let wasm = null;        // wrapModule(the module)
 let session = null;     // the open file: {loader, abort, backend, canvas, ctx2d, fileUrl, ...}
 let firstFrameAt = 0;   // performance.now() of the first frame drawn, for the stats
 let moduleFile = '';    // which build runs: boldcast.js or boldcast-mt.js
+let moduleNote = '';    // why the threaded build is not the one running, when it should be
 
 // ---- messages --------------------------------------------------------------------------
 
@@ -74,10 +75,7 @@ const errorText = (e) => (e instanceof ModuleError || e instanceof LoadError ? e
 
 // ---- the module ------------------------------------------------------------------------
 
-async function loadModule() {
-  // The pthreads build needs SharedArrayBuffer, which only a cross-origin-isolated page has.
-  const file = self.crossOriginIsolated ? 'boldcast-mt.js' : 'boldcast.js';
-  moduleFile = file;
+async function importModule(file) {
   let factory;
   try {
     factory = (await import(`../${file}`)).default;
@@ -88,7 +86,22 @@ async function loadModule() {
     print: (text) => console.log(text),
     printErr: (text) => console.warn(text),
   });
+  moduleFile = file;
   return wrapModule(M);
+}
+
+// The pthreads build needs SharedArrayBuffer, which only a cross-origin-isolated page has;
+// when it cannot start, the single-threaded build still can.
+async function loadModule() {
+  if (self.crossOriginIsolated) {
+    try {
+      return await importModule('boldcast-mt.js');
+    } catch (e) {
+      moduleNote = ` (the threaded build failed: ${e.message})`;
+      console.warn(e.message);
+    }
+  }
+  return importModule('boldcast.js');
 }
 
 // ---- canvas and backends ---------------------------------------------------------------
@@ -131,7 +144,7 @@ function describeBackend(s) {
   let text = `${info.backend === 'webgl2' ? 'WebGL2' : 'CPU'}: ${info.renderer}`;
   if (s.fallbackReason) text += ` (fell back from WebGL2: ${s.fallbackReason})`;
   else if (s.backend === 'cpu') text += ' (asked for with backend=cpu)';
-  text += moduleFile === 'boldcast-mt.js' ? ' · threaded module' : ' · single-threaded module';
+  text += moduleFile === 'boldcast-mt.js' ? ' · threaded module' : ` · single-threaded module${moduleNote}`;
   return text;
 }
 
