@@ -62,8 +62,6 @@ export function wrapModule(M) {
   const now = () => performance.now();  // the module takes the page's clock in ms
 
   return {
-    raw,
-    now,
     error: () => raw.error(),
     fileBegin: (size, name) => check(raw.fileBegin(size, name)),
     supply: (offset, bytes) => withHeapBytes(bytes, (ptr) => check(raw.fileSupply(offset, ptr, bytes.length))),

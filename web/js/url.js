@@ -92,6 +92,6 @@ export function viewUrl(state, { fileUrl, params }) {
   }
   for (const key of ['backend', 'budget']) if (params.has(key)) out.set(key, params.get(key));
   const url = new URL(location.href);
-  url.search = out.toString();
+  url.search = out.toString().replace(/%2C/gi, ',');  // POS,NEG and clip planes stay readable
   return url.toString();
 }
