@@ -13,9 +13,39 @@ target_compile_definitions(boldcast_test_support PUBLIC
   BOLDCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BOLDCAST_MRICRON_DIR="/usr/share/mricron")
 set(skip_code 77)
+# The single-threaded wasm build (emscripten without -pthread, BOLDCAST_PARALLEL=serial)
+# cannot start a std::thread at all: the test cases that start their own are left out of
+# discovery and registered instead as skipped, with the reason (executable|test case).
+set(boldcast_threaded_cases
+  "formats_tests|bcv reader: first use from several threads at once"
+  "player_tests|sequence: concurrent writers of one folder and one file all succeed")
+set(boldcast_no_threads OFF)
+if(EMSCRIPTEN AND BOLDCAST_PARALLEL STREQUAL "serial")
+  set(boldcast_no_threads ON)
+endif()
 # catch_discover_tests with the skip code among the properties (every call here ends in PROPERTIES ...).
 function(boldcast_discover_tests target)
-  catch_discover_tests(${target} ${ARGN} SKIP_RETURN_CODE ${skip_code})
+  set(spec "")
+  if(boldcast_no_threads)
+    cmake_parse_arguments(arg "" "TEST_PREFIX" "" ${ARGN})
+    foreach(entry IN LISTS boldcast_threaded_cases)
+      string(REPLACE "|" ";" entry "${entry}")
+      list(GET entry 0 exe)
+      list(GET entry 1 name)
+      if(exe STREQUAL target)
+        list(APPEND spec "~\"${name}\"")
+        add_test(NAME "${arg_TEST_PREFIX}${name}"
+                 COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -e
+                         "console.log('skipped: it starts threads, and this wasm build has none (BOLDCAST_PARALLEL=serial)'); process.exit(${skip_code})")
+        set_tests_properties("${arg_TEST_PREFIX}${name}" PROPERTIES SKIP_RETURN_CODE ${skip_code})
+      endif()
+    endforeach()
+  endif()
+  if(spec)
+    catch_discover_tests(${target} TEST_SPEC ${spec} ${ARGN} SKIP_RETURN_CODE ${skip_code})
+  else()
+    catch_discover_tests(${target} ${ARGN} SKIP_RETURN_CODE ${skip_code})
+  endif()
 endfunction()
 
 # The GL tests (and the player's) run under a virtual X server when xvfb-run is
