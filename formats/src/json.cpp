@@ -111,7 +111,10 @@ ShortestChars shortestRoundTrip(char* first, char* last, double v) {
     if (exponent < 0) {
         fixed = "0." + std::string(static_cast<size_t>(-exponent - 1), '0') + digits;
     } else if (digits.size() <= static_cast<size_t>(exponent) + 1) {
-        fixed = digits + std::string(static_cast<size_t>(exponent) + 1 - digits.size(), '0');
+        // An integer: to_chars writes its exact digits (as %.0f), not the shortest ones padded.
+        char whole[320];
+        std::snprintf(whole, sizeof whole, "%.0f", std::fabs(v));
+        fixed = whole;
     } else {
         fixed = digits.substr(0, static_cast<size_t>(exponent) + 1) + "." + digits.substr(static_cast<size_t>(exponent) + 1);
     }
