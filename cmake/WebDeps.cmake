@@ -34,8 +34,10 @@ if(BOLDCAST_PARALLEL STREQUAL "threads")
   add_link_options(-pthread -Wno-pthreads-mem-growth)
 endif()
 
-# emcc runs tools/acorn-optimizer.js on node at link time; Debian's acorn is in /usr/share/nodejs.
-if(NOT DEFINED ENV{NODE_PATH} AND EXISTS /usr/share/nodejs/acorn)
+# emcc runs tools/acorn-optimizer.js on node at link time; Debian's acorn is in
+# /usr/share/nodejs, which a node that is not Debian's does not search (the only module
+# emcc's link needs, so the link's NODE_PATH is set, whatever the shell had).
+if(EXISTS /usr/share/nodejs/acorn)
   set_property(GLOBAL PROPERTY RULE_LAUNCH_LINK "${CMAKE_COMMAND} -E env NODE_PATH=/usr/share/nodejs")
 endif()
 
