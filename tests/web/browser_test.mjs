@@ -13,11 +13,13 @@
 //      tests' tolerance (tests/player_gl/test_gl_render.cpp, "images agree with the CPU renderer":
 //      mean |delta| <= 0.25, 99th percentile <= 4 levels), over RGB
 //   b  the CPU-fallback frame (backend=cpu) is byte-identical to the desktop CPU image (RGB)
-//   c  playback advances: press #play (or Space), 5 s later #time and #time-label changed
+//   c  playback advances: press #play (or Space), 5 s later #time and the step text changed
+//      (#time-label, or #time-text as the page names it)
 //   d  skip=0 and the default (skip on) give byte-identical shots on both backends
 //   e  a corrupted / truncated / missing .bcv and a server without Range show their error in
 //      #boldcast-error within 20 s, naming the file and the problem
-//   f  a one-finger touch drag across the canvas changes the azimuth
+//   f  a one-finger touch drag across the canvas changes the azimuth (window.boldcast.state(), or
+//      the URL that #copy-link puts in the address bar)
 //   g  a 1280x800 screenshot of the page with the demo loaded -> OUT/page.png
 //      (--readme-shot also copies it to docs/img/web-player.png)
 //   h  the panel does not cover the canvas (#view) at 390x844 and 844x390
@@ -275,29 +277,48 @@ await test('d', 'skip=0 and skip on give byte-identical shots (webgl2 and cpu)',
   return notes.join(', ');
 });
 
-// Waits until the normal (interactive) page shows the file: window.boldcast.state() answers.
+// Waits until the normal (interactive) page shows the file: window.boldcast.state() answers, or
+// (a page without it) the panel knows the steps (#time max > 0) and the loading overlay (#busy) is gone.
 async function openPlayer(page, url) {
   await page.goto(url);
   try {
     await page.waitForFunction(() => {
       if (document.getElementById('boldcast-error')?.textContent.trim()) return true;
-      try { return JSON.parse(window.boldcast.state()).timesteps > 0; } catch { return false; }
+      if (window.boldcast?.state) { try { return JSON.parse(window.boldcast.state()).timesteps > 0; } catch { return false; } }
+      const t = document.getElementById('time'), busy = document.getElementById('busy');
+      return t && Number(t.max) > 0 && (!busy || busy.hidden);
     }, {timeout: 60000, polling: 100});
-  } catch { throw new Error(`the page did not load the demo in 60 s (no window.boldcast.state())${consoleNote(page)}`); }
+  } catch { throw new Error(`the page did not show the demo in 60 s${consoleNote(page)}`); }
   const err = await page.evaluate(() => document.getElementById('boldcast-error')?.textContent.trim());
   if (err) throw new Error(`page error: ${err}`);
 }
-const state = (page) => page.evaluate(() => JSON.parse(window.boldcast.state()));
+// {playing, azimuth, time}: window.boldcast.state() (bc_get()), else the panel's play button and
+// the view link that "copy link" writes into the address bar (history.replaceState).
+async function state(page) {
+  if (await page.evaluate(() => !!window.boldcast?.state)) return await page.evaluate(() => JSON.parse(window.boldcast.state()));
+  must(await page.$('#copy-link'), 'neither window.boldcast.state() nor #copy-link to read the view state from');
+  const before = await page.evaluate(() => location.href);
+  await page.evaluate(() => document.getElementById('copy-link').click());  // the panel may be collapsed
+  await page.waitForFunction((b) => location.href !== b || location.search.includes('azimuth='), {timeout: 5000}, before).catch(() => {});
+  return await page.evaluate(() => {
+    const q = new URLSearchParams(location.search), play = document.getElementById('play');
+    return {azimuth: q.has('azimuth') ? Number(q.get('azimuth')) : NaN, time: Number(q.get('time') ?? NaN),
+            playing: play ? play.getAttribute('aria-pressed') === 'true' : undefined, from: 'copy link'};
+  });
+}
+// The step text: #time-label as first specified, #time-text on the page as built.
+const stepTextId = (page) => page.evaluate(() => (document.getElementById('time-label') ? 'time-label' : 'time-text'));
 
-await test('c', 'playback advances the time slider (#time) and step text (#time-label) within 5 s', async () => {
+await test('c', 'playback advances the time slider (#time) and step text (#time-label or #time-text) within 5 s', async () => {
   const page = await newPage({width: 1280, height: 800});
   try {
     await openPlayer(page, `${base}index.html`);
-    const read = () => page.evaluate(() => ({slider: document.getElementById('time')?.value, label: document.getElementById('time-label')?.textContent.trim()}));
+    const label = await stepTextId(page);
+    const read = () => page.evaluate((id) => ({slider: document.getElementById('time')?.value, label: document.getElementById(id)?.textContent.trim()}), label);
     const before = await read();
     must(before.slider !== undefined, 'no #time slider');
-    must(before.label !== undefined, 'no #time-label');
-    must(!(await state(page)).playing, 'the page is already playing before play was pressed');
+    must(before.label !== undefined, `no #${label}`);
+    must((await state(page)).playing === false, 'the page is already playing (or says nothing) before play was pressed');
     let how = '#play';
     if (await page.$('#play')) await page.click('#play');
     else { how = 'Space'; await page.focus('#view'); await page.keyboard.press('Space'); }
@@ -305,8 +326,8 @@ await test('c', 'playback advances the time slider (#time) and step text (#time-
     const after = await read(), st = await state(page);
     must(st.playing, `not playing after ${how}`);
     must(after.slider !== before.slider, `#time stayed ${before.slider} after 5 s (${how})`);
-    must(after.label !== before.label, `#time-label stayed "${before.label}" after 5 s (${how})`);
-    return `${how}: time ${before.slider} -> ${after.slider}, "${before.label}" -> "${after.label}"`;
+    must(after.label !== before.label, `#${label} stayed "${before.label}" after 5 s (${how})`);
+    return `${how}: #time ${before.slider} -> ${after.slider}, "${before.label}" -> "${after.label}"`;
   } finally { await page.done(); }
 });
 
@@ -346,9 +367,10 @@ await test('f', 'a one-finger touch drag changes the azimuth', async () => {
     for (let i = 1; i <= 10; i++) { await touch.move(x0 + ((x1 - x0) * i) / 10, y); await new Promise((r) => setTimeout(r, 30)); }
     await touch.end();
     await new Promise((r) => setTimeout(r, 300));
-    const az1 = (await state(page)).azimuth;
+    const st = await state(page), az1 = st.azimuth;
+    must(Number.isFinite(az0) && Number.isFinite(az1), `no azimuth in the state (${az0}, ${az1})`);
     must(Math.abs(az1 - az0) > 1, `azimuth ${az0} -> ${az1} after a ${Math.round(x1 - x0)} px drag`);
-    return `azimuth ${az0} -> ${az1}`;
+    return `azimuth ${az0} -> ${az1}${st.from ? ` (read from the ${st.from} URL)` : ''}`;
   } finally { await page.done(); }
 });
 
