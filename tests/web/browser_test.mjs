@@ -16,8 +16,9 @@
 //   c  playback advances: press #play (or Space), 5 s later #time and the step text changed
 //      (#time-label, or #time-text as the page names it)
 //   d  skip=0 and the default (skip on) give byte-identical shots on both backends
-//   e  a corrupted / truncated / missing .bcv and a server without Range show their error in
-//      #boldcast-error within 20 s, naming the file and the problem
+//   e  a corrupted / truncated / missing .bcv and a server without Range (--no-range, a file past
+//      the size the page takes whole) show their error in #boldcast-error within 20 s, naming the
+//      file and the problem
 //   f  a one-finger touch drag across the canvas changes the azimuth (window.boldcast.state(), or
 //      the URL that #copy-link puts in the address bar)
 //   g  a 1280x800 screenshot of the page with the demo loaded -> OUT/page.png
@@ -93,6 +94,16 @@ const corrupt = Buffer.from(whole);
 corrupt[victim.offset + Math.floor(victim.size / 2)] ^= 0x5a;
 fs.writeFileSync(path.join(scratch, 'corrupt.bcv'), corrupt);
 fs.writeFileSync(path.join(scratch, 'truncated.bcv'), whole.subarray(0, Math.floor(whole.length / 2)));
+// The page takes a small file whole from a server that ignores Range (js/loader.js,
+// WHOLE_BODY_LIMIT), so the no-Range case needs a file past that limit: the demo, then zeros
+// (sparse) up to the limit + 1 MiB.
+let wholeLimit = 64 << 20;
+try {
+  const m = fs.readFileSync(path.join(site, 'js', 'loader.js'), 'utf8').match(/WHOLE_BODY_LIMIT\s*=\s*(\d+)\s*<<\s*(\d+)/);
+  if (m) wholeLimit = Number(m[1]) * 2 ** Number(m[2]);
+} catch {}
+fs.writeFileSync(path.join(scratch, 'big.bcv'), whole);
+fs.truncateSync(path.join(scratch, 'big.bcv'), Math.max(wholeLimit, whole.length) + (1 << 20));
 
 // ---- servers
 async function serve(...flags) {
@@ -336,7 +347,7 @@ await test('e', 'corrupted, truncated, missing .bcv and a server without Range e
     {file: 'corrupt.bcv', url: base, want: [/corrupt\.bcv/, /checksum mismatch/i]},
     {file: 'truncated.bcv', url: base, want: [/truncated\.bcv/, /truncated|file_size/i]},
     {file: 'missing.bcv', url: base, want: [/missing\.bcv/, /404/]},
-    {file: 'demo.bcv', url: baseNoRange, want: [/Range/]},
+    {file: 'big.bcv', url: baseNoRange, want: [/big\.bcv/, /Range/]},
   ];
   const notes = [];
   for (const c of cases) {
@@ -408,10 +419,12 @@ await test('h', 'the panel does not cover the canvas at 390x844 and 844x390', as
       must(r.view, 'no #view');
       must(r.panel, 'no panel (#panel, #controls, .panel or aside; --panel SELECTOR)');
       const v = r.view, p = r.panel;
-      must(v.r - v.x >= 100 && v.b - v.y >= 100, `${w}x${h}: #view is ${Math.round(v.r - v.x)}x${Math.round(v.b - v.y)}`);
+      // The part of the canvas inside the window: a panel "beside" a canvas pushed off screen is no pass.
+      const vw = Math.min(v.r, w) - Math.max(v.x, 0), vh = Math.min(v.b, h) - Math.max(v.y, 0);
+      must(vw >= 100 && vh >= 100, `${w}x${h}: only ${Math.round(vw)}x${Math.round(vh)} px of #view is on screen`);
       const ix = Math.min(v.r, p.r) - Math.max(v.x, p.x), iy = Math.min(v.b, p.b) - Math.max(v.y, p.y);
       must(!(ix > 0.5 && iy > 0.5), `${w}x${h}: ${p.sel} [${p.x},${p.y},${p.r},${p.b}] overlaps #view [${v.x},${v.y},${v.r},${v.b}] by ${ix.toFixed(0)}x${iy.toFixed(0)} px`);
-      notes.push(`${w}x${h}: #view ${Math.round(v.r - v.x)}x${Math.round(v.b - v.y)}, ${p.sel} apart`);
+      notes.push(`${w}x${h}: #view ${Math.round(vw)}x${Math.round(vh)} on screen, ${p.sel} apart`);
     } finally { await page.done(); }
   }
   return notes.join('; ');
