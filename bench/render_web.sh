@@ -13,7 +13,8 @@
 # niivue 0.69.0 (bench/peers/niivue/index.html, driven by bench/peers/niivue_web/run.mjs) on
 # the same llvmpipe ANGLE in the same browser, given the NIfTI files prep made the .bcv of
 # (build/demo/sim/struct.nii.gz, build/demo/activity.nii.gz). For ROUNDS rounds (env, default 2)
-# every row runs once per round, interleaved; the tables show medians over rounds. ours: the
+# every row runs once per round, interleaved; the tables show medians over rounds (ratios: per
+# round, then the median). ours: the
 # stats JSON's fps_median (median frame time); niivue: frames / the orbit's wall time.
 # It prints the fps table, the goals (measured beside each) and the page weight (html + css +
 # js + wasm gzip -9, single-threaded and threaded sets), and writes all values as JSON to
@@ -23,7 +24,7 @@ set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 source "$here/script_common.sh"
-bench_usage 21 "$@"
+bench_usage 22 "$@"
 [[ $# -ge 2 ]] || { echo "error: SITE_DIR missing (usage: bench/render_web.sh BUILD_DIR SITE_DIR [FRAMES])" >&2; exit 2; }
 bench_build_dir "$1"
 [[ -d "$2" ]] || { echo "error: SITE_DIR '$2' is not a directory: build the site with ./run web" >&2; exit 1; }
@@ -206,25 +207,29 @@ threaded = common + sorted(glob.glob(os.path.join(site, "boldcast-mt*.js")) + gl
 w1, wmt, goal_bytes = gz(single), gz(threaded), 2_000_000
 
 f2 = lambda x: f"{x:.3g}"
-ratio = lambda a, b: a / b if b else float("inf")
+# Ratios are taken within each round (the two sides ran minutes apart at most), then the median
+# over rounds: on a shared machine the absolute speed drifts between rounds.
+def one(k, r):
+    d = load(k, r)
+    return d["fps"] if k.startswith("nv-") else d["fps_median"]
+def rr(ka, kb):
+    return med([one(ka, r) / one(kb, r) for r in R])
 print(f"| {'renderer'} | combined, time advancing fps | structural alone fps | combined, skip off fps | skip on / off | same image |")
 print("|---|---:|---:|---:|---:|---|")
 for row in rows:
     p, s, n = fps[f"{row}-play"], fps[f"{row}-struct"], fps[f"{row}-noskip"]
-    print(f"| {label[row]} | {f2(p)} | {f2(s)} | {f2(n)} | {ratio(p, n):.2f}x | {'yes' if same[row] else 'NO'} |")
+    print(f"| {label[row]} | {f2(p)} | {f2(s)} | {f2(n)} | {rr(f'{row}-play', f'{row}-noskip'):.2f}x | {'yes' if same[row] else 'NO'} |")
 print(f"| {label['nv']} | {f2(fps['nv-play'])} | {f2(fps['nv-struct'])} | - | - | - |")
 print()
 goals = [
     ("WebGL2 llvmpipe, combined, time advancing", f"{f2(fps['llvm-play'])} fps", ">= 10 fps", fps["llvm-play"] >= 10),
     ("WebGL2 SwiftShader, combined, time advancing", f"{f2(fps['swift-play'])} fps", ">= 5 fps", fps["swift-play"] >= 5),
-    ("ours / niivue (WebGL2 llvmpipe, combined playing)", f"{ratio(fps['llvm-play'], fps['nv-play']):.1f}x", ">= 20x",
-     ratio(fps["llvm-play"], fps["nv-play"]) >= 20),
-    ("ours / niivue (WebGL2 llvmpipe, structural alone)", f"{ratio(fps['llvm-struct'], fps['nv-struct']):.1f}x", "(no goal)", None),
-    ("skip on / off (WebGL2 llvmpipe, combined), same image", f"{ratio(fps['llvm-play'], fps['llvm-noskip']):.2f}x, {'identical' if same['llvm'] else 'DIFFERENT'}",
-     ">= 1.8x, identical", ratio(fps["llvm-play"], fps["llvm-noskip"]) >= 1.8 and same["llvm"]),
-    ("wasm CPU (threads) / native CPU, combined", f"{ratio(fps['wcpu-play'], fps['ncpu-play']):.2f}x", ">= 0.5x",
-     ratio(fps["wcpu-play"], fps["ncpu-play"]) >= 0.5),
-    ("wasm CPU (1 thread) / native CPU, combined", f"{ratio(fps['wcpu1-play'], fps['ncpu-play']):.2f}x", "(no goal)", None),
+    ("ours / niivue (WebGL2 llvmpipe, combined playing)", f"{rr('llvm-play', 'nv-play'):.1f}x", ">= 20x", rr("llvm-play", "nv-play") >= 20),
+    ("ours / niivue (WebGL2 llvmpipe, structural alone)", f"{rr('llvm-struct', 'nv-struct'):.1f}x", "(no goal)", None),
+    ("skip on / off (WebGL2 llvmpipe, combined), same image", f"{rr('llvm-play', 'llvm-noskip'):.2f}x, {'identical' if same['llvm'] else 'DIFFERENT'}",
+     ">= 1.8x, identical", rr("llvm-play", "llvm-noskip") >= 1.8 and same["llvm"]),
+    ("wasm CPU (threads) / native CPU, combined", f"{rr('wcpu-play', 'ncpu-play'):.2f}x", ">= 0.5x", rr("wcpu-play", "ncpu-play") >= 0.5),
+    ("wasm CPU (1 thread) / native CPU, combined", f"{rr('wcpu1-play', 'ncpu-play'):.2f}x", "(no goal)", None),
     ("open to first frame, local server (WebGL2 llvmpipe)", f"{open_ms:.0f} ms", "<= 1500 ms", open_ms <= 1500),
     ("open to first frame, local server (wasm CPU, threads)", f"{open_ms_cpu:.0f} ms", "(no goal)", None),
     ("page weight, single-threaded set (gzip -9)", f"{w1 / 1e6:.3f} MB", "<= 2 MB", w1 <= goal_bytes),
@@ -237,7 +242,7 @@ for name, val, goal, ok in goals:
 print()
 print(f"Machine: {machine}. {chromium}, headless; renderers: " + "; ".join(f"{k}: {v}" for k, v in renderer.items()) + ".")
 print(f"Cross-origin isolated: " + ", ".join(f"{k} {v}" for k, v in isolated.items()) + ".")
-print(f"512x512, 360-degree orbit over {frames} frames; medians over {rounds} interleaved round(s). Ours: median frame time "
+print(f"512x512, 360-degree orbit over {frames} frames; medians over {rounds} interleaved round(s), ratios within each round then their median. Ours: median frame time "
       "(stats fps_median, GL frames finished before timing); niivue: frames / wall time of the orbit (readPixels per frame).")
 print("Page weight files: " + ", ".join(os.path.relpath(f, site) for f in sorted(set(single + threaded))) + ".")
 out = {"frames": frames, "rounds": rounds, "size": [512, 512], "machine": machine, "chromium": chromium, "fps": fps,
