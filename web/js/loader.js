@@ -6,6 +6,10 @@
 const STALL_MS = 30000;            // a request that brings no bytes for this long is abandoned
 const WHOLE_BODY_LIMIT = 64 << 20; // a server without Range support is tolerated up to this size
 const PROBE_BYTES = 64;
+// The end of the file holds the section table, the metadata and the activity's union
+// bounds: one suffix request, sent with the header's, brings what bc_file_open asks for.
+const TAIL_BYTES = 512 << 10;
+const PROGRESS_MS = 100;           // progress reports at most this often (each one touches the DOM)
 const MERGE_GAP = 4096;            // ranges closer than this are fetched as one request
 const MAX_REQUEST_BYTES = 16 << 20; // one merged request at most (the static ranges)
 const PREFETCH_BYTES = 4 << 20;     // a prefetch request: small, so the nearest steps come first
@@ -47,7 +51,8 @@ async function fetchBytes(url, { range, expectSize, maxBody, onBytes, signal }) 
   };
   arm();
   try {
-    const headers = range ? { Range: `bytes=${range[0]}-${range[1]}` } : {};
+    // range [a, b], or [-n] for the file's last n bytes
+    const headers = range ? { Range: range.length === 1 ? `bytes=${range[0]}` : `bytes=${range[0]}-${range[1]}` } : {};
     const res = await fetch(url, { headers, signal: controller.signal });
     if (res.status !== 206 && res.status !== 200) throw httpError(url, res);
     const contentLength = Number(res.headers.get('Content-Length') ?? NaN);
@@ -58,8 +63,10 @@ async function fetchBytes(url, { range, expectSize, maxBody, onBytes, signal }) 
         ' (a server on another origin must list it in Access-Control-Expose-Headers)');
       const [start, end] = [Number(m[1]), Number(m[2])];
       total = m[3] === '*' ? null : Number(m[3]);
-      const wantedEnd = total === null ? range[1] : Math.min(range[1], total - 1);
-      if (start !== range[0] || end !== wantedEnd) {
+      const suffix = range.length === 1;
+      const wantedStart = suffix ? Math.max(0, (total ?? 0) + range[0]) : range[0];
+      const wantedEnd = suffix ? (total ?? 0) - 1 : total === null ? range[1] : Math.min(range[1], total - 1);
+      if (start !== wantedStart || end !== wantedEnd || (suffix && total === null)) {
         throw new LoadError(`${url}: the server sent bytes ${start}-${end} for a request of ${range[0]}-${range[1]}`);
       }
     } else if (range) {
@@ -72,7 +79,7 @@ async function fetchBytes(url, { range, expectSize, maxBody, onBytes, signal }) 
     if (res.status === 206 && expectSize !== undefined && body.length !== expectSize) {
       throw new LoadError(`${url}: the server sent ${body.length} bytes of the ${expectSize} requested (truncated)`);
     }
-    return { status: res.status, total, body };
+    return { status: res.status, total, body, start: res.status === 206 && range?.length === 1 ? total - body.length : 0 };
   } catch (e) {
     throw fail(e);
   } finally {
@@ -105,18 +112,22 @@ async function readBody(res, limit, contentLength, onChunk, onBytes) {
   return out;
 }
 
-// A URL source. The first request (bytes 0-63) learns the size from Content-Range; a server
-// that answers it with the whole (small) file becomes a source over those bytes.
+// A URL source. The first request (bytes 0-63) learns the size from Content-Range, and the
+// file's tail comes at the same time; a server that answers with the whole (small) file
+// becomes a source over those bytes.
 export async function openUrlSource(url, { onBytes, signal }) {
-  const probe = await fetchBytes(url, {
-    range: [0, PROBE_BYTES - 1], maxBody: WHOLE_BODY_LIMIT, onBytes, signal,
-  });
+  const probing = fetchBytes(url, { range: [0, PROBE_BYTES - 1], maxBody: WHOLE_BODY_LIMIT, onBytes, signal });
+  // The tail is only a head start: when it fails, bc_file_open asks for what it needs.
+  const tailing = fetchBytes(url, { range: [-TAIL_BYTES], maxBody: WHOLE_BODY_LIMIT, onBytes, signal }).catch(() => null);
+  const probe = await probing;
   if (probe.status === 200) return { ...bytesSource(url, probe.body), whole: probe.body };
   if (probe.total === null) throw new LoadError(`${url}: the server did not say the file's size (Content-Range: .../*)`);
+  const tail = await tailing;
   return {
     name: url,
     size: probe.total,
     head: probe.body,
+    tail: tail && tail.status === 206 && tail.total === probe.total ? { offset: tail.start, bytes: tail.body } : null,
     read: async (offset, size) => (await fetchBytes(url, {
       range: [offset, offset + size - 1], expectSize: size, onBytes, signal,
     })).body,
@@ -180,6 +191,9 @@ export class Loader {
 
   countBytes(n) {
     this.bytesLoaded += n;
+    const now = performance.now();
+    if (now - (this.lastProgress ?? -Infinity) < PROGRESS_MS) return;
+    this.lastProgress = now;
     this.progress();
   }
 
@@ -208,6 +222,7 @@ export class Loader {
     api.fileBegin(source.size, source.name);
     if (source.whole) api.supply(0, source.whole);
     else if (source.head) api.supply(0, source.head);
+    if (source.tail) api.supply(source.tail.offset, source.tail.bytes);
     while (api.fileOpen() === 1) {
       const { offset, size } = api.need();
       await this.supplyRanges([[offset, size]]);

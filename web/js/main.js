@@ -322,8 +322,9 @@ async function openFile(openSource, label, fileUrl, scene) {
   }
 }
 
-function openUrl(url, scene) {
-  return openFile((opts) => openUrlSource(url, opts), url, url, scene);
+// early: a source already being opened (boot starts it while the module loads).
+function openUrl(url, scene, early = null) {
+  return openFile((opts) => early ? early(opts) : openUrlSource(url, opts), url, url, scene);
 }
 
 function openLocalFile(file) {
@@ -443,8 +444,18 @@ async function boot() {
     if (options.scripted) scriptSize(params);  // a bad size fails before any download
     const scene = parseScene(params);
     showBusy('loading the player…');
+    // The file's first requests go out while the module downloads and compiles.
+    const early = new AbortController();
+    const sourcing = openUrlSource(options.file, {
+      onBytes: (n) => session?.loader?.countBytes(n),
+      signal: early.signal,
+    });
+    sourcing.catch(() => {});  // reported by openFile, which awaits it
     wasm = await loadModule();
-    await openUrl(options.file, scene);
+    await openUrl(options.file, scene, (opts) => {
+      opts.signal.addEventListener('abort', () => early.abort());
+      return sourcing;
+    });
   } catch (e) {
     options ??= { scripted: params.has('frames') };
     showError(errorText(e));

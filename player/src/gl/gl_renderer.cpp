@@ -188,6 +188,7 @@ struct GlRenderer::Impl {
     GLuint renderQuery = 0;
 
     void uploadStep(int64_t t, GLuint tex);
+    GLuint slotTexture(size_t slot);
     GLuint activityFor(int64_t t);
     void updateCells(const RenderSettings& s);
     void updateTables(const RenderSettings& s);
@@ -321,13 +322,10 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
         m.act.resize(static_cast<size_t>(slots));
         m.slotStep.assign(m.act.size(), -1);
         m.slotUse.assign(m.act.size(), 0);
-        for (GLuint& t : m.act) {
-            t = makeTexture3D(GL_LINEAR, kActivityWrap);
-            // Zero-filled by the GL (WebGL: by the spec), so the GLES border stays 0.
-            glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, static_cast<GLsizei>(m.fn[0] + 2 * kActivityPad),
-                         static_cast<GLsizei>(m.fn[1] + 2 * kActivityPad), static_cast<GLsizei>(m.fn[2] + 2 * kActivityPad), 0,
-                         GL_RED, GL_FLOAT, nullptr);
-        }
+        // Steps that arrive later get their slots when first shown: a browser clears every
+        // texture it allocates, which for a whole run's slots would delay the first frame.
+        if (options.uploadAtOpen)
+            for (size_t i = 0; i < m.act.size(); ++i) m.slotTexture(i);
         check("allocating the activity textures", m.renderer);
         if (m.resident)
             for (int64_t t = 0; t < steps; ++t) m.uploadStep(t, m.act[static_cast<size_t>(t)]);
@@ -415,6 +413,17 @@ void GlRenderer::Impl::uploadStep(int64_t t, GLuint tex) {
     counters.activityBytes += count * sizeof(float);
 }
 
+// The texture of an activity slot, made on first use.
+GLuint GlRenderer::Impl::slotTexture(size_t slot) {
+    GLuint& t = act[slot];
+    if (t) return t;
+    t = makeTexture3D(GL_LINEAR, kActivityWrap);
+    // Zero-filled by the GL (WebGL: by the spec), so the GLES border stays 0.
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, static_cast<GLsizei>(fn[0] + 2 * kActivityPad), static_cast<GLsizei>(fn[1] + 2 * kActivityPad),
+                 static_cast<GLsizei>(fn[2] + 2 * kActivityPad), 0, GL_RED, GL_FLOAT, nullptr);
+    return t;
+}
+
 GLuint GlRenderer::Impl::activityFor(int64_t t) {
     if (resident) return act[static_cast<size_t>(t)];
     size_t slot = act.size();
@@ -422,7 +431,7 @@ GLuint GlRenderer::Impl::activityFor(int64_t t) {
         if (slotStep[i] == t) slot = i;
     if (slot == act.size()) {
         slot = static_cast<size_t>(std::min_element(slotUse.begin(), slotUse.end()) - slotUse.begin());
-        uploadStep(t, act[slot]);
+        uploadStep(t, slotTexture(slot));
         slotStep[slot] = t;
     }
     slotUse[slot] = ++clock;
@@ -438,7 +447,7 @@ void GlRenderer::prefetch(int64_t time) {
         if (std::find(m.slotStep.begin(), m.slotStep.end(), t) != m.slotStep.end()) continue;
         // Least recently used, never the slot shown now (the newest use).
         const size_t slot = static_cast<size_t>(std::min_element(m.slotUse.begin(), m.slotUse.end()) - m.slotUse.begin());
-        m.uploadStep(t, m.act[slot]);
+        m.uploadStep(t, m.slotTexture(slot));
         m.slotStep[slot] = t;
         m.slotUse[slot] = ++m.clock;
     }
