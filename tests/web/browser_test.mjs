@@ -21,7 +21,7 @@
 //      file and the problem
 //   f  a one-finger touch drag across the canvas changes the azimuth (window.boldcast.state(), or
 //      the URL that #copy-link puts in the address bar)
-//   g  a 1280x800 screenshot of the page with the demo loaded -> OUT/page.png
+//   g  a 1280x800 screenshot of the page with the demo loaded (the README's scene) -> OUT/page.png
 //      (--readme-shot also copies it to docs/img/web-player.png)
 //   h  the panel does not cover the canvas (#view) at 390x844 and 844x390
 // The desktop reference is `boldcast render BCV -o ref.rgba` (raw premultiplied RGBA, row 0 at the
@@ -295,7 +295,7 @@ async function openPlayer(page, url) {
   try {
     await page.waitForFunction(() => {
       if (document.getElementById('boldcast-error')?.textContent.trim()) return true;
-      if (window.boldcast?.state) { try { return JSON.parse(window.boldcast.state()).timesteps > 0; } catch { return false; } }
+      if (window.boldcast?.state) return (window.boldcast.state()?.timesteps ?? 0) > 0 && document.getElementById('busy')?.hidden !== false;
       const t = document.getElementById('time'), busy = document.getElementById('busy');
       return t && Number(t.max) > 0 && (!busy || busy.hidden);
     }, {timeout: 60000, polling: 100});
@@ -303,10 +303,10 @@ async function openPlayer(page, url) {
   const err = await page.evaluate(() => document.getElementById('boldcast-error')?.textContent.trim());
   if (err) throw new Error(`page error: ${err}`);
 }
-// {playing, azimuth, time}: window.boldcast.state() (bc_get()), else the panel's play button and
+// {playing, azimuth, time}: window.boldcast.state() (bc_get() as an object), else the panel's play button and
 // the view link that "copy link" writes into the address bar (history.replaceState).
 async function state(page) {
-  if (await page.evaluate(() => !!window.boldcast?.state)) return await page.evaluate(() => JSON.parse(window.boldcast.state()));
+  if (await page.evaluate(() => !!window.boldcast?.state)) return await page.evaluate(() => window.boldcast.state());
   must(await page.$('#copy-link'), 'neither window.boldcast.state() nor #copy-link to read the view state from');
   const before = await page.evaluate(() => location.href);
   await page.evaluate(() => document.getElementById('copy-link').click());  // the panel may be collapsed
@@ -388,7 +388,8 @@ await test('f', 'a one-finger touch drag changes the azimuth', async () => {
 await test('g', 'screenshot of the page at 1280x800 with the demo loaded', async () => {
   const page = await newPage({width: 1280, height: 800});
   try {
-    await openPlayer(page, `${base}index.html`);
+    // The README's scene (docs/img/combined.png): the head cut open at x = -40 mm, activity over anatomy.
+    await openPlayer(page, `${base}index.html?time=17&azimuth=-60&elevation=15&preset=brain&blend=over&clip=-1,0,0,40`);
     await new Promise((r) => setTimeout(r, 1500));  // let the full-resolution frame follow the first
     fs.mkdirSync(outDir, {recursive: true});
     const file = path.join(outDir, 'page.png');

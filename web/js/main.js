@@ -8,7 +8,7 @@ import { Loader, LoadError, openUrlSource, openFileSource } from './loader.js';
 import { Panel } from './ui.js';
 import { attachPointer, attachKeys } from './gestures.js';
 import { parseScene, parsePageOptions, viewUrl } from './url.js';
-import { runScript, putResult, scriptSize } from './script.js';
+import { runScript, putResult, scriptSize, unmaskedRenderer } from './script.js';
 import { encodePng } from './png.js';
 
 const params = new URLSearchParams(location.search);
@@ -141,7 +141,8 @@ function createRenderer(s) {
 
 function describeBackend(s) {
   const info = wasm.rendererInfo();
-  let text = `${info.backend === 'webgl2' ? 'WebGL2' : 'CPU'}: ${info.renderer}`;
+  // WebGL's own renderer string is masked ("WebKit WebGL"); the debug extension names the GPU.
+  let text = info.backend === 'webgl2' ? `WebGL2: ${unmaskedRenderer()}` : `CPU: ${info.renderer}`;
   if (s.fallbackReason) text += ` (fell back from WebGL2: ${s.fallbackReason})`;
   else if (s.backend === 'cpu') text += ' (asked for with backend=cpu)';
   text += moduleFile === 'boldcast-mt.js' ? ' · threaded module' : ` · single-threaded module${moduleNote}`;
@@ -461,5 +462,8 @@ async function boot() {
     showError(errorText(e));
   }
 }
+
+// The player's state for scripts and tests (the module's bc_get()), or null before a file shows.
+window.boldcast = { state: () => live()?.get() ?? null };
 
 boot();
