@@ -157,7 +157,8 @@ endif()
 
 # The GL backend, on Mesa llvmpipe under a virtual X server (xvfb-run), against the CPU
 # renderer. One at a time: parallel xvfb-run -a can race for a display number.
-if(TARGET boldcast_player_gl)
+# The desktop GL renderer in a GLFW window (the WebGL2 build is tested in a browser: tests/web).
+if(TARGET boldcast_player_gl AND TARGET boldcast_preprocess)
   file(GLOB player_gl_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/player_gl/*.cpp)
   add_executable(player_gl_tests ${player_gl_test_sources})
   target_link_libraries(player_gl_tests PRIVATE boldcast_test_support boldcast_player_gl boldcast_preprocess glfw)
