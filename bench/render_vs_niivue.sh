@@ -36,12 +36,7 @@ demo="$build/demo"
 player="$build/cmd/boldcast-player"
 boldcast="$build/cmd/boldcast"
 
-for f in "$boldcast" "$player"; do
-  [[ -x "$f" ]] || { echo "error: no $f: build boldcast and boldcast-player first (./run build)" >&2; exit 1; }
-done
-for f in "$demo/run.bcv" "$demo/sim/struct.nii.gz" "$demo/activity.nii.gz"; do
-  [[ -f "$f" ]] || { echo "error: $f not found: run ./run demo first" >&2; exit 1; }
-done
+bench_need_demo "$demo" "$boldcast" "$player"
 [[ -f "$peer/run.mjs" && -f "$peer/index.html" ]] || { echo "error: niivue peer not found: $peer (set NIIVUE_PEER)" >&2; exit 1; }
 missing=()
 command -v node > /dev/null 2>&1 || missing+=(nodejs)

@@ -40,12 +40,7 @@ player="$build/cmd/boldcast-player"
 driver="$here/peers/niivue_web/run.mjs"
 nvdist="$repo/web/node_modules/@niivue/niivue/dist/niivue.umd.js"
 
-for f in "$boldcast" "$player"; do
-  [[ -x "$f" ]] || { echo "error: no $f: build boldcast and boldcast-player first (./run build)" >&2; exit 1; }
-done
-for f in "$demo/run.bcv" "$demo/sim/struct.nii.gz" "$demo/activity.nii.gz"; do
-  [[ -f "$f" ]] || { echo "error: $f not found: run ./run demo first" >&2; exit 1; }
-done
+bench_need_demo "$demo" "$boldcast" "$player"
 for f in index.html boldcast.js boldcast.wasm boldcast-mt.js boldcast-mt.wasm; do
   [[ -f "$site/$f" ]] || { echo "error: $site/$f not found: build the site with ./run web" >&2; exit 1; }
 done

@@ -32,3 +32,15 @@ bench_missing() {
     exit 1
   fi
 }
+
+# The executables and the demo's files the player benches compare (after ./run demo).
+bench_need_demo() {  # DEMO_DIR EXECUTABLE...
+  local demo=$1 f
+  shift
+  for f in "$@"; do
+    [[ -x "$f" ]] || { echo "error: no $f: build boldcast and boldcast-player first (./run build)" >&2; exit 1; }
+  done
+  for f in "$demo/run.bcv" "$demo/sim/struct.nii.gz" "$demo/activity.nii.gz"; do
+    [[ -f "$f" ]] || { echo "error: $f not found: run ./run demo first" >&2; exit 1; }
+  done
+}

@@ -242,8 +242,9 @@ bool stepReady(int64_t t) {
     return f.timesteps() == 0 || f.stepLoaded(t);
 }
 
-// Draws the state's frame at `scale` of the canvas; returns the frame's milliseconds.
-double drawFrame(const RenderSettings& s) {
+// Draws a frame of s.width x s.height (WebGL2: into the canvas, sized to it; CPU: into
+// pixels) and returns its statistics.
+RenderStats drawFrame(const RenderSettings& s) {
     Web& w = web();
     RenderStats st;
     if (w.glr) {
@@ -262,7 +263,7 @@ double drawFrame(const RenderSettings& s) {
         w.pixelsH = s.height;
     }
     w.lastDrawn = s.time;
-    return st.milliseconds;
+    return st;
 }
 
 }  // namespace
@@ -631,7 +632,7 @@ EMSCRIPTEN_KEEPALIVE int bc_frame(double nowMs) {
             if (!plan.draw) return w.wanted >= 0 ? 2 : 0;
             const int fw = std::clamp(static_cast<int>(std::lround(w.width * plan.scale)), 1, 8192);
             const int fh = std::clamp(static_cast<int>(std::lround(w.height * plan.scale)), 1, 8192);
-            w.frameMs = drawFrame(st.frameSettings(*w.file, fw, fh));
+            w.frameMs = drawFrame(st.frameSettings(*w.file, fw, fh)).milliseconds;
             w.scale = plan.scale;
             st.frameDrawn(plan, w.frameMs);
             return w.wanted >= 0 ? 2 : 1;
@@ -749,23 +750,7 @@ EMSCRIPTEN_KEEPALIVE int bc_script(const char* json) {
                 s.time = sequenceTime(time0, f, sc.timeStep, steps);
                 s.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, sc.frames, sc.orbit);
                 if (!stepReady(s.time)) throw Error(w.file->path() + ": time step " + std::to_string(s.time) + " is not loaded");
-                RenderStats st;
-                if (w.glr) {
-                    emscripten_webgl_make_context_current(w.gl);
-                    if (s.width != w.canvasW || s.height != w.canvasH) {
-                        emscripten_set_canvas_element_size(w.canvas.c_str(), s.width, s.height);
-                        w.canvasW = s.width;
-                        w.canvasH = s.height;
-                    }
-                    w.glr->draw(s, 0, &st);
-                } else {
-                    w.pixels.resize(static_cast<size_t>(s.width) * s.height * 4);
-                    w.cpu->render(s, w.pixels.data(), &st);
-                    w.pixelsW = s.width;
-                    w.pixelsH = s.height;
-                }
-                w.lastDrawn = s.time;
-                w.script.add(st);
+                w.script.add(drawFrame(s));
             }
             w.scriptW = s.width;
             w.scriptH = s.height;
