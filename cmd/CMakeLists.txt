@@ -1,9 +1,9 @@
 # Thin executables over the libraries.
 
-# boldcast_cli: what the two executables share — flag values and the scene options (one
+# boldcast_cli: what the two executables share, the scene options (one
 # parser: the same options give the same image in `boldcast render` and the player),
 # bound to the render core's settings. Only the executables here link it.
-add_library(boldcast_cli STATIC flags.cpp scene_options.cpp)
+add_library(boldcast_cli STATIC scene_options.cpp)
 target_include_directories(boldcast_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(boldcast_cli PUBLIC boldcast_player_core CLI11::CLI11)
 boldcast_warnings(boldcast_cli)

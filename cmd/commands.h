@@ -10,9 +10,6 @@ namespace boldcast::cmd {
 
 using Action = std::function<int()>;
 
-// "A,B,C" -> numbers; errors name the flag and the part that is not a finite number or the wrong count.
-std::vector<double> parseNumbers(const std::string& text, const char* flag, size_t minCount, size_t maxCount);
-
 Action addInfo(CLI::App& app);
 Action addVerify(CLI::App& app);
 Action addPrep(CLI::App& app, int argc, char** argv);

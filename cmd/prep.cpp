@@ -6,6 +6,7 @@
 
 #include "boldcast/error.h"
 #include "boldcast/prep.h"
+#include "boldcast/scene_text.h"
 #include "commands.h"
 
 namespace boldcast::cmd {

@@ -6,20 +6,12 @@
 #include <cmath>
 #include <map>
 
+#include "boldcast/scene_text.h"
 #include "commands.h"
 
 namespace boldcast::cmd {
 
 namespace {
-
-int modeFromName(const std::string& m) {
-    if (m == "combined") return shared::kModeCombined;
-    if (m == "structural") return shared::kModeStructural;
-    if (m == "activity") return shared::kModeActivity;
-    if (m == "mip") return shared::kModeMip;
-    if (m == "minip") return shared::kModeMinIp;
-    throw FormatError("--mode", "", m, "expected combined, structural, activity, mip or minip");
-}
 
 // The core's checkSettings(), its errors under the flags' names; --size as typed.
 void checkScene(const RenderSettings& st, const SceneOptions& o) {
@@ -84,10 +76,8 @@ RenderSettings sceneSettings(const SceneOptions& o) {
     st.camera.zoom = o.zoom;
     st.step = o.step;
     st.ert = o.ert;
-    st.mode = modeFromName(o.mode);
-    if (o.blend == "additive") st.blend = shared::kBlendAdditive;
-    else if (o.blend == "over") st.blend = shared::kBlendActivityOverAnatomy;
-    else throw FormatError("--blend", "", o.blend, "expected additive or over");
+    st.mode = modeFromName(o.mode, "--mode");
+    st.blend = blendFromName(o.blend, "--blend");
     if (!o.window.empty()) {
         const auto w = parseNumbers(o.window, "--window", 2, 2);
         st.windowLo = w[0];
@@ -97,22 +87,14 @@ RenderSettings sceneSettings(const SceneOptions& o) {
     if (!o.lut.empty()) st.lut = resolveLut(o.lut);
     if (!o.posLut.empty()) st.posLut = resolveLut(o.posLut);
     if (!o.negLut.empty()) st.negLut = resolveLut(o.negLut);
-    if (!o.threshold.empty()) {
-        const auto t = parseNumbers(o.threshold, "--threshold", 1, 2);
-        st.thresholdPos = t[0];
-        st.thresholdNeg = t.size() > 1 ? t[1] : t[0];
-    }
+    if (!o.threshold.empty()) parseThreshold(o.threshold, "--threshold", st.thresholdPos, st.thresholdNeg);
     st.activityOpacity = o.activityOpacity;
     if (!o.pan.empty()) {
         const auto p = parseNumbers(o.pan, "--pan", 2, 2);
         st.camera.panX = p[0];
         st.camera.panY = p[1];
     }
-    for (const std::string& cp : o.clips) {
-        const auto v = parseNumbers(cp, "--clip", 4, 4);
-        if (v[0] == 0 && v[1] == 0 && v[2] == 0) throw FormatError("--clip", "", cp, "the normal must not be zero");
-        st.clips.push_back({{v[0], v[1], v[2]}, v[3]});
-    }
+    for (const std::string& cp : o.clips) st.clips.push_back(parseClipPlane(cp, "--clip"));
     st.useErt = !o.noErt;
     st.skip = !o.noSkip;
     st.camera.perspective = !o.ortho;

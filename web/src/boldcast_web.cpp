@@ -26,6 +26,7 @@
 #include "boldcast/gl_renderer.h"
 #include "boldcast/lut.h"
 #include "boldcast/raycast.h"
+#include "boldcast/scene_text.h"
 #include "boldcast/sequence.h"
 #include "boldcast/transfer.h"
 #include "boldcast/version.h"
@@ -157,73 +158,37 @@ struct Param {
     }
 };
 
-int modeIndex(const std::string& name, const std::string& key) {
-    for (size_t i = 0; i < std::size(app::kModeNames); ++i)
-        if (name == app::kModeNames[i]) return static_cast<int>(i);
-    throw SettingsError("", key, name, "must be combined, structural, activity, mip or minip");
-}
-
-int blendIndex(const std::string& name, const std::string& key) {
-    if (name == "additive") return shared::kBlendAdditive;
-    if (name == "over") return shared::kBlendActivityOverAnatomy;
-    throw SettingsError("", key, name, "must be additive or over");
-}
-
-ClipPlane clipPlane(const std::string& text, const std::string& key) {
-    double v[4];
-    const char* p = text.c_str();
-    for (int i = 0; i < 4; ++i) {
-        char* end = nullptr;
-        v[i] = std::strtod(p, &end);
-        if (end == p || !std::isfinite(v[i]) || (i < 3 && *end != ',') || (i == 3 && *end != '\0'))
-            throw SettingsError("", key, text, "must be NX,NY,NZ,OFFSET (world mm)");
-        p = end + 1;
+// One member of the page's scene that sets a RenderSettings field directly (the URL's
+// names, read as `boldcast render` reads its flags); false for a key that is not one.
+bool applySceneKey(const std::string& key, const Json& value, RenderSettings& s) {
+    const Param p{value, key};
+    if (key == "time") s.time = p.integer();
+    else if (key == "azimuth") s.camera.azimuthDeg = p.number();
+    else if (key == "elevation") s.camera.elevationDeg = p.number();
+    else if (key == "zoom") {
+        s.camera.zoom = p.number();
+        if (!(s.camera.zoom >= 0.05 && s.camera.zoom <= 50)) throw SettingsError("", key, value.dump(), "must be 0.05..50");
+    } else if (key == "mode") s.mode = modeFromName(p.text(), key);
+    else if (key == "blend") s.blend = blendFromName(p.text(), key);
+    else if (key == "threshold") {
+        parseThreshold(p.text(), key, s.thresholdPos, s.thresholdNeg);
+        if (s.thresholdPos < 0 || s.thresholdNeg < 0) throw SettingsError("", key, p.text(), "must be >= 0");
+    } else if (key == "threshold_pos") s.thresholdPos = p.number();
+    else if (key == "threshold_neg") s.thresholdNeg = p.number();
+    else if (key == "preset" || key == "opacity") s.tf = parseTf(p.text());
+    else if (key == "lut") s.lut = builtinLut(p.text());
+    else if (key == "skip") s.skip = p.flag();
+    else if (key == "ert") s.useErt = p.flag();
+    else if (key == "activity_opacity") s.activityOpacity = p.number();
+    else if (key == "step") s.step = p.number();
+    else if (key == "ortho") s.camera.perspective = !p.flag();
+    else if (key == "clip") {
+        s.clips.clear();
+        if (!value.isNull() && !(value.isString() && value.asString().empty())) s.clips.push_back(parseClipPlane(p.text(), key));
+    } else {
+        return false;
     }
-    const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(len > 0)) throw SettingsError("", key, text, "the normal must not be 0");
-    return ClipPlane{{v[0], v[1], v[2]}, v[3]};
-}
-
-// The members of `j` that set a RenderSettings field directly (the URL's scene).
-void applyScene(const Json& j, RenderSettings& s) {
-    for (const auto& [key, value] : j.members()) {
-        const Param p{value, key};
-        if (key == "time") s.time = p.integer();
-        else if (key == "azimuth") s.camera.azimuthDeg = p.number();
-        else if (key == "elevation") s.camera.elevationDeg = p.number();
-        else if (key == "zoom") {
-            s.camera.zoom = p.number();
-            if (!(s.camera.zoom >= 0.05 && s.camera.zoom <= 50)) throw SettingsError("", key, value.dump(), "must be 0.05..50");
-        } else if (key == "mode") s.mode = modeIndex(p.text(), key);
-        else if (key == "blend") s.blend = blendIndex(p.text(), key);
-        else if (key == "threshold") {
-            // POS[,NEG] as `boldcast render --threshold`.
-            const std::string t = p.text();
-            const size_t comma = t.find(',');
-            s.thresholdPos = Param{Json(t.substr(0, comma)), key}.number();
-            s.thresholdNeg = comma == std::string::npos ? s.thresholdPos : Param{Json(t.substr(comma + 1)), key}.number();
-            if (s.thresholdPos < 0 || s.thresholdNeg < 0) throw SettingsError("", key, t, "must be >= 0");
-        } else if (key == "threshold_pos") s.thresholdPos = p.number();
-        else if (key == "threshold_neg") s.thresholdNeg = p.number();
-        else if (key == "preset" || key == "opacity") s.tf = parseTf(p.text());
-        else if (key == "lut") s.lut = builtinLut(p.text());
-        else if (key == "skip") s.skip = p.flag();
-        else if (key == "ert") s.useErt = p.flag();
-        else if (key == "activity_opacity") s.activityOpacity = p.number();
-        else if (key == "step") s.step = p.number();
-        else if (key == "ortho") s.camera.perspective = !p.flag();
-        else if (key == "clip") {
-            s.clips.clear();
-            if (!value.isNull() && !(value.isString() && value.asString().empty())) s.clips.push_back(clipPlane(p.text(), key));
-        }
-    }
-}
-
-bool isSceneKey(const std::string& k) {
-    for (const char* n : {"time", "azimuth", "elevation", "zoom", "mode", "blend", "threshold", "threshold_pos", "threshold_neg", "preset",
-                          "opacity", "lut", "skip", "ert", "activity_opacity", "step", "ortho", "clip"})
-        if (k == n) return true;
-    return false;
+    return true;
 }
 
 std::string presetName(const OpacityTf& tf) {
@@ -338,11 +303,11 @@ EMSCRIPTEN_KEEPALIVE const char* bc_file_json() {
                 for (const ByteRange& r : f.stepRanges(0)) stepBytes += r.size;
             j.set("step_bytes", static_cast<double>(stepBytes));
             Json modes = Json::array();
-            for (size_t i = 0; i < std::size(app::kModeNames); ++i) {
+            for (size_t i = 0; i < std::size(kModeNames); ++i) {
                 app::FileFacts facts;
                 facts.steps = f.timesteps();
                 facts.hasStructural = f.hasStructural();
-                if (app::modeAvailable(facts, static_cast<int>(i))) modes.push(app::kModeNames[i]);
+                if (app::modeAvailable(facts, static_cast<int>(i))) modes.push(kModeNames[i]);
             }
             j.set("modes", modes);
             j.set("luts", Json::arrayOf(builtinLutNames()));
@@ -456,7 +421,7 @@ EMSCRIPTEN_KEEPALIVE int bc_state_reset(const char* sceneJson, double nowMs) {
             RenderSettings scene;
             const Json j = Json::parse(sceneJson ? sceneJson : "{}", "the page's scene");
             if (!j.isObject()) throw Error("the page's scene must be a JSON object");
-            applyScene(j, scene);
+            for (const auto& [key, value] : j.members()) applySceneKey(key, value, scene);  // "cut" follows
             checkSettings(scene);
             checkStartTime(scene, *w.file);
             const RenderSettings resolved = resolveSettings(*w.file, scene);
@@ -478,20 +443,21 @@ EMSCRIPTEN_KEEPALIVE int bc_set(const char* json, double nowMs) {
             const double t = now(nowMs);
             const Json j = Json::parse(json ? json : "{}", "the page's settings");
             if (!j.isObject()) throw Error("the page's settings must be a JSON object");
-            // Checked on a copy first, so that a bad value changes nothing.
+            // The scene's fields on a copy first, so that a bad value changes nothing; time
+            // and mode go through the state (it clamps the one and checks the file can show
+            // the other), as do the keys that are the state's own.
             RenderSettings s = st.settings();
-            Json direct = Json::object();
+            std::vector<std::pair<std::string, Json>> stateKeys;
             for (const auto& [key, value] : j.members())
-                if (isSceneKey(key) && key != "time" && key != "mode") direct.set(key, value);
-            applyScene(direct, s);
+                if (key == "time" || key == "mode" || !applySceneKey(key, value, s)) stateKeys.emplace_back(key, value);
             checkSettings(s);
             resolveSettings(*web().file, s);
             st.editSettings() = s;
             st.changed(t);
-            for (const auto& [key, value] : j.members()) {
+            for (const auto& [key, value] : stateKeys) {
                 const Param p{value, key};
                 if (key == "time") st.setTime(p.integer(), t);
-                else if (key == "mode") st.setMode(modeIndex(p.text(), key), t);
+                else if (key == "mode") st.setMode(modeFromName(p.text(), key), t);
                 else if (key == "playing") {
                     if (p.flag() != st.playing()) st.togglePlay(t);
                 } else if (key == "rate") st.setRate(p.number());
@@ -501,7 +467,7 @@ EMSCRIPTEN_KEEPALIVE int bc_set(const char* json, double nowMs) {
                 else if (key == "help") st.setShowHelp(p.flag());
                 else if (key == "panel") st.setShowPanel(p.flag());
                 else if (key == "message") st.clearMessage();
-                else if (!isSceneKey(key)) throw SettingsError("", key, value.dump(), "is not a setting of the player");
+                else throw SettingsError("", key, value.dump(), "is not a setting of the player");
             }
             return 0;
         },
@@ -525,7 +491,7 @@ EMSCRIPTEN_KEEPALIVE const char* bc_get() {
             j.set("loop", st.loop());
             j.set("rate", st.playbackRate());
             j.set("real_tr", st.atRealTr());
-            j.set("mode", app::kModeNames[s.mode]);
+            j.set("mode", kModeNames[s.mode]);
             j.set("blend", s.blend == shared::kBlendActivityOverAnatomy ? "over" : "additive");
             j.set("preset", presetName(s.tf));
             j.set("lut", s.lut.name);

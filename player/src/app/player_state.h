@@ -12,12 +12,13 @@
 
 #include "boldcast/bcv.h"
 #include "boldcast/raycast.h"
+#include "boldcast/scene_text.h"
 #include "key_bindings.h"
 
 namespace boldcast::app {
 
-// Indexed by shared::kMode* and shared::kBlend*.
-inline constexpr const char* kModeNames[] = {"combined", "structural", "activity", "mip", "minip"};
+// Indexed by shared::kMode* (the names every front end reads) and shared::kBlend*.
+using boldcast::kModeNames;
 inline constexpr const char* kBlendNames[] = {"additive", "activity over anatomy"};
 // What O cycles through (presetTf names).
 inline constexpr const char* kPresetNames[] = {"skin", "brain", "translucent", "seed"};
