@@ -127,7 +127,7 @@ std::shared_ptr<const BcvFile> BcvFile::open(std::shared_ptr<BcvBytes> bytes, co
         if (c.offset < p.offset + p.size)
             throw FormatError(path, bcvSectionName(c), "offset " + toString(c.offset), "overlaps " + bcvSectionName(p));
     }
-    if (auto* ranges = dynamic_cast<BcvRanges*>(f->bytes_.get())) ranges->setSections(f->sections_);
+    f->bytes_->setSections(f->sections_);
     f->verified_ = std::make_unique<std::atomic<bool>[]>(f->sections_.size());
     for (size_t i = 0; i < f->sections_.size(); ++i) f->verified_[i] = false;
 
@@ -323,16 +323,16 @@ FloatVolume BcvFile::structuralVolume() const {
 
 void BcvFile::verifyChecksums() const {
     for (size_t i = 0; i < sections_.size(); ++i) verified(i);
-    const uint8_t* data_ = at(0, size_);  // every byte, padding included
+    const uint8_t* data = at(0, size_);  // every byte, padding included
     bcv::FileHeader h;
-    std::memcpy(&h, data_, sizeof h);
+    std::memcpy(&h, data, sizeof h);
     for (uint8_t r : h.reserved)
         if (r) throw FormatError(path_, "header reserved bytes", "", "must be zero");
     if (h.flags) throw FormatError(path_, "header flags", toString(h.flags), "must be zero in version 1.0");
     // Every byte outside the header, the sections and the table must be zero padding.
     std::vector<std::pair<uint64_t, uint64_t>> spans;
     std::vector<bcv::SectionEntry> all(h.sectionCount);
-    std::memcpy(all.data(), data_ + h.tableOffset, all.size() * sizeof(bcv::SectionEntry));
+    std::memcpy(all.data(), data + h.tableOffset, all.size() * sizeof(bcv::SectionEntry));
     for (const auto& e : all) spans.push_back({e.offset, e.offset + e.size});
     for (const auto& e : all)
         for (uint8_t r : e.reserved)
@@ -342,7 +342,7 @@ void BcvFile::verifyChecksums() const {
     spans.push_back({h.tableOffset, h.tableOffset});
     for (const auto& s : spans) {
         for (uint64_t i = at; i < s.first; ++i)
-            if (data_[i] != 0) throw FormatError(path_, "padding", "offset " + toString(i), "a byte between sections is not zero");
+            if (data[i] != 0) throw FormatError(path_, "padding", "offset " + toString(i), "a byte between sections is not zero");
         at = std::max(at, s.second);
     }
 }

@@ -56,6 +56,8 @@ public:
     virtual bool has(uint64_t offset, uint64_t size) const = 0;
     // Frees the held ranges that lie inside [offset, offset + size) (a mapped file: no-op).
     virtual void release(uint64_t offset, uint64_t size) = 0;
+    // The file's sections, once BcvFile::open has read the table (a mapped file ignores them).
+    virtual void setSections(const std::vector<bcv::SectionEntry>&) {}
 };
 
 // A .bcv arriving in pieces: ranges are copied in as they arrive and kept until
@@ -72,7 +74,7 @@ public:
     void release(uint64_t offset, uint64_t size) override;
     // Copies [offset, offset + size); throws Error when it lies outside the file.
     void supply(uint64_t offset, const uint8_t* data, uint64_t size);
-    void setSections(const std::vector<bcv::SectionEntry>& sections);
+    void setSections(const std::vector<bcv::SectionEntry>& sections) override;
     uint64_t heldBytes() const { return held_; }
 
 private:

@@ -23,9 +23,9 @@
 #include <type_traits>
 
 // GLM's functions always inlined, as BC_FN is: the CPU's loops are also compiled for
-// x86-64-v3, where GCC fuses multiplies and adds, so a formula's rounding there must
-// not depend on whether the inliner chose to inline it (an out-of-line copy is
-// compiled for the baseline, without fused operations). The build defines
+// x86-64-v3, so a formula must compile there exactly as in the baseline loop, whatever
+// the inliner chose (the core is built with -ffp-contract=off, so neither fuses
+// multiplies and adds: the browser's wasm has no fused operation). The build defines
 // GLM_FORCE_INLINE for every user of the render core; a build that does not must
 // include this header before any other GLM header.
 #if defined(GLM_SETUP_INCLUDED) && !defined(GLM_FORCE_INLINE)
@@ -65,9 +65,8 @@ BC_FN V clamp(V x, float lo, float hi) {
     x = l < x ? x : l;
     return x < h ? x : h;
 }
-// GLSL's dot, summed left to right as the CPU's ray set-up always has. Not glm::dot:
-// it forms the three products before it adds them, and in the x86-64-v3 loops GCC
-// then fuses other multiplies and adds than here, which changes pixels.
+// GLSL's dot, summed left to right as the CPU's ray set-up always has (glm::dot's
+// order of operations is GLM's to choose).
 BC_FN float dot(vec3 a, vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 // A ray parameter beyond any crossing: where a ray runs parallel to an axis, 1/d.
 BC_CONST float kFar = std::numeric_limits<float>::infinity();

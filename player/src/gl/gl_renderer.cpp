@@ -147,6 +147,7 @@ struct GlRenderer::Impl {
     // Frames timed by the clock to a finished frame: on a software rasterizer, and on
     // GLES (WebGL2 has no timer queries without an extension that browsers withhold).
     bool wallClock = false;
+    bool floatTargets = true;  // render() can draw into float textures (GLES: an extension)
     // Programs by configuration (see the BC_ macros of prelude.glsl), compiled on first use.
     std::map<int, GLuint> programs;
     GLuint vao = 0;
@@ -239,6 +240,7 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     // Activity and 16-bit structural volumes are float textures, filtered.
     if (!hasExtension("OES_texture_float_linear"))
         throw GlError("this WebGL2 context cannot filter float textures (no OES_texture_float_linear) (" + m.renderer + ")");
+    m.floatTargets = hasExtension("EXT_color_buffer_float");
 #else
     GLint major = 0, minor = 0;
     glGetIntegerv(GL_MAJOR_VERSION, &major);
@@ -717,10 +719,8 @@ void GlRenderer::Impl::ensureTarget(int w, int h) {
         glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, GL_RGBA, type, nullptr);
         return t;
     };
-#ifdef BOLDCAST_GLES
-    if (!hasExtension("EXT_color_buffer_float"))
+    if (!floatTargets)
         throw GlError("this WebGL2 context cannot render to float textures (no EXT_color_buffer_float) (" + renderer + ")");
-#endif
     colourTex = makeTarget(GL_RGBA8, GL_UNSIGNED_BYTE);
     countTex = makeTarget(GL_RGBA32F, GL_FLOAT);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
