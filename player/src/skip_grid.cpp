@@ -102,6 +102,10 @@ uint8_t sampledParts(const BcvFile& f, int mode) {
 }
 
 void SkipGrid::update(const RenderSettings& s) {
+    update(s, sampledParts(f_, s.mode) & kCellActivity ? f_.stepBounds(s.time) : nullptr);
+}
+
+void SkipGrid::update(const RenderSettings& s, const bcv::ActivityBound* bounds) {
     const uint8_t parts = sampledParts(f_, s.mode);
     const bool wantAct = parts & kCellActivity;
     // A structural change recomposes every cell; otherwise only the cells of the bricks
@@ -112,7 +116,7 @@ void SkipGrid::update(const RenderSettings& s) {
         structuralPyramid();
         rememberStructuralKey(s);
     }
-    std::vector<uint8_t> brickAct = activityBricks(s, wantAct);
+    std::vector<uint8_t> brickAct = activityBricks(s, wantAct, bounds);
     std::vector<uint64_t> flipped;
     if (!full) {
         flipped = flippedBricks(brickAct);
@@ -197,19 +201,21 @@ void SkipGrid::structuralPyramid() {
     }
 }
 
-// The activity bit of each brick of the file at the settings' time step, from the step's
-// per-brick bounds against the thresholds (every brick when skipping is off, none when
-// the settings sample no activity).
-std::vector<uint8_t> SkipGrid::activityBricks(const RenderSettings& s, bool wantAct) const {
-    const BrickGrid& g = f_.bricks();
+std::vector<uint8_t> activityBricks(const BcvFile& f, const RenderSettings& s, const bcv::ActivityBound* ab) {
+    const BrickGrid& g = f.bricks();
     std::vector<uint8_t> brickAct(g.count(), 0);
-    if (!wantAct) return brickAct;
-    const bcv::ActivityBound* ab = f_.stepBounds(s.time);
     // Slightly below the thresholds: a trilinear sample may round an ulp past its corners' bound.
     const float thrPos = static_cast<float>(s.thresholdPos) * (1.0f - 1e-5f), thrNeg = static_cast<float>(s.thresholdNeg) * (1.0f - 1e-5f);
-    for (uint64_t b = 0; b < g.count(); ++b)
-        brickAct[b] = (!s.skip || ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
+    for (uint64_t b = 0; b < g.count(); ++b) brickAct[b] = (ab[b].posMax >= thrPos || -ab[b].negMin >= thrNeg) ? kCellActivity : 0;
     return brickAct;
+}
+
+// The activity bit of each brick of the file under `bounds` (every brick when skipping is
+// off, none when the settings sample no activity).
+std::vector<uint8_t> SkipGrid::activityBricks(const RenderSettings& s, bool wantAct, const bcv::ActivityBound* bounds) const {
+    if (!wantAct) return std::vector<uint8_t>(f_.bricks().count(), 0);
+    if (!s.skip) return std::vector<uint8_t>(f_.bricks().count(), kCellActivity);
+    return boldcast::activityBricks(f_, s, bounds);
 }
 
 // The bricks whose activity bit differs from the cached one.

@@ -55,6 +55,10 @@ struct RenderSettings {
     double ert = shared::kDefaultErt;
     bool useErt = true;
     bool skip = true;
+    // At a still view (every setting but the time as in one of the last frames), redraw only
+    // what the time step can change and keep the rest of that frame (boldcast/reuse.h has
+    // the rules). The images are identical either way; false redraws every pixel.
+    bool reuse = true;
     std::vector<ClipPlane> clips;
     int64_t time = 0;
     Camera camera;
@@ -92,6 +96,15 @@ struct RenderStats {
     uint64_t leaps = 0;          // empty-space leaps (the CPU renderer's; 0 from a backend that does not count them)
     double bricksVisibleFraction = 0.0;  // of the file's bricks, those with a cell to sample (see SkipGrid)
     double milliseconds = 0.0;
+    // Reuse (RenderSettings::reuse): the pixels drawn, of width·height (all of them in a
+    // frame that reuses nothing), and whether the frame kept pixels of an earlier one.
+    uint64_t pixelsRedrawn = 0;
+    bool reused = false;
+    // Of `samples`, those on rays whose pixel shows activity at this step or at the frame
+    // reused, from the first cell where activity can ever be visible on (every sample of a
+    // frame that reuses nothing): what no reuse rule can avoid classifying (the CPU
+    // renderer's; 0 from a backend that does not count them).
+    uint64_t unavoidableSamples = 0;
 };
 
 class CpuRenderer {

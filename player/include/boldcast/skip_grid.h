@@ -33,6 +33,12 @@ constexpr uint8_t kCellStructural = 1, kCellActivity = 2;
 // activity modes of a file that has it.
 uint8_t sampledParts(const BcvFile& file, int mode);
 
+// Per brick of the file, kCellActivity where `bounds` (a step's, or the union over the
+// run) reach the resolved settings' thresholds, whatever the settings say of skipping:
+// the rule by which a cell takes a brick's activity bit. A brick without it has no
+// sample of visible activity.
+std::vector<uint8_t> activityBricks(const BcvFile& file, const RenderSettings& resolvedSettings, const bcv::ActivityBound* bounds);
+
 class SkipGrid;
 
 // Per cell of every level from `lowest` up of `flags` (one vector per level, laid out
@@ -54,6 +60,9 @@ public:
     // structural part is recomputed only when mode, window or TF change, the rest
     // only when the activity bits of the bricks change.
     void update(const RenderSettings& resolvedSettings);
+    // The same with the activity bounds given (the union over the run: the cells where
+    // activity can ever be visible) instead of those of the settings' time step.
+    void update(const RenderSettings& resolvedSettings, const bcv::ActivityBound* bounds);
 
     // Changes whenever update() changed any flag (so that a backend's copy of them can
     // be refreshed only then).
@@ -85,7 +94,7 @@ private:
     void structuralCells(const RenderSettings& s, bool wantStruct);
     void structuralPyramid();
     void rememberStructuralKey(const RenderSettings& s);
-    std::vector<uint8_t> activityBricks(const RenderSettings& s, bool wantAct) const;
+    std::vector<uint8_t> activityBricks(const RenderSettings& s, bool wantAct, const bcv::ActivityBound* bounds) const;
     std::vector<uint64_t> flippedBricks(const std::vector<uint8_t>& brickAct) const;
     int brickLevel() const;
     void composeLevel(int L, bool wantAct, bool full, const std::vector<uint64_t>& flipped);
