@@ -13,6 +13,7 @@
 
 #include "boldcast/error.h"
 #include "boldcast/parallel.h"
+#include "boldcast/reuse.h"
 #include "boldcast/skip_grid.h"
 #include "boldcast/view.h"
 #include "samplers.h"
@@ -29,7 +30,7 @@ using cpu::I4;
 using cpu::StructuralSampler;
 
 struct Accum {
-    uint64_t rays = 0, samples = 0, zero = 0, leaps = 0;
+    uint64_t rays = 0, samples = 0, zero = 0, leaps = 0, unavoidable = 0;
 };
 
 // Classification tables and scalars of one frame.
@@ -68,6 +69,8 @@ struct RayAcc {
     float transmittance = 1.0f;
     float extreme = 0;
     uint64_t samples = 0, zero = 0, leaps = 0;
+    int64_t resume = -1;  // the front pass's stop: the lattice index to march on from (-1: none)
+    bool hit = false;     // some sample showed activity
 };
 
 // The first lattice index k with t0 + k·dt >= ta (render_shared.h).
@@ -94,9 +97,15 @@ BC_INLINE uint8_t cellOf(const SkipView& sk, float x, float y, float z, glm::ive
 // that begins in a wide empty region leaps over it. Without, every sample
 // classifies the parts in `want`: the brute-force reference, the same
 // arithmetic sample for sample.
-template <class Vox, bool kSkip, bool kOver, int W>
+//
+// The march starts at lattice index kStart (< 0: the ray's first sample) from the
+// state in acc. With kFront, sk holds the cells of the run's union bounds (reuse.h)
+// and the march is a reuse front pass: it classifies structure only (activity is
+// invisible in every cell it passes at every step) and stops before the first sample
+// in a cell where activity can ever be visible, leaving its index in acc.resume.
+template <class Vox, bool kSkip, bool kOver, int W, bool kFront = false>
 BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structural, const ActivitySampler& activity, const SkipView& sk,
-               uint8_t want, const Ray& r, RayAcc& acc) {
+               uint8_t want, const Ray& r, RayAcc& acc, int64_t kStart) {
     const float dt = fr.dt, t0 = r.t0, tEnd = r.c1, winLo = fr.winLo, winInv = fr.winInv, ert = fr.ert;
     const F4* table = fr.structural;
     const float ox = r.o.x, oy = r.o.y, oz = r.o.z, dx = r.d.x, dy = r.d.y, dz = r.d.z;
@@ -112,7 +121,9 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     F4 C = acc.c;
     float T = acc.transmittance;
     uint64_t nSamples = 0, nZero = 0, nLeaps = 0;
-    for (int64_t k = firstSample(fr, t0, r.c0);;) {
+    bool hit = false;
+    int64_t resume = -1;
+    for (int64_t k = kStart >= 0 ? kStart : firstSample(fr, t0, r.c0);;) {
         // float(k) + lane is float(k + lane) exactly (k stays far below 2²⁴).
         const FW t = t0 + (static_cast<float>(k) + lane) * dt;
         if (!(t[0] < tEnd)) break;
@@ -120,7 +131,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
         uint8_t bits[W];
         for (int l = 0; l < W; ++l) bits[l] = want;
         int n = W;
-        if constexpr (kSkip) {
+        if constexpr (kSkip || kFront) {
             // Level-0 cells, as cellOf does it, W at once. Lanes past the ray's end lie outside
             // the volume box: clamped into the padded grid (their flags go unused), which leaves
             // every lane inside the box as it was.
@@ -134,7 +145,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             // Empty cells inside a non-empty region of the leap voxels are stepped through
             // (their samples skipped lane by lane, nothing fetched when a whole step is
             // empty); a leap costs more than the steps it would save there.
-            if (!bits[0] && shared::emptyCellLevel(code0) >= sk.leapLevel) {
+            if (kSkip && !bits[0] && shared::emptyCellLevel(code0) >= sk.leapLevel) {
                 // Leap from empty cell to empty cell (one position each, not W) until a
                 // sample lands in a flagged cell; the step then restarts there.
                 glm::ivec3 c(cx[0], cy[0], cz[0]);
@@ -161,12 +172,21 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             }
         }
         while (n > 1 && !(t[n - 1] < tEnd)) --n;
+        int stop = n;  // the lanes composited this step
+        if constexpr (kFront) {
+            for (int l = 0; l < n; ++l)
+                if (bits[l] & kCellActivity) {
+                    stop = l;
+                    break;
+                }
+            for (int l = 0; l < W; ++l) bits[l] = kSkip ? (bits[l] & kCellStructural) : (want & kCellStructural);
+        }
         uint8_t any = 0;
-        for (int l = 0; l < n; ++l) any |= bits[l];
+        for (int l = 0; l < stop; ++l) any |= bits[l];
         IW idx = IW{};
         if (any & kCellStructural) idx = cpu::windowedIndex<W>(structural.template sampleN<W>(x, y, z), winLo, winInv);
         bool done = false;
-        for (int l = 0; l < n; ++l) {
+        for (int l = 0; l < stop; ++l) {
             // A lane in an empty cell is skipped like any leapt-over sample (its fetch, if
             // another lane needed one, came free in the same vector operations).
             if (kSkip && !bits[l]) continue;
@@ -177,6 +197,7 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
                 float level, aa;
                 bool positive;
                 if (shared::activityHit(v, fr.thrPos, fr.thrNeg, fr.actGain, dt, level, positive, aa)) {
+                    hit = true;
                     const float* rgb = positive ? fr.pos[shared::tableIndex(level)] : fr.neg[shared::tableIndex(level)];
                     const glm::vec4 b = shared::blendActivity(glm::vec4(K[0], K[1], K[2], K[3]), aa, glm::vec3(rgb[0], rgb[1], rgb[2]), kOver);
                     K = F4{b.r, b.g, b.b, b.a};
@@ -196,6 +217,10 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
             }
         }
         if (done) break;
+        if (kFront && stop < n) {
+            resume = k + stop;
+            break;
+        }
         k += n;
     }
     acc.c = C;
@@ -203,6 +228,8 @@ BC_INLINE void composite(const Frame& fr, const StructuralSampler<Vox> structura
     acc.samples += nSamples;
     acc.zero += nZero;
     acc.leaps += nLeaps;
+    acc.resume = resume;
+    acc.hit = acc.hit || hit;
 }
 
 // MIP (kMax) or MinIP of the window-normalised structural value along one ray;
@@ -242,6 +269,21 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
     acc.leaps += nLeaps;
 }
 
+// A pixel's composite where its ray first meets a cell where activity can ever be
+// visible (the reuse front, reuse.h): the premultiplied colour, the transmittance and
+// the lattice index to march on from; resume < 0 when nothing after it can change
+// (the ray ended, stopped early, or never meets such a cell).
+struct PixelFront {
+    float c[4];
+    float transmittance;
+    int32_t resume;
+};
+
+// How a frame's pixels are drawn: every ray from its start (kFull); every ray from its
+// start, recording its front on the way (kPrime); or only the pixels of the mask, each
+// from its recorded front, the others left as the caller's buffer has them (kResume).
+enum class Pass { kFull, kPrime, kResume };
+
 // Everything one frame's tiles read.
 struct TileJob {
     ViewRays rays;
@@ -255,6 +297,11 @@ struct TileJob {
     int width;
     uint8_t* rgba;
     float* rgbaFloat;
+    Pass pass;
+    const SkipView* reach;       // kPrime: the cells of the run's union bounds
+    PixelFront* front;           // kPrime: written; kResume: read
+    const uint8_t* mask;         // kResume: the pixels to draw
+    uint8_t* hit;                // kPrime, kResume: per pixel, whether it showed activity (updated)
 };
 
 // The pixels of one tile with one march: kKind 0 additive compositing, 1 activity
@@ -266,10 +313,15 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
             const size_t pixel = static_cast<size_t>(py) * static_cast<size_t>(j.width) + static_cast<size_t>(px);
             uint8_t* out = j.rgba + pixel * 4;
             float* outF = j.rgbaFloat ? j.rgbaFloat + pixel * 4 : nullptr;
+            if (kKind < 2 && j.pass == Pass::kResume && (!j.mask[pixel] || j.front[pixel].resume < 0)) continue;
             Ray r;
             if (!shared::pixelRay(j.rays, static_cast<float>(px), static_cast<float>(py), r)) {
                 std::memset(out, 0, 4);
                 if (outF) std::fill(outF, outF + 4, 0.0f);
+                if (kKind < 2 && j.pass == Pass::kPrime) {
+                    j.front[pixel] = PixelFront{{0, 0, 0, 0}, 1.0f, -1};
+                    j.hit[pixel] = 0;
+                }
                 continue;
             }
             ++a.rays;
@@ -282,8 +334,31 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
                 const int idx = shared::tableIndex(ray.extreme);
                 for (int c = 0; c < 3; ++c) C[c] = any ? j.fr.lut[idx][c] : 0.0f;
                 C[3] = any ? 1.0f : 0.0f;
+            } else if (j.pass == Pass::kFull) {
+                composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray, -1);
+                for (int c = 0; c < 4; ++c) C[c] = ray.c[c];
             } else {
-                composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray);
+                int64_t from = -1;
+                if (j.pass == Pass::kPrime) {
+                    composite<Vox, kSkip, kKind == 1, W, true>(j.fr, structural, j.activity, *j.reach, j.want, r, ray, -1);
+                    PixelFront& f = j.front[pixel];
+                    for (int c = 0; c < 4; ++c) f.c[c] = ray.c[c];
+                    f.transmittance = ray.transmittance;
+                    f.resume = static_cast<int32_t>(ray.resume);
+                    from = ray.resume;
+                    a.unavoidable += ray.samples;
+                } else {
+                    const PixelFront& f = j.front[pixel];
+                    ray.c = F4{f.c[0], f.c[1], f.c[2], f.c[3]};
+                    ray.transmittance = f.transmittance;
+                    from = f.resume;
+                }
+                const uint64_t before = ray.samples;
+                if (from >= 0) composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray, from);
+                // What the march from the front classified is unavoidable where the pixel shows
+                // activity now or did in the frame it replaces (else it could have been kept).
+                if (j.pass == Pass::kPrime || ray.hit || j.hit[pixel]) a.unavoidable += ray.samples - before;
+                j.hit[pixel] = ray.hit ? 1 : 0;
                 for (int c = 0; c < 4; ++c) C[c] = ray.c[c];
             }
             a.samples += ray.samples;
@@ -359,6 +434,24 @@ struct CpuRenderer::Impl {
     float actScale = 1;
     std::unique_ptr<SkipGrid> skip;
     int leapVoxels = CpuRenderer::kDefaultLeapVoxels;
+
+    // Reuse (reuse.h): the last views drawn, each with its last frame and the fronts of
+    // its rays. Two, so that alternating views (a stereo pair's eyes) each keep theirs.
+    struct ViewCache {
+        bool valid = false;
+        RenderSettings view;  // resolved; its time is the frame's
+        uint64_t lastUse = 0;
+        bool fronts = false;   // front[] recorded (views that sample activity)
+        std::vector<uint8_t> rgba;
+        std::vector<float> rgbaFloat;  // empty when the frame was drawn without it
+        std::vector<PixelFront> front;
+        std::vector<uint8_t> hit;
+        std::vector<uint8_t> bricks;  // activityBricks at the frame's time
+    };
+    std::array<ViewCache, 2> caches;
+    uint64_t useClock = 0;
+    std::unique_ptr<SkipGrid> reach;  // the cells of the run's union bounds
+    std::vector<uint8_t> mask;
 };
 
 CpuRenderer::CpuRenderer(std::shared_ptr<const BcvFile> file) : impl_(std::make_unique<Impl>()), file_(std::move(file)) {
@@ -429,7 +522,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     // The structural sampler for the file's voxel type (uint8 with no voxels when the file
     // has no structural volume: its loops then never sample it).
     // (the constructor checked the sizes against the 32-bit index arithmetic).
-    const TileJob job{view,
+    const TileJob job0{view,
                       fr,
                       sk,
                       activity,
@@ -443,18 +536,84 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                       want,
                       s.width,
                       rgba,
-                      rgbaFloat};
+                      rgbaFloat,
+                      Pass::kFull,
+                      nullptr,
+                      nullptr,
+                      nullptr,
+                      nullptr};
+    // Reuse: the cached view this frame may draw from, else the one it replaces.
+    Impl::ViewCache* cache = nullptr;
+    Pass pass = Pass::kFull;
+    uint64_t pixelsRedrawn = static_cast<uint64_t>(s.width) * static_cast<uint64_t>(s.height);
+    const size_t pixels = static_cast<size_t>(pixelsRedrawn);
+    std::vector<uint8_t> bricksNow;
+    if (s.reuse) {
+        for (Impl::ViewCache& c : m.caches)
+            if (c.valid && sameView(c.view, s) && (!rgbaFloat || !c.rgbaFloat.empty())) cache = &c;
+        if (cache) {
+            std::memcpy(rgba, cache->rgba.data(), pixels * 4);
+            if (rgbaFloat) std::memcpy(rgbaFloat, cache->rgbaFloat.data(), pixels * 4 * sizeof(float));
+            pass = Pass::kResume;
+            pixelsRedrawn = 0;
+            // Without activity, or at the same step, nothing can change; else the rays through
+            // bricks visible at either step are marched on from their fronts.
+            if (wantAct && cache->view.time != s.time) {
+                bricksNow = activityBricks(*m.f, s, m.f->stepBounds(s.time));
+                const auto rects = changedRects(*m.f, view, s.width, s.height, m.skip->cellSize(), cache->bricks, bricksNow);
+                pixelsRedrawn = static_cast<uint64_t>(rectMask(rects, s.width, s.height, m.mask));
+            }
+        } else {
+            cache = &*std::min_element(m.caches.begin(), m.caches.end(),
+                                       [](const Impl::ViewCache& a, const Impl::ViewCache& b) { return a.lastUse < b.lastUse; });
+            cache->valid = false;
+            cache->fronts = wantAct;
+            if (wantAct) {
+                pass = Pass::kPrime;
+                cache->front.resize(pixels);
+                cache->hit.assign(pixels, 0);
+                bricksNow = activityBricks(*m.f, s, m.f->stepBounds(s.time));
+                // The union's cells as a skip grid would flag them (skipping on, whatever the
+                // settings say: the front pass classifies every sample when it is off).
+                if (!m.reach) m.reach = std::make_unique<SkipGrid>(*m.skip);
+                RenderSettings u = s;
+                u.skip = true;
+                m.reach->update(u, m.f->unionBounds());
+            }
+        }
+        cache->lastUse = ++m.useClock;
+    }
+    const SkipView reachView = pass == Pass::kPrime ? SkipView(*m.reach, m.leapVoxels) : sk;
+    TileJob job = job0;
+    job.pass = pass;
+    job.reach = &reachView;
+    job.front = cache && cache->fronts ? cache->front.data() : nullptr;
+    job.mask = m.mask.data();
+    job.hit = cache && cache->fronts ? cache->hit.data() : nullptr;
+
     // Each tile counts on its own, then adds to the frame's totals: integer sums, in any order the same.
-    std::atomic<uint64_t> rays{0}, samples{0}, zero{0}, leaps{0};
+    std::atomic<uint64_t> rays{0}, samples{0}, zero{0}, leaps{0}, unavoidable{0};
     const TileFn renderTile = tileFunction();
-    parallelTiles(0, s.height, 16, 0, s.width, 16, [&](int row0, int row1, int col0, int col1) {
-        Accum a;
-        renderTile(job, row0, row1, col0, col1, a);
-        rays.fetch_add(a.rays, std::memory_order_relaxed);
-        samples.fetch_add(a.samples, std::memory_order_relaxed);
-        zero.fetch_add(a.zero, std::memory_order_relaxed);
-        leaps.fetch_add(a.leaps, std::memory_order_relaxed);
-    });
+    if (!(pass == Pass::kResume && pixelsRedrawn == 0))
+        parallelTiles(0, s.height, 16, 0, s.width, 16, [&](int row0, int row1, int col0, int col1) {
+            Accum a;
+            renderTile(job, row0, row1, col0, col1, a);
+            rays.fetch_add(a.rays, std::memory_order_relaxed);
+            samples.fetch_add(a.samples, std::memory_order_relaxed);
+            zero.fetch_add(a.zero, std::memory_order_relaxed);
+            leaps.fetch_add(a.leaps, std::memory_order_relaxed);
+            unavoidable.fetch_add(a.unavoidable, std::memory_order_relaxed);
+        });
+
+    if (cache) {
+        Impl::ViewCache& c = *cache;
+        c.view = s;
+        c.rgba.assign(rgba, rgba + pixels * 4);
+        if (rgbaFloat) c.rgbaFloat.assign(rgbaFloat, rgbaFloat + pixels * 4);
+        else c.rgbaFloat.clear();  // (a frame that wants them again draws whole)
+        if (!bricksNow.empty()) c.bricks = std::move(bricksNow);
+        c.valid = true;
+    }
 
     if (stats) {
         RenderStats st;
@@ -463,6 +622,10 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         st.zeroOpacitySamples = zero.load();
         st.leaps = leaps.load();
         st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
+        st.pixelsRedrawn = pixelsRedrawn;
+        st.reused = pass == Pass::kResume;
+        // A frame drawn whole reuses nothing: every sample of it was needed.
+        st.unavoidableSamples = pass == Pass::kFull ? st.samples : unavoidable.load();
         st.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         *stats = st;
     }
