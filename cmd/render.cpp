@@ -86,7 +86,11 @@ Action addRender(CLI::App& app) {
             }
         }
         if (c->contactSheet) writeImage(c->output, sheet, sheetF, W * cols, H * rows);
-        if (!o.statsJson.empty()) writeStatsJson(o.statsJson, stats, W, H, st.skip, st.useErt);
+        if (!o.statsJson.empty()) {
+            Json extra = Json::object();
+            extra.set("reuse", st.reuse);
+            writeStatsJson(o.statsJson, stats, W, H, st.skip, st.useErt, extra);
+        }
         return 0;
     };
 }

@@ -49,6 +49,7 @@ void addSceneOptions(CLI::App& app, SceneOptions& o) {
     app.add_option("--ert", o.ert, "Early ray termination opacity")->capture_default_str();
     app.add_flag("--no-ert", o.noErt, "Turn early ray termination off");
     app.add_flag("--no-skip", o.noSkip, "Turn empty-space skipping off (the images are identical)");
+    app.add_flag("--no-reuse", o.noReuse, "Redraw every pixel of every frame, even at a still view (the images are identical)");
     app.add_option("--clip", o.clips, "Clip plane NX,NY,NZ,OFFSET (world mm; keeps n·p <= offset); repeatable");
     app.add_option("--frames", o.frames, "Number of frames")->capture_default_str();
     app.add_option("--orbit", o.orbit, "Degrees of azimuth covered over the frames")->capture_default_str();
@@ -97,6 +98,7 @@ RenderSettings sceneSettings(const SceneOptions& o) {
     for (const std::string& cp : o.clips) st.clips.push_back(parseClipPlane(cp, "--clip"));
     st.useErt = !o.noErt;
     st.skip = !o.noSkip;
+    st.reuse = !o.noReuse;
     st.camera.perspective = !o.ortho;
     if (o.frames < 1 || o.frames > 100000) throw FormatError("--frames", "", toString(o.frames), "must be 1..100000");
     if (o.timeStep < 0) throw FormatError("--time-step", "", toString(o.timeStep), "must be >= 0");

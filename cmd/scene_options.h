@@ -22,7 +22,7 @@ struct SceneOptions {
     int64_t time = 0;
     double azimuth = 0.0, elevation = 0.0, zoom = 1.0, activityOpacity = 1.0;
     double step = RenderSettings{}.step, ert = RenderSettings{}.ert;
-    bool ortho = false, noErt = false, noSkip = false;
+    bool ortho = false, noErt = false, noSkip = false, noReuse = false;
     // A sequence: `frames` images, the camera orbiting `orbit` degrees over them and
     // the time advancing `timeStep` steps per frame; its statistics go to `statsJson`.
     int frames = 1, timeStep = 0;

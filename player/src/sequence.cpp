@@ -38,6 +38,12 @@ Json statsJson(const SequenceStats& st, int width, int height, bool skip, bool e
     j.set("zero_opacity_samples", static_cast<unsigned long long>(st.zeroOpacitySamples));
     j.set("skip", skip);
     j.set("ert", ert);
+    // Reuse at a still view (RenderSettings::reuse): of all the frames' pixels, those drawn;
+    // the frames that kept pixels of an earlier one; the samples no reuse could avoid.
+    const double pixels = static_cast<double>(width) * static_cast<double>(height) * frames;
+    j.set("pixels_redrawn_fraction", pixels > 0 ? static_cast<double>(st.pixelsRedrawn) / pixels : 0.0);
+    j.set("reused_frames", st.reusedFrames);
+    j.set("samples_unavoidable", static_cast<unsigned long long>(st.unavoidableSamples));
     for (const auto& [key, value] : extra.members()) j.set(key, value);
     return j;
 }
@@ -63,6 +69,9 @@ void SequenceStats::add(const RenderStats& frame) {
     samples += frame.samples;
     zeroOpacitySamples += frame.zeroOpacitySamples;
     visibleFractionSum += frame.bricksVisibleFraction;
+    pixelsRedrawn += frame.pixelsRedrawn;
+    reusedFrames += frame.reused ? 1 : 0;
+    unavoidableSamples += frame.unavoidableSamples;
 }
 
 void writeStatsJson(const std::string& path, const SequenceStats& stats, int width, int height, bool skip, bool ert,

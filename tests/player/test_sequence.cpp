@@ -43,9 +43,17 @@ SequenceStats threeFrames() {
     b.zeroOpacitySamples = 50;
     b.bricksVisibleFraction = 0.25;
     b.milliseconds = 2.0;
+    a.pixelsRedrawn = 64 * 48;
+    a.unavoidableSamples = 1000;
+    b.pixelsRedrawn = 300;
+    b.reused = true;
+    b.unavoidableSamples = 120;
     RenderStats c = a;
     c.milliseconds = 4.0;
     c.bricksVisibleFraction = 0.75;
+    c.pixelsRedrawn = 0;
+    c.reused = true;
+    c.unavoidableSamples = 0;
     for (const RenderStats& f : {a, b, c}) st.add(f);
     return st;
 }
@@ -86,6 +94,9 @@ TEST_CASE("sequence: writeStatsJson writes the statistics and the extra members,
     CHECK(j["skip"].asBool());
     CHECK_FALSE(j["ert"].asBool());
     CHECK(j["renderer"].asString() == "test");
+    CHECK(j["pixels_redrawn_fraction"].asNumber() == Approx((64.0 * 48.0 + 300.0) / (3.0 * 64.0 * 48.0)));
+    CHECK(j["reused_frames"].asInt() == 2);
+    CHECK(j["samples_unavoidable"].asInt() == 1120);
 
     // No frames: zeros, not a division by zero.
     writeStatsJson(path, SequenceStats{}, 8, 8, false, true);
@@ -94,6 +105,7 @@ TEST_CASE("sequence: writeStatsJson writes the statistics and the extra members,
     CHECK(empty["fps_median"].asNumber() == 0.0);
     CHECK(empty["samples_per_ray_mean"].asNumber() == 0.0);
     CHECK(empty["bricks_visible_fraction"].asNumber() == 0.0);
+    CHECK(empty["pixels_redrawn_fraction"].asNumber() == 0.0);
     CHECK_FALSE(empty.has("renderer"));
 }
 

@@ -28,12 +28,15 @@ struct SequenceStats {
     std::vector<double> msPerFrame;
     uint64_t rays = 0, samples = 0, zeroOpacitySamples = 0;
     double visibleFractionSum = 0.0;
+    uint64_t pixelsRedrawn = 0, unavoidableSamples = 0;
+    int reusedFrames = 0;
     void add(const RenderStats& frame);
 };
 
 // Writes `frames`, `width`, `height`, `fps_median`, `ms_per_frame` {min, median,
 // max}, `rays`, `samples_total`, `samples_per_ray_mean`, `bricks_visible_fraction`,
-// `zero_opacity_samples`, `skip`, `ert`, then the members of `extra` (an object),
+// `zero_opacity_samples`, `skip`, `ert`, `pixels_redrawn_fraction`, `reused_frames`,
+// `samples_unavoidable` (RenderStats' reuse figures), then the members of `extra` (an object),
 // through AtomicFile: under a unique temporary name renamed into place, so
 // concurrent writers into one folder never meet. statsJson is the document itself
 // (the web player's scripted mode shows it in the page).
