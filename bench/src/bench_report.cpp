@@ -63,6 +63,9 @@ Json cellToJson(const Cell& c) {
     j.set("sample_reduction", c.sampleReduction);
     j.set("max_abs_diff", c.maxAbsDiff);
     j.set("mean_abs_diff", c.meanAbsDiff);
+    j.set("reuse", c.reuse);
+    j.set("pixels_redrawn_fraction", c.pixelsRedrawnFraction);
+    j.set("ideal_speedup", c.idealSpeedup);
     return j;
 }
 
@@ -174,6 +177,9 @@ Cell cellFromJson(const ObjectReader& in) {
     c.sampleReduction = in.number("sample_reduction");
     c.maxAbsDiff = in.integer("max_abs_diff");
     c.meanAbsDiff = in.number("mean_abs_diff");
+    c.reuse = in.flag("reuse");
+    c.pixelsRedrawnFraction = in.number("pixels_redrawn_fraction");
+    c.idealSpeedup = in.number("ideal_speedup");
     return c;
 }
 
@@ -272,10 +278,12 @@ std::string onOff(bool on) { return on ? "on" : "off"; }
 std::string tableRow(const std::vector<std::string>& cells) { return "| " + join(cells, " | ") + " |\n"; }
 
 std::string cellRow(const Cell& c) {
-    return tableRow({mdText(c.scene), mdText(c.backend), onOff(c.skip), onOff(c.ert), fixed(c.fpsMedian, 1),
+    const bool ideal = std::isfinite(c.idealSpeedup) && c.idealSpeedup > 0;
+    return tableRow({mdText(c.scene), mdText(c.backend), onOff(c.skip), onOff(c.ert), onOff(c.reuse), fixed(c.fpsMedian, 1),
                      fixed(c.msMedian, 1) + " (" + fixed(c.msP10, 1) + "–" + fixed(c.msP90, 1) + ")",
-                     fixed(c.samplesPerRay, 1), percent(c.visibleBrickFraction), ratio(c.speedup),
-                     ratio(c.sampleReduction), std::to_string(c.maxAbsDiff)});
+                     fixed(c.samplesPerRay, 1), percent(c.visibleBrickFraction), percent(c.pixelsRedrawnFraction),
+                     ratio(c.speedup), ratio(c.sampleReduction), ideal ? ratio(c.idealSpeedup) : "—",
+                     std::to_string(c.maxAbsDiff)});
 }
 
 std::string datasetSection(const Results& r, const std::string& dataset) {
@@ -290,9 +298,9 @@ std::string datasetSection(const Results& r, const std::string& dataset) {
     md += uniform ? std::to_string(first.width) + "×" + std::to_string(first.height) + " pixels, " +
                         std::to_string(first.frames) + " timed frames per cell.\n\n"
                   : std::string("Image size and frame count differ between cells (see results.csv).\n\n");
-    md += tableRow({"scene", "backend", "skip", "ERT", "fps (median)", "ms/frame median (p10–p90)", "samples/ray",
-                    "visible bricks", "speed-up", "sample reduction", "max \\|Δ\\|"});
-    md += "|:--|:--|:-:|:-:|--:|--:|--:|--:|--:|--:|--:|\n";
+    md += tableRow({"scene", "backend", "skip", "ERT", "reuse", "fps (median)", "ms/frame median (p10–p90)", "samples/ray",
+                    "visible bricks", "pixels drawn", "speed-up", "sample reduction", "ideal (reuse)", "max \\|Δ\\|"});
+    md += "|:--|:--|:-:|:-:|:-:|--:|--:|--:|--:|--:|--:|--:|--:|--:|\n";
     for (const Cell* c : cells) md += cellRow(*c);
     return md + "\n";
 }
@@ -342,7 +350,7 @@ std::string resultsCsv(const Results& r) {
                               "scene", "backend", "skip", "ert", "width", "height", "frames", "ms_median", "ms_min",
                               "ms_max", "ms_p10", "ms_p90", "fps_median", "samples_per_ray",
                               "visible_brick_fraction", "speedup", "sample_reduction", "max_abs_diff",
-                              "mean_abs_diff"});
+                              "mean_abs_diff", "reuse", "pixels_redrawn_fraction", "ideal_speedup"});
     const Machine& m = r.machine;
     for (const Cell& c : r.cells)
         csv += csvRow({m.cpu, std::to_string(m.cores), m.glRenderer, m.glVersion, m.date, m.version, m.suite,
@@ -351,7 +359,8 @@ std::string resultsCsv(const Results& r) {
                        csvNumber(c.msMedian), csvNumber(c.msMin), csvNumber(c.msMax), csvNumber(c.msP10),
                        csvNumber(c.msP90), csvNumber(c.fpsMedian), csvNumber(c.samplesPerRay),
                        csvNumber(c.visibleBrickFraction), csvNumber(c.speedup), csvNumber(c.sampleReduction),
-                       std::to_string(c.maxAbsDiff), csvNumber(c.meanAbsDiff)});
+                       std::to_string(c.maxAbsDiff), csvNumber(c.meanAbsDiff), c.reuse ? "true" : "false",
+                       csvNumber(c.pixelsRedrawnFraction), csvNumber(c.idealSpeedup)});
     return csv;
 }
 
@@ -388,10 +397,12 @@ BarChart chartFor(const Results& r, const std::string& dataset, Quantity q) {
     // of each skip setting gives its bar.
     for (const Cell& c : r.cells) {
         if (c.dataset != dataset || !c.ert) continue;
+        // A scene measured with reuse on and off (the still one) has a group for each.
+        const std::string label = c.reuse ? c.scene : c.scene + ", full redraw";
         auto it = std::find_if(chart.groups.begin(), chart.groups.end(),
-                               [&](const BarGroup& g) { return g.label == c.scene && g.sublabel == c.backend; });
+                               [&](const BarGroup& g) { return g.label == label && g.sublabel == c.backend; });
         if (it == chart.groups.end()) {
-            chart.groups.push_back({c.scene, c.backend});
+            chart.groups.push_back({label, c.backend});
             it = chart.groups.end() - 1;
         }
         double& bar = c.skip ? it->skipOn : it->skipOff;

@@ -173,14 +173,20 @@ struct Scene {
     std::string name;
     RenderSettings settings;
     bool advanceTime = false;
+    // The camera still, one time step per frame: measured with reuse and skipping each
+    // on and off (ERT on) instead of skipping × ERT.
+    bool still = false;
 };
+
+// The name of the scene that measures reuse.
+const char* const kStillScene = "playing, camera still";
 
 std::vector<Scene> scenesFor(const std::string& dataset, const BcvFile& file, int size) {
     RenderSettings base;
     base.width = base.height = size;
     std::vector<Scene> out;
-    auto add = [&](const std::string& name, auto&& edit, bool advance) {
-        Scene sc{name, base, advance};
+    auto add = [&](const std::string& name, auto&& edit, bool advance, bool still = false) {
+        Scene sc{name, base, advance, still};
         edit(sc.settings);
         out.push_back(sc);
     };
@@ -208,6 +214,13 @@ std::vector<Scene> scenesFor(const std::string& dataset, const BcvFile& file, in
         s.tf = presetTf("translucent");
     }, false);
     if (file.timesteps() > 0) add("combined, time advancing", [](RenderSettings&) {}, true);
+    // How people watch a run: the camera still (an oblique view of the whole head, the
+    // defaults otherwise), the time running.
+    if (file.timesteps() > 0)
+        add(kStillScene, [](RenderSettings& s) {
+            s.camera.azimuthDeg = -60;
+            s.camera.elevationDeg = 15;
+        }, true, true);
     add("MIP", [](RenderSettings& s) { s.mode = shared::kModeMip; }, false);
     return out;
 }
@@ -247,32 +260,49 @@ struct Backend {
 };
 
 // One backend's frames of a scene in one configuration; `last` gets the last frame's image.
-Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, const Backend& b, std::vector<uint8_t>& last) {
+// A cell's sample counts over its counted frames (drawCounts backends only: 0 otherwise).
+struct Counts {
+    uint64_t samples = 0, unavoidable = 0;
+};
+
+Cell measure(const Scene& sc, bool skip, bool ert, bool reuse, int frames, int64_t steps, const Backend& b, std::vector<uint8_t>& last,
+             Counts& counts) {
     RenderSettings s = sc.settings;
     s.skip = skip;
     s.useErt = ert;
+    s.reuse = reuse;
+    // Frame f of the timed ones (the two warm-up frames are f = -2 and -1): orbiting, or
+    // still with every frame a new time step (warm-ups included, so that no timed frame
+    // repeats the one before).
     auto frame = [&](int f) {
+        if (sc.still) {
+            s.time = (f + 2) % steps;
+            return s;
+        }
+        f = std::max(f, 0);
         s.camera.azimuthDeg = 360.0 * f / frames;
         if (sc.advanceTime) s.time = f % steps;
         return s;
     };
     std::vector<uint8_t> scratch(last.size());
     std::vector<double> ms;
-    uint64_t rays = 0, samples = 0;
+    uint64_t rays = 0, samples = 0, unavoidable = 0, drawn = 0;
     double visible = 0;
     int counted = 0;
     const auto add = [&](const RenderStats& st) {
         rays += st.rays;
         samples += st.samples;
+        unavoidable += st.unavoidableSamples;
         visible += st.bricksVisibleFraction;
         ++counted;
     };
     for (int f = -2; f < frames; ++f) {
         RenderStats st;
         const bool timed = f >= 0;
-        const double t = b.draw(frame(std::max(f, 0)), (f == frames - 1 ? last : scratch).data(), timed && b.drawCounts ? &st : nullptr);
+        const double t = b.draw(frame(f), (f == frames - 1 ? last : scratch).data(), timed ? &st : nullptr);
         if (!timed) continue;
         ms.push_back(t);
+        drawn += st.pixelsRedrawn;
         if (b.drawCounts) add(st);
     }
     if (!b.drawCounts)
@@ -297,6 +327,11 @@ Cell measure(const Scene& sc, bool skip, bool ert, int frames, int64_t steps, co
     c.fpsMedian = c.msMedian > 0 ? 1000.0 / c.msMedian : 0;
     c.samplesPerRay = rays ? static_cast<double>(samples) / static_cast<double>(rays) : 0;
     c.visibleBrickFraction = visible / counted;
+    c.reuse = reuse;
+    c.pixelsRedrawnFraction = static_cast<double>(drawn) / (static_cast<double>(s.width) * s.height * frames);
+    c.idealSpeedup = 0;  // (sceneCells fills it in for the still scene's reusing cells)
+    counts.samples = b.drawCounts ? samples : 0;
+    counts.unavoidable = b.drawCounts ? unavoidable : 0;
     return c;
 }
 
@@ -321,7 +356,13 @@ void compare(std::vector<Cell>& cells, size_t first, const std::vector<std::vect
     }
 }
 
-constexpr std::array<std::array<bool, 2>, 4> kConfigs = {{{false, false}, {true, false}, {false, true}, {true, true}}};
+// (skip, ERT, reuse) per cell of a scene, the baseline first: skipping × ERT for the
+// orbits, reuse × skipping (ERT on) for the still scene.
+struct Config {
+    bool skip, ert, reuse;
+};
+constexpr std::array<Config, 4> kConfigs = {{{false, false, true}, {true, false, true}, {false, true, true}, {true, true, true}}};
+constexpr std::array<Config, 4> kStillConfigs = {{{false, true, false}, {true, true, false}, {false, true, true}, {true, true, true}}};
 
 // A cell's image under a name made of its backend, dataset, scene and configuration.
 void writeCellImage(const std::string& dir, const Cell& c, const std::vector<uint8_t>& rgba) {
@@ -341,15 +382,26 @@ void sceneCells(const std::string& backend, const std::string& dataset, const Bc
     for (const Scene& sc : scenesFor(dataset, file, o.size)) {
         const size_t first = r.cells.size();
         std::vector<std::vector<uint8_t>> images;
-        for (const auto& cfg : kConfigs) {
+        std::vector<Counts> counts;
+        for (const Config& cfg : sc.still ? kStillConfigs : kConfigs) {
             std::vector<uint8_t> last(static_cast<size_t>(o.size) * o.size * 4);
-            Cell c = measure(sc, cfg[0], cfg[1], o.frames, steps, b, last);
+            counts.emplace_back();
+            Cell c = measure(sc, cfg.skip, cfg.ert, cfg.reuse, o.frames, steps, b, last, counts.back());
             c.dataset = dataset;
             c.backend = backend;
             r.cells.push_back(c);
             images.push_back(last);
         }
         compare(r.cells, first, images);
+        // The still scene: each reusing cell's ideal, the samples of the full redraw with the
+        // same skipping (the same frames) over those the reusing one could not avoid.
+        if (sc.still)
+            for (size_t k = 0; k < 2; ++k) {
+                const Counts& full = counts[k];
+                const Counts& reuse = counts[k + 2];
+                r.cells[first + 2 + k].idealSpeedup =
+                    full.samples > 0 && reuse.unavoidable > 0 ? static_cast<double>(full.samples) / static_cast<double>(reuse.unavoidable) : 0.0;
+            }
         if (!o.imagesDir.empty())
             for (size_t i = 0; i < images.size(); ++i) writeCellImage(o.imagesDir, r.cells[first + i], images[i]);
         if (o.progress) o.progress("  " + backend + " " + dataset + ": " + sc.name + " done");
@@ -436,10 +488,15 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
         // A window's frame before the swap: the draw, finished (the image is read back by
         // the counting pass).
         Backend b;
-        b.draw = [&](const RenderSettings& s, uint8_t*, RenderStats*) {
+        b.draw = [&](const RenderSettings& s, uint8_t*, RenderStats* stats) {
             const auto f0 = Clock::now();
-            gpu.draw(s, fbo);
+            RenderStats st;
+            gpu.draw(s, fbo, stats ? &st : nullptr);
             glFinish();
+            if (stats) {
+                stats->pixelsRedrawn = st.pixelsRedrawn;
+                stats->reused = st.reused;
+            }
             gpu.prefetch(s.time);
             return secondsSince(f0) * 1000.0;
         };

@@ -87,6 +87,14 @@ Results makeResults() {
     r.cells.push_back(makeCell("colin27", "dvr", "gl", false, true, 4.0, 60.0));
     r.cells.push_back(makeCell("synthetic 4d", "dvr", "cpu", true, true, 50.0, 12.5));
     r.cells.push_back(makeCell("synthetic 4d", "dvr", "cpu", false, true, 80.0, 25.0));
+    // The still scene: a full redraw and a reusing cell with its ideal.
+    Cell full = makeCell("played", "still", "cpu", true, true, 40.0, 25.0);
+    full.reuse = false;
+    r.cells.push_back(full);
+    Cell reuse = makeCell("played", "still", "cpu", true, true, 4.0, 25.0);
+    reuse.pixelsRedrawnFraction = 0.125;
+    reuse.idealSpeedup = 12.5;
+    r.cells.push_back(reuse);
 
     Metric read;
     read.name = "nifti_read_throughput";
@@ -137,6 +145,9 @@ void checkSameResults(const Results& a, const Results& b) {
         SAME(cells[i].visibleBrickFraction);
         SAME(cells[i].speedup);
         SAME(cells[i].sampleReduction);
+        SAME(cells[i].reuse);
+        SAME(cells[i].pixelsRedrawnFraction);
+        SAME(cells[i].idealSpeedup);
         SAME(cells[i].maxAbsDiff);
         SAME(cells[i].meanAbsDiff);
     }
@@ -331,10 +342,14 @@ TEST_CASE("bench Markdown report states the machine and formats each cell", "[be
                                    "GL NVIDIA H100 PCIe/PCIe/SSE2 (4.6.0 NVIDIA 535.104.05), "
                                    "2025-03-01T12:00:00Z, boldcast 0.5.0, suite quick\n"));
     // 1000 / 12.34 = 81.04; 11.96 and 13.04 to one decimal; 31.49%; 3.104 and 4.196 to two.
-    CHECK_THAT(md, Catch::Contains("\n| mip | cpu | on | on | 81.0 | 12.3 (12.0–13.0) | 45.3 | 31.5% | 3.10× | "
-                                   "4.20× | 2 |\n"));
-    CHECK_THAT(md, Catch::Contains("\n| scene | backend | skip | ERT | fps (median) | ms/frame median (p10–p90) | "
-                                   "samples/ray | visible bricks | speed-up | sample reduction | max \\|Δ\\| |\n"));
+    CHECK_THAT(md, Catch::Contains("\n| mip | cpu | on | on | on | 81.0 | 12.3 (12.0–13.0) | 45.3 | 31.5% | 100.0% | 3.10× | "
+                                   "4.20× | — | 2 |\n"));
+    CHECK_THAT(md, Catch::Contains("\n| scene | backend | skip | ERT | reuse | fps (median) | ms/frame median (p10–p90) | "
+                                   "samples/ray | visible bricks | pixels drawn | speed-up | sample reduction | ideal (reuse) | "
+                                   "max \\|Δ\\| |\n"));
+    CHECK_THAT(md, Catch::Contains("\n| still | cpu | on | on | off | 25.0 |"));
+    CHECK_THAT(md, Catch::Contains("\n| still | cpu | on | on | on | 250.0 | 4.0 (3.8–4.4) | 25.0 | 31.5% | 12.5% | 1.70× | 2.25× | "
+                                   "12.50× | 1 |\n"));
     CHECK_THAT(md, Catch::Contains("\n## colin27\n\n512×384 pixels, 60 timed frames per cell.\n"));
 
     // Datasets in order of first appearance, cells in the order given.
@@ -371,12 +386,13 @@ TEST_CASE("bench CSV repeats the machine on every row and quotes fields", "[benc
     CHECK(rows[0] ==
           "cpu,cores,gl_renderer,gl_version,date,version,suite,dataset,scene,backend,skip,ert,width,height,frames,"
           "ms_median,ms_min,ms_max,ms_p10,ms_p90,fps_median,samples_per_ray,visible_brick_fraction,speedup,"
-          "sample_reduction,max_abs_diff,mean_abs_diff");
+          "sample_reduction,max_abs_diff,mean_abs_diff,reuse,pixels_redrawn_fraction,ideal_speedup");
     const std::string machine = "\"Acme \"\"Turbo\"\", 8-core\",16,NVIDIA H100 PCIe/PCIe/SSE2,4.6.0 NVIDIA 535.104.05,"
                                 "2025-03-01T12:00:00Z,0.5.0,quick,";
     for (size_t i = 1; i < rows.size(); ++i) CHECK_THAT(rows[i], Catch::StartsWith(machine));
     CHECK(rows[1] == machine + "colin27,mip,cpu,true,true,512,384,60,12.34,0.30000000000000004,16.042,11.96,13.04," +
-                         "81.03727714748784,45.27,0.3149,3.104,4.196,2,0.0123");
+                         "81.03727714748784,45.27,0.3149,3.104,4.196,2,0.0123,true,1,0");
+    CHECK_THAT(rows.back(), Catch::EndsWith(",true,0.125,12.5"));
     CHECK_THAT(rows[6], Catch::StartsWith(machine + "synthetic 4d,dvr,cpu,true,true,"));
 }
 
@@ -386,7 +402,8 @@ TEST_CASE("bench writeReport writes the JSON, CSV, Markdown and charts", "[bench
     const std::vector<std::string> written = writeReport(r, dir);
     const std::vector<std::string> expected{"results.json", "results.csv", "results.md",
                                             "fps_colin27.png", "samples_colin27.png",
-                                            "fps_synthetic_4d.png", "samples_synthetic_4d.png"};
+                                            "fps_synthetic_4d.png", "samples_synthetic_4d.png",
+                                            "fps_played.png", "samples_played.png"};
     REQUIRE(written.size() == expected.size());
     for (size_t i = 0; i < expected.size(); ++i) CHECK(written[i] == dir + "/" + expected[i]);
     std::vector<std::string> sorted = expected;

@@ -20,7 +20,7 @@ struct Machine {
 };
 
 // One benchmark cell: a dataset, a scene and a backend, with skipping and early ray
-// termination each on or off.
+// termination each on or off (and, in the still scene, reuse).
 struct Cell {
     std::string dataset, scene, backend;  // backend "cpu" or "gl"
     bool skip = true, ert = true;
@@ -33,6 +33,14 @@ struct Cell {
     double sampleReduction = 0;  // baseline samplesPerRay / samplesPerRay
     int maxAbsDiff = 0;          // largest channel difference of the last frame's image (0..255)
     double meanAbsDiff = 0;
+    // Reuse at a still view (RenderSettings::reuse; on in every scene but where a cell turns
+    // it off): the fraction of the frames' pixels drawn, and for a reusing cell of the
+    // "playing, camera still" scene the ideal speed-up over its full redraw (the same
+    // skipping, reuse off): that cell's samples over those no reuse rule can avoid (NaN
+    // where not measured).
+    bool reuse = true;
+    double pixelsRedrawnFraction = 1.0;
+    double idealSpeedup = 0;
 };
 
 // A single measurement outside the render grid (read throughput, prep time, open
