@@ -271,17 +271,17 @@ Cell measure(const Scene& sc, bool skip, bool ert, bool reuse, int frames, int64
     s.skip = skip;
     s.useErt = ert;
     s.reuse = reuse;
-    // Frame f of the timed ones (the two warm-up frames are f = -2 and -1): orbiting, or
-    // still with every frame a new time step (warm-ups included, so that no timed frame
-    // repeats the one before).
+    // Frame f of the timed ones, the two warm-up frames f = -2 and -1 before them on the
+    // same path (so that no timed frame repeats the one before: a repeat is a copy when
+    // reusing): orbiting, or still with every frame a new time step.
     auto frame = [&](int f) {
+        const int64_t t = ((f % steps) + steps) % steps;
         if (sc.still) {
-            s.time = (f + 2) % steps;
+            s.time = t;
             return s;
         }
-        f = std::max(f, 0);
         s.camera.azimuthDeg = 360.0 * f / frames;
-        if (sc.advanceTime) s.time = f % steps;
+        if (sc.advanceTime) s.time = t;
         return s;
     };
     std::vector<uint8_t> scratch(last.size());
@@ -362,6 +362,8 @@ struct Config {
     bool skip, ert, reuse;
 };
 constexpr std::array<Config, 4> kConfigs = {{{false, false, true}, {true, false, true}, {false, true, true}, {true, true, true}}};
+std::string onOff(bool on) { return on ? "on" : "off"; }
+
 constexpr std::array<Config, 4> kStillConfigs = {{{false, true, false}, {true, true, false}, {false, true, true}, {true, true, true}}};
 
 // A cell's image under a name made of its backend, dataset, scene and configuration.
@@ -394,13 +396,21 @@ void sceneCells(const std::string& backend, const std::string& dataset, const Bc
         }
         compare(r.cells, first, images);
         // The still scene: each reusing cell's ideal, the samples of the full redraw with the
-        // same skipping (the same frames) over those the reusing one could not avoid.
+        // same skipping (the same frames) over those the reusing one could not avoid; and the
+        // speed-up of reuse alone, against that ideal.
         if (sc.still)
             for (size_t k = 0; k < 2; ++k) {
                 const Counts& full = counts[k];
                 const Counts& reuse = counts[k + 2];
-                r.cells[first + 2 + k].idealSpeedup =
+                Cell& c = r.cells[first + 2 + k];
+                const Cell& f = r.cells[first + k];
+                c.idealSpeedup =
                     full.samples > 0 && reuse.unavoidable > 0 ? static_cast<double>(full.samples) / static_cast<double>(reuse.unavoidable) : 0.0;
+                r.metrics.push_back({"reuse_speedup_" + backend + "_" + dataset + (c.skip ? "_skip" : "_noskip"),
+                                     backend + ", " + dataset + ", " + sc.name + ", skipping " + onOff(c.skip) +
+                                         ": ms/frame with reuse off over on (medians)",
+                                     c.msMedian > 0 ? f.msMedian / c.msMedian : 0.0, "×", c.idealSpeedup,
+                                     c.idealSpeedup > 0 ? "the ideal: the samples no reuse rule can avoid" : ""});
             }
         if (!o.imagesDir.empty())
             for (size_t i = 0; i < images.size(); ++i) writeCellImage(o.imagesDir, r.cells[first + i], images[i]);
@@ -727,6 +737,18 @@ Results runSuite(const SuiteOptions& o) {
                 res.metrics.push_back({"peak_memory_" + backend + "_" + name, backend + " renderer over " + name + ", peak resident memory",
                                        run.peakMB, "MB", 0, ""});
         }
+    }
+
+    // GL counts no unavoidable samples; the ideal is the scene's, not the backend's: the CPU's.
+    for (Metric& m : res.metrics) {
+        const std::string gl = "reuse_speedup_gl_";
+        if (m.name.rfind(gl, 0) != 0 || m.reference > 0) continue;
+        const std::string cpu = "reuse_speedup_cpu_" + m.name.substr(gl.size());
+        for (const Metric& c : res.metrics)
+            if (c.name == cpu && c.reference > 0) {
+                m.reference = c.reference;
+                m.referenceWhat = "the ideal, the CPU's count: the samples no reuse rule can avoid";
+            }
     }
 
     if (o.peers) {

@@ -446,7 +446,7 @@ struct CpuRenderer::Impl {
         std::vector<float> rgbaFloat;  // empty when the frame was drawn without it
         std::vector<PixelFront> front;
         std::vector<uint8_t> hit;
-        std::vector<uint8_t> bricks;  // activityBricks at the frame's time
+        std::vector<PixelRect> visible;  // visibleActivityRects at the frame's time
     };
     std::array<ViewCache, 2> caches;
     uint64_t useClock = 0;
@@ -547,7 +547,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     Pass pass = Pass::kFull;
     uint64_t pixelsRedrawn = static_cast<uint64_t>(s.width) * static_cast<uint64_t>(s.height);
     const size_t pixels = static_cast<size_t>(pixelsRedrawn);
-    std::vector<uint8_t> bricksNow;
+    std::vector<PixelRect> visibleNow;
+    bool haveVisible = false;  // visibleNow is this frame's
     if (s.reuse) {
         for (Impl::ViewCache& c : m.caches)
             if (c.valid && sameView(c.view, s) && (!rgbaFloat || !c.rgbaFloat.empty())) cache = &c;
@@ -556,11 +557,13 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
             if (rgbaFloat) std::memcpy(rgbaFloat, cache->rgbaFloat.data(), pixels * 4 * sizeof(float));
             pass = Pass::kResume;
             pixelsRedrawn = 0;
-            // Without activity, or at the same step, nothing can change; else the rays through
-            // bricks visible at either step are marched on from their fronts.
+            // Without activity, or at the same step, nothing can change; else the rays that
+            // pass where activity is visible at either step are marched on from their fronts.
             if (wantAct && cache->view.time != s.time) {
-                bricksNow = activityBricks(*m.f, s, m.f->stepBounds(s.time));
-                const auto rects = changedRects(*m.f, view, s.width, s.height, m.skip->cellSize(), cache->bricks, bricksNow);
+                visibleNow = visibleActivityRects(*m.f, s, view, m.act, m.actScale);
+                haveVisible = true;
+                std::vector<PixelRect> rects = cache->visible;
+                rects.insert(rects.end(), visibleNow.begin(), visibleNow.end());
                 pixelsRedrawn = static_cast<uint64_t>(rectMask(rects, s.width, s.height, m.mask));
             }
         } else {
@@ -572,7 +575,8 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                 pass = Pass::kPrime;
                 cache->front.resize(pixels);
                 cache->hit.assign(pixels, 0);
-                bricksNow = activityBricks(*m.f, s, m.f->stepBounds(s.time));
+                visibleNow = visibleActivityRects(*m.f, s, view, m.act, m.actScale);
+                haveVisible = true;
                 // The union's cells as a skip grid would flag them (skipping on, whatever the
                 // settings say: the front pass classifies every sample when it is off).
                 if (!m.reach) m.reach = std::make_unique<SkipGrid>(*m.skip);
@@ -611,7 +615,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         c.rgba.assign(rgba, rgba + pixels * 4);
         if (rgbaFloat) c.rgbaFloat.assign(rgbaFloat, rgbaFloat + pixels * 4);
         else c.rgbaFloat.clear();  // (a frame that wants them again draws whole)
-        if (!bricksNow.empty()) c.bricks = std::move(bricksNow);
+        if (haveVisible) c.visible = std::move(visibleNow);
         c.valid = true;
     }
 

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "boldcast/affine.h"
+
 namespace boldcast {
 
 namespace {
@@ -31,6 +33,19 @@ bool solve3(const double c0[3], const double c1[3], const double c2[3], const do
     x[1] = det(c0, r, c2) / d;
     x[2] = det(c0, c1, r) / d;
     return true;
+}
+
+// The pixels whose centres can see a box whose corners project within [x0, x1] × [y0, y1]
+// (a convex box wholly in front of the eye projects inside its corners' hull), one
+// pixel wider each way (far more than the float rounding of the rays, a small fraction
+// of a pixel), clipped to the frame. Pixel centres lie at whole coordinates.
+PixelRect screenRect(double x0, double y0, double x1, double y1, int width, int height) {
+    PixelRect r;
+    r.x0 = static_cast<int>(std::max(0.0, std::floor(x0) - 1.0));
+    r.y0 = static_cast<int>(std::max(0.0, std::floor(y0) - 1.0));
+    r.x1 = static_cast<int>(std::min(static_cast<double>(width), std::ceil(x1) + 2.0));
+    r.y1 = static_cast<int>(std::min(static_cast<double>(height), std::ceil(y1) + 2.0));
+    return r;
 }
 
 }  // namespace
@@ -100,14 +115,63 @@ std::vector<PixelRect> changedRects(const BcvFile& file, const shared::ViewRays&
             y1 = std::max(y1, py);
         }
         if (all) return {whole};
-        // A convex box wholly in front of the eye projects inside its corners' hull.
-        PixelRect r;
-        r.x0 = static_cast<int>(std::max(0.0, std::floor(x0) - 2.0));
-        r.y0 = static_cast<int>(std::max(0.0, std::floor(y0) - 2.0));
-        r.x1 = static_cast<int>(std::min(static_cast<double>(width), std::ceil(x1) + 3.0));
-        r.y1 = static_cast<int>(std::min(static_cast<double>(height), std::ceil(y1) + 3.0));
+        const PixelRect r = screenRect(x0, y0, x1, y1, width, height);
         if (!r.empty()) out.push_back(r);
     }
+    return out;
+}
+
+std::vector<PixelRect> visibleActivityRects(const BcvFile& file, const RenderSettings& s, const shared::ViewRays& rays,
+                                            const uint8_t* voxels, float scale) {
+    std::vector<PixelRect> out;
+    if (file.timesteps() == 0) return out;
+    const Grid& fg = file.functionalGrid();
+    const std::array<int64_t, 3> n = fg.dims;
+    const bool int16 = file.activityType() == BcvActivityType::Int16;
+    // Slightly below the lower threshold, as SkipGrid's brick rule: a trilinear sample may
+    // round an ulp past its corners.
+    const double thr = std::min(s.thresholdPos, s.thresholdNeg) * (1.0 - 1e-5);
+    const auto visible = [&](int64_t i) {
+        int v;
+        if (int16) {
+            int16_t q;
+            std::memcpy(&q, voxels + 2 * i, 2);
+            v = q;
+        } else {
+            v = static_cast<int8_t>(voxels[i]);
+        }
+        return std::fabs(static_cast<double>(scale) * v) >= thr;
+    };
+    const Mat4 funcToBrick = multiply(inverseAffine(file.brickSpace().indexToWorld), fg.indexToWorld);
+    const int width = s.width, height = s.height;
+    const PixelRect whole{0, 0, width, height};
+    for (int64_t bz = 0; bz < n[2]; ++bz)
+        for (int64_t by = 0; by < n[1]; ++by)
+            for (int64_t bx = 0; bx < n[0]; ++bx) {
+                if (!visible(bx + n[0] * (by + n[1] * bz))) continue;
+                // Samples within one voxel of it: (b − 1, b + 1) per axis, widened.
+                const double fx = static_cast<double>(bx), fy = static_cast<double>(by), fz = static_cast<double>(bz);
+                const double lo[3] = {fx - 1.01, fy - 1.01, fz - 1.01}, hi[3] = {fx + 1.01, fy + 1.01, fz + 1.01};
+                double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+                bool all = false;
+                for (int c = 0; c < 8; ++c) {
+                    const Vec3 pf = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]};
+                    const Vec3 pb = transformPoint(funcToBrick, pf);
+                    const double p[3] = {pb[0], pb[1], pb[2]};
+                    double px, py;
+                    if (!projectPoint(rays, p, px, py)) {
+                        all = true;
+                        break;
+                    }
+                    x0 = std::min(x0, px);
+                    x1 = std::max(x1, px);
+                    y0 = std::min(y0, py);
+                    y1 = std::max(y1, py);
+                }
+                if (all) return {whole};
+                const PixelRect r = screenRect(x0, y0, x1, y1, width, height);
+                if (!r.empty()) out.push_back(r);
+            }
     return out;
 }
 

@@ -314,13 +314,14 @@ TEST_CASE("reuse: a camera move, a resize or a settings change draws the whole f
     CHECK(sameView(reuse.resolved(a), reuse.resolved(s)));
 }
 
-TEST_CASE("reuse: the changed rectangles hold every pixel that differs between two steps", "[reuse]") {
+TEST_CASE("reuse: the bricks' and the visible voxels' rectangles hold every pixel that differs between two steps", "[reuse]") {
     int64_t steps = 0;
     const auto file = headScene(test::scratchDir("reuse_rects") + "/head.bcv", steps);
     CpuRenderer r(file);
     SkipGrid grid(*file);
-    int differing = 0, outside = 0;
-    int64_t masked = 0, total = 0;
+    int differing = 0, outside = 0, outsideFine = 0;
+    int64_t masked = 0, fineMasked = 0, total = 0;
+    std::vector<uint8_t> scratch;
     for (int v = 0; v < 8; ++v) {
         RenderSettings s;
         s.width = 57;
@@ -342,19 +343,28 @@ TEST_CASE("reuse: the changed rectangles hold every pixel that differs between t
             const auto rects = changedRects(*file, viewRays(*file, ra), s.width, s.height, grid.cellSize(),
                                             activityBricks(*file, ra, file->stepBounds(a.time)),
                                             activityBricks(*file, rb, file->stepBounds(b.time)));
-            std::vector<uint8_t> mask;
+            std::vector<PixelRect> fine = visibleActivityRects(*file, ra, viewRays(*file, ra), file->stepVolume(a.time, scratch),
+                                                              file->stepInfo(a.time).scale);
+            const std::vector<PixelRect> fineB = visibleActivityRects(*file, rb, viewRays(*file, rb), file->stepVolume(b.time, scratch),
+                                                                      file->stepInfo(b.time).scale);
+            fine.insert(fine.end(), fineB.begin(), fineB.end());
+            std::vector<uint8_t> mask, fineMask;
             masked += rectMask(rects, s.width, s.height, mask);
+            fineMasked += rectMask(fine, s.width, s.height, fineMask);
             total += int64_t(s.width) * s.height;
             for (size_t p = 0; p < mask.size(); ++p) {
                 const bool differs = !std::equal(ia.begin() + 4 * p, ia.begin() + 4 * p + 4, ib.begin() + 4 * p);
                 differing += differs;
                 outside += differs && !mask[p];
+                outsideFine += differs && !fineMask[p];
             }
         }
     }
     CHECK(differing > 500);  // the steps do change the picture
     CHECK(outside == 0);
+    CHECK(outsideFine == 0);
     CHECK(masked < total);  // and the rectangles leave some of it alone
+    CHECK(fineMasked < masked);
 }
 
 TEST_CASE("reuse: projectPoint inverts the pixel rays", "[reuse]") {
