@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "boldcast/annotation_image.h"
 #include "boldcast/error.h"
 #include "boldcast/image_io.h"
 #include "boldcast/raycast.h"
@@ -20,6 +21,7 @@ struct RenderCli {
     std::string input, output;
     SceneOptions scene;
     bool contactSheet = false;
+    bool annotate = false;
 };
 
 // `-o` with several frames is a printf pattern such as frame_%04d.png.
@@ -49,6 +51,9 @@ Action addRender(CLI::App& app) {
     sub->add_option("-o,--output", c->output, "Image file (.png 8-bit; .exr/.tif float; .rgba the raw premultiplied bytes), or a printf pattern (frame_%04d.png) for sequences")->required();
     addSceneOptions(*sub, c->scene);
     sub->add_flag("--contact-sheet", c->contactSheet, "One image: a grid of time steps (every --time-step, --frames of them)");
+    sub->add_flag("--annotate", c->annotate,
+                  "Draw the colour bar (thresholds, units), the time stamp and orientation letters on each frame; on a "
+                  "contact sheet each tile's time, one bar and one set of letters (per tile with --orbit)");
     return [c]() {
         const SceneOptions& o = c->scene;
         RenderSettings st = sceneSettings(o);
@@ -67,12 +72,25 @@ Action addRender(CLI::App& app) {
         std::vector<float> sheetF(c->contactSheet && floatOut ? sheet.size() : 0, 0.0f);
         const int64_t time0 = st.time;
         const double azimuth0 = st.camera.azimuthDeg;
+        // A contact sheet's annotations: its tiles' (time stamps; letters when the camera orbits) and its own.
+        AnnotationLayout sheetLayout;
+        const bool lettersPerTile = o.orbit != 0;
         for (int f = 0; f < o.frames; ++f) {
             st.time = sequenceTime(time0, f, o.timeStep, steps);
             st.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbit);
             RenderStats rs;
             renderer.render(st, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
             stats.add(rs);
+            if (c->annotate && !c->contactSheet) {
+                const AnnotationLayout layout = annotationLayout(*file, renderer.resolved(st));
+                drawAnnotations(layout, frame.data(), W, H);
+                if (floatOut) drawAnnotations(layout, frameF.data(), W, H);
+            }
+            if (c->annotate && c->contactSheet) {
+                AnnotationLayout tile = annotationLayout(*file, renderer.resolved(st), {false, true, lettersPerTile});
+                offsetLayout(tile, static_cast<float>(f % cols * W), static_cast<float>(f / cols * H));
+                appendLayout(sheetLayout, tile);
+            }
             if (c->contactSheet) {
                 const int cx = f % cols, cy = f / cols;
                 for (int y = 0; y < H; ++y) {
@@ -84,6 +102,19 @@ Action addRender(CLI::App& app) {
             } else {
                 writeImage(framePath(c->output, f, o.frames), frame, frameF, W, H);
             }
+        }
+        if (c->contactSheet && c->annotate) {
+            // One bar (and, for one camera, one set of letters) for the whole sheet, the
+            // letters below the tiles' time stamps.
+            RenderSettings whole = renderer.resolved(st);
+            whole.camera.azimuthDeg = azimuth0;
+            whole.width = W * cols;
+            whole.height = H * rows;
+            const AnnotationMetrics tileMetrics = annotationMetrics(W, H);
+            const float belowTime = tileMetrics.margin + static_cast<float>(sheetLayout.time.lines.size()) * 1.25f * tileMetrics.fontSize;
+            appendLayout(sheetLayout, annotationLayout(*file, whole, {true, false, !lettersPerTile, belowTime}));
+            drawAnnotations(sheetLayout, sheet.data(), W * cols, H * rows);
+            if (floatOut) drawAnnotations(sheetLayout, sheetF.data(), W * cols, H * rows);
         }
         if (c->contactSheet) writeImage(c->output, sheet, sheetF, W * cols, H * rows);
         if (!o.statsJson.empty()) writeStatsJson(o.statsJson, stats, W, H, st.skip, st.useErt);

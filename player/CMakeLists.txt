@@ -71,11 +71,12 @@ if(BOLDCAST_CORE_ONLY)
   return()
 endif()
 
-# boldcast_image_io: image files through OpenImageIO, for the executables and the player.
-add_library(boldcast_image_io src/image_io/image_io.cpp)
+# boldcast_image_io: image files through OpenImageIO, for the executables and the player,
+# and the annotation layouts drawn into images (OpenImageIO's text rendering).
+add_library(boldcast_image_io src/image_io/image_io.cpp src/image_io/annotation_image.cpp)
 target_include_directories(boldcast_image_io PUBLIC include)
 add_library(boldcast::image_io ALIAS boldcast_image_io)
-target_link_libraries(boldcast_image_io PUBLIC boldcast_formats PRIVATE OpenImageIO::OpenImageIO)
+target_link_libraries(boldcast_image_io PUBLIC boldcast_formats boldcast_player_core PRIVATE OpenImageIO::OpenImageIO)
 boldcast_warnings(boldcast_image_io)
 
 if(BOLDCAST_PLAYER)

@@ -237,6 +237,7 @@ struct PrepContext {
     FloatVolume structural;
     bool hasStruct = false;
     Design design;
+    std::vector<Event> events;  // the events table's rows, onsets from the first kept volume
     bool glm = false;
     int polort = 0;
 
@@ -317,6 +318,7 @@ void stageRead(PrepContext& c) {
         for (Event& e : events) e.onset -= static_cast<double>(c.K) * c.tr;
         c.design = buildDesign(events, c.T, c.tr, o.highpass > 0 ? 0 : c.polort, o.events);
         for (const auto& w : c.design.warnings) c.warn(o.events + ": " + w);
+        c.events = std::move(events);
     }
 }
 
@@ -699,6 +701,19 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
     act.set("threshold_rule", "1.0 x the median noise sigma in the units (z: 1.0), at least the floor; shown only in "
                               "voxels that passed the significance test in clusters");
     act.set("noise_sigma_median", c.noiseMedian);
+    if (!o.events.empty()) {
+        // The conditions over time, for the players' time stamps: the table's rows with the
+        // onsets shifted as the design's are (seconds from the first kept volume).
+        Json events = Json::array();
+        for (const Event& e : c.events) {
+            Json row = Json::object();
+            row.set("onset", e.onset);
+            row.set("duration", e.duration);
+            row.set("trial_type", e.trialType);
+            events.push(row);
+        }
+        act.set("events", events);
+    }
     extra.set("activity", act);
     Json display = Json::object();
     if (c.hasStruct) display.set("window", Json::arrayOf(std::vector<double>{c.structLo, c.structHi}));

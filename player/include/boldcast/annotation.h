@@ -1,0 +1,160 @@
+// The picture's own legend: a colour bar of the activity maps with the thresholds
+// marked and the file's units, a time stamp (seconds, step, and the condition when the
+// file records the events), and orientation letters (L/R/A/P/S/I) that follow the
+// world, not the file's voxel order. The layout is plain data (pixel rectangles with
+// RGBA8 colours, text with an anchor and a size) computed here, in the portable core,
+// so that every front end (boldcast render's OpenImageIO drawing, the desktop player's
+// ImGui draw list, the web page) draws the same picture; nothing here needs a font.
+//
+// Coordinates are pixels of the image, x to the right, y down, (0, 0) the top-left
+// corner of the top-left pixel.
+//
+// The colour bar is vertical, at the right edge: from top to bottom the positive map
+// from its top (an activity of 2 × thrPos and above, where the renderer's level
+// saturates: render_shared.h activityLevel) down to its first entry (thrPos), a neutral
+// band for the values between the thresholds (not to scale: nothing there is drawn),
+// then the negative map from its first entry (-thrNeg) down to its top (-2 × thrNeg and
+// below). The end rows are exactly the tables' end entries; the rows between take the
+// entry the renderer takes for that level (tableIndex). Ticks mark the thresholds and
+// the two ends.
+//
+// The time stamp reads "t = 34.0 s   step 17/125": t = step × TR, the seconds from the
+// first kept volume (the volumes --skip-volumes dropped are not counted), and the step
+// index 0-based out of the last index, as the player's time slider shows it. When the
+// file records its events (prep's activity.events), a second line names the conditions
+// whose [onset, onset + duration) overlaps the volume's [t, t + TR), or "rest".
+//
+// The orientation letters: each world axis (R = +x, A = +y, S = +z, RAS+ mm) is taken
+// through the renderer's own rays (viewRays in brick index space, mapped back to the
+// world by the brick space's indexToWorld) to the direction it points on screen, and its
+// two letters sit where that direction from the image centre meets the edge, one at
+// each end. An axis within 20 degrees of the view direction gets no letter. With the
+// default camera (the viewer facing the subject) the subject's right is on the image's
+// left: the letters, not a convention, say which side is which.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "boldcast/bcv.h"
+#include "boldcast/raycast.h"
+
+namespace boldcast {
+
+using Rgba8 = std::array<uint8_t, 4>;  // straight (not premultiplied) colour and opacity
+
+struct PixelRect {
+    float x = 0, y = 0, w = 0, h = 0;
+};
+
+// A rectangle filled with one colour, drawn "over" what lies under it.
+struct AnnotationFill {
+    PixelRect rect;
+    Rgba8 colour{};
+};
+
+// Where a text's anchor point (x, y) lies on its box: horizontally its left end, centre
+// or right end; vertically its top, centre or bottom (of the font's line box).
+enum class AlignX { Left, Centre, Right };
+enum class AlignY { Top, Centre, Bottom };
+
+struct AnnotationText {
+    std::string text;  // plain ASCII (the player's ImGui font has no more)
+    float x = 0, y = 0;
+    float size = 12;  // pixel height of the font
+    AlignX alignX = AlignX::Left;
+    AlignY alignY = AlignY::Top;
+    Rgba8 colour{255, 255, 255, 255};
+    // Drawn first, one pixel right and down, so that the text reads on any background
+    // (alpha 0: none).
+    Rgba8 shadow{0, 0, 0, 255};
+};
+
+struct BarTick {
+    double value = 0.0;  // the activity value it marks
+    float y = 0;         // its row's centre
+    std::string label;
+};
+
+struct ColourBarLayout {
+    bool shown = false;       // false for a file without activity or a mode that draws none
+    PixelRect rect;           // the coloured column, one row a pixel
+    int positiveRows = 0, neutralRows = 0, negativeRows = 0;  // from the top
+    std::vector<Rgba8> rows;  // the colour of each row, top to bottom (rect.h of them)
+    double thrPos = 0.0, thrNeg = 0.0;
+    std::vector<BarTick> ticks;  // top end, thrPos, -thrNeg, bottom end
+    std::string units;           // "z", "% signal change", "difference", or the file's word
+};
+
+struct TimeStampLayout {
+    bool shown = false;
+    double seconds = 0.0;
+    int64_t step = 0, lastStep = 0;
+    bool hasEvents = false;             // the file records its events
+    std::vector<std::string> conditions;  // active at this step (empty: rest)
+    std::vector<std::string> lines;     // what is drawn, top line first
+};
+
+struct OrientationLetter {
+    char letter = 'R';
+    float x = 0, y = 0;     // the letter's centre
+    float dx = 0, dy = 0;   // the unit direction on screen its axis points (y down)
+};
+
+struct AnnotationLayout {
+    ColourBarLayout bar;
+    TimeStampLayout time;
+    std::vector<OrientationLetter> letters;
+    // Everything above as primitives, in drawing order: fills, then texts.
+    std::vector<AnnotationFill> fills;
+    std::vector<AnnotationText> texts;
+};
+
+// Which parts to lay out.
+struct AnnotationParts {
+    bool colourBar = true, timeStamp = true, orientation = true;
+    // The letters keep below this row too (a contact sheet's letters, below its tiles' time stamps).
+    float lettersTop = 0;
+};
+
+// The sizes everything scales by, from the smaller side of the image.
+struct AnnotationMetrics {
+    float fontSize, margin, barWidth, barHeight, tickLength;
+};
+AnnotationMetrics annotationMetrics(int width, int height);
+
+// "z" -> "z", "psc" -> "% signal change", "diff" -> "difference"; another word as it is.
+std::string unitsLabel(const std::string& units);
+
+// A condition of the run (prep's activity.events: seconds from the first kept volume).
+struct RunEvent {
+    double onset = 0.0, duration = 0.0;
+    std::string trialType;
+};
+// The events the file records, or none (a file from before prep recorded them, or a
+// run without an events table). A malformed entry is a FormatError naming it.
+std::vector<RunEvent> fileEvents(const BcvFile& file);
+// The conditions whose [onset, onset + duration) overlaps [t, t + tr), each once, in
+// the order of their first event; an event of no trial type is "task".
+std::vector<std::string> activeConditions(const std::vector<RunEvent>& events, double t, double tr);
+
+// The direction world vector `world` (mm, RAS+) points on screen for the camera of
+// `resolved` (pixels, y down; not normalised: its length is the fraction of it across
+// the view), through the renderer's rays of `file`.
+std::array<double, 2> screenDirection(const BcvFile& file, const RenderSettings& resolved, const Vec3& world);
+
+// The layout of `parts` over an image of resolved.width × resolved.height pixels.
+// `resolved`: resolveSettings()'s result for `file` (thresholds, maps, time, camera).
+AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& resolved, const AnnotationParts& parts = {});
+
+// The layout moved by (dx, dy) pixels (onto a contact sheet's tile): every primitive and
+// position.
+void offsetLayout(AnnotationLayout& layout, float dx, float dy);
+
+// `from`'s parts and primitives added to `into`'s, drawn after them (a contact sheet: one
+// layout of the tiles' time stamps, the sheet's bar and letters).
+void appendLayout(AnnotationLayout& into, const AnnotationLayout& from);
+
+}  // namespace boldcast

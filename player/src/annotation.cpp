@@ -1,0 +1,286 @@
+// The annotation layout: colour bar, time stamp and orientation letters as plain data.
+#include "boldcast/annotation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "boldcast/error.h"
+#include "boldcast/render_shared.h"
+#include "boldcast/view.h"
+
+namespace boldcast {
+
+namespace {
+
+constexpr Rgba8 kNeutral{64, 64, 64, 255};   // the band between the thresholds: nothing is drawn there
+constexpr Rgba8 kFrame{200, 200, 200, 255};  // the bar's frame and its ticks
+// An axis within this angle of the view direction points nowhere on screen to speak of.
+constexpr double kAlongViewDegrees = 20.0;
+
+Rgba8 lutColour(const ColourLut& lut, float level) {
+    const auto& c = lut.rgb[static_cast<size_t>(shared::tableIndex(level))];
+    return {c[0], c[1], c[2], 255};
+}
+
+std::string number(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", v);
+    return buf;
+}
+
+// Seconds with as many decimals as the TR needs (1 for 2.0 s, 2 for 0.72 s, at most 3).
+std::string seconds(double t, double tr) {
+    int decimals = 1;
+    while (decimals < 3 && std::fabs(tr * std::pow(10.0, decimals) - std::round(tr * std::pow(10.0, decimals))) > 1e-6) ++decimals;
+    char buf[48];
+    std::snprintf(buf, sizeof buf, "%.*f", decimals, t);
+    return buf;
+}
+
+// The width of a text in the layout's estimate (the fonts' average advance), for
+// keeping parts apart; the drawing measures with its own font.
+float textWidth(const std::string& s, float size) { return 0.6f * size * static_cast<float>(s.size()); }
+
+ColourBarLayout colourBar(const BcvFile& file, const RenderSettings& s, const AnnotationMetrics& m) {
+    ColourBarLayout b;
+    b.shown = file.timesteps() > 0 && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
+    if (!b.shown) return b;
+    b.thrPos = s.thresholdPos;
+    b.thrNeg = s.thresholdNeg;
+    const Json& act = file.metadata()["activity"];
+    b.units = unitsLabel(act.find("units") && (*act.find("units")).isString() ? act["units"].asString() : "");
+    const int rows = static_cast<int>(m.barHeight);
+    b.neutralRows = std::max(2, static_cast<int>(std::lround(rows * 0.1)));
+    b.positiveRows = std::max(2, (rows - b.neutralRows) / 2);
+    b.negativeRows = b.positiveRows;
+    const int total = b.positiveRows + b.neutralRows + b.negativeRows;
+    const float W = static_cast<float>(s.width), H = static_cast<float>(s.height);
+    b.rect = {W - m.margin - m.barWidth, std::round((H - static_cast<float>(total)) / 2), m.barWidth, static_cast<float>(total)};
+    // The end rows are the tables' ends (level 1 at the outer ends, level 0 at the thresholds).
+    for (int r = 0; r < b.positiveRows; ++r)
+        b.rows.push_back(lutColour(s.posLut, 1.0f - static_cast<float>(r) / static_cast<float>(b.positiveRows - 1)));
+    for (int r = 0; r < b.neutralRows; ++r) b.rows.push_back(kNeutral);
+    for (int r = 0; r < b.negativeRows; ++r)
+        b.rows.push_back(lutColour(s.negLut, static_cast<float>(r) / static_cast<float>(b.negativeRows - 1)));
+    const float top = b.rect.y;
+    const auto rowCentre = [&](int r) { return top + static_cast<float>(r) + 0.5f; };
+    b.ticks = {{2 * b.thrPos, rowCentre(0), ">=" + number(2 * b.thrPos)},
+               {b.thrPos, rowCentre(b.positiveRows - 1), number(b.thrPos)},
+               {-b.thrNeg, rowCentre(b.positiveRows + b.neutralRows), number(-b.thrNeg)},
+               {-2 * b.thrNeg, rowCentre(total - 1), "<=" + number(-2 * b.thrNeg)}};
+    return b;
+}
+
+// The width the bar, its ticks and their labels take from the right edge.
+float barStripWidth(const ColourBarLayout& b, const AnnotationMetrics& m) {
+    float label = 0;
+    for (const BarTick& t : b.ticks) label = std::max(label, textWidth(t.label, m.fontSize));
+    return m.margin + m.barWidth + m.tickLength + 0.3f * m.fontSize + label + m.margin;
+}
+
+TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
+    TimeStampLayout t;
+    t.shown = file.timesteps() > 0;
+    if (!t.shown) return t;
+    const double tr = file.trSeconds();
+    t.step = s.time;
+    t.lastStep = file.timesteps() - 1;
+    t.seconds = static_cast<double>(s.time) * tr;
+    t.lines.push_back("t = " + seconds(t.seconds, tr) + " s   step " + toString(t.step) + "/" + toString(t.lastStep));
+    const Json* act = file.metadata().find("activity");
+    t.hasEvents = act && act->isObject() && act->find("events");
+    if (t.hasEvents) {
+        t.conditions = activeConditions(fileEvents(file), t.seconds, tr);
+        std::string line;
+        for (const std::string& c : t.conditions) line += (line.empty() ? "" : " + ") + c;
+        t.lines.push_back(line.empty() ? "rest" : line);
+    }
+    return t;
+}
+
+std::vector<OrientationLetter> letters(const BcvFile& file, const RenderSettings& s, float left, float top, float right,
+                                       float bottom, float letterSize) {
+    std::vector<OrientationLetter> out;
+    const char names[3][2] = {{'R', 'L'}, {'A', 'P'}, {'S', 'I'}};
+    const float cx = (left + right) / 2, cy = (top + bottom) / 2;
+    const float inset = 0.6f * letterSize;
+    const float hx = std::max(0.0f, (right - left) / 2 - inset), hy = std::max(0.0f, (bottom - top) / 2 - inset);
+    const double minLength = std::sin(kAlongViewDegrees * 3.14159265358979323846 / 180.0);
+    for (int a = 0; a < 3; ++a) {
+        Vec3 axis{0, 0, 0};
+        axis[static_cast<size_t>(a)] = 1.0;
+        const std::array<double, 2> d = screenDirection(file, s, axis);
+        const double len = std::hypot(d[0], d[1]);
+        if (len < minLength) continue;
+        const float dx = static_cast<float>(d[0] / len), dy = static_cast<float>(d[1] / len);
+        // From the centre along the direction to the first edge of the inset frame.
+        const float tx = std::fabs(dx) > 1e-6f ? hx / std::fabs(dx) : 1e30f, ty = std::fabs(dy) > 1e-6f ? hy / std::fabs(dy) : 1e30f;
+        const float t = std::min(tx, ty);
+        out.push_back({names[a][0], cx + t * dx, cy + t * dy, dx, dy});
+        out.push_back({names[a][1], cx - t * dx, cy - t * dy, -dx, -dy});
+    }
+    return out;
+}
+
+void addPrimitives(AnnotationLayout& l, const AnnotationMetrics& m) {
+    const ColourBarLayout& b = l.bar;
+    if (b.shown) {
+        const PixelRect& r = b.rect;
+        // The frame one pixel outside the coloured column, so that the end rows stay the tables' colours.
+        l.fills.push_back({{r.x - 1, r.y - 1, r.w + 2, 1}, kFrame});
+        l.fills.push_back({{r.x - 1, r.y + r.h, r.w + 2, 1}, kFrame});
+        l.fills.push_back({{r.x - 1, r.y, 1, r.h}, kFrame});
+        l.fills.push_back({{r.x + r.w, r.y, 1, r.h}, kFrame});
+        for (size_t i = 0; i < b.rows.size(); ++i) l.fills.push_back({{r.x, r.y + static_cast<float>(i), r.w, 1}, b.rows[i]});
+        for (const BarTick& t : b.ticks) {
+            l.fills.push_back({{r.x - 1 - m.tickLength, std::floor(t.y), m.tickLength, 1}, kFrame});
+            AnnotationText label;
+            label.text = t.label;
+            label.x = r.x - 1 - m.tickLength - 0.3f * m.fontSize;
+            label.y = t.y;
+            label.size = m.fontSize;
+            label.alignX = AlignX::Right;
+            label.alignY = AlignY::Centre;
+            l.texts.push_back(label);
+        }
+        AnnotationText units;
+        units.text = b.units;
+        units.x = r.x + r.w;
+        units.y = r.y - 1 - 0.4f * m.fontSize;
+        units.size = m.fontSize;
+        units.alignX = AlignX::Right;
+        units.alignY = AlignY::Bottom;
+        if (!units.text.empty()) l.texts.push_back(units);
+    }
+    for (size_t i = 0; i < l.time.lines.size(); ++i) {
+        AnnotationText line;
+        line.text = l.time.lines[i];
+        line.x = m.margin;
+        line.y = m.margin + static_cast<float>(i) * 1.25f * m.fontSize;
+        line.size = m.fontSize;
+        l.texts.push_back(line);
+    }
+    for (const OrientationLetter& o : l.letters) {
+        AnnotationText letter;
+        letter.text = std::string(1, o.letter);
+        letter.x = o.x;
+        letter.y = o.y;
+        letter.size = std::round(1.3f * m.fontSize);
+        letter.alignX = AlignX::Centre;
+        letter.alignY = AlignY::Centre;
+        letter.colour = {255, 255, 96, 255};
+        l.texts.push_back(letter);
+    }
+}
+
+}  // namespace
+
+AnnotationMetrics annotationMetrics(int width, int height) {
+    const float side = static_cast<float>(std::min(width, height));
+    AnnotationMetrics m;
+    m.fontSize = std::clamp(std::round(side * 0.035f), 10.0f, 48.0f);
+    m.margin = std::max(4.0f, std::round(side * 0.02f));
+    m.barWidth = std::max(6.0f, std::round(side * 0.03f));
+    m.barHeight = std::max(12.0f, std::round(static_cast<float>(height) * 0.45f));
+    m.tickLength = std::max(3.0f, std::round(m.barWidth * 0.4f));
+    return m;
+}
+
+std::string unitsLabel(const std::string& units) {
+    if (units == "z") return "z";
+    if (units == "psc") return "% signal change";
+    if (units == "diff") return "difference";
+    return units;
+}
+
+std::vector<RunEvent> fileEvents(const BcvFile& file) {
+    std::vector<RunEvent> out;
+    const Json* act = file.metadata().find("activity");
+    const Json* events = act && act->isObject() ? act->find("events") : nullptr;
+    if (!events) return out;
+    if (!events->isArray()) throw FormatError(file.path(), "metadata activity.events", "", "must be an array");
+    for (size_t i = 0; i < events->size(); ++i) {
+        const Json& e = (*events)[i];
+        const std::string field = "metadata activity.events[" + toString(i) + "]";
+        const Json* onset = e.isObject() ? e.find("onset") : nullptr;
+        const Json* duration = e.isObject() ? e.find("duration") : nullptr;
+        const Json* type = e.isObject() ? e.find("trial_type") : nullptr;
+        if (!onset || !onset->isNumber() || !duration || !duration->isNumber() || !(duration->asNumber() >= 0))
+            throw FormatError(file.path(), field, e.dump(), "needs a numeric onset and a duration >= 0 (seconds)");
+        if (type && !type->isString() && !type->isNull()) throw FormatError(file.path(), field + ".trial_type", type->dump(), "must be a string");
+        out.push_back({onset->asNumber(), duration->asNumber(), type && type->isString() ? type->asString() : ""});
+    }
+    return out;
+}
+
+std::vector<std::string> activeConditions(const std::vector<RunEvent>& events, double t, double tr) {
+    std::vector<std::string> out;
+    for (const RunEvent& e : events) {
+        // A zero-duration event is active in the volume that holds its onset.
+        const bool overlaps = e.duration > 0 ? (e.onset < t + tr && t < e.onset + e.duration) : (e.onset >= t && e.onset < t + tr);
+        const std::string name = e.trialType.empty() ? "task" : e.trialType;
+        if (overlaps && std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
+    }
+    return out;
+}
+
+std::array<double, 2> screenDirection(const BcvFile& file, const RenderSettings& s, const Vec3& world) {
+    // The renderer's image axes (index space) back in the world: indexToWorld's linear part
+    // times du and dv, the world's right and up across half the view.
+    const ViewRays v = viewRays(file, s);
+    const Mat4& m = file.brickSpace().indexToWorld;
+    const auto toWorld = [&](const glm::vec3& d) {
+        Vec3 w{};
+        for (size_t r = 0; r < 3; ++r) w[r] = m[r][0] * d.x + m[r][1] * d.y + m[r][2] * d.z;
+        return w;
+    };
+    const Vec3 right = toWorld(v.du), up = toWorld(v.dv);
+    const auto dot = [](const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+    const double rl = std::sqrt(dot(right, right)), ul = std::sqrt(dot(up, up));
+    // Pixels run down the image, the view's up vector up it.
+    return {dot(world, right) / rl, -dot(world, up) / ul};
+}
+
+AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& s, const AnnotationParts& parts) {
+    AnnotationLayout l;
+    const AnnotationMetrics m = annotationMetrics(s.width, s.height);
+    if (parts.colourBar) l.bar = colourBar(file, s, m);
+    if (parts.timeStamp) l.time = timeStamp(file, s);
+    if (parts.orientation) {
+        // The letters keep clear of the time stamp above and the bar's strip on the right.
+        const float top = std::max(parts.lettersTop, m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize);
+        const float right = static_cast<float>(s.width) - (l.bar.shown ? barStripWidth(l.bar, m) : m.margin);
+        l.letters = letters(file, s, m.margin, top, right, static_cast<float>(s.height) - m.margin, std::round(1.3f * m.fontSize));
+    }
+    addPrimitives(l, m);
+    return l;
+}
+
+void offsetLayout(AnnotationLayout& l, float dx, float dy) {
+    l.bar.rect.x += dx;
+    l.bar.rect.y += dy;
+    for (BarTick& t : l.bar.ticks) t.y += dy;
+    for (OrientationLetter& o : l.letters) {
+        o.x += dx;
+        o.y += dy;
+    }
+    for (AnnotationFill& f : l.fills) {
+        f.rect.x += dx;
+        f.rect.y += dy;
+    }
+    for (AnnotationText& t : l.texts) {
+        t.x += dx;
+        t.y += dy;
+    }
+}
+
+void appendLayout(AnnotationLayout& into, const AnnotationLayout& from) {
+    if (from.bar.shown) into.bar = from.bar;
+    if (from.time.shown) into.time = from.time;
+    into.letters.insert(into.letters.end(), from.letters.begin(), from.letters.end());
+    into.fills.insert(into.fills.end(), from.fills.begin(), from.fills.end());
+    into.texts.insert(into.texts.end(), from.texts.begin(), from.texts.end());
+}
+
+}  // namespace boldcast
