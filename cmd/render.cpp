@@ -72,9 +72,7 @@ Action addRender(CLI::App& app) {
         std::vector<float> sheetF(c->contactSheet && floatOut ? sheet.size() : 0, 0.0f);
         const int64_t time0 = st.time;
         const double azimuth0 = st.camera.azimuthDeg;
-        // A contact sheet's annotations: its tiles' (time stamps; letters when the camera orbits) and its own.
-        AnnotationLayout sheetLayout;
-        const bool lettersPerTile = o.orbit != 0;
+        std::vector<RenderSettings> tiles;  // a contact sheet's, resolved, for its annotations
         for (int f = 0; f < o.frames; ++f) {
             st.time = sequenceTime(time0, f, o.timeStep, steps);
             st.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbit);
@@ -86,11 +84,7 @@ Action addRender(CLI::App& app) {
                 drawAnnotations(layout, frame.data(), W, H);
                 if (floatOut) drawAnnotations(layout, frameF.data(), W, H);
             }
-            if (c->annotate && c->contactSheet) {
-                AnnotationLayout tile = annotationLayout(*file, renderer.resolved(st), {false, true, lettersPerTile});
-                offsetLayout(tile, static_cast<float>(f % cols * W), static_cast<float>(f / cols * H));
-                appendLayout(sheetLayout, tile);
-            }
+            if (c->annotate && c->contactSheet) tiles.push_back(renderer.resolved(st));
             if (c->contactSheet) {
                 const int cx = f % cols, cy = f / cols;
                 for (int y = 0; y < H; ++y) {
@@ -104,19 +98,22 @@ Action addRender(CLI::App& app) {
             }
         }
         if (c->contactSheet && c->annotate) {
-            // One bar (and, for one camera, one set of letters) for the whole sheet, the
-            // letters below the tiles' time stamps.
-            RenderSettings whole = renderer.resolved(st);
-            whole.camera.azimuthDeg = azimuth0;
-            whole.width = W * cols;
-            whole.height = H * rows;
-            const AnnotationMetrics tileMetrics = annotationMetrics(W, H);
-            const float belowTime = tileMetrics.margin + static_cast<float>(sheetLayout.time.lines.size()) * 1.25f * tileMetrics.fontSize;
-            appendLayout(sheetLayout, annotationLayout(*file, whole, {true, false, !lettersPerTile, belowTime}));
-            drawAnnotations(sheetLayout, sheet.data(), W * cols, H * rows);
-            if (floatOut) drawAnnotations(sheetLayout, sheetF.data(), W * cols, H * rows);
+            // The tiles in a frame that holds the bar and, when they share the camera, the letters.
+            const SheetLayout a = contactSheetLayout(*file, tiles, cols, o.orbit != 0);
+            std::vector<uint8_t> framed(static_cast<size_t>(a.width) * a.height * 4, 0);
+            std::vector<float> framedF(floatOut ? framed.size() : 0, 0.0f);
+            for (int y = 0; y < H * rows; ++y) {
+                const std::ptrdiff_t from = static_cast<std::ptrdiff_t>(y) * W * cols * 4;
+                const std::ptrdiff_t to = (static_cast<std::ptrdiff_t>(a.tilesY + y) * a.width + a.tilesX) * 4;
+                std::copy(sheet.begin() + from, sheet.begin() + from + W * cols * 4, framed.begin() + to);
+                if (floatOut) std::copy(sheetF.begin() + from, sheetF.begin() + from + W * cols * 4, framedF.begin() + to);
+            }
+            drawAnnotations(a.layout, framed.data(), a.width, a.height);
+            if (floatOut) drawAnnotations(a.layout, framedF.data(), a.width, a.height);
+            writeImage(c->output, framed, framedF, a.width, a.height);
+        } else if (c->contactSheet) {
+            writeImage(c->output, sheet, sheetF, W * cols, H * rows);
         }
-        if (c->contactSheet) writeImage(c->output, sheet, sheetF, W * cols, H * rows);
         if (!o.statsJson.empty()) writeStatsJson(o.statsJson, stats, W, H, st.skip, st.useErt);
         return 0;
     };

@@ -101,7 +101,12 @@ TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
 
 std::vector<OrientationLetter> letters(const BcvFile& file, const RenderSettings& s, float left, float top, float right,
                                        float bottom, float letterSize) {
-    std::vector<OrientationLetter> out;
+    struct Candidate {
+        char letter;
+        double strength;  // the axis's length on screen
+        float x, y, dx, dy;
+    };
+    std::vector<Candidate> found;
     const char names[3][2] = {{'R', 'L'}, {'A', 'P'}, {'S', 'I'}};
     const float cx = (left + right) / 2, cy = (top + bottom) / 2;
     const float inset = 0.6f * letterSize;
@@ -117,8 +122,24 @@ std::vector<OrientationLetter> letters(const BcvFile& file, const RenderSettings
         // From the centre along the direction to the first edge of the inset frame.
         const float tx = std::fabs(dx) > 1e-6f ? hx / std::fabs(dx) : 1e30f, ty = std::fabs(dy) > 1e-6f ? hy / std::fabs(dy) : 1e30f;
         const float t = std::min(tx, ty);
-        out.push_back({names[a][0], cx + t * dx, cy + t * dy, dx, dy});
-        out.push_back({names[a][1], cx - t * dx, cy - t * dy, -dx, -dy});
+        found.push_back({names[a][0], len, cx + t * dx, cy + t * dy, dx, dy});
+        found.push_back({names[a][1], len, cx - t * dx, cy - t * dy, -dx, -dy});
+    }
+    // The strongest axes first; a letter that lands on another's label joins it.
+    std::stable_sort(found.begin(), found.end(), [](const Candidate& p, const Candidate& q) { return p.strength > q.strength; });
+    std::vector<OrientationLetter> out;
+    for (const Candidate& c : found) {
+        auto near = std::find_if(out.begin(), out.end(),
+                                 [&](const OrientationLetter& o) { return std::hypot(o.x - c.x, o.y - c.y) < 1.5f * letterSize; });
+        if (near != out.end())
+            near->text += c.letter;
+        else
+            out.push_back({std::string(1, c.letter), c.x, c.y, c.dx, c.dy});
+    }
+    // A label of two or three letters is wider than the one its place was found for.
+    for (OrientationLetter& o : out) {
+        const float half = textWidth(o.text, letterSize) / 2;
+        if (right - left > 2 * half) o.x = std::clamp(o.x, left + half, right - half);
     }
     return out;
 }
@@ -163,7 +184,7 @@ void addPrimitives(AnnotationLayout& l, const AnnotationMetrics& m) {
     }
     for (const OrientationLetter& o : l.letters) {
         AnnotationText letter;
-        letter.text = std::string(1, o.letter);
+        letter.text = o.text;
         letter.x = o.x;
         letter.y = o.y;
         letter.size = std::round(1.3f * m.fontSize);
@@ -249,12 +270,46 @@ AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& s, 
     if (parts.timeStamp) l.time = timeStamp(file, s);
     if (parts.orientation) {
         // The letters keep clear of the time stamp above and the bar's strip on the right.
-        const float top = std::max(parts.lettersTop, m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize);
+        const float top = m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize;
         const float right = static_cast<float>(s.width) - (l.bar.shown ? barStripWidth(l.bar, m) : m.margin);
         l.letters = letters(file, s, m.margin, top, right, static_cast<float>(s.height) - m.margin, std::round(1.3f * m.fontSize));
     }
     addPrimitives(l, m);
     return l;
+}
+
+SheetLayout contactSheetLayout(const BcvFile& file, const std::vector<RenderSettings>& tiles, int cols, bool lettersPerTile) {
+    if (tiles.empty() || cols < 1) throw Error("contactSheetLayout: needs at least one tile and one column");
+    const int tw = tiles[0].width, th = tiles[0].height;
+    const int rows = (static_cast<int>(tiles.size()) + cols - 1) / cols;
+    const int gridW = tw * cols, gridH = th * rows;
+    const AnnotationMetrics m = annotationMetrics(gridW, gridH);
+    const float letterSize = std::round(1.3f * m.fontSize);
+    const int pad = static_cast<int>(std::ceil(lettersPerTile ? m.margin : 1.6f * letterSize));
+    RenderSettings whole = tiles[0];
+    whole.width = gridW;
+    whole.height = gridH + 2 * pad;
+    const ColourBarLayout probe = colourBar(file, whole, m);
+    // The bar's strip beyond the letters' band on the right.
+    const int strip = probe.shown ? static_cast<int>(std::ceil(barStripWidth(probe, m))) : 0;
+    SheetLayout sheet;
+    sheet.tilesX = sheet.tilesY = pad;
+    sheet.width = 2 * pad + gridW + strip;
+    sheet.height = gridH + 2 * pad;
+    whole.width = sheet.width;
+    whole.height = sheet.height;
+    AnnotationLayout& l = sheet.layout;
+    l.bar = probe.shown ? colourBar(file, whole, m) : probe;
+    if (!lettersPerTile)
+        l.letters = letters(file, whole, 0, 0, static_cast<float>(2 * pad + gridW), static_cast<float>(sheet.height), letterSize);
+    addPrimitives(l, m);
+    for (size_t i = 0; i < tiles.size(); ++i) {
+        AnnotationLayout tile = annotationLayout(file, tiles[i], {false, true, lettersPerTile});
+        const int c = static_cast<int>(i) % cols, r = static_cast<int>(i) / cols;
+        offsetLayout(tile, static_cast<float>(pad + c * tw), static_cast<float>(pad + r * th));
+        appendLayout(l, tile);
+    }
+    return sheet;
 }
 
 void offsetLayout(AnnotationLayout& l, float dx, float dy) {

@@ -28,7 +28,8 @@
 // through the renderer's own rays (viewRays in brick index space, mapped back to the
 // world by the brick space's indexToWorld) to the direction it points on screen, and its
 // two letters sit where that direction from the image centre meets the edge, one at
-// each end. An axis within 20 degrees of the view direction gets no letter. With the
+// each end; letters that would overlap share one label. An axis within 20 degrees of the
+// view direction gets no letter. With the
 // default camera (the viewer facing the subject) the subject's right is on the image's
 // left: the letters, not a convention, say which side is which.
 #pragma once
@@ -97,10 +98,13 @@ struct TimeStampLayout {
     std::vector<std::string> lines;     // what is drawn, top line first
 };
 
+// One label at the edge: usually one letter; where two axes point the same way on screen
+// (an azimuth between the cardinal ones seen level, say), their letters together, the
+// axis that points more nearly along the screen first ("RP": mostly right, also posterior).
 struct OrientationLetter {
-    char letter = 'R';
-    float x = 0, y = 0;     // the letter's centre
-    float dx = 0, dy = 0;   // the unit direction on screen its axis points (y down)
+    std::string text;
+    float x = 0, y = 0;    // the label's centre
+    float dx = 0, dy = 0;  // the unit direction on screen its first axis points (y down)
 };
 
 struct AnnotationLayout {
@@ -115,8 +119,6 @@ struct AnnotationLayout {
 // Which parts to lay out.
 struct AnnotationParts {
     bool colourBar = true, timeStamp = true, orientation = true;
-    // The letters keep below this row too (a contact sheet's letters, below its tiles' time stamps).
-    float lettersTop = 0;
 };
 
 // The sizes everything scales by, from the smaller side of the image.
@@ -148,6 +150,19 @@ std::array<double, 2> screenDirection(const BcvFile& file, const RenderSettings&
 // The layout of `parts` over an image of resolved.width × resolved.height pixels.
 // `resolved`: resolveSettings()'s result for `file` (thresholds, maps, time, camera).
 AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& resolved, const AnnotationParts& parts = {});
+
+// A contact sheet of `tiles.size()` tiles (resolved settings, one a tile, all of one size)
+// in `cols` columns, set in a frame: one colour bar in a strip on the right and, when
+// the tiles share one camera (`lettersPerTile` false), one set of letters in a band
+// around the tiles, where no tile's content or time stamp lies; each tile gets its time
+// stamp (and with `lettersPerTile` its own letters) inside it. Tile i's top-left pixel
+// is at (tilesX + (i % cols)·tile width, tilesY + (i / cols)·tile height).
+struct SheetLayout {
+    int width = 0, height = 0;  // of the whole sheet, frame included
+    int tilesX = 0, tilesY = 0;
+    AnnotationLayout layout;
+};
+SheetLayout contactSheetLayout(const BcvFile& file, const std::vector<RenderSettings>& tiles, int cols, bool lettersPerTile);
 
 // The layout moved by (dx, dy) pixels (onto a contact sheet's tile): every primitive and
 // position.
