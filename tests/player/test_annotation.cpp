@@ -1,0 +1,406 @@
+// The annotation layout: the colour bar against the tables, the time stamp and the
+// conditions, and orientation letters that follow the world whatever the file's affine.
+#include <catch2/catch.hpp>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "boldcast/annotation.h"
+#include "boldcast/bcv.h"
+#include "boldcast/affine.h"
+#include "boldcast/nifti.h"
+#include "boldcast/raycast.h"
+#include "boldcast/render_shared.h"
+#include "boldcast/view.h"
+#include "test_paths.h"
+
+using namespace boldcast;
+
+namespace {
+
+// A 20 mm cube of 1 mm voxels centred on the world origin, whichever way its voxels run:
+// `axes[k]` is the world axis (0 x, 1 y, 2 z) voxel axis k follows, `flip[k]` whether it
+// runs against it.
+Grid cubeGrid(std::array<int, 3> axes, std::array<bool, 3> flip, int n = 20) {
+    Grid g;
+    g.dims = {n, n, n};
+    g.indexToWorld = Mat4{{{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 1}}};
+    const double half = (n - 1) / 2.0;
+    for (size_t k = 0; k < 3; ++k) {
+        const size_t row = static_cast<size_t>(axes[k]);
+        g.indexToWorld[row][k] = flip[k] ? -1.0 : 1.0;
+        g.indexToWorld[row][3] = flip[k] ? half : -half;
+    }
+    return g;
+}
+
+// An oblique grid: rotated 25 degrees about z and 10 about x, with a shear, centred on the origin.
+Grid obliqueCube(int n = 20) {
+    const double a = 25 * 3.14159265358979323846 / 180, b = 10 * 3.14159265358979323846 / 180;
+    const double ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b);
+    // Rz(a) · Rx(b) · shear(x += 0.2 y), times 1.1 mm voxels.
+    const double L[3][3] = {{ca, -sa * cb, sa * sb}, {sa, ca * cb, -ca * sb}, {0, sb, cb}};
+    const double S[3][3] = {{1, 0.2, 0}, {0, 1, 0}, {0, 0, 1}};
+    Grid g;
+    g.dims = {n, n, n};
+    const double half = (n - 1) / 2.0;
+    for (size_t r = 0; r < 3; ++r) {
+        double t = 0;
+        for (size_t c = 0; c < 3; ++c) {
+            double v = 0;
+            for (size_t k = 0; k < 3; ++k) v += L[r][k] * S[k][c];
+            g.indexToWorld[r][c] = 1.1 * v;
+            t -= 1.1 * v * half;
+        }
+        g.indexToWorld[r][3] = t;
+    }
+    g.indexToWorld[3] = {0, 0, 0, 1};
+    return g;
+}
+
+// A structural volume with a bright ball at world `at` (mm), nothing else.
+FloatVolume ballIn(const Grid& g, const Vec3& at, double radius = 3.5) {
+    FloatVolume v(g, 0.0f);
+    for (int64_t k = 0; k < g.dims[2]; ++k)
+        for (int64_t j = 0; j < g.dims[1]; ++j)
+            for (int64_t i = 0; i < g.dims[0]; ++i) {
+                const Vec3 p = transformPoint(g.indexToWorld, {double(i), double(j), double(k)});
+                const double d = std::hypot(p[0] - at[0], p[1] - at[1], p[2] - at[2]);
+                if (d < radius) v.at(i, j, k) = 1000.0f;
+            }
+    return v;
+}
+
+std::shared_ptr<const BcvFile> writeStructural(const std::string& path, const FloatVolume& v) {
+    BcvWriter w(path, {});
+    w.setStructural(v);
+    Json extra = Json::object();
+    Json display = Json::object();
+    display.set("window", Json::arrayOf(std::vector<double>{0, 1000}));
+    extra.set("display", display);
+    w.finish(extra);
+    return BcvFile::open(path);
+}
+
+// A functional run with `steps` steps of TR 2 s and the given activity metadata.
+std::shared_ptr<const BcvFile> writeRun(const std::string& path, const Json& activity, int steps = 10) {
+    Grid g;
+    g.dims = {12, 10, 8};
+    BcvWriter w(path, {});
+    w.setStructural(FloatVolume(g, 100.0f));
+    w.beginActivity(g, steps, 2.0);
+    std::vector<float> a(g.voxelCount(), 0.0f);
+    a[g.index(5, 5, 4)] = 6.0f;
+    for (int t = 0; t < steps; ++t) w.addStep(a.data(), 2.0 * t);
+    Json extra = Json::object();
+    extra.set("activity", activity);
+    w.finish(extra);
+    return BcvFile::open(path);
+}
+
+const OrientationLetter* findLetter(const AnnotationLayout& l, const std::string& text) {
+    for (const OrientationLetter& o : l.letters)
+        if (o.text == text) return &o;
+    return nullptr;
+}
+
+Rgba8 entry(const ColourLut& lut, int i) {
+    const auto& c = lut.rgb[static_cast<size_t>(i)];
+    return {c[0], c[1], c[2], 255};
+}
+
+}  // namespace
+
+TEST_CASE("annotation: the colour bar runs the positive map down to thrPos, a gap, the negative map down to -2 thrNeg",
+          "[annotation]") {
+    const std::string dir = test::scratchDir("annotation-bar");
+    Json act = Json::object();
+    act.set("units", "psc");
+    act.set("default_threshold", 0.8);
+    const auto file = writeRun(dir + "/run.bcv", act);
+    RenderSettings s;
+    s.width = 300;
+    s.height = 200;
+    s.thresholdNeg = 1.5;  // the two ends differ
+    s.posLut = builtinLut("hot");
+    const RenderSettings r = resolveSettings(*file, s);
+    const AnnotationLayout l = annotationLayout(*file, r);
+    const AnnotationMetrics m = annotationMetrics(300, 200);
+    const ColourBarLayout& b = l.bar;
+    REQUIRE(b.shown);
+    CHECK(b.units == "% signal change");
+    // At the right edge, a margin in, centred vertically.
+    CHECK(b.rect.x + b.rect.w == Approx(300 - m.margin));
+    CHECK(b.rect.w == m.barWidth);
+    CHECK(std::fabs(b.rect.y + b.rect.h / 2 - 100) <= 1);
+    REQUIRE(static_cast<int>(b.rows.size()) == static_cast<int>(b.rect.h));
+    REQUIRE(b.positiveRows == b.negativeRows);
+    REQUIRE(b.positiveRows >= 2);
+    // The ends are the tables' top entries, the thresholds their first.
+    CHECK(b.rows.front() == entry(r.posLut, 255));
+    CHECK(b.rows[static_cast<size_t>(b.positiveRows - 1)] == entry(r.posLut, 0));
+    CHECK(b.rows[static_cast<size_t>(b.positiveRows + b.neutralRows)] == entry(r.negLut, 0));
+    CHECK(b.rows.back() == entry(r.negLut, 255));
+    // Every row of a map is the entry the renderer takes at that row's activity.
+    for (int row = 0; row < b.positiveRows; ++row) {
+        const double v = 2 * 0.8 - 0.8 * row / (b.positiveRows - 1.0);
+        const float level = shared::activityLevel(static_cast<float>(v), 0.8f);
+        CHECK(b.rows[static_cast<size_t>(row)] == entry(r.posLut, shared::tableIndex(level)));
+    }
+    // Ticks at both ends and both thresholds, on their rows, labelled with the values.
+    REQUIRE(b.ticks.size() == 4);
+    CHECK(b.ticks[0].value == Approx(1.6));
+    CHECK(b.ticks[0].label == ">=1.6");
+    CHECK(b.ticks[0].y == Approx(b.rect.y + 0.5));
+    CHECK(b.ticks[1].value == Approx(0.8));
+    CHECK(b.ticks[1].label == "0.8");
+    CHECK(b.ticks[1].y == Approx(double(b.rect.y) + b.positiveRows - 0.5));
+    CHECK(b.ticks[2].value == Approx(-1.5));
+    CHECK(b.ticks[2].label == "-1.5");
+    CHECK(b.ticks[2].y == Approx(double(b.rect.y) + b.positiveRows + b.neutralRows + 0.5));
+    CHECK(b.ticks[3].label == "<=-3");
+    CHECK(b.ticks[3].y == Approx(b.rect.y + b.rect.h - 0.5));
+    // Drawn as fills: the rows' colours among them, each label a text right of nothing but left of its tick.
+    size_t rowFills = 0;
+    for (const AnnotationFill& f : l.fills)
+        if (f.rect.x == b.rect.x && f.rect.w == b.rect.w && f.rect.h == 1) {
+            const size_t row = static_cast<size_t>(f.rect.y - b.rect.y);
+            CHECK(f.colour == b.rows[row]);
+            ++rowFills;
+        }
+    CHECK(rowFills == b.rows.size());
+    for (const BarTick& t : b.ticks) {
+        bool labelled = false;
+        for (const AnnotationText& x : l.texts) labelled |= x.text == t.label && x.x < b.rect.x && x.y == t.y && x.alignX == AlignX::Right;
+        CHECK(labelled);
+    }
+
+    SECTION("units named as prep names them") {
+        CHECK(unitsLabel("z") == "z");
+        CHECK(unitsLabel("diff") == "difference");
+    }
+    SECTION("no bar where no activity is drawn") {
+        RenderSettings st = r;
+        st.mode = shared::kModeStructural;
+        CHECK_FALSE(annotationLayout(*file, st).bar.shown);
+        const auto anat = writeStructural(dir + "/anat.bcv", FloatVolume(cubeGrid({0, 1, 2}, {false, false, false}), 1.0f));
+        const AnnotationLayout none = annotationLayout(*anat, resolveSettings(*anat, s));
+        CHECK_FALSE(none.bar.shown);
+        CHECK_FALSE(none.time.shown);
+        CHECK(none.texts.size() == none.letters.size());  // only the letters
+    }
+}
+
+TEST_CASE("annotation: the time stamp gives seconds and the 0-based step, and the conditions of the file's events",
+          "[annotation]") {
+    const std::string dir = test::scratchDir("annotation-time");
+    Json act = Json::object();
+    act.set("units", "z");
+    Json events = Json::array();
+    for (const auto& e : std::vector<std::tuple<double, double, const char*>>{{4, 4, "faces"}, {7.5, 0, "button"}, {12, 6, ""}}) {
+        Json row = Json::object();
+        row.set("onset", std::get<0>(e));
+        row.set("duration", std::get<1>(e));
+        row.set("trial_type", std::get<2>(e));
+        events.push(row);
+    }
+    act.set("events", events);
+    const auto file = writeRun(dir + "/run.bcv", act);
+    RenderSettings s;
+    s.width = s.height = 128;
+    const auto at = [&](int64_t t) {
+        s.time = t;
+        return annotationLayout(*file, resolveSettings(*file, s)).time;
+    };
+    const TimeStampLayout t3 = at(3);  // [6, 8): faces and the button press
+    REQUIRE(t3.shown);
+    CHECK(t3.seconds == 6.0);
+    CHECK(t3.step == 3);
+    CHECK(t3.lastStep == 9);
+    REQUIRE(t3.lines.size() == 2);
+    CHECK(t3.lines[0] == "t = 6.0 s   step 3/9");
+    CHECK(t3.lines[1] == "faces + button");
+    CHECK(at(4).lines[1] == "rest");  // [8, 10): faces ended at 8
+    CHECK(at(6).lines[1] == "task");  // [12, 14): the event of no trial type
+    CHECK(at(8).lines[1] == "task");  // [16, 18): still in it
+    CHECK(at(9).lines[1] == "rest");
+    // The stamp's lines are drawn at the top left.
+    const AnnotationMetrics m = annotationMetrics(128, 128);
+    s.time = 3;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+    bool drawn = false;
+    for (const AnnotationText& x : l.texts) drawn |= x.text == t3.lines[0] && x.x == m.margin && x.y == m.margin;
+    CHECK(drawn);
+
+    SECTION("a file from before prep recorded events shows no condition") {
+        Json old = Json::object();
+        old.set("units", "z");
+        const auto oldFile = writeRun(dir + "/old.bcv", old);
+        s.time = 3;
+        const TimeStampLayout t = annotationLayout(*oldFile, resolveSettings(*oldFile, s)).time;
+        CHECK_FALSE(t.hasEvents);
+        CHECK(t.lines.size() == 1);
+    }
+    SECTION("a malformed event names itself") {
+        Json bad = Json::object();
+        Json list = Json::array();
+        Json row = Json::object();
+        row.set("onset", "soon");
+        row.set("duration", 1.0);
+        list.push(row);
+        bad.set("events", list);
+        const auto badFile = writeRun(dir + "/bad.bcv", bad);
+        CHECK_THROWS_WITH(fileEvents(*badFile), Catch::Contains("activity.events[0]") && Catch::Contains("onset"));
+    }
+    SECTION("the seconds keep the TR's decimals") {
+        CHECK(activeConditions({{0.0, 0.0, "a"}}, 0.0, 0.72) == std::vector<std::string>{"a"});
+        CHECK(activeConditions({{0.72, 0.0, "a"}}, 0.0, 0.72).empty());
+    }
+}
+
+TEST_CASE("annotation: orientation letters follow the world, whichever way the file's voxels run", "[annotation]") {
+    const std::string dir = test::scratchDir("annotation-letters");
+    // The same world (a cube about the origin) in voxel orders and flips, and obliquely;
+    // in it a ball 6 mm toward the subject's left, anterior or superior.
+    struct Case {
+        const char* name;
+        Grid grid;
+    };
+    const std::vector<Case> cases = {{"RAS", cubeGrid({0, 1, 2}, {false, false, false})},
+                                     {"LPS", cubeGrid({0, 1, 2}, {true, true, false})},
+                                     {"SIL (permuted)", cubeGrid({2, 0, 1}, {false, true, true})},
+                                     {"oblique, sheared", obliqueCube()}};
+    const char* const toward[3] = {"L", "A", "S"};
+    const Vec3 balls[3] = {{-6, 0, 0}, {0, 6, 0}, {0, 0, 6}};
+    struct View {
+        double azimuth, elevation;
+        bool perspective;
+    };
+    for (const View& v : {View{0, 0, true}, View{90, 0, false}, View{-35, 25, true}, View{160, -40, false}}) {
+        RenderSettings s;
+        s.width = 160;
+        s.height = 120;
+        s.mode = shared::kModeMip;
+        s.camera.azimuthDeg = v.azimuth;
+        s.camera.elevationDeg = v.elevation;
+        s.camera.perspective = v.perspective;
+        std::vector<OrientationLetter> reference;
+        for (const Case& c : cases) {
+            INFO(c.name << ", azimuth " << v.azimuth << ", elevation " << v.elevation);
+            for (int a = 0; a < 3; ++a) {
+                INFO("the ball toward " << toward[a]);
+                const auto file = writeStructural(dir + "/" + std::to_string(&c - cases.data()) + "-" + std::to_string(a) + ".bcv",
+                                                  ballIn(c.grid, balls[a]));
+                const RenderSettings r = resolveSettings(*file, s);
+                const AnnotationLayout l = annotationLayout(*file, r);
+                REQUIRE(l.letters.size() >= 4);
+                if (reference.empty()) reference = l.letters;
+                // The same labels at the same places as for the RAS file.
+                REQUIRE(l.letters.size() == reference.size());
+                for (const OrientationLetter& ref : reference) {
+                    INFO(ref.text);
+                    const OrientationLetter* o = findLetter(l, ref.text);
+                    REQUIRE(o);
+                    CHECK(o->x == Approx(ref.x).margin(0.5));
+                    CHECK(o->y == Approx(ref.y).margin(0.5));
+                }
+                // And the label with that letter sits on the side of the centre where the
+                // renderer's own picture shows the ball.
+                const std::array<double, 2> d = screenDirection(*file, r, balls[a]);
+                if (std::hypot(d[0], d[1]) < 3) continue;  // nearly along the view: no letter
+                CpuRenderer renderer(file);
+                std::vector<uint8_t> img(static_cast<size_t>(s.width) * s.height * 4);
+                renderer.render(r, img.data());
+                double sx = 0, sy = 0, sw = 0;
+                for (int y = 0; y < s.height; ++y)
+                    for (int x = 0; x < s.width; ++x) {
+                        const double w = img[(static_cast<size_t>(y) * s.width + x) * 4 + 3];
+                        sx += w * x;
+                        sy += w * y;
+                        sw += w;
+                    }
+                REQUIRE(sw > 0);
+                const double bx = sx / sw - (s.width - 1) / 2.0, by = sy / sw - (s.height - 1) / 2.0;
+                CHECK(bx * d[0] + by * d[1] > 0);  // the picture agrees with the projection
+                bool found = false;
+                for (const OrientationLetter& o : l.letters)
+                    if (o.text.find(toward[a]) != std::string::npos) {
+                        found = true;
+                        CHECK((o.x - s.width / 2.0) * bx + (o.y - s.height / 2.0) * by > 0);
+                    }
+                CHECK(found);
+            }
+        }
+    }
+
+    SECTION("the default camera: the subject's right on the image's left, superior up, A and P along the view") {
+        const auto file = writeStructural(dir + "/ras.bcv", ballIn(cases[0].grid, {-5, 4, 3}));
+        RenderSettings s;
+        s.width = s.height = 200;
+        const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+        REQUIRE(l.letters.size() == 4);
+        const OrientationLetter *R = findLetter(l, "R"), *L = findLetter(l, "L"), *S = findLetter(l, "S"), *I = findLetter(l, "I");
+        REQUIRE((R && L && S && I));
+        CHECK(R->x < 30);
+        CHECK(L->x > 170);
+        CHECK(R->y == Approx(100).margin(0.5));
+        CHECK(S->y < 30);
+        CHECK(I->y > 170);
+        CHECK(S->x == Approx(100).margin(0.5));
+        CHECK_FALSE(findLetter(l, "A"));
+        CHECK_FALSE(findLetter(l, "P"));
+    }
+    SECTION("seen level from between two axes, their letters share a label, the nearer axis first") {
+        const auto file = writeStructural(dir + "/ras.bcv", ballIn(cases[0].grid, {-5, 4, 3}));
+        RenderSettings s;
+        s.width = s.height = 200;
+        s.camera.azimuthDeg = 30;  // from the right front: screen left is mostly R, partly P
+        const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+        CHECK(findLetter(l, "RP"));
+        CHECK(findLetter(l, "LA"));
+        CHECK(findLetter(l, "RP")->x < 100);
+    }
+}
+
+TEST_CASE("annotation: the 48 axis orders of one brain give the same letters at the same places", "[annotation][shared]") {
+    const std::string dir = test::requireFixture("nifti/orientation");
+    const std::string scratch = test::scratchDir("annotation-orientation");
+    RenderSettings s;
+    s.width = 180;
+    s.height = 140;
+    s.camera.azimuthDeg = -35;
+    s.camera.elevationDeg = 25;
+    std::vector<OrientationLetter> reference;
+    int files = 0;
+    std::vector<std::string> paths;
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.path().string().size() > 7 && e.path().string().substr(e.path().string().size() - 7) == ".nii.gz") paths.push_back(e.path().string());
+    std::sort(paths.begin(), paths.end());
+    // RAS first: the reference.
+    std::stable_partition(paths.begin(), paths.end(), [](const std::string& p) { return std::filesystem::path(p).filename() == "RAS.nii.gz"; });
+    REQUIRE(std::filesystem::path(paths.front()).filename() == "RAS.nii.gz");
+    for (const std::string& path : paths) {
+        INFO(path);
+        const NiftiHeader h = readNiftiHeader(path);
+        Grid g;
+        g.dims = {h.dims[0], h.dims[1], h.dims[2]};
+        g.indexToWorld = h.bestAffine();
+        // The letters need the grid, not the voxels.
+        const auto file = writeStructural(scratch + "/" + std::to_string(files) + ".bcv", FloatVolume(g, 1.0f));
+        const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+        if (reference.empty()) reference = l.letters;
+        REQUIRE(l.letters.size() == reference.size());
+        for (const OrientationLetter& ref : reference) {
+            INFO(ref.text);
+            const OrientationLetter* o = findLetter(l, ref.text);
+            REQUIRE(o);
+            CHECK(o->x == Approx(ref.x).margin(0.5));
+            CHECK(o->y == Approx(ref.y).margin(0.5));
+        }
+        ++files;
+    }
+    CHECK(files == 48);
+    REQUIRE(reference.size() == 6);  // seen from above the left front, every axis shows
+}
