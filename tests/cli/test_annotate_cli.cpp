@@ -1,0 +1,241 @@
+// boldcast render --annotate: the bar, ticks and letters where the layout puts them, the
+// bar's ends the tables' end colours; prep's record of the events it was given.
+
+#include <OpenImageIO/imageio.h>
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "boldcast/annotation.h"
+#include "boldcast/bcv.h"
+#include "boldcast/json.h"
+#include "boldcast/view.h"
+#include "run_command.h"
+#include "test_paths.h"
+
+using namespace boldcast;
+
+namespace {
+
+test::CommandResult run(const std::vector<std::string>& args, const std::string& scratch) {
+    return test::runCommand(BOLDCAST_EXE, args, scratch);
+}
+
+// A head-sized scene: a structural ball with activity of both signs, 4 steps of TR 2.5 s.
+void writeScene(const std::string& path) {
+    Grid g;
+    g.dims = {24, 24, 20};
+    g.indexToWorld = {{{-2, 0, 0, 23}, {0, 2, 0, -23}, {0, 0, 2, -19}, {0, 0, 0, 1}}};  // LAS: x runs right to left
+    FloatVolume s(g);
+    for (int64_t k = 0; k < 20; ++k)
+        for (int64_t j = 0; j < 24; ++j)
+            for (int64_t i = 0; i < 24; ++i) {
+                const double r = std::hypot(double(i) - 11.5, double(j) - 11.5, (double(k) - 9.5) * 1.2);
+                s.at(i, j, k) = r < 10 ? static_cast<float>(300 + 20 * (i % 3)) : 0.0f;
+            }
+    BcvWriteOptions o;
+    o.brickSize = 8;
+    BcvWriter w(path, o);
+    w.setStructural(s);
+    w.beginActivity(g, 4, 2.5);
+    for (int t = 0; t < 4; ++t) {
+        FloatVolume a(g);
+        a.at(8, 12, 10) = 5.0f;
+        a.at(15, 12, 10) = -4.0f;
+        w.addStep(a.voxels.data(), 2.5 * t);
+    }
+    Json extra = Json::object();
+    Json act = Json::object();
+    act.set("units", "z");
+    act.set("default_threshold", 2.0);
+    extra.set("activity", act);
+    Json display = Json::object();
+    display.set("window", Json::arrayOf(std::vector<double>{0, 400}));
+    extra.set("display", display);
+    w.finish(extra);
+}
+
+struct Image {
+    int width = 0, height = 0, channels = 0;
+    std::vector<float> px;  // as OpenImageIO reads it: premultiplied, 0..1
+    const float* at(int x, int y) const { return &px[(static_cast<size_t>(y) * width + x) * static_cast<size_t>(channels)]; }
+};
+
+Image readImage(const std::string& path) {
+    Image im;
+    auto in = OIIO::ImageInput::open(path);
+    REQUIRE(in);
+    im.width = in->spec().width;
+    im.height = in->spec().height;
+    im.channels = in->spec().nchannels;
+    im.px.resize(static_cast<size_t>(im.width) * im.height * im.channels);
+    REQUIRE(in->read_image(0, 0, 0, im.channels, OIIO::TypeDesc::FLOAT, im.px.data()));
+    return im;
+}
+
+// The pixel equals the table entry's colour, opaque (8-bit: exactly; float: to float rounding).
+void checkColour(const Image& im, int x, int y, const ColourLut& lut, int entry, double tolerance) {
+    const float* p = im.at(x, y);
+    INFO("pixel (" << x << ", " << y << "), entry " << entry << " of " << lut.name);
+    for (size_t c = 0; c < 3; ++c) CHECK(p[c] == Approx(lut.rgb[static_cast<size_t>(entry)][c] / 255.0).margin(tolerance));
+    CHECK(p[3] == Approx(1.0).margin(tolerance));
+}
+
+}  // namespace
+
+TEST_CASE("cli: render --annotate puts the bar, its ticks and the letters where the layout says", "[cli][render][annotation]") {
+    const std::string dir = test::scratchDir("cli-annotate");
+    const std::string bcvPath = dir + "/scene.bcv";
+    writeScene(bcvPath);
+    const auto file = BcvFile::open(bcvPath);
+    RenderSettings s;
+    s.width = 240;
+    s.height = 200;
+    s.time = 2;
+    s.camera.azimuthDeg = 20;
+    s.camera.elevationDeg = 15;
+    const RenderSettings r = resolveSettings(*file, s);
+    const AnnotationLayout l = annotationLayout(*file, r);
+    REQUIRE(l.bar.shown);
+    const std::vector<std::string> scene = {"--size", "240x200", "--time", "2", "--azimuth", "20", "--elevation", "15"};
+    const auto render = [&](const std::string& out, bool annotate) {
+        std::vector<std::string> args = {"render", bcvPath, "-o", dir + "/" + out};
+        args.insert(args.end(), scene.begin(), scene.end());
+        if (annotate) args.push_back("--annotate");
+        const test::CommandResult res = run(args, dir);
+        INFO(res.err);
+        REQUIRE(res.code == 0);
+        return readImage(dir + "/" + out);
+    };
+    const Image plain = render("plain.png", false), annotated = render("annotated.png", true);
+    REQUIRE(annotated.width == 240);
+    REQUIRE(annotated.height == 200);
+    const ColourBarLayout& b = l.bar;
+    const int bx = static_cast<int>(b.rect.x + b.rect.w / 2), top = static_cast<int>(b.rect.y),
+              bottom = static_cast<int>(b.rect.y + b.rect.h) - 1;
+    // The bar's ends: the positive map's top at the top, the negative map's top at the bottom;
+    // the thresholds' rows the maps' first entries.
+    checkColour(annotated, bx, top, r.posLut, 255, 0.0);
+    checkColour(annotated, bx, bottom, r.negLut, 255, 0.0);
+    checkColour(annotated, bx, top + b.positiveRows - 1, r.posLut, 0, 0.0);
+    checkColour(annotated, bx, top + b.positiveRows + b.neutralRows, r.negLut, 0, 0.0);
+    // Each tick a row of the frame's grey just left of the bar, at its row.
+    for (const BarTick& t : b.ticks) {
+        const float* p = annotated.at(static_cast<int>(b.rect.x) - 2, static_cast<int>(std::floor(t.y)));
+        CHECK(p[0] == Approx(200 / 255.0));
+        CHECK(p[3] == Approx(1.0));
+    }
+    // Every letter drawn in yellow about its place (where the plain image has none).
+    REQUIRE(l.letters.size() >= 4);
+    const float size = std::round(1.3f * annotationMetrics(240, 200).fontSize);
+    for (const OrientationLetter& o : l.letters) {
+        INFO("letter " << o.text << " at (" << o.x << ", " << o.y << ")");
+        int yellow = 0, plainYellow = 0;
+        const float halfWidth = size * 0.6f * static_cast<float>(o.text.size());
+        for (int y = static_cast<int>(o.y - size / 2); y <= static_cast<int>(o.y + size / 2); ++y)
+            for (int x = static_cast<int>(o.x - halfWidth); x <= static_cast<int>(o.x + halfWidth); ++x) {
+                if (x < 0 || y < 0 || x >= 240 || y >= 200) continue;
+                // Yellow at any coverage of the glyph's edge: red and green well above blue.
+                const auto isYellow = [](const float* p) { return p[0] - p[2] > 0.2f && p[1] - p[2] > 0.2f; };
+                yellow += isYellow(annotated.at(x, y));
+                plainYellow += isYellow(plain.at(x, y));
+            }
+        CHECK(yellow > 8);
+        CHECK(plainYellow == 0);
+    }
+    // The volume itself is the same picture: the centre, away from every annotation, is unchanged.
+    for (int y = 70; y < 130; ++y)
+        for (int x = 80; x < 140; ++x)
+            for (int c = 0; c < 4; ++c) REQUIRE(annotated.at(x, y)[c] == plain.at(x, y)[c]);
+
+    SECTION("an EXR gets the same annotations in float") {
+        std::vector<std::string> args = {"render", bcvPath, "-o", dir + "/annotated.exr", "--annotate"};
+        args.insert(args.end(), scene.begin(), scene.end());
+        REQUIRE(run(args, dir).code == 0);
+        const Image exr = readImage(dir + "/annotated.exr");
+        checkColour(exr, bx, top, r.posLut, 255, 1e-6);
+        checkColour(exr, bx, bottom, r.negLut, 255, 1e-6);
+    }
+    SECTION("a contact sheet: the tiles in a frame with one bar") {
+        std::vector<std::string> args = {"render", bcvPath, "-o", dir + "/sheet.png", "--size", "120x100", "--frames", "4",
+                                         "--time-step", "1", "--contact-sheet", "--annotate"};
+        REQUIRE(run(args, dir).code == 0);
+        std::vector<RenderSettings> tiles;
+        for (int t = 0; t < 4; ++t) {
+            RenderSettings st;
+            st.width = 120;
+            st.height = 100;
+            st.time = t;
+            tiles.push_back(resolveSettings(*file, st));
+        }
+        const SheetLayout sheet = contactSheetLayout(*file, tiles, 2, false);
+        const Image im = readImage(dir + "/sheet.png");
+        CHECK(im.width == sheet.width);
+        CHECK(im.height == sheet.height);
+        CHECK(sheet.width > 240);
+        REQUIRE(sheet.layout.bar.shown);
+        const ColourBarLayout& sb = sheet.layout.bar;
+        const int sx = static_cast<int>(sb.rect.x + sb.rect.w / 2);
+        checkColour(im, sx, static_cast<int>(sb.rect.y), tiles[0].posLut, 255, 0.0);
+        checkColour(im, sx, static_cast<int>(sb.rect.y + sb.rect.h) - 1, tiles[0].negLut, 255, 0.0);
+        CHECK(sb.rect.x >= static_cast<float>(sheet.tilesX + 240));  // beside the tiles, not over them
+        // Each tile's time stamp, at its top left.
+        int stamps = 0;
+        for (const AnnotationText& t : sheet.layout.texts)
+            if (t.text.rfind("t = ", 0) == 0) {
+                ++stamps;
+                CHECK(t.x >= static_cast<float>(sheet.tilesX));
+                CHECK(t.y >= static_cast<float>(sheet.tilesY));
+            }
+        CHECK(stamps == 4);
+    }
+}
+
+TEST_CASE("cli: prep records the events in the .bcv, onsets from the first kept volume", "[cli][prep][annotation]") {
+    const std::string dir = test::scratchDir("cli-prep-events");
+    REQUIRE(run({"simulate", "-o", dir + "/sim", "--structural", "analytic"}, dir).code == 0);
+    const test::CommandResult p = run({"prep", "--func", dir + "/sim/func.nii.gz", "--events", dir + "/sim/events.tsv", "-o",
+                                       dir + "/run.bcv", "--skip-volumes", "3", "--quiet"},
+                                      dir);
+    INFO(p.err);
+    REQUIRE(p.code == 0);
+    const auto file = BcvFile::open(dir + "/run.bcv");
+    const double tr = file->trSeconds();
+    REQUIRE(tr > 0);
+    // The table's rows, as written by simulate.
+    std::ifstream tsv(dir + "/sim/events.tsv");
+    std::string line;
+    std::getline(tsv, line);
+    REQUIRE(line.rfind("onset\tduration", 0) == 0);
+    std::vector<RunEvent> expected;
+    while (std::getline(tsv, line)) {
+        std::istringstream row(line);
+        RunEvent e;
+        row >> e.onset >> e.duration >> e.trialType;
+        e.onset -= 3 * tr;
+        expected.push_back(e);
+    }
+    const std::vector<RunEvent> recorded = fileEvents(*file);
+    REQUIRE(recorded.size() == expected.size());
+    REQUIRE_FALSE(expected.empty());
+    for (size_t i = 0; i < expected.size(); ++i) {
+        CHECK(recorded[i].onset == Approx(expected[i].onset));
+        CHECK(recorded[i].duration == expected[i].duration);
+        CHECK(recorded[i].trialType == expected[i].trialType);
+    }
+    // The time stamp at the step where the first block starts names it; one step before, rest.
+    const RunEvent& first = expected.front();
+    const int64_t inside = static_cast<int64_t>(std::ceil(first.onset / tr));
+    RenderSettings s;
+    s.width = s.height = 64;
+    s.time = inside;
+    const TimeStampLayout t = annotationLayout(*file, resolveSettings(*file, s)).time;
+    REQUIRE(t.lines.size() == 2);
+    CHECK(t.lines[1] == (first.trialType.empty() ? "task" : first.trialType));
+    s.time = inside - 2;
+    CHECK(annotationLayout(*file, resolveSettings(*file, s)).time.lines[1] == "rest");
+}
