@@ -83,6 +83,7 @@ void checkEffect(Action action, const PlayerState& before, PlayerState& after) {
         case Action::Screenshot: CHECK(after.takeScreenshotRequest()); return;
         case Action::TogglePanel: CHECK(after.showPanel() != before.showPanel()); return;
         case Action::ToggleHelp: CHECK(after.showHelp() != before.showHelp()); return;
+        case Action::ToggleAnnotations: CHECK(after.showAnnotations() != before.showAnnotations()); return;
         case Action::Quit: CHECK(after.quitRequested()); return;
     }
     FAIL("an action without a check");

@@ -326,3 +326,22 @@ TEST_CASE("adaptive resolution: moving frames at the motion's scale, once still 
     p.togglePlay(100.0);
     CHECK(p.moving(200.0));
 }
+
+TEST_CASE("window: I turns the annotations off and on, on at start, without redrawing the volume", "[state][annotation]") {
+    PlayerState p = midState();
+    CHECK(p.showAnnotations());
+    p.setFramebufferSize(64, 48, 0.0);
+    // Still, drawn once at full resolution: nothing more to draw.
+    REQUIRE(p.planFrame(1.0).draw);
+    p.frameDrawn({true, false, 1.0}, 1.0);
+    REQUIRE_FALSE(p.planFrame(2.0).draw);
+    REQUIRE(p.key(Key::I, false, false, 2.0));
+    CHECK_FALSE(p.showAnnotations());
+    // The annotations are drawn over the volume, which stays as it is.
+    CHECK_FALSE(p.planFrame(2.1).draw);
+    CHECK(p.idle(2.1));
+    CHECK_FALSE(p.key(Key::I, false, true, 2.2));  // a held key toggles once
+    CHECK_FALSE(p.showAnnotations());
+    REQUIRE(p.key(Key::I, true, false, 2.3));  // Shift or not
+    CHECK(p.showAnnotations());
+}

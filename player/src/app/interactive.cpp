@@ -29,6 +29,8 @@
 #include <string>
 #include <vector>
 
+#include "annotation_overlay.h"
+#include "boldcast/annotation_image.h"
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
@@ -88,6 +90,7 @@ std::optional<Key> keyOf(int glfwKey) {
         case GLFW_KEY_T: return Key::T;
         case GLFW_KEY_W: return Key::W;
         case GLFW_KEY_X: return Key::X;
+        case GLFW_KEY_I: return Key::I;
         default: return std::nullopt;
     }
 }
@@ -243,6 +246,7 @@ private:
     void lutCombo(const char* label, ColourLut& lut);
     void helpOverlay();
     void messages();
+    void annotations(int fbWidth, int fbHeight);
 
     const PlayerOptions& options_;
     GLFWwindow* window_;
@@ -336,9 +340,12 @@ void Player::screenshot() {
     w = std::min(w, 16384);
     h = std::min(h, 16384);
     std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
-    renderer_->render(state_.frameSettings(*file_, w, h), rgba.data());
+    const RenderSettings s = state_.frameSettings(*file_, w, h);
+    renderer_->render(s, rgba.data());
     const std::string path = nextScreenshotPath();
     try {
+        // What the window shows: with the annotations when they are on.
+        if (state_.showAnnotations()) drawAnnotations(annotationLayout(*file_, renderer_->resolved(s)), rgba.data(), w, h);
         writeImage(path, rgba, {}, w, h);
     } catch (const IoError& e) {
         state_.setMessage(e.what());
@@ -548,6 +555,12 @@ void Player::helpOverlay() {
     state_.setShowHelp(open);
 }
 
+// The colour bar, time stamp and letters of the frame at full resolution, under the panel.
+void Player::annotations(int fbWidth, int fbHeight) {
+    const RenderSettings s = renderer_->resolved(state_.frameSettings(*file_, fbWidth, fbHeight));
+    drawAnnotationOverlay(*ImGui::GetBackgroundDrawList(), annotationLayout(*file_, s), ImGui::GetIO().DisplayFramebufferScale.x);
+}
+
 void Player::messages() {
     const ImGuiViewport* view = ImGui::GetMainViewport();
     if (!renderer_) {
@@ -598,6 +611,7 @@ void Player::run() {
         ImGui_ImplOpenGL3_NewFrame();
         ImGui_ImplGlfw_NewFrame();
         ImGui::NewFrame();
+        if (renderer_ && state_.showAnnotations()) annotations(fbWidth, fbHeight);
         panel();
         helpOverlay();
         messages();

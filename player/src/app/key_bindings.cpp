@@ -44,6 +44,8 @@ const std::vector<KeyBinding>& keyBindings() {
         {Key::F12, Shift::Any, Action::Screenshot, false, "screenshot, as S"},
         {Key::Tab, Shift::Any, Action::TogglePanel, false, "show / hide the panel"},
         {Key::H, Shift::Any, Action::ToggleHelp, false, "show / hide the help overlay (this list)"},
+        {Key::I, Shift::Any, Action::ToggleAnnotations, false,
+         "annotations on / off: colour bar with thresholds and units, time stamp, orientation letters (on at start)"},
         {Key::Q, Shift::Any, Action::Quit, false, "quit"},
         {Key::Escape, Shift::Any, Action::Quit, false, "quit"},
     };
@@ -98,6 +100,7 @@ const char* keyName(Key key) {
         case Key::C: return "C";
         case Key::E: return "E";
         case Key::H: return "H";
+        case Key::I: return "I";
         case Key::K: return "K";
         case Key::L: return "L";
         case Key::M: return "M";

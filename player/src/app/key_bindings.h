@@ -16,6 +16,7 @@ enum class Key {
     Space, Left, Right, Up, Down, Home, End, Tab, Escape, F12,
     LeftBracket, RightBracket, Comma, Period, Plus, Minus,
     A, B, C, E, H, K, L, M, O, P, Q, R, S, T, W, X,
+    I,  // after X: the web page's key indices (web/js/gestures.js) follow this order
 };
 
 // The state of Shift a binding needs; other modifiers are not looked at.
@@ -26,7 +27,7 @@ enum class Action {
     ThresholdsUp, ThresholdsDown, ActivityOpacityUp, ActivityOpacityDown, WindowNarrower, WindowWider,
     StepFiner, StepCoarser, ZoomIn, ZoomOut, NextMode, PreviousMode, NextLut, PreviousLut,
     NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleCut, ToggleProjection,
-    ResetView, Screenshot, TogglePanel, ToggleHelp, Quit,
+    ResetView, Screenshot, TogglePanel, ToggleHelp, ToggleAnnotations, Quit,
 };
 
 struct KeyBinding {

@@ -190,6 +190,7 @@ void PlayerState::dispatch(Action action, double now) {
         case Action::Screenshot: screenshotWanted_ = true; return;
         case Action::TogglePanel: showPanel_ = !showPanel_; return;
         case Action::ToggleHelp: showHelp_ = !showHelp_; return;
+        case Action::ToggleAnnotations: showAnnotations_ = !showAnnotations_; return;
         case Action::Quit: quit_ = true; return;
     }
 }

@@ -158,6 +158,9 @@ public:
     void setShowPanel(bool show) { showPanel_ = show; }
     bool showHelp() const { return showHelp_; }
     void setShowHelp(bool show) { showHelp_ = show; }
+    // The colour bar, time stamp and orientation letters over the volume (boldcast/annotation.h).
+    bool showAnnotations() const { return showAnnotations_; }
+    void setShowAnnotations(bool show) { showAnnotations_ = show; }
     bool quitRequested() const { return quit_; }
     void requestScreenshot() { screenshotWanted_ = true; }
     // Whether a screenshot was asked for since the last call.
@@ -198,6 +201,7 @@ private:
     double cutDepth_ = 0.0;  // mm from the centre toward the viewer
 
     bool showPanel_ = true, showHelp_ = false, quit_ = false, screenshotWanted_ = false;
+    bool showAnnotations_ = true;
 
     bool dragging_ = false;
     PointerButton dragButton_ = PointerButton::Left;
