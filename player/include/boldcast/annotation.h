@@ -3,8 +3,9 @@
 // file records the events), and orientation letters (L/R/A/P/S/I) that follow the
 // world, not the file's voxel order. The layout is plain data (pixel rectangles with
 // RGBA8 colours, text with an anchor and a size) computed here, in the portable core,
-// so that every front end (boldcast render's OpenImageIO drawing, the desktop player's
-// ImGui draw list, the web page) draws the same picture; nothing here needs a font.
+// so that every front end draws the same picture (boldcast render's OpenImageIO drawing,
+// the desktop player's ImGui draw list; the web page has not drawn it yet); nothing
+// here needs a font.
 //
 // Coordinates are pixels of the image, x to the right, y down, (0, 0) the top-left
 // corner of the top-left pixel.
@@ -29,9 +30,9 @@
 // world by the brick space's indexToWorld) to the direction it points on screen, and its
 // two letters sit where that direction from the image centre meets the edge, one at
 // each end; letters that would overlap share one label. An axis within 20 degrees of the
-// view direction gets no letter. With the
-// default camera (the viewer facing the subject) the subject's right is on the image's
-// left: the letters, not a convention, say which side is which.
+// view direction gets no letter. With the default camera (the viewer facing the subject)
+// the subject's right is on the image's left: the letters, not a convention, say which
+// side is which.
 #pragma once
 
 #include <array>
@@ -57,7 +58,8 @@ struct AnnotationFill {
 };
 
 // Where a text's anchor point (x, y) lies on its box: horizontally its left end, centre
-// or right end; vertically its top, centre or bottom (of the font's line box).
+// or right end; vertically its top, centre or bottom (of the text's box, as the drawing's
+// font measures it).
 enum class AlignX { Left, Centre, Right };
 enum class AlignY { Top, Centre, Bottom };
 
@@ -121,7 +123,8 @@ struct AnnotationParts {
     bool colourBar = true, timeStamp = true, orientation = true;
 };
 
-// The sizes everything scales by, from the smaller side of the image.
+// The sizes everything scales by: from the smaller side of the image, the bar's height
+// from its height.
 struct AnnotationMetrics {
     float fontSize, margin, barWidth, barHeight, tickLength;
 };
@@ -142,9 +145,9 @@ std::vector<RunEvent> fileEvents(const BcvFile& file);
 // the order of their first event; an event of no trial type is "task".
 std::vector<std::string> activeConditions(const std::vector<RunEvent>& events, double t, double tr);
 
-// The direction world vector `world` (mm, RAS+) points on screen for the camera of
-// `resolved` (pixels, y down; not normalised: its length is the fraction of it across
-// the view), through the renderer's rays of `file`.
+// Where world vector `world` (mm, RAS+) points on screen for the camera of `resolved`,
+// through the renderer's rays of `file`: its components along the image's x (right) and
+// y (down) axes, in mm, so that a vector along the line of sight has length 0.
 std::array<double, 2> screenDirection(const BcvFile& file, const RenderSettings& resolved, const Vec3& world);
 
 // The layout of `parts` over an image of resolved.width × resolved.height pixels.
