@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "boldcast/annotation_image.h"
 #include "boldcast/error.h"
 #include "boldcast/image_io.h"
 #include "boldcast/raycast.h"
@@ -20,6 +21,7 @@ struct RenderCli {
     std::string input, output;
     SceneOptions scene;
     bool contactSheet = false;
+    bool annotate = false;
 };
 
 // `-o` with several frames is a printf pattern such as frame_%04d.png.
@@ -49,6 +51,9 @@ Action addRender(CLI::App& app) {
     sub->add_option("-o,--output", c->output, "Image file (.png 8-bit; .exr/.tif float; .rgba the raw premultiplied bytes), or a printf pattern (frame_%04d.png) for sequences")->required();
     addSceneOptions(*sub, c->scene);
     sub->add_flag("--contact-sheet", c->contactSheet, "One image: a grid of time steps (every --time-step, --frames of them)");
+    sub->add_flag("--annotate", c->annotate,
+                  "Draw the colour bar (thresholds, units), the time stamp and orientation letters on each frame; on a "
+                  "contact sheet each tile's time, one bar and one set of letters (per tile with --orbit)");
     return [c]() {
         const SceneOptions& o = c->scene;
         RenderSettings st = sceneSettings(o);
@@ -67,12 +72,19 @@ Action addRender(CLI::App& app) {
         std::vector<float> sheetF(c->contactSheet && floatOut ? sheet.size() : 0, 0.0f);
         const int64_t time0 = st.time;
         const double azimuth0 = st.camera.azimuthDeg;
+        std::vector<RenderSettings> tiles;  // a contact sheet's, resolved, for its annotations
         for (int f = 0; f < o.frames; ++f) {
             st.time = sequenceTime(time0, f, o.timeStep, steps);
             st.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbit);
             RenderStats rs;
             renderer.render(st, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
             stats.add(rs);
+            if (c->annotate && !c->contactSheet) {
+                const AnnotationLayout layout = annotationLayout(*file, renderer.resolved(st));
+                drawAnnotations(layout, frame.data(), W, H);
+                if (floatOut) drawAnnotations(layout, frameF.data(), W, H);
+            }
+            if (c->annotate && c->contactSheet) tiles.push_back(renderer.resolved(st));
             if (c->contactSheet) {
                 const int cx = f % cols, cy = f / cols;
                 for (int y = 0; y < H; ++y) {
@@ -85,7 +97,23 @@ Action addRender(CLI::App& app) {
                 writeImage(framePath(c->output, f, o.frames), frame, frameF, W, H);
             }
         }
-        if (c->contactSheet) writeImage(c->output, sheet, sheetF, W * cols, H * rows);
+        if (c->contactSheet && c->annotate) {
+            // The tiles in a frame that holds the bar and, when they share the camera, the letters.
+            const SheetLayout a = contactSheetLayout(*file, tiles, cols, o.orbit != 0);
+            std::vector<uint8_t> framed(static_cast<size_t>(a.width) * a.height * 4, 0);
+            std::vector<float> framedF(floatOut ? framed.size() : 0, 0.0f);
+            for (int y = 0; y < H * rows; ++y) {
+                const std::ptrdiff_t from = static_cast<std::ptrdiff_t>(y) * W * cols * 4;
+                const std::ptrdiff_t to = (static_cast<std::ptrdiff_t>(a.tilesY + y) * a.width + a.tilesX) * 4;
+                std::copy(sheet.begin() + from, sheet.begin() + from + W * cols * 4, framed.begin() + to);
+                if (floatOut) std::copy(sheetF.begin() + from, sheetF.begin() + from + W * cols * 4, framedF.begin() + to);
+            }
+            drawAnnotations(a.layout, framed.data(), a.width, a.height);
+            if (floatOut) drawAnnotations(a.layout, framedF.data(), a.width, a.height);
+            writeImage(c->output, framed, framedF, a.width, a.height);
+        } else if (c->contactSheet) {
+            writeImage(c->output, sheet, sheetF, W * cols, H * rows);
+        }
         if (!o.statsJson.empty()) {
             Json extra = Json::object();
             extra.set("reuse", st.reuse);
