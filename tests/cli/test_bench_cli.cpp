@@ -44,9 +44,10 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
     const Json j = Json::parse(slurp(out + "/results.json"), "results.json");
     CHECK(j["machine"]["suite"].asString() == "quick");
     CHECK(j["machine"]["cores"].asInt() >= 1);
-    // Two datasets, four scenes each, every scene in four configurations.
+    // Two datasets, five scenes each, every scene in four configurations.
     const Json& cells = j["cells"];
-    REQUIRE(cells.size() == 2 * 4 * 4);
+    REQUIRE(cells.size() == 2 * 5 * 4);
+    int stillCells = 0;
     std::set<std::string> datasets;
     for (const Json& c : cells.items()) {
         datasets.insert(c["dataset"].asString());
@@ -58,7 +59,23 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         CHECK(c["ms_min"].asNumber() <= c["ms_median"].asNumber());
         CHECK(c["ms_median"].asNumber() <= c["ms_max"].asNumber());
         CHECK(c["samples_per_ray"].asNumber() > 0);
-        const bool skip = c["skip"].asBool(), ert = c["ert"].asBool();
+        const bool skip = c["skip"].asBool(), ert = c["ert"].asBool(), reuse = c["reuse"].asBool();
+        if (c["scene"].asString() == "playing, camera still") {
+            // Reuse × skipping, ERT on; the baseline both off. Reuse changes no pixel, draws
+            // fewer, and its ideal is measured.
+            ++stillCells;
+            CHECK(ert);
+            if (!skip && !reuse) CHECK(c["speedup"].asNumber() == Approx(1.0));
+            CHECK(c["max_abs_diff"].asInt() == 0);
+            if (reuse) {
+                CHECK(c["pixels_redrawn_fraction"].asNumber() < 1.0);
+                CHECK(c["ideal_speedup"].asNumber() > 1.0);
+            } else {
+                CHECK(c["pixels_redrawn_fraction"].asNumber() == 1.0);
+            }
+            continue;
+        }
+        CHECK(reuse);
         if (!skip && !ert) {
             // The baseline itself.
             CHECK(c["speedup"].asNumber() == Approx(1.0));
@@ -72,6 +89,7 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         }
     }
     CHECK(datasets == std::set<std::string>{"seed", "colin27"});
+    CHECK(stillCells == 2 * 4);
     std::set<std::string> notes;
     for (const Json& n : j["notes"].items()) notes.insert(n.asString());
     CHECK(notes.count("frames per cell: 3 (the record uses at least 30)") == 1);
@@ -83,13 +101,13 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         CHECK(m["value"].asNumber() > 0);
     }
     for (const char* name : {"nifti_read_seed", "prep_time_seed", "prep_peak_memory_seed", "open_to_first_frame_cpu_seed",
-                             "peak_memory_cpu_colin27"})
+                             "peak_memory_cpu_colin27", "reuse_speedup_cpu_seed_skip", "reuse_speedup_cpu_colin27_noskip"})
         CHECK(metrics.count(name) == 1);
     // The report: the table on stdout and in results.md, the CSV, the charts.
     CHECK(r.out.find("colin27") != std::string::npos);
     CHECK(slurp(out + "/results.md").find("| translucent") != std::string::npos);
     const std::string csv = slurp(out + "/results.csv");
-    CHECK(std::count(csv.begin(), csv.end(), '\n') >= 33);  // the header and a row per cell
+    CHECK(std::count(csv.begin(), csv.end(), '\n') >= 41);  // the header and a row per cell
     for (const char* chart : {"fps_seed.png", "samples_colin27.png"}) {
         auto in = OIIO::ImageInput::open(out + "/" + chart);
         REQUIRE(in);
