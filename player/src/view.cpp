@@ -65,6 +65,12 @@ void checkSettings(const RenderSettings& s) {
         throw SettingsError("", "RenderSettings::windowLo/windowHi", toString(s.windowLo) + "," + toString(s.windowHi), "needs LO < HI");
     if (s.mode < shared::kModeCombined || s.mode > shared::kModeMinIp)
         throw SettingsError("", "RenderSettings::mode", toString(s.mode), "unknown mode");
+    if (!(std::abs(s.camera.eyeOffsetMm) <= kMaxEyeOffsetMm))
+        throw SettingsError("", "Camera::eyeOffsetMm", toString(s.camera.eyeOffsetMm), "must be -" + toString(kMaxEyeOffsetMm) + ".." + toString(kMaxEyeOffsetMm) + " mm");
+    // Parallel rays see the same image from any eye position: no parallax, no pair.
+    if (s.camera.eyeOffsetMm != 0 && !s.camera.perspective)
+        throw SettingsError("", "Camera::eyeOffsetMm", toString(s.camera.eyeOffsetMm),
+                            "a stereo eye needs the perspective camera (orthographic projection has no parallax)");
 }
 
 RenderSettings resolveSettings(const BcvFile& f, const RenderSettings& in) {
@@ -121,7 +127,11 @@ ViewRays viewRays(const BcvFile& f, const RenderSettings& s) {
     const glm::dvec3 up = glm::cross(right, forward);
     const double halfFov = s.camera.fovDeg * glm::pi<double>() / 360.0;
     const double dist = radius / std::sin(halfFov);
-    const glm::dvec3 eye = centre + back * dist;
+    // A stereo eye: moved along the right, its image plane shifted back by the same amount
+    // at the orbit distance, so that each pixel's ray meets the mono one on the plane
+    // through the centre facing the camera (an off-axis frustum; the axis stays parallel).
+    const double eyeOffset = s.camera.eyeOffsetMm;
+    const glm::dvec3 eye = centre + back * dist + right * eyeOffset;
     const double zoom = s.camera.zoom > 0 ? s.camera.zoom : 1.0;
     const double halfH = s.camera.perspective ? std::tan(halfFov) / zoom : radius / zoom;
     const double aspect = static_cast<double>(s.width) / s.height;
@@ -129,7 +139,7 @@ ViewRays viewRays(const BcvFile& f, const RenderSettings& s) {
     ViewRays v{};
     const glm::dvec3 eyeIdx = point(w2i, eye);
     const glm::dvec3 fwdIdx = linear(w2i, forward);
-    v.base = glm::vec3(s.camera.perspective ? fwdIdx : eyeIdx);
+    v.base = glm::vec3(s.camera.perspective ? fwdIdx - linear(w2i, right * (eyeOffset / dist)) : eyeIdx);
     v.du = glm::vec3(linear(w2i, right * halfH));
     v.dv = glm::vec3(linear(w2i, up * halfH));
     v.eye = glm::vec3(eyeIdx);

@@ -29,11 +29,16 @@ namespace boldcast {
 // azimuth: degrees about the superior axis, positive turning the viewer
 // toward the subject's right; elevation: degrees above the axial plane.
 // zoom: > 1 magnifies; pan: in units of the view's half height.
+// eyeOffsetMm: one eye of a stereo pair (boldcast/stereo.h), moved this far along the
+// camera's right (negative: left) with the same forward direction and an off-axis
+// frustum whose plane of zero parallax passes through the volume's centre; 0 is mono.
 struct Camera {
     double azimuthDeg = 0.0, elevationDeg = 0.0, zoom = 1.0, panX = 0.0, panY = 0.0;
     bool perspective = true;
     double fovDeg = 30.0;
+    double eyeOffsetMm = 0.0;
 };
+inline constexpr double kMaxEyeOffsetMm = 100.0;  // half the widest stereo pair (stereo.h)
 
 // Half-space kept by a clip plane: points p (world, mm) with dot(normal, p) <= offset.
 struct ClipPlane {
@@ -80,7 +85,7 @@ private:
 };
 
 // The checks that need no file: size, step, ERT, activity gain, the number of clip
-// planes, the window's order and the mode; throws SettingsError. resolveSettings() (view.h) runs them
+// planes, the window's order, the mode and the eye offset; throws SettingsError. resolveSettings() (view.h) runs them
 // before those against the file; a front end that must know the settings are sound
 // before it opens anything (the player sizes its window from them) calls this.
 void checkSettings(const RenderSettings& settings);
