@@ -9,6 +9,7 @@
 #include "boldcast/image_io.h"
 #include "boldcast/raycast.h"
 #include "boldcast/sequence.h"
+#include "boldcast/stereo.h"
 #include "commands.h"
 #include "scene_options.h"
 
@@ -52,6 +53,7 @@ Action addRender(CLI::App& app) {
     return [c]() {
         const SceneOptions& o = c->scene;
         RenderSettings st = sceneSettings(o);
+        const StereoSettings stereo = sceneStereo(o, st);
         const auto file = BcvFile::open(c->input);
         CpuRenderer renderer(file);
         const int64_t steps = std::max<int64_t>(file->timesteps(), 1);
@@ -71,7 +73,8 @@ Action addRender(CLI::App& app) {
             st.time = sequenceTime(time0, f, o.timeStep, steps);
             st.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbit);
             RenderStats rs;
-            renderer.render(st, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
+            // A stereo frame's time is both eyes' and their composition.
+            renderStereo(renderer, st, stereo, frame.data(), &rs, floatOut ? frameF.data() : nullptr);
             stats.add(rs);
             if (c->contactSheet) {
                 const int cx = f % cols, cy = f / cols;
@@ -86,7 +89,14 @@ Action addRender(CLI::App& app) {
             }
         }
         if (c->contactSheet) writeImage(c->output, sheet, sheetF, W * cols, H * rows);
-        if (!o.statsJson.empty()) writeStatsJson(o.statsJson, stats, W, H, st.skip, st.useErt);
+        if (!o.statsJson.empty()) {
+            Json extra = Json::object();
+            if (stereo.on()) {
+                extra.set("stereo", stereoLayoutName(stereo.layout));
+                extra.set("eye_separation_mm", stereo.eyeSeparationMm);
+            }
+            writeStatsJson(o.statsJson, stats, W, H, st.skip, st.useErt, extra);
+        }
         return 0;
     };
 }

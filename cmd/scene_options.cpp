@@ -50,6 +50,10 @@ void addSceneOptions(CLI::App& app, SceneOptions& o) {
     app.add_flag("--no-ert", o.noErt, "Turn early ray termination off");
     app.add_flag("--no-skip", o.noSkip, "Turn empty-space skipping off (the images are identical)");
     app.add_option("--clip", o.clips, "Clip plane NX,NY,NZ,OFFSET (world mm; keeps n·p <= offset); repeatable");
+    app.add_option("--stereo", o.stereo, "Stereo pair: off | sbs (side by side) | top-bottom (left eye on top) | anaglyph (red-cyan)")
+        ->capture_default_str();
+    app.add_option("--eye-separation", o.eyeSeparation, "Stereo: distance between the eyes in mm (the pair converges on the volume centre)")
+        ->capture_default_str();
     app.add_option("--frames", o.frames, "Number of frames")->capture_default_str();
     app.add_option("--orbit", o.orbit, "Degrees of azimuth covered over the frames")->capture_default_str();
     app.add_option("--time-step", o.timeStep, "Time steps advanced per frame")->capture_default_str();
@@ -104,6 +108,20 @@ RenderSettings sceneSettings(const SceneOptions& o) {
     return st;
 }
 
+StereoSettings sceneStereo(const SceneOptions& o, const RenderSettings& frame) {
+    StereoSettings st;
+    st.layout = stereoLayoutFromName(o.stereo, "--stereo");
+    st.eyeSeparationMm = o.eyeSeparation;
+    try {
+        checkStereo(frame, st);
+    } catch (const SettingsError& e) {
+        if (e.settingsField() == "RenderSettings::width" || e.settingsField() == "RenderSettings::height")
+            throw FormatError("--size", "", o.size, e.reason());
+        throw flagError(e);
+    }
+    return st;
+}
+
 FormatError flagError(const SettingsError& e) {
     static const std::map<std::string, std::string> flags = {
         {"RenderSettings::width", "--size"},
@@ -116,6 +134,8 @@ FormatError flagError(const SettingsError& e) {
         {"RenderSettings::thresholdPos/thresholdNeg", "--threshold"},
         {"RenderSettings::time", "--time"},
         {"RenderSettings::mode", "--mode"},
+        {"StereoSettings::layout", "--stereo"},
+        {"StereoSettings::eyeSeparationMm", "--eye-separation"},
         {"GlOptions::activityBudgetMB", "--budget-mb"},
         {"PlayerOptions::offscreen", "--offscreen"},
         {"PlayerOptions::playbackRate", "--rate"},

@@ -11,6 +11,7 @@
 
 #include "boldcast/error.h"
 #include "boldcast/raycast.h"
+#include "boldcast/stereo.h"
 
 namespace boldcast::cmd {
 
@@ -23,6 +24,8 @@ struct SceneOptions {
     double azimuth = 0.0, elevation = 0.0, zoom = 1.0, activityOpacity = 1.0;
     double step = RenderSettings{}.step, ert = RenderSettings{}.ert;
     bool ortho = false, noErt = false, noSkip = false;
+    std::string stereo = "off";
+    double eyeSeparation = kDefaultEyeSeparationMm;
     // A sequence: `frames` images, the camera orbiting `orbit` degrees over them and
     // the time advancing `timeStep` steps per frame; its statistics go to `statsJson`.
     int frames = 1, timeStep = 0;
@@ -30,7 +33,7 @@ struct SceneOptions {
     std::string statsJson;
 };
 
-// Registers --size ... --clip, --activity-opacity, --pan and the sequence options
+// Registers --size ... --clip, --activity-opacity, --pan, --stereo, --eye-separation and the sequence options
 // (--frames, --orbit, --time-step, --stats-json) on `app`, bound to `options`.
 void addSceneOptions(CLI::App& app, SceneOptions& options);
 
@@ -40,6 +43,9 @@ void addSceneOptions(CLI::App& app, SceneOptions& options);
 // against the volumes present) the core checks against it: checkStartTime()
 // (boldcast/sequence.h) and the renderers, whose SettingsErrors flagError() names.
 RenderSettings sceneSettings(const SceneOptions& options);
+// --stereo and --eye-separation for the frame sceneSettings() returned, checked by the
+// core's checkStereo() (errors name the flag: --size for a size a layout cannot halve).
+StereoSettings sceneStereo(const SceneOptions& options, const RenderSettings& frame);
 
 // A SettingsError of the core (RenderSettings::step, GlOptions::activityBudgetMB)
 // as the same message under the flag that sets the field (--step, --budget-mb).
