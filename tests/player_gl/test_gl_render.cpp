@@ -13,9 +13,11 @@
 #include <vector>
 
 #include "boldcast/gl_renderer.h"
+#include "boldcast/gl_stereo.h"
 #include "boldcast/prep.h"
 #include "boldcast/raycast.h"
 #include "boldcast/simulate.h"
+#include "gl/gl_api.h"
 #include "gl/program.h"
 #include "test_paths.h"
 #include "verify_output.h"
@@ -422,4 +424,66 @@ TEST_CASE("gl: driver log positions map back to the part's file name", "[gl]") {
     CHECK(gl::mapLog("0:700001(1): error: x\nplain line", parts) == "0:700001(1): error: x\nplain line");
     // The joined source: a #version line, then each part behind its #line directive.
     CHECK(gl::joinSources({{"a", "x"}, {"b", "y\n"}}) == "#version 330 core\n#line 1 0\nx\n#line 100001 1\ny\n");
+}
+
+namespace {
+
+// GlStereo's frame read back from a framebuffer of its own (row 0 at the top).
+Image glStereoImage(GlStereo& stereo, GlRenderer& r, const RenderSettings& s, const StereoSettings& st) {
+    GLuint fbo = 0, tex = 0;
+    glGenFramebuffers(1, &fbo);
+    glGenTextures(1, &tex);
+    glBindTexture(GL_TEXTURE_2D, tex);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, s.width, s.height, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, tex, 0);
+    REQUIRE(glCheckFramebufferStatus(GL_FRAMEBUFFER) == GL_FRAMEBUFFER_COMPLETE);
+    stereo.draw(r, s, st, fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    const size_t w = static_cast<size_t>(s.width), h = static_cast<size_t>(s.height);
+    Image rows(w * h * 4), img(w * h * 4);
+    glReadPixels(0, 0, s.width, s.height, GL_RGBA, GL_UNSIGNED_BYTE, rows.data());
+    for (size_t y = 0; y < h; ++y) std::copy_n(rows.begin() + static_cast<std::ptrdiff_t>((h - 1 - y) * w * 4), w * 4, img.begin() + static_cast<std::ptrdiff_t>(y * w * 4));
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glDeleteTextures(1, &tex);
+    glDeleteFramebuffers(1, &fbo);
+    return img;
+}
+
+}  // namespace
+
+TEST_CASE("gl: stereo frames agree with the CPU's, and compose the GL eyes byte for byte", "[gl][stereo]") {
+    requireContext();
+    const auto file = BcvFile::open(runBcv());
+    CpuRenderer cpu(file);
+    GlRenderer gpu(file);
+    GlStereo stereo;
+    RenderSettings s;
+    s.width = 160;
+    s.height = 128;
+    s.time = 17;
+    s.camera.azimuthDeg = -60;
+    s.camera.elevationDeg = 15;
+    s.blend = shared::kBlendActivityOverAnatomy;
+    s.tf = presetTf("brain");
+    s.clips.push_back({{-1, 0, 0}, 40.0});
+    for (const StereoLayout layout : {StereoLayout::SideBySide, StereoLayout::TopBottom, StereoLayout::Anaglyph}) {
+        INFO(stereoLayoutName(layout));
+        const StereoSettings st{layout, 64.0};
+        Image expected(static_cast<size_t>(s.width) * s.height * 4);
+        renderStereo(cpu, s, st, expected.data());
+        const Image frame = glStereoImage(stereo, gpu, s, st);
+        // Top-bottom halves the height, and the head with it.
+        CHECK(covered(expected) >= (layout == StereoLayout::TopBottom ? 0.08 : 0.15));
+        const Diff d = diff(expected, frame);
+        INFO("mean " << d.mean << " p99 " << d.p99 << " max " << d.max);
+        // The tolerance of the mono scenes above.
+        CHECK(d.mean <= 0.25);
+        CHECK(d.p99 <= 4);
+        // The composition pass is the CPU's composeStereo, to the byte, on the GL's own eyes.
+        const Image left = glImage(gpu, eyeSettings(s, st, Eye::Left)), right = glImage(gpu, eyeSettings(s, st, Eye::Right));
+        Image composed(frame.size());
+        composeStereo(layout, left.data(), right.data(), s.width, s.height, composed.data());
+        CHECK(diff(composed, frame).max == 0);
+    }
 }
