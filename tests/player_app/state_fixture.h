@@ -59,7 +59,7 @@ inline std::string snapshot(const PlayerState& p) {
       << " window " << s.windowLo << ".." << s.windowHi << " thresholds " << s.thresholdPos << "," << s.thresholdNeg
       << " gain " << s.activityOpacity << " step " << s.step << " skip " << s.skip << " ert " << s.useErt << " | camera "
       << c.azimuthDeg << "," << c.elevationDeg << " zoom " << c.zoom << " pan " << c.panX << "," << c.panY << " perspective "
-      << c.perspective << " | cut " << p.cut() << " panel " << p.showPanel() << " help " << p.showHelp() << " quit "
+      << c.perspective << " stereo " << stereoLayoutName(p.stereo().layout) << "," << p.stereo().eyeSeparationMm << " | cut " << p.cut() << " panel " << p.showPanel() << " help " << p.showHelp() << " quit "
       << p.quitRequested();
     return o.str();
 }

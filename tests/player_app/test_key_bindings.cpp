@@ -79,6 +79,7 @@ void checkEffect(Action action, const PlayerState& before, PlayerState& after) {
         case Action::ToggleErt: CHECK(a.useErt != b.useErt); return;
         case Action::ToggleCut: CHECK(after.cut() != before.cut()); return;
         case Action::ToggleProjection: CHECK(a.camera.perspective != b.camera.perspective); return;
+        case Action::NextStereo: CHECK(after.stereo().layout == StereoLayout::SideBySide); return;
         case Action::ResetView: CHECK(a.camera.azimuthDeg == 0.0); return;
         case Action::Screenshot: CHECK(after.takeScreenshotRequest()); return;
         case Action::TogglePanel: CHECK(after.showPanel() != before.showPanel()); return;

@@ -525,7 +525,7 @@ EMSCRIPTEN_KEEPALIVE const char* bc_get() {
 EMSCRIPTEN_KEEPALIVE int bc_key(int key, int shift, int repeat, double nowMs) {
     return guarded(
         [&] {
-            if (!web().state || key < 0 || key > static_cast<int>(app::Key::X)) return 0;
+            if (!web().state || key < 0 || key > static_cast<int>(app::Key::V)) return 0;
             return web().state->key(static_cast<app::Key>(key), shift != 0, repeat != 0, now(nowMs)) ? 1 : 0;
         },
         -1);

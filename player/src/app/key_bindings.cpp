@@ -39,7 +39,9 @@ const std::vector<KeyBinding>& keyBindings() {
         {Key::E, Shift::Any, Action::ToggleErt, false, "early ray termination on / off"},
         {Key::X, Shift::Any, Action::ToggleCut, false, "cut-away plane on / off"},
         {Key::P, Shift::Any, Action::ToggleProjection, false, "perspective / orthographic"},
-        {Key::R, Shift::Any, Action::ResetView, false, "reset the view to the command line's camera"},
+        {Key::V, Shift::Any, Action::NextStereo, false,
+         "stereo pair: off, side by side, top-bottom, red-cyan anaglyph (perspective only: P turns it off)"},
+        {Key::R, Shift::Any, Action::ResetView, false, "reset the view to the starting camera (the command line's, or the first view's)"},
         {Key::S, Shift::Any, Action::Screenshot, false, "screenshot (a PNG in the current directory)"},
         {Key::F12, Shift::Any, Action::Screenshot, false, "screenshot, as S"},
         {Key::Tab, Shift::Any, Action::TogglePanel, false, "show / hide the panel"},
@@ -107,6 +109,7 @@ const char* keyName(Key key) {
         case Key::R: return "R";
         case Key::S: return "S";
         case Key::T: return "T";
+        case Key::V: return "V";
         case Key::W: return "W";
         case Key::X: return "X";
     }

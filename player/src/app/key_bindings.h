@@ -16,6 +16,7 @@ enum class Key {
     Space, Left, Right, Up, Down, Home, End, Tab, Escape, F12,
     LeftBracket, RightBracket, Comma, Period, Plus, Minus,
     A, B, C, E, H, K, L, M, O, P, Q, R, S, T, W, X,
+    V,  // after X: the web page sends keys by their number here (web/js/gestures.js)
 };
 
 // The state of Shift a binding needs; other modifiers are not looked at.
@@ -25,7 +26,7 @@ enum class Action {
     TogglePlay, StepBack, StepForward, FirstStep, LastStep, ToggleLoop, Slower, Faster, RealTr,
     ThresholdsUp, ThresholdsDown, ActivityOpacityUp, ActivityOpacityDown, WindowNarrower, WindowWider,
     StepFiner, StepCoarser, ZoomIn, ZoomOut, NextMode, PreviousMode, NextLut, PreviousLut,
-    NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleCut, ToggleProjection,
+    NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleCut, ToggleProjection, NextStereo,
     ResetView, Screenshot, TogglePanel, ToggleHelp, Quit,
 };
 

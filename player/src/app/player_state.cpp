@@ -185,7 +185,8 @@ void PlayerState::dispatch(Action action, double now) {
         case Action::ToggleSkip: settings_.skip = !settings_.skip; changed(now); return;
         case Action::ToggleErt: settings_.useErt = !settings_.useErt; changed(now); return;
         case Action::ToggleCut: setCut(!cut_, now); return;
-        case Action::ToggleProjection: settings_.camera.perspective = !settings_.camera.perspective; changed(now); return;
+        case Action::ToggleProjection: setPerspective(!settings_.camera.perspective, now); return;
+        case Action::NextStereo: cycleStereo(1, now); return;
         case Action::ResetView: resetView(now); return;
         case Action::Screenshot: screenshotWanted_ = true; return;
         case Action::TogglePanel: showPanel_ = !showPanel_; return;
@@ -344,6 +345,34 @@ void PlayerState::setCut(bool on, double now) {
 void PlayerState::setCutDepth(double mm, double now) {
     cutDepth_ = mm;
     changed(now);
+}
+
+void PlayerState::setStereoLayout(StereoLayout layout, double now) {
+    stereo_.layout = layout;
+    if (stereo_.on()) settings_.camera.perspective = true;
+    changed(now);
+}
+
+void PlayerState::cycleStereo(int step, double now) {
+    const int n = static_cast<int>(std::size(kStereoLayoutNames));
+    setStereoLayout(static_cast<StereoLayout>(((static_cast<int>(stereo_.layout) + step) % n + n) % n), now);
+}
+
+void PlayerState::setEyeSeparation(double mm, double now) {
+    stereo_.eyeSeparationMm = std::clamp(mm, 0.0, kMaxEyeSeparationMm);
+    changed(now);
+}
+
+void PlayerState::setPerspective(bool on, double now) {
+    settings_.camera.perspective = on;
+    if (!on) stereo_.layout = StereoLayout::Off;
+    changed(now);
+}
+
+std::pair<int, int> PlayerState::stereoFrameSize(int width, int height) const {
+    if (stereo_.layout == StereoLayout::SideBySide) width = std::max(2, width - width % 2);
+    if (stereo_.layout == StereoLayout::TopBottom) height = std::max(2, height - height % 2);
+    return {width, height};
 }
 
 bool PlayerState::takeScreenshotRequest() {

@@ -13,6 +13,7 @@
 #include "boldcast/bcv.h"
 #include "boldcast/raycast.h"
 #include "boldcast/scene_text.h"
+#include "boldcast/stereo.h"
 #include "key_bindings.h"
 
 namespace boldcast::app {
@@ -153,6 +154,20 @@ public:
     bool cut() const { return cut_; }
     double cutDepth() const { return cutDepth_; }
 
+    // Stereo pairs (boldcast/stereo.h). A layout other than off needs the perspective
+    // camera: turning one on makes the camera perspective, turning it orthographic turns
+    // stereo off. The separation is clamped to 0..kMaxEyeSeparationMm.
+    const StereoSettings& stereo() const { return stereo_; }
+    void setStereoLayout(StereoLayout layout, double now);
+    void cycleStereo(int step, double now);
+    void setEyeSeparation(double mm, double now);
+    void setPerspective(bool on, double now);
+    // The frame size the layout can split, within the framebuffer's: sbs an even width,
+    // top-bottom an even height (one pixel less at most).
+    std::pair<int, int> stereoFrameSize(int width, int height) const;
+    // The camera R returns to (the command line's, or the first view's).
+    void setHome(const Camera& camera) { home_ = camera; }
+
     // The window around the volume.
     bool showPanel() const { return showPanel_; }
     void setShowPanel(bool show) { showPanel_ = show; }
@@ -196,6 +211,7 @@ private:
     double rate_ = 0.0;   // steps per second; 0: the run's real TR
     bool cut_ = false;
     double cutDepth_ = 0.0;  // mm from the centre toward the viewer
+    StereoSettings stereo_;
 
     bool showPanel_ = true, showHelp_ = false, quit_ = false, screenshotWanted_ = false;
 
