@@ -24,7 +24,8 @@ target_compile_options(boldcast_player_core PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wn
 
 # boldcast_player_state: the interactive player's state and key bindings, plain C++ over
 # the render core (no display), so that tests drive them without a window.
-set(player_state_sources ${CMAKE_CURRENT_SOURCE_DIR}/src/app/player_state.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/app/key_bindings.cpp)
+set(player_state_sources ${CMAKE_CURRENT_SOURCE_DIR}/src/app/player_state.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/app/key_bindings.cpp
+                         ${CMAKE_CURRENT_SOURCE_DIR}/src/app/first_view.cpp)
 add_library(boldcast_player_state STATIC ${player_state_sources})
 add_library(boldcast::player_state ALIAS boldcast_player_state)
 target_link_libraries(boldcast_player_state PUBLIC boldcast_player_core)
