@@ -37,6 +37,17 @@ int main(int argc, char** argv) {
     }
     try {
         player.scene = boldcast::cmd::sceneSettings(scene);
+        player.stereo = boldcast::cmd::sceneStereo(scene, player.scene);
+        if (app.count("--size") > 0) {
+            player.windowWidth = player.scene.width;
+            player.windowHeight = player.scene.height;
+        }
+        // Any option of the look means the user chose the scene; none, the first view.
+        player.firstView = true;
+        for (const char* name : {"--time", "--azimuth", "--elevation", "--zoom", "--pan", "--ortho", "--mode", "--blend",
+                                 "--window", "--opacity", "--lut", "--pos-lut", "--neg-lut", "--threshold",
+                                 "--activity-opacity", "--clip"})
+            if (app.count(name) > 0) player.firstView = false;
         player.frames = scene.frames;
         player.orbitDeg = scene.orbit;
         player.timeStep = scene.timeStep;

@@ -6,12 +6,20 @@
 #include <string>
 
 #include "boldcast/raycast.h"
+#include "boldcast/stereo.h"
 
 namespace boldcast {
 
 struct PlayerOptions {
     std::string input;          // .bcv to open (interactive: may be empty, then drop a file on the window)
     RenderSettings scene;       // the scene options shared with `boldcast render` (width/height: the image size)
+    StereoSettings stereo;      // --stereo, --eye-separation (interactive: the starting pair; V and the panel change it)
+    // Interactive: the window's starting size in screen units; 0 × 0 (no --size): most of
+    // the screen (firstWindowSize). The volume is drawn at the size of its part of the window.
+    int windowWidth = 0, windowHeight = 0;
+    // Interactive: open the file at its first view (app/first_view.h) rather than at
+    // `scene`: set when the command line gives no option of the scene's look.
+    bool firstView = false;
     // Offscreen: render `frames` frames (the camera orbiting `orbitDeg` degrees over
     // them, the time advancing `timeStep` steps per frame, as `boldcast render`
     // does) into a hidden window, write them as DIR/frame_%04d.png when outDir is

@@ -126,7 +126,8 @@ void Compositor::resize(int width, int height) {
     height_ = height;
 }
 
-void Compositor::present(int width, int height, const std::array<float, 3>& background, bool withImage) const {
+void Compositor::present(int width, int height, int imageX, int imageWidth, const std::array<float, 3>& background,
+                         bool withImage) const {
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     glViewport(0, 0, width, height);
     glDisable(GL_BLEND);
@@ -136,6 +137,7 @@ void Compositor::present(int width, int height, const std::array<float, 3>& back
     glClearColor(background[0], background[1], background[2], 1.0f);
     glClear(GL_COLOR_BUFFER_BIT);
     if (!withImage || width_ == 0) return;
+    glViewport(imageX, 0, imageWidth, height);
     glUseProgram(program_);
     glUniform3f(backgroundUniform_, background[0], background[1], background[2]);
     glActiveTexture(GL_TEXTURE0);

@@ -25,8 +25,8 @@ public:
     int height() const { return height_; }
 
     // Into the window's framebuffer (width × height pixels): the background, and
-    // the target over it when `withImage`.
-    void present(int width, int height, const std::array<float, 3>& background, bool withImage) const;
+    // the target over it when `withImage`, stretched over the columns imageX..imageX + imageWidth.
+    void present(int width, int height, int imageX, int imageWidth, const std::array<float, 3>& background, bool withImage) const;
 
 private:
     unsigned program_ = 0, vao_ = 0, fbo_ = 0, texture_ = 0;

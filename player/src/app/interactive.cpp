@@ -1,6 +1,6 @@
 // The interactive player: a GLFW window with the volume drawn by GlRenderer into
-// an app-owned target at an adaptive resolution, composited over the background,
-// and a Dear ImGui panel over it. Input arrives in GLFW callbacks, which translate
+// an app-owned target at an adaptive resolution (a stereo pair through GlStereo),
+// composited over the background, and a Dear ImGui panel in a column beside it. Input arrives in GLFW callbacks, which translate
 // it into calls on PlayerState (player_state.h: playback, camera, scene edits,
 // adaptive resolution) through the binding table (key_bindings.h); drawing happens
 // once per loop iteration, and not at all while nothing changes.
@@ -16,7 +16,6 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
-#include <cfloat>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -32,10 +31,13 @@
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/gl_stereo.h"
 #include "boldcast/image_io.h"
 #include "boldcast/sequence.h"
+#include "boldcast/stereo.h"
 #include "boldcast/view.h"
 #include "compositor.h"
+#include "first_view.h"
 #include "key_bindings.h"
 #include "player_modes.h"
 #include "player_state.h"
@@ -86,6 +88,7 @@ std::optional<Key> keyOf(int glfwKey) {
         case GLFW_KEY_R: return Key::R;
         case GLFW_KEY_S: return Key::S;
         case GLFW_KEY_T: return Key::T;
+        case GLFW_KEY_V: return Key::V;
         case GLFW_KEY_W: return Key::W;
         case GLFW_KEY_X: return Key::X;
         default: return std::nullopt;
@@ -158,6 +161,8 @@ class Player {
 public:
     Player(const PlayerOptions& options, GLFWwindow* window)
         : options_(options), window_(window), state_(options.scene, options.playbackRate, options.frameBudgetMs) {
+        state_.setStereoLayout(options.stereo.layout, now());
+        state_.setEyeSeparation(options.stereo.eyeSeparationMm, now());
         if (!options.input.empty()) openFromCommandLine(options.input);
         updateTitle();
     }
@@ -230,8 +235,8 @@ private:
     void openDropped(const std::string& path);
     void updateTitle();
 
-    void drawScene(int fbWidth, int fbHeight);
-    void screenshot();
+    void drawScene(int width, int height);
+    void screenshot(int width, int height);
 
     // The panel, a section per header.
     void panel();
@@ -249,6 +254,8 @@ private:
     const Clock::time_point start_ = Clock::now();
     PlayerState state_;
     Compositor compositor_;
+    GlStereo stereo_;
+    int panelWidth_ = 0;  // the panel's column, screen units (0: hidden)
     std::shared_ptr<const BcvFile> file_;
     std::unique_ptr<GlRenderer> renderer_;
     std::string status_;  // the last screenshot's path
@@ -284,8 +291,17 @@ void Player::openFromCommandLine(const std::string& path) {
         return;
     }
     checkStartTime(state_.settings(), *l.file);
-    const RenderSettings resolved = l.renderer->resolved(state_.settings());
+    if (!options_.firstView) {
+        const RenderSettings resolved = l.renderer->resolved(state_.settings());
+        adopt(std::move(l), resolved);
+        return;
+    }
+    const FirstView view = firstView(*l.file, state_.settings());
+    const RenderSettings resolved = l.renderer->resolved(view.scene);
     adopt(std::move(l), resolved);
+    state_.setHome(resolved.camera);
+    state_.setCut(view.cut, now());
+    state_.setCutDepth(view.cutDepthMm, now());
 }
 
 // A dropped file replaces the current one with the current scene (its window and
@@ -307,36 +323,48 @@ void Player::updateTitle() {
     glfwSetWindowTitle(window_, ("boldcast-player - " + name).c_str());
 }
 
-void Player::drawScene(int fbWidth, int fbHeight) {
-    state_.setFramebufferSize(fbWidth, fbHeight, now());
+// The volume's part of the framebuffer, width × height pixels.
+void Player::drawScene(int width, int height) {
+    state_.setFramebufferSize(width, height, now());
     const FramePlan plan = state_.planFrame(now());
     if (!plan.draw) return;
-    const int w = std::clamp(static_cast<int>(std::lround(fbWidth * plan.scale)), 1, 16384);
-    const int h = std::clamp(static_cast<int>(std::lround(fbHeight * plan.scale)), 1, 16384);
+    const auto [w, h] = state_.stereoFrameSize(std::clamp(static_cast<int>(std::lround(width * plan.scale)), 1, 16384),
+                                               std::clamp(static_cast<int>(std::lround(height * plan.scale)), 1, 16384));
     compositor_.resize(w, h);
     glBindFramebuffer(GL_FRAMEBUFFER, compositor_.framebuffer());
     glViewport(0, 0, w, h);
     glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
     glClear(GL_COLOR_BUFFER_BIT);
     RenderStats stats;
-    renderer_->draw(state_.frameSettings(*file_, w, h), compositor_.framebuffer(), &stats);
+    const RenderSettings frame = state_.frameSettings(*file_, w, h);
+    if (state_.stereo().on()) stereo_.draw(*renderer_, frame, state_.stereo(), compositor_.framebuffer(), &stats);
+    else renderer_->draw(frame, compositor_.framebuffer(), &stats);
     state_.frameDrawn(plan, stats.milliseconds);
 }
 
-// The current view at the window's full framebuffer size, as `boldcast render`
-// writes an image: premultiplied colour over a transparent background.
-void Player::screenshot() {
+// The current view at the full resolution of the volume's part of the framebuffer
+// (width × height), as `boldcast render` writes an image: premultiplied colour over a
+// transparent background; a stereo pair composed as the CPU's frames are.
+void Player::screenshot(int width, int height) {
     if (!renderer_) {
         status_ = "no volume to capture";
         return;
     }
-    int w = 0, h = 0;
-    glfwGetFramebufferSize(window_, &w, &h);
-    if (w < 1 || h < 1) return;
-    w = std::min(w, 16384);
-    h = std::min(h, 16384);
+    if (width < 1 || height < 1) return;
+    const auto [w, h] = state_.stereoFrameSize(std::min(width, 16384), std::min(height, 16384));
     std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
-    renderer_->render(state_.frameSettings(*file_, w, h), rgba.data());
+    const RenderSettings frame = state_.frameSettings(*file_, w, h);
+    if (state_.stereo().on()) {
+        std::vector<uint8_t> eyes[2];
+        for (int e = 0; e < 2; ++e) {
+            const RenderSettings s = eyeSettings(frame, state_.stereo(), e == 0 ? Eye::Left : Eye::Right);
+            eyes[e].resize(static_cast<size_t>(s.width) * s.height * 4);
+            renderer_->render(s, eyes[e].data());
+        }
+        composeStereo(state_.stereo().layout, eyes[0].data(), eyes[1].data(), w, h, rgba.data());
+    } else {
+        renderer_->render(frame, rgba.data());
+    }
     const std::string path = nextScreenshotPath();
     try {
         writeImage(path, rgba, {}, w, h);
@@ -349,14 +377,18 @@ void Player::screenshot() {
     status_ = "saved " + path;
 }
 
+// A column at the window's left, its full height (it scrolls), the volume beside it.
 void Player::panel() {
+    panelWidth_ = 0;
     if (!state_.showPanel()) return;
-    ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
-    ImGui::SetNextWindowSize(ImVec2(ImGui::GetFontSize() * 25.0f, 0), ImGuiCond_FirstUseEver);
-    // Never taller than the window: the panel scrolls instead.
-    ImGui::SetNextWindowSizeConstraints(ImVec2(0, 0), ImVec2(FLT_MAX, std::max(ImGui::GetMainViewport()->WorkSize.y - 20.0f, 100.0f)));
+    const ImGuiViewport* view = ImGui::GetMainViewport();
+    const int width = windowLayout(static_cast<int>(view->WorkSize.x), static_cast<int>(ImGui::GetFontSize() * 26.0f), true).panelWidth;
+    ImGui::SetNextWindowPos(view->WorkPos, ImGuiCond_Always);
+    ImGui::SetNextWindowSize(ImVec2(static_cast<float>(width), view->WorkSize.y), ImGuiCond_Always);
     bool open = true;
-    const bool expanded = ImGui::Begin("boldcast-player (Tab hides, H: help)", &open);
+    const bool expanded = ImGui::Begin("boldcast-player (Tab hides, H: help)", &open,
+                                       ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
+    panelWidth_ = open ? width : 0;
     state_.setShowPanel(open);
     if (!expanded) {
         ImGui::End();
@@ -508,12 +540,21 @@ void Player::viewSection() {
         state_.changed(now());
     }
     bool ortho = !c.perspective;
-    if (ImGui::Checkbox("orthographic (P)", &ortho)) {
-        c.perspective = !ortho;
-        state_.changed(now());
-    }
+    if (ImGui::Checkbox("orthographic (P)", &ortho)) state_.setPerspective(!ortho, now());
     ImGui::SameLine();
     if (ImGui::Button("reset view (R)")) state_.resetView(now());
+    const StereoSettings& stereo = state_.stereo();
+    if (ImGui::BeginCombo("stereo (V)", stereoLayoutName(stereo.layout))) {
+        for (int i = 0; i < static_cast<int>(std::size(kStereoLayoutNames)); ++i)
+            if (ImGui::Selectable(kStereoLayoutNames[i], i == static_cast<int>(stereo.layout)))
+                state_.setStereoLayout(static_cast<StereoLayout>(i), now());
+        ImGui::EndCombo();
+    }
+    if (stereo.on()) {
+        float mm = static_cast<float>(stereo.eyeSeparationMm);
+        if (ImGui::SliderFloat("eye separation", &mm, 0.0f, static_cast<float>(kMaxEyeSeparationMm), "%.1f mm"))
+            state_.setEyeSeparation(mm, now());
+    }
     bool cut = state_.cut();
     if (ImGui::Checkbox("cut-away (X)", &cut)) state_.setCut(cut, now());
     if (state_.cut()) {
@@ -603,9 +644,14 @@ void Player::run() {
         messages();
         ImGui::Render();
 
-        if (renderer_) drawScene(fbWidth, fbHeight);
-        if (state_.takeScreenshotRequest()) screenshot();
-        compositor_.present(fbWidth, fbHeight, kBackground, renderer_ != nullptr);
+        // The panel's column in framebuffer pixels (HiDPI screens have more than screen units).
+        int winWidth = 0, winHeight = 0;
+        glfwGetWindowSize(window_, &winWidth, &winHeight);
+        const WindowLayout layout =
+            windowLayout(fbWidth, static_cast<int>(std::lround(panelWidth_ * static_cast<double>(fbWidth) / std::max(winWidth, 1))), panelWidth_ > 0);
+        if (renderer_) drawScene(layout.volumeWidth, fbHeight);
+        if (state_.takeScreenshotRequest()) screenshot(layout.volumeWidth, fbHeight);
+        compositor_.present(fbWidth, fbHeight, layout.volumeX, layout.volumeWidth, kBackground, renderer_ != nullptr);
         ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
         cpuMs_ = secondsBetween(frameStart, Clock::now()) * 1000.0;
         glfwSwapBuffers(window_);
@@ -617,7 +663,11 @@ void Player::run() {
 
 int runInteractive(const PlayerOptions& options) {
     GlfwSession glfw;
-    GlWindow window(options.scene.width, options.scene.height, "boldcast-player", true);
+    int workX = 0, workY = 0, workWidth = 0, workHeight = 0;
+    if (GLFWmonitor* monitor = glfwGetPrimaryMonitor()) glfwGetMonitorWorkarea(monitor, &workX, &workY, &workWidth, &workHeight);
+    const auto [width, height] = options.windowWidth > 0 ? std::pair<int, int>(options.windowWidth, options.windowHeight)
+                                                         : firstWindowSize(workWidth, workHeight);
+    GlWindow window(width, height, "boldcast-player", true);
     GLFWwindow* w = window.get();
     glfwSwapInterval(1);
     // Ours first: ImGui's backend chains to the callbacks set before it starts.

@@ -13,10 +13,35 @@
 #include "boldcast/gl_renderer.h"
 #include "boldcast/image_io.h"
 #include "boldcast/sequence.h"
+#include "boldcast/stereo.h"
 #include "gl_window.h"
 #include "player_modes.h"
 
 namespace boldcast::app {
+
+namespace {
+
+// Both eyes through the one renderer, read back and composed as the CPU's frames are;
+// the statistics are both eyes' (their GPU times summed).
+void renderPair(GlRenderer& renderer, const RenderSettings& frame, const StereoSettings& stereo, std::vector<uint8_t>& rgba,
+                RenderStats& stats) {
+    std::vector<uint8_t> eyes[2];
+    stats = RenderStats{};
+    for (int e = 0; e < 2; ++e) {
+        const RenderSettings s = eyeSettings(frame, stereo, e == 0 ? Eye::Left : Eye::Right);
+        eyes[e].resize(static_cast<size_t>(s.width) * s.height * 4);
+        RenderStats eyeStats;
+        renderer.render(s, eyes[e].data(), &eyeStats);
+        stats.rays += eyeStats.rays;
+        stats.samples += eyeStats.samples;
+        stats.zeroOpacitySamples += eyeStats.zeroOpacitySamples;
+        stats.bricksVisibleFraction += eyeStats.bricksVisibleFraction / 2.0;
+        stats.milliseconds += eyeStats.milliseconds;
+    }
+    composeStereo(stereo.layout, eyes[0].data(), eyes[1].data(), frame.width, frame.height, rgba.data());
+}
+
+}  // namespace
 
 int runOffscreen(const PlayerOptions& o) {
     namespace fs = std::filesystem;
@@ -32,6 +57,7 @@ int runOffscreen(const PlayerOptions& o) {
     glOptions.activityBudgetMB = o.activityBudgetMB;
     GlRenderer renderer(file, glOptions);
     renderer.resolved(s);  // every settings error before the first output file
+    checkStereo(s, o.stereo);
 
     if (!o.outDir.empty()) {
         std::error_code ec;
@@ -48,7 +74,8 @@ int runOffscreen(const PlayerOptions& o) {
         s.time = sequenceTime(time0, f, o.timeStep, steps);
         s.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbitDeg);
         RenderStats rs;
-        renderer.render(s, rgba.data(), &rs);
+        if (o.stereo.on()) renderPair(renderer, s, o.stereo, rgba, rs);
+        else renderer.render(s, rgba.data(), &rs);
         stats.add(rs);
         if (!o.outDir.empty()) {
             char name[32];
@@ -64,6 +91,10 @@ int runOffscreen(const PlayerOptions& o) {
         extra.set("gl_version", renderer.versionString());
         extra.set("activity_resident", renderer.activityResident());
         extra.set("activity_uploads", static_cast<unsigned long long>(renderer.counters().activityUploads));
+        if (o.stereo.on()) {
+            extra.set("stereo", stereoLayoutName(o.stereo.layout));
+            extra.set("eye_separation_mm", o.stereo.eyeSeparationMm);
+        }
         writeStatsJson(o.statsJson, stats, s.width, s.height, s.skip, s.useErt, extra);
     }
     return 0;
