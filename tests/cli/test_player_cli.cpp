@@ -149,7 +149,10 @@ TEST_CASE("player: the same scene options give boldcast render's image", "[playe
     const std::vector<std::vector<std::string>> scenes = {
         {"--size", "64x48", "--time", "2", "--azimuth", "30", "--elevation", "15", "--opacity", "skin", "--lut", "hot"},
         {"--size", "48x48", "--time", "3", "--mode", "activity", "--threshold", "3,3", "--activity-opacity", "2",
-         "--pan", "0.1,-0.05", "--zoom", "1.3", "--ortho"}};
+         "--pan", "0.1,-0.05", "--zoom", "1.3", "--ortho"},
+        // Stereo pairs: both eyes through the same renderer, composed.
+        {"--size", "64x48", "--time", "1", "--azimuth", "-40", "--elevation", "20", "--opacity", "skin", "--stereo", "sbs"},
+        {"--size", "48x48", "--time", "2", "--stereo", "anaglyph", "--eye-separation", "90", "--zoom", "1.4"}};
     for (size_t k = 0; k < scenes.size(); ++k) {
         const std::vector<std::string>& scene = scenes[k];
         const std::string out = dir + "/" + std::to_string(k);
