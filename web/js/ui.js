@@ -25,7 +25,7 @@ export class Panel {
     this.el = {};
     for (const id of ['panel', 'collapse', 'help-button', 'readout', 'backend', 'progress-text', 'progress-bar',
       'play', 'time-text', 'time', 'thr-pos', 'thr-neg', 'thr-pos-value', 'thr-neg-value', 'mode', 'preset', 'lut',
-      'lut-file', 'skip', 'ert', 'cut', 'cut-depth', 'cut-depth-value', 'url-form', 'url', 'file', 'save',
+      'lut-file', 'skip', 'ert', 'cut', 'cut-depth', 'cut-depth-value', 'stereo', 'eye-sep', 'eye-sep-value', 'url-form', 'url', 'file', 'save',
       'copy-link', 'link-text', 'help', 'help-table']) this.el[id] = $(id);
     this.frameTimes = [];
     this.lastState = null;
@@ -40,11 +40,12 @@ export class Panel {
       if (!keep.has(control)) control.disabled = !ready;
     }
     if (ready) this.el['cut-depth'].disabled = !(this.lastState && this.lastState.cut);
+    if (ready) this.el['eye-sep'].disabled = !(this.lastState && this.lastState.stereo !== 'off');
   }
 
   wire() {
     const { el, actions } = this;
-    for (const slider of [el.time, el['thr-pos'], el['thr-neg'], el['cut-depth']]) {
+    for (const slider of [el.time, el['thr-pos'], el['thr-neg'], el['cut-depth'], el['eye-sep']]) {
       slider.addEventListener('pointerdown', () => { slider.dataset.held = '1'; });
       for (const done of ['pointerup', 'pointercancel', 'change']) {
         slider.addEventListener(done, () => { slider.dataset.held = '0'; });
@@ -73,6 +74,8 @@ export class Panel {
     el.ert.addEventListener('change', () => actions.set({ ert: el.ert.checked }));
     el.cut.addEventListener('change', () => actions.set({ cut: el.cut.checked }));
     el['cut-depth'].addEventListener('input', () => actions.set({ cut_depth: Number(el['cut-depth'].value) }));
+    el.stereo.addEventListener('change', () => actions.set({ stereo: el.stereo.value }));
+    el['eye-sep'].addEventListener('input', () => actions.set({ eye_separation: Number(el['eye-sep'].value) }));
     el.collapse.addEventListener('click', () => actions.key(7));  // Tab: the module's "panel" switch
     el['help-button'].addEventListener('click', () => actions.key(20));
     el['url-form'].addEventListener('submit', (e) => {
@@ -164,6 +167,10 @@ export class Panel {
     el['cut-depth'].disabled = !state.cut;
     show(el['cut-depth'], state.cut_depth);
     el['cut-depth-value'].textContent = `${fmt(state.cut_depth)} mm`;
+    show(el.stereo, state.stereo);
+    el['eye-sep'].disabled = state.stereo === 'off';
+    show(el['eye-sep'], state.eye_separation);
+    el['eye-sep-value'].textContent = `${fmt(state.eye_separation)} mm`;
     this.showReadout(state, now);
     const open = state.panel !== false;
     el.panel.classList.toggle('collapsed', !open);

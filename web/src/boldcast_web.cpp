@@ -24,10 +24,12 @@
 #include "app/player_state.h"
 #include "boldcast/bcv.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/gl_stereo.h"
 #include "boldcast/lut.h"
 #include "boldcast/raycast.h"
 #include "boldcast/scene_text.h"
 #include "boldcast/sequence.h"
+#include "boldcast/stereo.h"
 #include "boldcast/transfer.h"
 #include "boldcast/version.h"
 #include "boldcast/view.h"
@@ -54,6 +56,7 @@ struct Web {
     std::string canvas;
     EMSCRIPTEN_WEBGL_CONTEXT_HANDLE gl = 0;
     std::unique_ptr<GlRenderer> glr;
+    std::unique_ptr<GlStereo> glStereo;  // in glr's context
     std::unique_ptr<CpuRenderer> cpu;
 
     std::unique_ptr<app::PlayerState> state;
@@ -112,6 +115,7 @@ void closeAll() {
     w.cpu.reset();
     if (w.glr) {
         emscripten_webgl_make_context_current(w.gl);
+        w.glStereo.reset();
         w.glr.reset();
     }
     if (w.gl > 0) emscripten_webgl_destroy_context(w.gl);
@@ -191,6 +195,27 @@ bool applySceneKey(const std::string& key, const Json& value, RenderSettings& s)
     return true;
 }
 
+// The page's stereo keys, `stereo` (off, sbs, top-bottom, anaglyph) and `eye_separation`
+// (mm), onto the state; false for a key that is not one.
+bool applyStereoKey(const std::string& key, const Json& value, app::PlayerState& st, double now) {
+    const Param p{value, key};
+    if (key == "stereo") {
+        st.setStereoLayout(stereoLayoutFromName(p.text(), key), now);
+    } else if (key == "eye_separation") {
+        StereoSettings check;
+        check.eyeSeparationMm = p.number();
+        try {
+            checkStereo(RenderSettings{}, check);
+        } catch (const SettingsError& e) {
+            throw SettingsError("", key, e.settingsValue(), e.reason());
+        }
+        st.setEyeSeparation(check.eyeSeparationMm, now);
+    } else {
+        return false;
+    }
+    return true;
+}
+
 std::string presetName(const OpacityTf& tf) {
     const int i = app::presetIndex(tf);
     return i >= 0 ? app::kPresetNames[i] : tf.description;
@@ -208,10 +233,11 @@ bool stepReady(int64_t t) {
 }
 
 // Draws a frame of s.width x s.height (WebGL2: into the canvas, sized to it; CPU: into
-// pixels) and returns its statistics.
+// pixels), a stereo pair when the state has one on, and returns its statistics.
 RenderStats drawFrame(const RenderSettings& s) {
     Web& w = web();
     RenderStats st;
+    const StereoSettings stereo = w.state ? w.state->stereo() : StereoSettings{};
     if (w.glr) {
         emscripten_webgl_make_context_current(w.gl);
         if (s.width != w.canvasW || s.height != w.canvasH) {
@@ -220,10 +246,15 @@ RenderStats drawFrame(const RenderSettings& s) {
             w.canvasW = s.width;
             w.canvasH = s.height;
         }
-        w.glr->draw(s, 0, &st);
+        if (stereo.on()) {
+            if (!w.glStereo) w.glStereo = std::make_unique<GlStereo>();
+            w.glStereo->draw(*w.glr, s, stereo, 0, &st);
+        } else {
+            w.glr->draw(s, 0, &st);
+        }
     } else {
         w.pixels.resize(static_cast<size_t>(s.width) * s.height * 4);
-        w.cpu->render(s, w.pixels.data(), &st);
+        renderStereo(*w.cpu, s, stereo, w.pixels.data(), &st);
         w.pixelsW = s.width;
         w.pixelsH = s.height;
     }
@@ -349,6 +380,7 @@ EMSCRIPTEN_KEEPALIVE int bc_renderer_create(int backend, const char* canvasSelec
         [&] {
             needFile();
             Web& w = web();
+            w.glStereo.reset();
             w.glr.reset();
             w.cpu.reset();
             if (w.gl > 0) emscripten_webgl_destroy_context(w.gl);
@@ -429,6 +461,8 @@ EMSCRIPTEN_KEEPALIVE int bc_state_reset(const char* sceneJson, double nowMs) {
             w.state->adopt(app::factsOf(*w.file, resolved), resolved, now(nowMs));
             w.state->setFramebufferSize(w.width, w.height, now(nowMs));
             if (const Json* cut = j.find("cut")) w.state->setCut(Param{*cut, "cut"}.flag(), now(nowMs));
+            for (const char* key : {"stereo", "eye_separation"})
+                if (const Json* v = j.find(key)) applyStereoKey(key, *v, *w.state, now(nowMs));
             w.lastNow = nowMs;
             return 0;
         },
@@ -467,6 +501,7 @@ EMSCRIPTEN_KEEPALIVE int bc_set(const char* json, double nowMs) {
                 else if (key == "help") st.setShowHelp(p.flag());
                 else if (key == "panel") st.setShowPanel(p.flag());
                 else if (key == "message") st.clearMessage();
+                else if (applyStereoKey(key, value, st, t)) continue;
                 else throw SettingsError("", key, value.dump(), "is not a setting of the player");
             }
             return 0;
@@ -510,6 +545,8 @@ EMSCRIPTEN_KEEPALIVE const char* bc_get() {
             j.set("step", s.step);
             j.set("cut", st.cut());
             j.set("cut_depth", st.cutDepth());
+            j.set("stereo", stereoLayoutName(st.stereo().layout));
+            j.set("eye_separation", st.stereo().eyeSeparationMm);
             j.set("radius", f.radius);
             j.set("message", st.message());
             j.set("panel", st.showPanel());
@@ -596,8 +633,8 @@ EMSCRIPTEN_KEEPALIVE int bc_frame(double nowMs) {
             }
             const app::FramePlan plan = st.planFrame(t);
             if (!plan.draw) return w.wanted >= 0 ? 2 : 0;
-            const int fw = std::clamp(static_cast<int>(std::lround(w.width * plan.scale)), 1, 8192);
-            const int fh = std::clamp(static_cast<int>(std::lround(w.height * plan.scale)), 1, 8192);
+            const auto [fw, fh] = st.stereoFrameSize(std::clamp(static_cast<int>(std::lround(w.width * plan.scale)), 1, 8192),
+                                                     std::clamp(static_cast<int>(std::lround(w.height * plan.scale)), 1, 8192));
             w.frameMs = drawFrame(st.frameSettings(*w.file, fw, fh)).milliseconds;
             w.scale = plan.scale;
             st.frameDrawn(plan, w.frameMs);
@@ -676,6 +713,11 @@ RenderSettings scriptBase(const Script& sc) {
     if (sc.skip) s.skip = *sc.skip;
     if (sc.ert) s.useErt = *sc.ert;
     checkSettings(s);
+    try {
+        checkStereo(s, w.state->stereo());
+    } catch (const SettingsError& e) {
+        throw SettingsError("", "size", std::to_string(s.width) + "x" + std::to_string(s.height), e.reason());
+    }
     return s;
 }
 
@@ -732,8 +774,13 @@ EMSCRIPTEN_KEEPALIVE const char* bc_script_stats(const char* extraJson) {
     return guarded(
         [&] {
             Web& w = web();
-            const Json extra = Json::parse(extraJson ? extraJson : "{}", "the page's extra statistics");
+            Json extra = Json::parse(extraJson ? extraJson : "{}", "the page's extra statistics");
             if (!extra.isObject()) throw Error("the page's extra statistics must be a JSON object");
+            // As `boldcast render --stereo` writes them.
+            if (w.state && w.state->stereo().on()) {
+                extra.set("stereo", stereoLayoutName(w.state->stereo().layout));
+                extra.set("eye_separation_mm", w.state->stereo().eyeSeparationMm);
+            }
             return hand(statsJson(w.script, w.scriptW, w.scriptH, w.scriptSkip, w.scriptErt, extra).dump(2));
         },
         "");
@@ -750,8 +797,19 @@ EMSCRIPTEN_KEEPALIVE int bc_script_shot() {
             if (w.glr) {
                 emscripten_webgl_make_context_current(w.gl);
                 const RenderSettings& s = w.lastScriptFrame;
+                const StereoSettings& stereo = w.state->stereo();
                 w.pixels.resize(static_cast<size_t>(s.width) * s.height * 4);
-                w.glr->render(s, w.pixels.data());
+                if (stereo.on()) {
+                    std::vector<uint8_t> eyes[2];
+                    for (int e = 0; e < 2; ++e) {
+                        const RenderSettings eye = eyeSettings(s, stereo, e == 0 ? Eye::Left : Eye::Right);
+                        eyes[e].resize(static_cast<size_t>(eye.width) * eye.height * 4);
+                        w.glr->render(eye, eyes[e].data());
+                    }
+                    composeStereo(stereo.layout, eyes[0].data(), eyes[1].data(), s.width, s.height, w.pixels.data());
+                } else {
+                    w.glr->render(s, w.pixels.data());
+                }
                 w.pixelsW = s.width;
                 w.pixelsH = s.height;
             }
