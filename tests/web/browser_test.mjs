@@ -288,6 +288,22 @@ await test('d', 'skip=0 and skip on give byte-identical shots (webgl2 and cpu)',
   return notes.join(', ');
 });
 
+await test('s', 'stereo pairs (stereo=sbs, anaglyph) match boldcast render --stereo: cpu byte-identical, webgl2 within tolerance', async () => {
+  const notes = [];
+  for (const [layout, backend] of [['sbs', 'webgl2'], ['anaglyph', 'cpu'], ['sbs', 'cpu'], ['anaglyph', 'webgl2']]) {
+    const r = reference(`stereo-${layout}`, ['--stereo', layout]);
+    const {stats, im} = await scripted({stereo: layout}, backend);
+    checkStats(stats, backend, true);
+    must(stats.stereo === layout && stats.eye_separation_mm === 64, `${backend}: stats stereo ${stats.stereo}, eye_separation_mm ${stats.eye_separation_mm}`);
+    must(covered(im) >= minCovered, `${layout} on ${backend}: the shot is nearly blank`);
+    const d = diff(im, r);
+    if (backend === 'cpu') must(r.exact ? d.max === 0 : d.max <= 1, `${layout} on cpu: ${fmt(d)} against boldcast render`);
+    else must(d.mean <= 0.25 && d.p99 <= 4, `${layout} on webgl2: ${fmt(d)} against boldcast render`);
+    notes.push(`${layout} ${backend} ${fmt(d)}`);
+  }
+  return notes.join('; ');
+});
+
 // Waits until the normal (interactive) page shows the file: window.boldcast.state() answers, or
 // (a page without it) the panel knows the steps (#time max > 0) and the loading overlay (#busy) is gone.
 async function openPlayer(page, url) {
