@@ -797,19 +797,8 @@ EMSCRIPTEN_KEEPALIVE int bc_script_shot() {
             if (w.glr) {
                 emscripten_webgl_make_context_current(w.gl);
                 const RenderSettings& s = w.lastScriptFrame;
-                const StereoSettings& stereo = w.state->stereo();
                 w.pixels.resize(static_cast<size_t>(s.width) * s.height * 4);
-                if (stereo.on()) {
-                    std::vector<uint8_t> eyes[2];
-                    for (int e = 0; e < 2; ++e) {
-                        const RenderSettings eye = eyeSettings(s, stereo, e == 0 ? Eye::Left : Eye::Right);
-                        eyes[e].resize(static_cast<size_t>(eye.width) * eye.height * 4);
-                        w.glr->render(eye, eyes[e].data());
-                    }
-                    composeStereo(stereo.layout, eyes[0].data(), eyes[1].data(), s.width, s.height, w.pixels.data());
-                } else {
-                    w.glr->render(s, w.pixels.data());
-                }
+                renderStereo(*w.glr, s, w.state->stereo(), w.pixels.data());
                 w.pixelsW = s.width;
                 w.pixelsH = s.height;
             }

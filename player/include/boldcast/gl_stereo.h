@@ -33,4 +33,11 @@ private:
     int layoutUniform_ = -1, eyeSizeUniform_ = -1;
 };
 
+// The stereo frame read back (row 0 at the top): each eye by GlRenderer::render, composed
+// on the CPU by composeStereo (the same bytes as GlStereo::draw's pass). stats: both eyes'
+// counts summed, the mean of their visible-brick fractions, their GPU times summed. With
+// the layout off, one mono render.
+void renderStereo(GlRenderer& renderer, const RenderSettings& frame, const StereoSettings& stereo, uint8_t* rgba,
+                  RenderStats* stats = nullptr);
+
 }  // namespace boldcast

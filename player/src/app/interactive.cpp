@@ -1,9 +1,10 @@
 // The interactive player: a GLFW window with the volume drawn by GlRenderer into
 // an app-owned target at an adaptive resolution (a stereo pair through GlStereo),
-// composited over the background, and a Dear ImGui panel in a column beside it. Input arrives in GLFW callbacks, which translate
-// it into calls on PlayerState (player_state.h: playback, camera, scene edits,
-// adaptive resolution) through the binding table (key_bindings.h); drawing happens
-// once per loop iteration, and not at all while nothing changes.
+// composited over the background, and a Dear ImGui panel in a column beside it.
+// Input arrives in GLFW callbacks, which translate it into calls on PlayerState
+// (player_state.h: playback, camera, scene edits, adaptive resolution) through the
+// binding table (key_bindings.h); drawing happens once per loop iteration, and not at
+// all while nothing changes.
 #include <GL/gl.h>
 #include <GL/glext.h>
 
@@ -353,18 +354,7 @@ void Player::screenshot(int width, int height) {
     if (width < 1 || height < 1) return;
     const auto [w, h] = state_.stereoFrameSize(std::min(width, 16384), std::min(height, 16384));
     std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
-    const RenderSettings frame = state_.frameSettings(*file_, w, h);
-    if (state_.stereo().on()) {
-        std::vector<uint8_t> eyes[2];
-        for (int e = 0; e < 2; ++e) {
-            const RenderSettings s = eyeSettings(frame, state_.stereo(), e == 0 ? Eye::Left : Eye::Right);
-            eyes[e].resize(static_cast<size_t>(s.width) * s.height * 4);
-            renderer_->render(s, eyes[e].data());
-        }
-        composeStereo(state_.stereo().layout, eyes[0].data(), eyes[1].data(), w, h, rgba.data());
-    } else {
-        renderer_->render(frame, rgba.data());
-    }
+    renderStereo(*renderer_, state_.frameSettings(*file_, w, h), state_.stereo(), rgba.data());
     const std::string path = nextScreenshotPath();
     try {
         writeImage(path, rgba, {}, w, h);

@@ -11,6 +11,7 @@
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/gl_stereo.h"
 #include "boldcast/image_io.h"
 #include "boldcast/sequence.h"
 #include "boldcast/stereo.h"
@@ -18,30 +19,6 @@
 #include "player_modes.h"
 
 namespace boldcast::app {
-
-namespace {
-
-// Both eyes through the one renderer, read back and composed as the CPU's frames are;
-// the statistics are both eyes' (their GPU times summed).
-void renderPair(GlRenderer& renderer, const RenderSettings& frame, const StereoSettings& stereo, std::vector<uint8_t>& rgba,
-                RenderStats& stats) {
-    std::vector<uint8_t> eyes[2];
-    stats = RenderStats{};
-    for (int e = 0; e < 2; ++e) {
-        const RenderSettings s = eyeSettings(frame, stereo, e == 0 ? Eye::Left : Eye::Right);
-        eyes[e].resize(static_cast<size_t>(s.width) * s.height * 4);
-        RenderStats eyeStats;
-        renderer.render(s, eyes[e].data(), &eyeStats);
-        stats.rays += eyeStats.rays;
-        stats.samples += eyeStats.samples;
-        stats.zeroOpacitySamples += eyeStats.zeroOpacitySamples;
-        stats.bricksVisibleFraction += eyeStats.bricksVisibleFraction / 2.0;
-        stats.milliseconds += eyeStats.milliseconds;
-    }
-    composeStereo(stereo.layout, eyes[0].data(), eyes[1].data(), frame.width, frame.height, rgba.data());
-}
-
-}  // namespace
 
 int runOffscreen(const PlayerOptions& o) {
     namespace fs = std::filesystem;
@@ -74,8 +51,8 @@ int runOffscreen(const PlayerOptions& o) {
         s.time = sequenceTime(time0, f, o.timeStep, steps);
         s.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbitDeg);
         RenderStats rs;
-        if (o.stereo.on()) renderPair(renderer, s, o.stereo, rgba, rs);
-        else renderer.render(s, rgba.data(), &rs);
+        // A stereo frame: both eyes through the one renderer, read back and composed.
+        renderStereo(renderer, s, o.stereo, rgba.data(), &rs);
         stats.add(rs);
         if (!o.outDir.empty()) {
             char name[32];

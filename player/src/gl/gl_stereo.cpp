@@ -3,6 +3,7 @@
 #include "gl/gl_api.h"
 
 #include <string>
+#include <vector>
 
 #include "gl/program.h"
 #include "gl/shader_sources.h"
@@ -89,6 +90,28 @@ void GlStereo::draw(GlRenderer& renderer, const RenderSettings& frame, const Ste
         *stats = eyeStats;
         stats->milliseconds = ms;
     }
+}
+
+void renderStereo(GlRenderer& renderer, const RenderSettings& frame, const StereoSettings& stereo, uint8_t* rgba, RenderStats* stats) {
+    if (!stereo.on()) {
+        renderer.render(frame, rgba, stats);
+        return;
+    }
+    std::vector<uint8_t> eyes[2];
+    RenderStats sum;
+    for (int e = 0; e < 2; ++e) {
+        const RenderSettings s = eyeSettings(frame, stereo, e == 0 ? Eye::Left : Eye::Right);
+        eyes[e].resize(static_cast<size_t>(s.width) * s.height * 4);
+        RenderStats eye;
+        renderer.render(s, eyes[e].data(), stats ? &eye : nullptr);
+        sum.rays += eye.rays;
+        sum.samples += eye.samples;
+        sum.zeroOpacitySamples += eye.zeroOpacitySamples;
+        sum.bricksVisibleFraction += eye.bricksVisibleFraction / 2.0;
+        sum.milliseconds += eye.milliseconds;
+    }
+    composeStereo(stereo.layout, eyes[0].data(), eyes[1].data(), frame.width, frame.height, rgba);
+    if (stats) *stats = sum;
 }
 
 }  // namespace boldcast
