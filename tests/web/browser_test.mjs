@@ -401,6 +401,29 @@ await test('f', 'a one-finger touch drag changes the azimuth', async () => {
   } finally { await page.done(); }
 });
 
+await test('t', 'stereo from the URL, the panel list and V, kept by the view link', async () => {
+  const page = await newPage({width: 1280, height: 800});
+  try {
+    await openPlayer(page, `${base}index.html?stereo=anaglyph&eye_separation=30`);
+    const st = await page.evaluate(() => window.boldcast.state());
+    must(st.stereo === 'anaglyph' && st.eye_separation === 30, `state stereo ${st.stereo}, eye_separation ${st.eye_separation}`);
+    await page.waitForFunction(() => document.getElementById('stereo').value === 'anaglyph', {timeout: 5000})
+      .catch(() => { throw new Error('the panel\'s #stereo does not show anaglyph'); });
+    await page.select('#stereo', 'top-bottom');
+    await page.waitForFunction(() => window.boldcast.state().stereo === 'top-bottom', {timeout: 5000})
+      .catch(() => { throw new Error('choosing top-bottom in #stereo did not reach the module'); });
+    await page.evaluate(() => document.activeElement?.blur());  // keys to the view, not the list
+    await page.keyboard.press('KeyV');  // top-bottom -> anaglyph
+    await page.waitForFunction(() => window.boldcast.state().stereo === 'anaglyph', {timeout: 5000})
+      .catch(() => { throw new Error('V did not cycle top-bottom to anaglyph'); });
+    await page.evaluate(() => document.getElementById('copy-link').click());  // the link goes into the address bar too
+    const link = await page.evaluate(() => location.href);
+    const q = new URLSearchParams(new URL(link).search);
+    must(q.get('stereo') === 'anaglyph' && q.get('eye_separation') === '30', `the view link ${link}`);
+    return 'anaglyph from the URL, top-bottom from the list, anaglyph again from V; the link keeps it';
+  } finally { await page.done(); }
+});
+
 await test('g', 'screenshot of the page at 1280x800 with the demo loaded', async () => {
   const page = await newPage({width: 1280, height: 800});
   try {

@@ -487,7 +487,7 @@ EMSCRIPTEN_KEEPALIVE int bc_set(const char* json, double nowMs) {
             checkSettings(s);
             resolveSettings(*web().file, s);
             st.editSettings() = s;
-            st.changed(t);
+            st.setPerspective(s.camera.perspective, t);  // a change; orthographic turns a stereo pair off, as P does
             for (const auto& [key, value] : stateKeys) {
                 const Param p{value, key};
                 if (key == "time") st.setTime(p.integer(), t);
