@@ -206,6 +206,9 @@ TEST_CASE("player: bad flags and files are one message naming them, and leave no
              {{bcv, "--offscreen", "--budget-mb", "0"}, "--budget-mb"},
              {{bcv, "--offscreen", "--rate", "-1"}, "--rate"},
              {{bcv, "--offscreen", "--frame-budget-ms", "0"}, "--frame-budget-ms"},
+             {{bcv, "--offscreen", "--stereo", "cross-eyed"}, "--stereo = cross-eyed"},
+             {{bcv, "--offscreen", "--stereo", "sbs", "--eye-separation", "300"}, "--eye-separation = 300"},
+             {{bcv, "--offscreen", "--stereo", "sbs", "--size", "33x32"}, "--size = 33x32: side-by-side"},
              {{bcv, "--out", dir + "/frames"}, "--offscreen"}}) {
         std::vector<std::string> args = bad.first;
         // A statistics file where the flag allows one: a failing run must not leave it.
