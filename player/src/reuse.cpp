@@ -19,7 +19,7 @@ bool sameClips(const std::vector<ClipPlane>& a, const std::vector<ClipPlane>& b)
 
 bool sameCamera(const Camera& a, const Camera& b) {
     return a.azimuthDeg == b.azimuthDeg && a.elevationDeg == b.elevationDeg && a.zoom == b.zoom && a.panX == b.panX &&
-           a.panY == b.panY && a.perspective == b.perspective && a.fovDeg == b.fovDeg;
+           a.panY == b.panY && a.perspective == b.perspective && a.fovDeg == b.fovDeg && a.eyeOffsetMm == b.eyeOffsetMm;
 }
 
 // The solution x of M·x = r for M's columns c0, c1, c2 (Cramer's rule); false when M is singular.

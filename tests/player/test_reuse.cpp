@@ -254,6 +254,7 @@ TEST_CASE("reuse: a camera move, a resize or a settings change draws the whole f
         {"pan", [](RenderSettings& r) { r.camera.panX += 0.05; }},
         {"projection", [](RenderSettings& r) { r.camera.perspective = !r.camera.perspective; }},
         {"field of view", [](RenderSettings& r) { r.camera.fovDeg += 2; }},
+        {"eye offset", [](RenderSettings& r) { r.camera.eyeOffsetMm = 32; }},
         {"width", [](RenderSettings& r) { r.width += 8; }},
         {"height", [](RenderSettings& r) { r.height -= 4; }},
         {"threshold", [](RenderSettings& r) { r.thresholdPos = 1.3; }},

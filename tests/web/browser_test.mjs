@@ -288,6 +288,22 @@ await test('d', 'skip=0 and skip on give byte-identical shots (webgl2 and cpu)',
   return notes.join(', ');
 });
 
+await test('s', 'stereo pairs (stereo=sbs, anaglyph) match boldcast render --stereo: cpu byte-identical, webgl2 within tolerance', async () => {
+  const notes = [];
+  for (const [layout, backend] of [['sbs', 'webgl2'], ['anaglyph', 'cpu'], ['sbs', 'cpu'], ['anaglyph', 'webgl2']]) {
+    const r = reference(`stereo-${layout}`, ['--stereo', layout]);
+    const {stats, im} = await scripted({stereo: layout}, backend);
+    checkStats(stats, backend, true);
+    must(stats.stereo === layout && stats.eye_separation_mm === 64, `${backend}: stats stereo ${stats.stereo}, eye_separation_mm ${stats.eye_separation_mm}`);
+    must(covered(im) >= minCovered, `${layout} on ${backend}: the shot is nearly blank`);
+    const d = diff(im, r);
+    if (backend === 'cpu') must(r.exact ? d.max === 0 : d.max <= 1, `${layout} on cpu: ${fmt(d)} against boldcast render`);
+    else must(d.mean <= 0.25 && d.p99 <= 4, `${layout} on webgl2: ${fmt(d)} against boldcast render`);
+    notes.push(`${layout} ${backend} ${fmt(d)}`);
+  }
+  return notes.join('; ');
+});
+
 // Waits until the normal (interactive) page shows the file: window.boldcast.state() answers, or
 // (a page without it) the panel knows the steps (#time max > 0) and the loading overlay (#busy) is gone.
 async function openPlayer(page, url) {
@@ -382,6 +398,29 @@ await test('f', 'a one-finger touch drag changes the azimuth', async () => {
     must(Number.isFinite(az0) && Number.isFinite(az1), `no azimuth in the state (${az0}, ${az1})`);
     must(Math.abs(az1 - az0) > 1, `azimuth ${az0} -> ${az1} after a ${Math.round(x1 - x0)} px drag`);
     return `azimuth ${az0} -> ${az1}${st.from ? ` (read from the ${st.from} URL)` : ''}`;
+  } finally { await page.done(); }
+});
+
+await test('t', 'stereo from the URL, the panel list and V, kept by the view link', async () => {
+  const page = await newPage({width: 1280, height: 800});
+  try {
+    await openPlayer(page, `${base}index.html?stereo=anaglyph&eye_separation=30`);
+    const st = await page.evaluate(() => window.boldcast.state());
+    must(st.stereo === 'anaglyph' && st.eye_separation === 30, `state stereo ${st.stereo}, eye_separation ${st.eye_separation}`);
+    await page.waitForFunction(() => document.getElementById('stereo').value === 'anaglyph', {timeout: 5000})
+      .catch(() => { throw new Error('the panel\'s #stereo does not show anaglyph'); });
+    await page.select('#stereo', 'top-bottom');
+    await page.waitForFunction(() => window.boldcast.state().stereo === 'top-bottom', {timeout: 5000})
+      .catch(() => { throw new Error('choosing top-bottom in #stereo did not reach the module'); });
+    await page.evaluate(() => document.activeElement?.blur());  // keys to the view, not the list
+    await page.keyboard.press('KeyV');  // top-bottom -> anaglyph
+    await page.waitForFunction(() => window.boldcast.state().stereo === 'anaglyph', {timeout: 5000})
+      .catch(() => { throw new Error('V did not cycle top-bottom to anaglyph'); });
+    await page.evaluate(() => document.getElementById('copy-link').click());  // the link goes into the address bar too
+    const link = await page.evaluate(() => location.href);
+    const q = new URLSearchParams(new URL(link).search);
+    must(q.get('stereo') === 'anaglyph' && q.get('eye_separation') === '30', `the view link ${link}`);
+    return 'anaglyph from the URL, top-bottom from the list, anaglyph again from V; the link keeps it';
   } finally { await page.done(); }
 });
 

@@ -17,6 +17,7 @@ enum class Key {
     LeftBracket, RightBracket, Comma, Period, Plus, Minus,
     A, B, C, E, H, K, L, M, O, P, Q, R, S, T, W, X,
     I,  // after X: the web page's key indices (web/js/gestures.js) follow this order
+    V,
 };
 
 // The state of Shift a binding needs; other modifiers are not looked at.
@@ -26,7 +27,7 @@ enum class Action {
     TogglePlay, StepBack, StepForward, FirstStep, LastStep, ToggleLoop, Slower, Faster, RealTr,
     ThresholdsUp, ThresholdsDown, ActivityOpacityUp, ActivityOpacityDown, WindowNarrower, WindowWider,
     StepFiner, StepCoarser, ZoomIn, ZoomOut, NextMode, PreviousMode, NextLut, PreviousLut,
-    NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleCut, ToggleProjection,
+    NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleCut, ToggleProjection, NextStereo,
     ResetView, Screenshot, TogglePanel, ToggleHelp, ToggleAnnotations, Quit,
 };
 

@@ -11,8 +11,10 @@
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/gl_renderer.h"
+#include "boldcast/gl_stereo.h"
 #include "boldcast/image_io.h"
 #include "boldcast/sequence.h"
+#include "boldcast/stereo.h"
 #include "gl_window.h"
 #include "player_modes.h"
 
@@ -32,6 +34,7 @@ int runOffscreen(const PlayerOptions& o) {
     glOptions.activityBudgetMB = o.activityBudgetMB;
     GlRenderer renderer(file, glOptions);
     renderer.resolved(s);  // every settings error before the first output file
+    checkStereo(s, o.stereo);
 
     if (!o.outDir.empty()) {
         std::error_code ec;
@@ -48,7 +51,8 @@ int runOffscreen(const PlayerOptions& o) {
         s.time = sequenceTime(time0, f, o.timeStep, steps);
         s.camera.azimuthDeg = sequenceAzimuth(azimuth0, f, o.frames, o.orbitDeg);
         RenderStats rs;
-        renderer.render(s, rgba.data(), &rs);
+        // A stereo frame: both eyes through the one renderer, read back and composed.
+        renderStereo(renderer, s, o.stereo, rgba.data(), &rs);
         stats.add(rs);
         if (!o.outDir.empty()) {
             char name[32];
@@ -64,6 +68,10 @@ int runOffscreen(const PlayerOptions& o) {
         extra.set("gl_version", renderer.versionString());
         extra.set("activity_resident", renderer.activityResident());
         extra.set("activity_uploads", static_cast<unsigned long long>(renderer.counters().activityUploads));
+        if (o.stereo.on()) {
+            extra.set("stereo", stereoLayoutName(o.stereo.layout));
+            extra.set("eye_separation_mm", o.stereo.eyeSeparationMm);
+        }
         writeStatsJson(o.statsJson, stats, s.width, s.height, s.skip, s.useErt, extra);
     }
     return 0;
