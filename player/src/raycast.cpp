@@ -446,7 +446,7 @@ struct CpuRenderer::Impl {
         std::vector<float> rgbaFloat;  // empty when the frame was drawn without it
         std::vector<PixelFront> front;
         std::vector<uint8_t> hit;
-        std::vector<PixelRect> visible;  // visibleActivityRects at the frame's time
+        std::vector<ScreenRect> visible;  // visibleActivityRects at the frame's time
     };
     std::array<ViewCache, 2> caches;
     uint64_t useClock = 0;
@@ -547,7 +547,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     Pass pass = Pass::kFull;
     uint64_t pixelsRedrawn = static_cast<uint64_t>(s.width) * static_cast<uint64_t>(s.height);
     const size_t pixels = static_cast<size_t>(pixelsRedrawn);
-    std::vector<PixelRect> visibleNow;
+    std::vector<ScreenRect> visibleNow;
     bool haveVisible = false;  // visibleNow is this frame's
     if (s.reuse) {
         for (Impl::ViewCache& c : m.caches)
@@ -562,7 +562,7 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
             if (wantAct && cache->view.time != s.time) {
                 visibleNow = visibleActivityRects(*m.f, s, view, m.act, m.actScale);
                 haveVisible = true;
-                std::vector<PixelRect> rects = cache->visible;
+                std::vector<ScreenRect> rects = cache->visible;
                 rects.insert(rects.end(), visibleNow.begin(), visibleNow.end());
                 pixelsRedrawn = static_cast<uint64_t>(rectMask(rects, s.width, s.height, m.mask));
             }

@@ -39,8 +39,8 @@ bool solve3(const double c0[3], const double c1[3], const double c2[3], const do
 // (a convex box wholly in front of the eye projects inside its corners' hull), one
 // pixel wider each way (far more than the float rounding of the rays, a small fraction
 // of a pixel), clipped to the frame. Pixel centres lie at whole coordinates.
-PixelRect screenRect(double x0, double y0, double x1, double y1, int width, int height) {
-    PixelRect r;
+ScreenRect screenRect(double x0, double y0, double x1, double y1, int width, int height) {
+    ScreenRect r;
     r.x0 = static_cast<int>(std::max(0.0, std::floor(x0) - 1.0));
     r.y0 = static_cast<int>(std::max(0.0, std::floor(y0) - 1.0));
     r.x1 = static_cast<int>(std::min(static_cast<double>(width), std::ceil(x1) + 2.0));
@@ -80,11 +80,11 @@ bool projectPoint(const shared::ViewRays& v, const double p[3], double& px, doub
     return std::isfinite(px) && std::isfinite(py);
 }
 
-std::vector<PixelRect> changedRects(const BcvFile& file, const shared::ViewRays& rays, int width, int height, int cellSize,
+std::vector<ScreenRect> changedRects(const BcvFile& file, const shared::ViewRays& rays, int width, int height, int cellSize,
                                     const std::vector<uint8_t>& bricksA, const std::vector<uint8_t>& bricksB) {
     const BrickGrid& g = file.bricks();
-    std::vector<PixelRect> out;
-    const PixelRect whole{0, 0, width, height};
+    std::vector<ScreenRect> out;
+    const ScreenRect whole{0, 0, width, height};
     const double B = g.brickSize, S = cellSize;
     for (uint64_t b = 0; b < g.count(); ++b) {
         if (!(bricksA[b] || bricksB[b])) continue;
@@ -115,15 +115,15 @@ std::vector<PixelRect> changedRects(const BcvFile& file, const shared::ViewRays&
             y1 = std::max(y1, py);
         }
         if (all) return {whole};
-        const PixelRect r = screenRect(x0, y0, x1, y1, width, height);
+        const ScreenRect r = screenRect(x0, y0, x1, y1, width, height);
         if (!r.empty()) out.push_back(r);
     }
     return out;
 }
 
-std::vector<PixelRect> visibleActivityRects(const BcvFile& file, const RenderSettings& s, const shared::ViewRays& rays,
+std::vector<ScreenRect> visibleActivityRects(const BcvFile& file, const RenderSettings& s, const shared::ViewRays& rays,
                                             const uint8_t* voxels, float scale) {
-    std::vector<PixelRect> out;
+    std::vector<ScreenRect> out;
     if (file.timesteps() == 0) return out;
     const Grid& fg = file.functionalGrid();
     const std::array<int64_t, 3> n = fg.dims;
@@ -144,7 +144,7 @@ std::vector<PixelRect> visibleActivityRects(const BcvFile& file, const RenderSet
     };
     const Mat4 funcToBrick = multiply(inverseAffine(file.brickSpace().indexToWorld), fg.indexToWorld);
     const int width = s.width, height = s.height;
-    const PixelRect whole{0, 0, width, height};
+    const ScreenRect whole{0, 0, width, height};
     for (int64_t bz = 0; bz < n[2]; ++bz)
         for (int64_t by = 0; by < n[1]; ++by)
             for (int64_t bx = 0; bx < n[0]; ++bx) {
@@ -169,15 +169,15 @@ std::vector<PixelRect> visibleActivityRects(const BcvFile& file, const RenderSet
                     y1 = std::max(y1, py);
                 }
                 if (all) return {whole};
-                const PixelRect r = screenRect(x0, y0, x1, y1, width, height);
+                const ScreenRect r = screenRect(x0, y0, x1, y1, width, height);
                 if (!r.empty()) out.push_back(r);
             }
     return out;
 }
 
-int64_t rectMask(const std::vector<PixelRect>& rects, int width, int height, std::vector<uint8_t>& mask) {
+int64_t rectMask(const std::vector<ScreenRect>& rects, int width, int height, std::vector<uint8_t>& mask) {
     mask.assign(static_cast<size_t>(width) * static_cast<size_t>(height), 0);
-    for (const PixelRect& r : rects)
+    for (const ScreenRect& r : rects)
         for (int y = r.y0; y < r.y1; ++y)
             std::memset(mask.data() + static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(r.x0), 1,
                         static_cast<size_t>(r.x1 - r.x0));

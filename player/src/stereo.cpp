@@ -133,6 +133,8 @@ void renderStereo(CpuRenderer& renderer, const RenderSettings& frame, const Ster
         renderer.render(eyes[e], images[e].data(), &eyeStats, rgbaFloat ? floats[e].data() : nullptr);
         addStats(sum, eyeStats);
     }
+    // An anaglyph's pixel is two eyes' pixels: of the frame's, half of each drawn counts.
+    if (stereo.layout == StereoLayout::Anaglyph) sum.pixelsRedrawn = (sum.pixelsRedrawn + 1) / 2;
     composeStereo(stereo.layout, images[0].data(), images[1].data(), frame.width, frame.height, rgba);
     if (rgbaFloat) composeStereo(stereo.layout, floats[0].data(), floats[1].data(), frame.width, frame.height, rgbaFloat);
     sum.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

@@ -102,9 +102,12 @@ TEST_CASE("cli: render --stereo writes the pair in its layout, in sequences, she
     CHECK(stats["stereo"].asString() == "anaglyph");
     CHECK(stats["eye_separation_mm"].asNumber() == 64.0);
     CHECK(stats["ms_per_frame"]["min"].asNumber() > 0.0);
-    // Both eyes' rays: with zero separation, exactly twice a mono frame's at the same size.
+    // Both eyes' rays: with zero separation, exactly twice a mono frame's at the same size
+    // when every frame is drawn whole; reusing, the second eye is the first one's view, a copy.
     render({"-o", dir + "/m.png", "--size", "24x24", "--stats-json", dir + "/m.json"});
-    render({"-o", dir + "/a.png", "--size", "24x24", "--stereo", "anaglyph", "--eye-separation", "0", "--stats-json", dir + "/a.json"});
+    render({"-o", dir + "/a.png", "--size", "24x24", "--stereo", "anaglyph", "--eye-separation", "0", "--no-reuse", "--stats-json",
+            dir + "/a.json"});
+    render({"-o", dir + "/r.png", "--size", "24x24", "--stereo", "anaglyph", "--eye-separation", "0", "--stats-json", dir + "/r.json"});
     auto readJson = [](const std::string& path) {
         std::ifstream in(path);
         return Json::parse(std::string(std::istreambuf_iterator<char>(in), {}), path);
@@ -113,6 +116,10 @@ TEST_CASE("cli: render --stereo writes the pair in its layout, in sequences, she
     CHECK(monoStats["rays"].asNumber() > 0.0);
     CHECK(anaStats["rays"].asNumber() == 2.0 * monoStats["rays"].asNumber());
     CHECK(anaStats["samples_total"].asNumber() == 2.0 * monoStats["samples_total"].asNumber());
+    const Json reuseStats = readJson(dir + "/r.json");
+    CHECK(reuseStats["rays"].asNumber() == monoStats["rays"].asNumber());
+    CHECK(reuseStats["pixels_redrawn_fraction"].asNumber() == 0.5);
+    CHECK(readBytes(dir + "/r.png") == readBytes(dir + "/a.png"));
     render({"-o", dir + "/sheet.rgba", "--size", "16x8", "--stereo", "sbs", "--frames", "2", "--time-step", "1", "--contact-sheet"});
     CHECK(readBytes(dir + "/sheet.rgba").size() == 32u * 8u * 4u);
 }

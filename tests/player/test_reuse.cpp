@@ -344,9 +344,9 @@ TEST_CASE("reuse: the bricks' and the visible voxels' rectangles hold every pixe
             const auto rects = changedRects(*file, viewRays(*file, ra), s.width, s.height, grid.cellSize(),
                                             activityBricks(*file, ra, file->stepBounds(a.time)),
                                             activityBricks(*file, rb, file->stepBounds(b.time)));
-            std::vector<PixelRect> fine = visibleActivityRects(*file, ra, viewRays(*file, ra), file->stepVolume(a.time, scratch),
+            std::vector<ScreenRect> fine = visibleActivityRects(*file, ra, viewRays(*file, ra), file->stepVolume(a.time, scratch),
                                                               file->stepInfo(a.time).scale);
-            const std::vector<PixelRect> fineB = visibleActivityRects(*file, rb, viewRays(*file, rb), file->stepVolume(b.time, scratch),
+            const std::vector<ScreenRect> fineB = visibleActivityRects(*file, rb, viewRays(*file, rb), file->stepVolume(b.time, scratch),
                                                                       file->stepInfo(b.time).scale);
             fine.insert(fine.end(), fineB.begin(), fineB.end());
             std::vector<uint8_t> mask, fineMask;

@@ -77,6 +77,7 @@ void checkEffect(Action action, const PlayerState& before, PlayerState& after) {
         case Action::ToggleBlend: CHECK(a.blend == shared::kBlendActivityOverAnatomy); return;
         case Action::ToggleSkip: CHECK(a.skip != b.skip); return;
         case Action::ToggleErt: CHECK(a.useErt != b.useErt); return;
+        case Action::ToggleReuse: CHECK(a.reuse != b.reuse); return;
         case Action::ToggleCut: CHECK(after.cut() != before.cut()); return;
         case Action::ToggleProjection: CHECK(a.camera.perspective != b.camera.perspective); return;
         case Action::NextStereo: CHECK(after.stereo().layout == StereoLayout::SideBySide); return;

@@ -7,7 +7,7 @@ export const KEY_INDEX = {
   Space: 0, ArrowLeft: 1, ArrowRight: 2, ArrowUp: 3, ArrowDown: 4, Home: 5, End: 6, Tab: 7, Escape: 8,
   F12: 9, BracketLeft: 10, BracketRight: 11, Comma: 12, Period: 13, Equal: 14, NumpadAdd: 14, Minus: 15,
   NumpadSubtract: 15, KeyA: 16, KeyB: 17, KeyC: 18, KeyE: 19, KeyH: 20, KeyK: 21, KeyL: 22, KeyM: 23,
-  KeyO: 24, KeyP: 25, KeyQ: 26, KeyR: 27, KeyS: 28, KeyT: 29, KeyW: 30, KeyX: 31, KeyI: 32, KeyV: 33,
+  KeyO: 24, KeyP: 25, KeyQ: 26, KeyR: 27, KeyS: 28, KeyT: 29, KeyW: 30, KeyX: 31, KeyI: 32, KeyV: 33, KeyU: 34,
 };
 
 // Keys the page handles itself rather than the module: Tab moves the focus (the panel has

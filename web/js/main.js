@@ -249,7 +249,7 @@ function carriedScene() {
   if (!session?.backend) return {};
   const last = wasm.get();
   const scene = {};
-  for (const key of ['azimuth', 'elevation', 'zoom', 'preset', 'lut', 'skip', 'ert', 'blend']) {
+  for (const key of ['azimuth', 'elevation', 'zoom', 'preset', 'lut', 'skip', 'ert', 'reuse', 'blend']) {
     if (last[key] !== undefined) scene[key] = last[key];
   }
   return scene;

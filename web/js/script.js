@@ -25,6 +25,7 @@ export function scriptParams(params) {
   if (params.has('timestep')) script.timestep = number(params.get('timestep'));
   if (params.has('skip')) script.skip = flag(params.get('skip'));
   if (params.has('ert')) script.ert = flag(params.get('ert'));
+  if (params.has('reuse')) script.reuse = flag(params.get('reuse'));
   return script;
 }
 

@@ -25,7 +25,7 @@ export class Panel {
     this.el = {};
     for (const id of ['panel', 'collapse', 'help-button', 'readout', 'backend', 'progress-text', 'progress-bar',
       'play', 'time-text', 'time', 'thr-pos', 'thr-neg', 'thr-pos-value', 'thr-neg-value', 'mode', 'preset', 'lut',
-      'lut-file', 'skip', 'ert', 'cut', 'cut-depth', 'cut-depth-value', 'stereo', 'eye-sep', 'eye-sep-value', 'url-form', 'url', 'file', 'save',
+      'lut-file', 'skip', 'ert', 'reuse', 'cut', 'cut-depth', 'cut-depth-value', 'stereo', 'eye-sep', 'eye-sep-value', 'url-form', 'url', 'file', 'save',
       'copy-link', 'link-text', 'help', 'help-table']) this.el[id] = $(id);
     this.frameTimes = [];
     this.lastState = null;
@@ -71,6 +71,7 @@ export class Panel {
       if (file) actions.loadLut(file);
     });
     el.skip.addEventListener('change', () => actions.set({ skip: el.skip.checked }));
+    el.reuse.addEventListener('change', () => actions.set({ reuse: el.reuse.checked }));
     el.ert.addEventListener('change', () => actions.set({ ert: el.ert.checked }));
     el.cut.addEventListener('change', () => actions.set({ cut: el.cut.checked }));
     el['cut-depth'].addEventListener('input', () => actions.set({ cut_depth: Number(el['cut-depth'].value) }));
@@ -162,6 +163,7 @@ export class Panel {
     this.showChoice(el.preset, state.preset);
     this.showChoice(el.lut, state.lut);
     show(el.skip, state.skip);
+    show(el.reuse, state.reuse);
     show(el.ert, state.ert);
     show(el.cut, state.cut);
     el['cut-depth'].disabled = !state.cut;

@@ -3,14 +3,14 @@
 //
 //   file=URL (default demo.bcv beside the page)   budget=MB (512)   backend=webgl2|cpu
 //   time=STEP azimuth=DEG elevation=DEG zoom=X mode=NAME threshold=V or POS,NEG
-//   (or threshold_pos / threshold_neg) preset=NAME lut=NAME skip=0|1 ert=0|1 blend=NAME
+//   (or threshold_pos / threshold_neg) preset=NAME lut=NAME skip=0|1 ert=0|1 reuse=0|1 blend=NAME
 //   clip=NX,NY,NZ,D cut=0|1 cut_depth=MM activity_opacity=X step=VOXELS ortho=0|1 rate=STEPS_PER_S
 //   stereo=off|sbs|top-bottom|anaglyph eye_separation=MM
 //   scripted mode (script.js): frames=N orbit=DEG timestep=K size=W|WxH shot=1
 
 const NUMBER_KEYS = ['time', 'azimuth', 'elevation', 'zoom', 'threshold', 'threshold_pos', 'threshold_neg',
   'activity_opacity', 'step', 'cut_depth', 'rate', 'eye_separation'];
-const BOOLEAN_KEYS = ['skip', 'ert', 'cut', 'ortho'];
+const BOOLEAN_KEYS = ['skip', 'ert', 'reuse', 'cut', 'ortho'];
 const STRING_KEYS = ['mode', 'preset', 'lut', 'blend', 'clip', 'stereo'];
 // bc_state_reset takes the scene; these few only bc_set takes, so they go to it after the reset.
 const SET_ONLY_KEYS = ['activity_opacity', 'cut_depth', 'rate'];
@@ -87,6 +87,7 @@ export function viewUrl(state, { fileUrl, params }) {
   }
   out.set('skip', state.skip ? '1' : '0');
   out.set('ert', state.ert ? '1' : '0');
+  if (state.reuse === false) out.set('reuse', '0');
   if (state.cut) {
     out.set('cut', '1');
     out.set('cut_depth', String(round(state.cut_depth, 1)));

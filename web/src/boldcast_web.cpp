@@ -183,6 +183,7 @@ bool applySceneKey(const std::string& key, const Json& value, RenderSettings& s)
     else if (key == "lut") s.lut = builtinLut(p.text());
     else if (key == "skip") s.skip = p.flag();
     else if (key == "ert") s.useErt = p.flag();
+    else if (key == "reuse") s.reuse = p.flag();
     else if (key == "activity_opacity") s.activityOpacity = p.number();
     else if (key == "step") s.step = p.number();
     else if (key == "ortho") s.camera.perspective = !p.flag();
@@ -542,6 +543,7 @@ EMSCRIPTEN_KEEPALIVE const char* bc_get() {
             j.set("ortho", !s.camera.perspective);
             j.set("skip", s.skip);
             j.set("ert", s.useErt);
+            j.set("reuse", s.reuse);
             j.set("step", s.step);
             j.set("cut", st.cut());
             j.set("cut_depth", st.cutDepth());
@@ -562,7 +564,7 @@ EMSCRIPTEN_KEEPALIVE const char* bc_get() {
 EMSCRIPTEN_KEEPALIVE int bc_key(int key, int shift, int repeat, double nowMs) {
     return guarded(
         [&] {
-            if (!web().state || key < 0 || key > static_cast<int>(app::Key::V)) return 0;
+            if (!web().state || key < 0 || key > static_cast<int>(app::Key::U)) return 0;
             return web().state->key(static_cast<app::Key>(key), shift != 0, repeat != 0, now(nowMs)) ? 1 : 0;
         },
         -1);
@@ -682,7 +684,7 @@ namespace {
 struct Script {
     int frames = 1, timeStep = 0, width = 512, height = 512;
     double orbit = 0.0;
-    std::optional<bool> skip, ert;
+    std::optional<bool> skip, ert, reuse;
 };
 
 Script parseScript(const char* json) {
@@ -697,6 +699,7 @@ Script parseScript(const char* json) {
         else if (key == "height") s.height = static_cast<int>(p.integer());
         else if (key == "skip") s.skip = p.flag();
         else if (key == "ert") s.ert = p.flag();
+        else if (key == "reuse") s.reuse = p.flag();
         else throw SettingsError("", key, value.dump(), "is not a parameter of the scripted mode");
     }
     if (s.frames < 1 || s.frames > 100000) throw SettingsError("", "frames", std::to_string(s.frames), "must be 1..100000");
@@ -712,6 +715,7 @@ RenderSettings scriptBase(const Script& sc) {
     RenderSettings s = w.state->frameSettings(*w.file, sc.width, sc.height);
     if (sc.skip) s.skip = *sc.skip;
     if (sc.ert) s.useErt = *sc.ert;
+    if (sc.reuse) s.reuse = *sc.reuse;
     checkSettings(s);
     try {
         checkStereo(s, w.state->stereo());
@@ -776,7 +780,8 @@ EMSCRIPTEN_KEEPALIVE const char* bc_script_stats(const char* extraJson) {
             Web& w = web();
             Json extra = Json::parse(extraJson ? extraJson : "{}", "the page's extra statistics");
             if (!extra.isObject()) throw Error("the page's extra statistics must be a JSON object");
-            // As `boldcast render --stereo` writes them.
+            // As `boldcast render` writes them.
+            if (w.scriptW) extra.set("reuse", w.lastScriptFrame.reuse);
             if (w.state && w.state->stereo().on()) {
                 extra.set("stereo", stereoLayoutName(w.state->stereo().layout));
                 extra.set("eye_separation_mm", w.state->stereo().eyeSeparationMm);

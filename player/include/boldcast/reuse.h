@@ -29,7 +29,7 @@ namespace boldcast {
 bool sameView(const RenderSettings& a, const RenderSettings& b);
 
 // Pixels [x0, x1) × [y0, y1) of a frame (row 0 at the top).
-struct PixelRect {
+struct ScreenRect {
     int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
     bool empty() const { return x1 <= x0 || y1 <= y0; }
     int64_t area() const { return empty() ? 0 : int64_t(x1 - x0) * (y1 - y0); }
@@ -45,7 +45,7 @@ bool projectPoint(const shared::ViewRays& rays, const double p[3], double& px, d
 // activity bit comes from (cellSize voxels, SkipGrid::cellSize) and one voxel for
 // rounding, projected, and a pixel added around. A box the eye is inside or behind
 // covers the whole frame. Clipped to the frame; empty rectangles are left out.
-std::vector<PixelRect> changedRects(const BcvFile& file, const shared::ViewRays& rays, int width, int height, int cellSize,
+std::vector<ScreenRect> changedRects(const BcvFile& file, const shared::ViewRays& rays, int width, int height, int cellSize,
                                     const std::vector<uint8_t>& bricksA, const std::vector<uint8_t>& bricksB);
 
 // Finer, from the step's activity itself: the rectangles that rays through a sample of
@@ -56,10 +56,10 @@ std::vector<PixelRect> changedRects(const BcvFile& file, const shared::ViewRays&
 // mapped to the brick grid and projected as changedRects does. `voxels` are the step's
 // decoded values (BcvFile::stepVolume: int16, or int8 for BcvActivityType::Int8) and
 // `scale` its StepInfo scale; the frame is resolved.width × resolved.height.
-std::vector<PixelRect> visibleActivityRects(const BcvFile& file, const RenderSettings& resolved, const shared::ViewRays& rays,
+std::vector<ScreenRect> visibleActivityRects(const BcvFile& file, const RenderSettings& resolved, const shared::ViewRays& rays,
                                             const uint8_t* voxels, float scale);
 
 // The union of `rects` as a width × height mask (1 inside), and the pixels set.
-int64_t rectMask(const std::vector<PixelRect>& rects, int width, int height, std::vector<uint8_t>& mask);
+int64_t rectMask(const std::vector<ScreenRect>& rects, int width, int height, std::vector<uint8_t>& mask);
 
 }  // namespace boldcast

@@ -61,8 +61,10 @@ void composeStereo(StereoLayout layout, const uint8_t* left, const uint8_t* righ
 void composeStereo(StereoLayout layout, const float* left, const float* right, int frameWidth, int frameHeight, float* out);
 
 // The whole stereo frame by the CPU renderer: each eye rendered, then composed. stats:
-// both eyes' counts summed, the mean of their visible-brick fractions, and in
-// `milliseconds` the wall time of the whole frame (both eyes and the composition).
+// both eyes' counts summed (pixels drawn: of the frame's, so an anaglyph's, whose every
+// pixel is two eyes', count half), the mean of their visible-brick fractions, reused when
+// both eyes were, and in `milliseconds` the wall time of the whole frame (both eyes and the
+// composition).
 // rgbaFloat, when given, as CpuRenderer::render's. With the layout off, one mono render.
 void renderStereo(CpuRenderer& renderer, const RenderSettings& frame, const StereoSettings& stereo, uint8_t* rgba,
                   RenderStats* stats = nullptr, float* rgbaFloat = nullptr);

@@ -92,6 +92,7 @@ std::optional<Key> keyOf(int glfwKey) {
         case GLFW_KEY_S: return Key::S;
         case GLFW_KEY_T: return Key::T;
         case GLFW_KEY_V: return Key::V;
+        case GLFW_KEY_U: return Key::U;
         case GLFW_KEY_W: return Key::W;
         case GLFW_KEY_X: return Key::X;
         case GLFW_KEY_I: return Key::I;
@@ -495,6 +496,7 @@ void Player::sceneSection() {
     if (ImGui::Checkbox("skipping (K)", &s.skip)) state_.changed(now());
     ImGui::SameLine();
     if (ImGui::Checkbox("early termination (E)", &s.useErt)) state_.changed(now());
+    if (ImGui::Checkbox("reuse at a still view (U)", &s.reuse)) state_.changed(now());
 }
 
 // Thresholds, opacity gain and the activity's colours.

@@ -37,6 +37,8 @@ const std::vector<KeyBinding>& keyBindings() {
         {Key::B, Shift::Any, Action::ToggleBlend, false, "blend: additive / activity over anatomy"},
         {Key::K, Shift::Any, Action::ToggleSkip, false, "empty-space skipping on / off (the image does not change; the speed does)"},
         {Key::E, Shift::Any, Action::ToggleErt, false, "early ray termination on / off"},
+        {Key::U, Shift::Any, Action::ToggleReuse, false,
+         "reuse at a still view on / off: playing, redraw only what the time step changes (the image does not change; the speed does)"},
         {Key::X, Shift::Any, Action::ToggleCut, false, "cut-away plane on / off"},
         {Key::P, Shift::Any, Action::ToggleProjection, false, "perspective / orthographic"},
         {Key::V, Shift::Any, Action::NextStereo, false,
@@ -112,6 +114,7 @@ const char* keyName(Key key) {
         case Key::R: return "R";
         case Key::S: return "S";
         case Key::T: return "T";
+        case Key::U: return "U";
         case Key::V: return "V";
         case Key::W: return "W";
         case Key::X: return "X";

@@ -18,6 +18,7 @@ enum class Key {
     A, B, C, E, H, K, L, M, O, P, Q, R, S, T, W, X,
     I,  // after X: the web page's key indices (web/js/gestures.js) follow this order
     V,
+    U,
 };
 
 // The state of Shift a binding needs; other modifiers are not looked at.
@@ -27,7 +28,7 @@ enum class Action {
     TogglePlay, StepBack, StepForward, FirstStep, LastStep, ToggleLoop, Slower, Faster, RealTr,
     ThresholdsUp, ThresholdsDown, ActivityOpacityUp, ActivityOpacityDown, WindowNarrower, WindowWider,
     StepFiner, StepCoarser, ZoomIn, ZoomOut, NextMode, PreviousMode, NextLut, PreviousLut,
-    NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleCut, ToggleProjection, NextStereo,
+    NextPreset, PreviousPreset, ToggleBlend, ToggleSkip, ToggleErt, ToggleReuse, ToggleCut, ToggleProjection, NextStereo,
     ResetView, Screenshot, TogglePanel, ToggleHelp, ToggleAnnotations, Quit,
 };
 

@@ -183,6 +183,7 @@ void PlayerState::dispatch(Action action, double now) {
             changed(now);
             return;
         case Action::ToggleSkip: settings_.skip = !settings_.skip; changed(now); return;
+        case Action::ToggleReuse: settings_.reuse = !settings_.reuse; changed(now); return;
         case Action::ToggleErt: settings_.useErt = !settings_.useErt; changed(now); return;
         case Action::ToggleCut: setCut(!cut_, now); return;
         case Action::ToggleProjection: setPerspective(!settings_.camera.perspective, now); return;
