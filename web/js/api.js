@@ -40,6 +40,7 @@ export function wrapModule(M) {
     scriptSteps: fn('bc_script_steps', 'string', ['string']),
     scriptStats: fn('bc_script_stats', 'string', ['string']),
     scriptShot: fn('bc_script_shot', 'number', []),
+    annotations: fn('bc_annotations', 'string', []),
   };
 
   const check = (rc) => {
@@ -106,6 +107,13 @@ export function wrapModule(M) {
     },
     scriptStats: (extra) => raw.scriptStats(JSON.stringify(extra)),
     scriptShot: () => check(raw.scriptShot()),
+    // The annotations' primitives at the drawing buffer's size (bc_annotations), as text: the
+    // page redraws them only when they change.
+    annotations: () => {
+      const text = raw.annotations();
+      if (!text) throw new ModuleError(raw.error());
+      return text;
+    },
   };
 }
 

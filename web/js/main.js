@@ -204,11 +204,45 @@ function tick(s) {
   if (!s.stopped && !s.scriptDone) s.raf = requestAnimationFrame(() => tick(s));
 }
 
+// The annotations over the volume, from the module's layout (the same as the desktop
+// player's and boldcast render --annotate's), redrawn when it changes.
+const annotationCanvas = document.getElementById('annotations');
+let annotationsDrawn = '';
+function drawAnnotations() {
+  const text = wasm.annotations();
+  if (text === annotationsDrawn) return;
+  annotationsDrawn = text;
+  const a = JSON.parse(text);
+  if (annotationCanvas.width !== a.width || annotationCanvas.height !== a.height) {
+    annotationCanvas.width = a.width;
+    annotationCanvas.height = a.height;
+  }
+  const ctx = annotationCanvas.getContext('2d');
+  ctx.clearRect(0, 0, a.width, a.height);
+  const css = (c) => `rgba(${c[0]}, ${c[1]}, ${c[2]}, ${c[3]})`;
+  for (const [x, y, w, h, r, g, b, alpha] of a.fills) {
+    ctx.fillStyle = css([r, g, b, alpha]);
+    ctx.fillRect(x, y, w, h);
+  }
+  for (const t of a.texts) {
+    ctx.font = `${t.size}px "DejaVu Sans", sans-serif`;
+    ctx.textAlign = t.align_x;
+    ctx.textBaseline = t.align_y;
+    if (t.shadow[3] > 0) {
+      ctx.fillStyle = css(t.shadow);
+      ctx.fillText(t.text, t.x + 1, t.y + 1);
+    }
+    ctx.fillStyle = css(t.rgba);
+    ctx.fillText(t.text, t.x, t.y);
+  }
+}
+
 function drawFrame(s) {
   const rc = wasm.frame();
   const now = performance.now();
   // 2 may follow a drawn frame too (playback holding at the last step it has)
   if (s.backend === 'cpu' && rc !== 0) drawCpuFrame(s);
+  if (rc === 1 && !options.scripted) drawAnnotations();
   if (rc === 1) {
     panel.frameDrawn(now / 1000);
     if (!s.firstFrame) {

@@ -22,6 +22,7 @@
 
 #include "app/key_bindings.h"
 #include "app/player_state.h"
+#include "boldcast/annotation.h"
 #include "boldcast/bcv.h"
 #include "boldcast/gl_renderer.h"
 #include "boldcast/gl_stereo.h"
@@ -603,6 +604,51 @@ EMSCRIPTEN_KEEPALIVE void bc_resize(int width, int height, double nowMs) {
     w.width = std::clamp(width, 1, 8192);
     w.height = std::clamp(height, 1, 8192);
     if (w.state) w.state->setFramebufferSize(w.width, w.height, now(nowMs));
+}
+
+// The annotations (colour bar, time stamp, orientation letters: boldcast/annotation.h) of
+// the view at the page's full drawing-buffer size, as the primitives the page draws on a
+// 2D canvas over the volume: {"width", "height", "fills": [[x, y, w, h, r, g, b, a]...],
+// "texts": [{text, x, y, size, align_x, align_y, rgba, shadow}...]}; no primitives when
+// they are off (I toggles them).
+EMSCRIPTEN_KEEPALIVE const char* bc_annotations() {
+    return guarded(
+        [&] {
+            Web& w = web();
+            if (!w.state) throw Error("no file is open");
+            Json j = Json::object();
+            j.set("width", w.width);
+            j.set("height", w.height);
+            Json fills = Json::array(), texts = Json::array();
+            if (w.state->showAnnotations()) {
+                const RenderSettings s = resolveSettings(*w.file, w.state->frameSettings(*w.file, w.width, w.height));
+                const AnnotationLayout a = annotationLayout(*w.file, s);
+                const auto rgba = [](const Rgba8& c) {
+                    return Json::arrayOf(std::vector<double>{double(c[0]), double(c[1]), double(c[2]), double(c[3]) / 255.0});
+                };
+                for (const AnnotationFill& f : a.fills)
+                    fills.push(Json::arrayOf(std::vector<double>{f.rect.x, f.rect.y, f.rect.w, f.rect.h, double(f.colour[0]),
+                                                                 double(f.colour[1]), double(f.colour[2]), double(f.colour[3]) / 255.0}));
+                static const char* const kX[] = {"left", "center", "right"};
+                static const char* const kY[] = {"top", "middle", "bottom"};
+                for (const AnnotationText& t : a.texts) {
+                    Json o = Json::object();
+                    o.set("text", t.text);
+                    o.set("x", t.x);
+                    o.set("y", t.y);
+                    o.set("size", t.size);
+                    o.set("align_x", kX[static_cast<int>(t.alignX)]);
+                    o.set("align_y", kY[static_cast<int>(t.alignY)]);
+                    o.set("rgba", rgba(t.colour));
+                    o.set("shadow", rgba(t.shadow));
+                    texts.push(o);
+                }
+            }
+            j.set("fills", fills);
+            j.set("texts", texts);
+            return hand(j.dump());
+        },
+        "");
 }
 
 EMSCRIPTEN_KEEPALIVE int bc_wanted_step() {

@@ -4,7 +4,7 @@
 // world, not the file's voxel order. The layout is plain data (pixel rectangles with
 // RGBA8 colours, text with an anchor and a size) computed here, in the portable core,
 // so that every front end draws the same picture (boldcast render's OpenImageIO drawing,
-// the desktop player's ImGui draw list; the web page has not drawn it yet); nothing
+// the desktop player's ImGui draw list, the web page's 2D canvas); nothing
 // here needs a font.
 //
 // Coordinates are pixels of the image, x to the right, y down, (0, 0) the top-left
