@@ -40,39 +40,91 @@ bool march(int kFrom, int kTo, const bool activity, Ray r, inout vec4 C, inout f
     return false;
 }
 
-void main() {
-    Ray r;
-    if (!makeRay(r)) {
-        outColour = vec4(0.0f);
-        COUNTS(vec4(0.0f));
-        return;
-    }
-    vec4 C = vec4(0.0f);
-    float T = 1.0f;
-    vec2 counts = vec2(0.0f);  // samples, zero-opacity samples
-    int k, kLast;
-    raySamples(r, k, kLast);
+// Samples [kFrom, kTo] of the ray as a frame composites them: with BC_SKIP only the span
+// between the first and the last flagged sample, every sample in it (a GPU runs a SIMD
+// group's branches for all its lanes, so a test per sample costs more than the samples
+// it would drop, as measured on llvmpipe); true once early termination stops the ray.
+// Starting later than a ray's first sample changes no float of the result as long as
+// the samples left out have no activity visible at any step (BC_FRONT): the same
+// samples are composited in the same order, one at a time.
+bool composite(int kFrom, int kTo, Ray r, inout vec4 C, inout float T, inout vec2 counts) {
 #if BC_SKIP
-    // Only the span between the first and the last flagged sample is marched, every
-    // sample in it: a GPU runs a SIMD group's branches for all its lanes, so a test
-    // per sample costs more than the samples it would drop (as measured on llvmpipe).
-    flaggedSpan(r, 0, k, kLast, k, kLast);
+    int k, kLast;
+    flaggedSpan(r, 0, kFrom, kTo, k, kLast);
 #if BC_PARTS == 3
     // Activity, the costly part, only over its own span within it: structural before,
     // both, structural after.
     int kAct, kActLast;
     flaggedSpan(r, 1, k, kLast, kAct, kActLast);
-    if (kAct > kActLast) {
-        march(k, kLast, false, r, C, T, counts);
-    } else if (!march(k, kAct - 1, false, r, C, T, counts) && !march(kAct, kActLast, true, r, C, T, counts)) {
-        march(kActLast + 1, kLast, false, r, C, T, counts);
-    }
+    if (kAct > kActLast) return march(k, kLast, false, r, C, T, counts);
+    return march(k, kAct - 1, false, r, C, T, counts) || march(kAct, kActLast, true, r, C, T, counts) ||
+           march(kActLast + 1, kLast, false, r, C, T, counts);
 #else
-    march(k, kLast, true, r, C, T, counts);
+    return march(k, kLast, true, r, C, T, counts);
 #endif
 #else
-    march(k, kLast, true, r, C, T, counts);
+    return march(kFrom, kTo, true, r, C, T, counts);
+#endif
+}
+
+#if BC_FRONT == 2
+// From the ray's front: only rays whose pixels the time step can change are drawn.
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec4 C = texelFetch(uFront, px, 0);
+    vec2 state = texelFetch(uFrontState, px, 0).rg;
+    vec2 counts = vec2(0.0f);
+    Ray r;
+    if (state.y >= 0.0f && makeRay(r)) {
+        float T = state.x;
+        int kFrom, kTo;
+        raySamples(r, kFrom, kTo);
+        composite(int(state.y), kTo, r, C, T, counts);
+    }
+    outColour = clamp(C, 0.0f, 1.0f);
+    COUNTS(vec4(state.y != kFrontNoRay ? 1.0f : 0.0f, counts, 0.0f));
+}
+#else
+void main() {
+    Ray r;
+    if (!makeRay(r)) {
+        outColour = vec4(0.0f);
+        COUNTS(vec4(0.0f));
+#if BC_FRONT == 1
+        outFront = vec4(0.0f);
+        outFrontState = vec2(1.0f, kFrontNoRay);
+#endif
+        return;
+    }
+    vec4 C = vec4(0.0f);
+    float T = 1.0f;
+    vec2 counts = vec2(0.0f);  // samples, zero-opacity samples
+    int kFrom, kTo;
+    raySamples(r, kFrom, kTo);
+#if BC_FRONT == 1
+    // The front: the first sample in a cell where activity is ever visible. Before it every
+    // sample is structure alone at every step (with BC_SKIP 0 classified as the brute-force
+    // reference classifies it, activity included, which it cannot show there).
+    int kFront = firstUnionFlagged(r, 1, kFrom, kTo);
+    bool done;
+    if (kFront > kTo) {
+        // No activity on this ray at any step: drawn whole, its front is its colour.
+        composite(kFrom, kTo, r, C, T, counts);
+        done = true;
+    } else {
+#if BC_SKIP
+        done = march(firstUnionFlagged(r, 0, kFrom, kFront - 1), kFront - 1, false, r, C, T, counts);
+#else
+        done = march(kFrom, kFront - 1, true, r, C, T, counts);
+#endif
+    }
+    outFront = C;
+    outFrontState = vec2(T, done ? kFrontDone : float(kFront));
+    if (!done) composite(kFront, kTo, r, C, T, counts);
+#else
+    composite(kFrom, kTo, r, C, T, counts);
 #endif
     outColour = clamp(C, 0.0f, 1.0f);
     COUNTS(vec4(1.0f, counts, 0.0f));
 }
+#endif

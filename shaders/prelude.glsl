@@ -15,6 +15,8 @@
 //   BC_COUNT  1: write per-pixel sample counts to the second colour attachment
 //   BC_MAX    (extremum.frag) 1: MIP, 0: MinIP
 //   BC_ACTIVITY_PAD  texels of zero border around the activity textures (GLES: 1; desktop: 0)
+//   BC_FRONT  (composite.frag) reuse at a still view (boldcast/reuse.h): 0, a frame on its
+//             own; 1, it also stores each ray's front; 2, it starts each ray from its front
 
 // The frame's parameters: one std140 uniform block at binding point 0, mirrored by
 // FrameBlock in player/src/gl/gl_renderer.cpp (which pins every offset). Byte offsets:
@@ -64,6 +66,23 @@ layout(location = 1) out vec4 outCounts;
 #define COUNTS(v) outCounts = (v)
 #else
 #define COUNTS(v)
+#endif
+
+#if BC_FRONT != 0
+// A ray's front: its composite at its first sample in a cell where activity is visible at
+// some step of the run (the union bounds' activity bits, in uUnionCells as uCells codes
+// them), which no time step changes in front of it. Colour: C, premultiplied, unclamped;
+// state: (T, k), k the lattice index to resume from, or kFrontDone (the ray ended there, or
+// met no such cell: C is its final colour) or kFrontNoRay (no ray).
+const float kFrontDone = -1.0f, kFrontNoRay = -2.0f;
+uniform usampler3D uUnionCells;
+#endif
+#if BC_FRONT == 1
+layout(location = 2) out vec4 outFront;
+layout(location = 3) out vec2 outFrontState;
+#elif BC_FRONT == 2
+uniform sampler2D uFront;
+uniform sampler2D uFrontState;
 #endif
 
 // The pixel's ray, clipped to the volume box and the clip planes (render_shared.h).
@@ -119,6 +138,21 @@ void flaggedSpan(Ray r, int channel, int kFrom, int kTo, out int kFirst, out int
     }
     kLast = k;
 }
+
+#if BC_FRONT != 0
+// The first of samples [kFrom, kTo] of a ray in a cell of uUnionCells flagged in a
+// channel (leaping forward over empty ones, as flaggedSpan does); above kTo when none is.
+int firstUnionFlagged(Ray r, int channel, int kFrom, int kTo) {
+    int k = kFrom;
+    for (int hop = 0; hop < uMaxSteps && k <= kTo; ++hop) {
+        ivec3 c = cellOf(r.o + (r.t0 + float(k) * uDt) * r.d);
+        int code = int(texelFetch(uUnionCells, c, 0)[channel]);
+        if ((code & kCellFlagBits) != 0) return k;
+        k = max(k + 1, firstSample(r.t0, leapExit(c, code, r)));
+    }
+    return k;
+}
+#endif
 
 // The ray's lattice samples inside [c0, c1).
 void raySamples(Ray r, out int kFrom, out int kTo) {

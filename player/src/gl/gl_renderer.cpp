@@ -16,6 +16,7 @@
 
 
 #include "boldcast/parallel.h"
+#include "boldcast/reuse.h"
 #include "boldcast/skip_grid.h"
 #include "boldcast/view.h"
 #include "gl/program.h"
@@ -71,6 +72,9 @@ static_assert(sizeof(FrameBlock) == 384, "std140");
 constexpr GLuint kFrameBinding = 0;  // the uniform buffer binding point of the block
 // Texture units of the samplers.
 constexpr GLint kUnitStructural = 0, kUnitActivity = 1, kUnitTables = 2, kUnitCells = 3;
+constexpr GLint kUnitUnionCells = 4, kUnitFront = 5, kUnitFrontState = 6;
+// BC_FRONT (prelude.glsl): a frame on its own, one that stores the rays' fronts, one that resumes from them.
+constexpr int kFrontNone = 0, kFrontStore = 1, kFrontResume = 2;
 #ifdef BOLDCAST_GLES
 // GLES has no clamp-to-border: the activity textures carry a border of zero texels
 // (never written) and the shader shifts its coordinates by it (BC_ACTIVITY_PAD), so
@@ -167,7 +171,7 @@ struct GlRenderer::Impl {
     std::vector<uint8_t> scratch;
     std::vector<float> floats;  // GLES: a step's values on their way up
 
-    // Skip cells: the two codes of each padded level-0 cell (see prelude.glsl), as last uploaded.
+    // Skip cells: the two codes of each padded level-0 cell (see prelude.glsl), as last encoded (for `cells` or `unionCells`).
     std::unique_ptr<SkipGrid> skip;
     std::array<int, 3> cellDims{};
     std::vector<uint8_t> cellData;
@@ -182,6 +186,30 @@ struct GlRenderer::Impl {
     // The offscreen target of render(): colour and per-pixel counts.
     GLuint fbo = 0, colourTex = 0, countTex = 0;
     int fboW = 0, fboH = 0;
+
+    // Reuse at a still view (boldcast/reuse.h). The cells where activity is visible at some
+    // step (the union bounds), coded as `cells`, for the fronts' stop test.
+    std::unique_ptr<SkipGrid> unionSkip;
+    GLuint unionCells = 0;
+    uint64_t unionGeneration = ~uint64_t(0);
+    // A view's own target, whose pixels survive from frame to frame: colour and counts
+    // (`fbo`, where frames resume), and with them the rays' fronts (`storeFbo`, where a
+    // view is primed). Two, least recently used replaced, so that two views drawn in turn
+    // (a stereo pair) both reuse.
+    struct View {
+        bool valid = false;
+        RenderSettings s;  // resolved, of the frame the pixels show
+        bool fronts = false;  // the mode samples activity: the fronts are stored, and `bricks` is of s.time
+        std::vector<uint8_t> bricks;
+        int w = 0, h = 0;
+        GLuint fbo = 0, storeFbo = 0, colour = 0, counts = 0, front = 0, frontState = 0;
+        uint64_t use = 0;
+    };
+    View views[2];
+    uint64_t viewClock = 0;
+    GLuint rectVao = 0, rectBuffer = 0;  // the quads over the pixels a frame redraws
+    std::vector<uint8_t> mask;
+    std::vector<float> rectVertices;
     // Timer queries of draw(), two in flight.
     GLuint queries[2] = {0, 0};
     bool pending[2] = {false, false};
@@ -191,11 +219,22 @@ struct GlRenderer::Impl {
     void uploadStep(int64_t t, GLuint tex);
     GLuint slotTexture(size_t slot);
     GLuint activityFor(int64_t t);
+    void encodeCells(SkipGrid& grid, bool dilate);
     void updateCells(const RenderSettings& s);
+    void updateUnionCells(const RenderSettings& s);
     void updateTables(const RenderSettings& s);
-    GLuint program(const RenderSettings& s, uint8_t want, bool count);
-    void drawFrame(const RenderSettings& s, bool count);
+    GLuint program(const RenderSettings& s, uint8_t want, bool count, int front = kFrontNone);
+    void drawFrame(const RenderSettings& s, bool count, int front = kFrontNone, const View* view = nullptr, GLsizei rectVertexCount = 0);
     void ensureTarget(int w, int h);
+    void ensureView(View& v, int w, int h);
+    void deleteView(View& v);
+    struct ReuseResult {
+        View* view = nullptr;
+        uint64_t pixels = 0;
+        bool reused = false;
+    };
+    ReuseResult reuseFrame(const RenderSettings& s, bool count);
+    GLsizei uploadRects(const std::vector<PixelRect>& rects, int w, int h, uint64_t& pixels);
 
     // Here rather than in ~GlRenderer, so that a constructor that throws half-way
     // releases what it made (deleting the name 0 is a no-op).
@@ -203,7 +242,10 @@ struct GlRenderer::Impl {
         for (auto& p : programs) glDeleteProgram(p.second);
         glDeleteVertexArrays(1, &vao);
         glDeleteBuffers(1, &frameBuffer);
-        GLuint tex[] = {structural, tables, cells, noActivity, colourTex, countTex};
+        for (View& v : views) deleteView(v);
+        glDeleteVertexArrays(1, &rectVao);
+        glDeleteBuffers(1, &rectBuffer);
+        GLuint tex[] = {structural, tables, cells, unionCells, noActivity, colourTex, countTex};
         glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
         if (!act.empty()) glDeleteTextures(static_cast<GLsizei>(act.size()), act.data());
         glDeleteBuffers(2, pbo);
@@ -343,6 +385,10 @@ GlRenderer::GlRenderer(std::shared_ptr<const BcvFile> file, const GlOptions& opt
     m.cells = makeTexture3D(GL_NEAREST, GL_CLAMP_TO_EDGE);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_RG8UI, m.cellDims[0], m.cellDims[1], m.cellDims[2], 0, GL_RG_INTEGER, GL_UNSIGNED_BYTE, nullptr);
     m.cellData.assign(2 * static_cast<size_t>(m.cellDims[0]) * m.cellDims[1] * m.cellDims[2], 0);
+    if (m.f->timesteps() > 0) {
+        m.unionCells = makeTexture3D(GL_NEAREST, GL_CLAMP_TO_EDGE);
+        glTexImage3D(GL_TEXTURE_3D, 0, GL_RG8UI, m.cellDims[0], m.cellDims[1], m.cellDims[2], 0, GL_RG_INTEGER, GL_UNSIGNED_BYTE, nullptr);
+    }
     m.dilated.resize(static_cast<size_t>(m.skip->levels()));
     m.emptyAny.resize(static_cast<size_t>(m.skip->levels()));
     m.emptyAct.resize(static_cast<size_t>(m.skip->levels()));
@@ -472,10 +518,35 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     skip->update(s);
     if (!s.skip || skip->generation() == cellGeneration) return;  // the shader reads no cells / nothing changed
     cellGeneration = skip->generation();
-    const bool dilate = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
-    for (int L = 0; dilate && L < skip->levels(); ++L) {
-        const auto& d = skip->dims(L);
-        const std::vector<uint8_t>& g = skip->flags(L);
+    encodeCells(*skip, s.mode == shared::kModeMip || s.mode == shared::kModeMinIp);
+    glBindTexture(GL_TEXTURE_3D, cells);
+    glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, cellDims[0], cellDims[1], cellDims[2], GL_RG_INTEGER, GL_UNSIGNED_BYTE, cellData.data());
+    ++counters.flagUploads;
+    counters.flagBytes += cellData.size();
+}
+
+// The union's cells, for the fronts (composite modes: never dilated). Skipping is forced
+// on: with it off the grid would flag every cell, and the fronts' stop test needs the
+// cells where activity can be visible whether or not the frame skips.
+void GlRenderer::Impl::updateUnionCells(const RenderSettings& s) {
+    if (!unionSkip) unionSkip = std::make_unique<SkipGrid>(*skip);  // a copy: its structural ranges are computed already
+    RenderSettings u = s;
+    u.skip = true;
+    unionSkip->update(u, f->unionBounds());
+    if (unionSkip->generation() == unionGeneration) return;
+    unionGeneration = unionSkip->generation();
+    encodeCells(*unionSkip, false);
+    glBindTexture(GL_TEXTURE_3D, unionCells);
+    glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, cellDims[0], cellDims[1], cellDims[2], GL_RG_INTEGER, GL_UNSIGNED_BYTE, cellData.data());
+    ++counters.flagUploads;
+    counters.flagBytes += cellData.size();
+}
+
+// The codes of `grid` into cellData.
+void GlRenderer::Impl::encodeCells(SkipGrid& grid, bool dilate) {
+    for (int L = 0; dilate && L < grid.levels(); ++L) {
+        const auto& d = grid.dims(L);
+        const std::vector<uint8_t>& g = grid.flags(L);
         std::vector<uint8_t>& out = dilated[static_cast<size_t>(L)];
         out = g;
         dilateScratch.resize(g.size());
@@ -500,14 +571,14 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
     }
     // Red: undilated, SkipGrid's own codes; dilated, the same made from the dilated levels.
     // Green from the levels of the flags the shader reads.
-    const std::vector<std::vector<uint8_t>>& levelFlags = dilate ? dilated : skip->allFlags();
-    const uint8_t* gridCodes = dilate ? nullptr : skip->paddedCodes();
-    if (dilate) emptyLevels(*skip, dilated, kCellStructural | kCellActivity, emptyAny);
-    emptyLevels(*skip, levelFlags, kCellActivity, emptyAct);
+    const std::vector<std::vector<uint8_t>>& levelFlags = dilate ? dilated : grid.allFlags();
+    const uint8_t* gridCodes = dilate ? nullptr : grid.paddedCodes();
+    if (dilate) emptyLevels(grid, dilated, kCellStructural | kCellActivity, emptyAny);
+    emptyLevels(grid, levelFlags, kCellActivity, emptyAct);
     // The cells of the grid from the levels, the pad cells beyond it from the padded
     // level 0 (flagged for every part sampled).
-    const uint8_t* p0 = skip->paddedLevel0();
-    const auto& d0 = skip->dims(0);
+    const uint8_t* p0 = grid.paddedLevel0();
+    const auto& d0 = grid.dims(0);
     const int64_t pw = cellDims[0], ph = cellDims[1];
     parallelFor(0, static_cast<int64_t>(cellDims[2]), 1, [&](int64_t z) {
         for (int64_t y = 0; y < ph; ++y) {
@@ -532,10 +603,6 @@ void GlRenderer::Impl::updateCells(const RenderSettings& s) {
             }
         }
     });
-    glBindTexture(GL_TEXTURE_3D, cells);
-    glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, cellDims[0], cellDims[1], cellDims[2], GL_RG_INTEGER, GL_UNSIGNED_BYTE, cellData.data());
-    ++counters.flagUploads;
-    counters.flagBytes += cellData.size();
 }
 
 void GlRenderer::Impl::updateTables(const RenderSettings& s) {
@@ -562,21 +629,23 @@ void GlRenderer::Impl::updateTables(const RenderSettings& s) {
     tableUploaded = tableData;
 }
 
-GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count) {
+GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count, int front) {
     const bool ext = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
     const bool over = !ext && s.blend == shared::kBlendActivityOverAnatomy;
     const bool max = s.mode == shared::kModeMip;
     const int parts = ext ? kCellStructural : want;
-    const int key = (ext ? 1 : 0) | (s.skip ? 2 : 0) | (parts << 2) | (over ? 16 : 0) | (count ? 32 : 0) | (max ? 64 : 0);
+    if (ext) front = kFrontNone;
+    const int key = (ext ? 1 : 0) | (s.skip ? 2 : 0) | (parts << 2) | (over ? 16 : 0) | (count ? 32 : 0) | (max ? 64 : 0) | (front << 7);
     auto it = programs.find(key);
     if (it != programs.end()) return it->second;
     const std::string options = "#define BC_ACTIVITY_PAD " + std::to_string(kActivityPad) + "\n#define BC_SKIP " + std::to_string(s.skip ? 1 : 0) + "\n#define BC_PARTS " + std::to_string(parts) +
                                 "\n#define BC_OVER " + std::to_string(over ? 1 : 0) + "\n#define BC_COUNT " +
-                                std::to_string(count ? 1 : 0) + "\n#define BC_MAX " + std::to_string(max ? 1 : 0) + "\n";
+                                std::to_string(count ? 1 : 0) + "\n#define BC_MAX " + std::to_string(max ? 1 : 0) +
+                                "\n#define BC_FRONT " + std::to_string(front) + "\n";
     std::vector<gl::SourcePart> fragment = {{"(configuration)", options}};
     for (gl::SourcePart& part : embedded({"render_shared.h", "prelude.glsl", ext ? "extremum.frag" : "composite.frag"}))
         fragment.push_back(std::move(part));
-    const GLuint id = gl::buildProgram(embedded({"fullscreen.vert"}), fragment);
+    const GLuint id = gl::buildProgram(embedded({front == kFrontResume ? "rects.vert" : "fullscreen.vert"}), fragment);
     // The block and the samplers are bound once: to binding point 0 and the texture units.
     const GLuint block = glGetUniformBlockIndex(id, "Frame");
     GLint blockSize = 0;
@@ -592,13 +661,18 @@ GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool cou
     glUniform1i(glGetUniformLocation(id, "uActivity"), kUnitActivity);
     glUniform1i(glGetUniformLocation(id, "uTables"), kUnitTables);
     glUniform1i(glGetUniformLocation(id, "uCells"), kUnitCells);
+    glUniform1i(glGetUniformLocation(id, "uUnionCells"), kUnitUnionCells);
+    glUniform1i(glGetUniformLocation(id, "uFront"), kUnitFront);
+    glUniform1i(glGetUniformLocation(id, "uFrontState"), kUnitFrontState);
     glUseProgram(0);
     check("binding a program's block and samplers", renderer);
     return programs.emplace(key, id).first->second;
 }
 
-// Sets the frame's state and draws one full-viewport triangle into the bound framebuffer.
-void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
+// Sets the frame's state and draws into the bound framebuffer: one full-viewport triangle,
+// or (kFrontResume) the rectangles' triangles uploadRects put in rectBuffer, starting from
+// `view`'s fronts. kFrontStore needs the union's cells up to date (updateUnionCells).
+void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front, const View* view, GLsizei rectVertexCount) {
     const bool hasFunc = f->timesteps() > 0;
     const uint8_t want = sampledParts(*f, s.mode);
     const bool wantAct = want & kCellActivity;
@@ -633,7 +707,7 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     glBindBuffer(GL_UNIFORM_BUFFER, 0);
     glBindBufferBase(GL_UNIFORM_BUFFER, kFrameBinding, frameBuffer);
 
-    glUseProgram(program(s, want, count));
+    glUseProgram(program(s, want, count, front));
     glActiveTexture(GL_TEXTURE0 + kUnitStructural);
     glBindTexture(GL_TEXTURE_3D, structural);
     glActiveTexture(GL_TEXTURE0 + kUnitActivity);
@@ -642,6 +716,16 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     glBindTexture(GL_TEXTURE_2D, tables);
     glActiveTexture(GL_TEXTURE0 + kUnitCells);
     glBindTexture(GL_TEXTURE_3D, cells);
+    if (front != kFrontNone) {
+        glActiveTexture(GL_TEXTURE0 + kUnitUnionCells);
+        glBindTexture(GL_TEXTURE_3D, unionCells);
+    }
+    if (front == kFrontResume) {
+        glActiveTexture(GL_TEXTURE0 + kUnitFront);
+        glBindTexture(GL_TEXTURE_2D, view->front);
+        glActiveTexture(GL_TEXTURE0 + kUnitFrontState);
+        glBindTexture(GL_TEXTURE_2D, view->frontState);
+    }
     glActiveTexture(GL_TEXTURE0);
 
     glViewport(0, 0, s.width, s.height);
@@ -649,8 +733,13 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_SCISSOR_TEST);
     glDisable(GL_CULL_FACE);
-    glBindVertexArray(vao);
-    glDrawArrays(GL_TRIANGLES, 0, 3);
+    if (front == kFrontResume) {
+        glBindVertexArray(rectVao);
+        glDrawArrays(GL_TRIANGLES, 0, rectVertexCount);
+    } else {
+        glBindVertexArray(vao);
+        glDrawArrays(GL_TRIANGLES, 0, 3);
+    }
     glBindVertexArray(0);
     glUseProgram(0);
     check("drawing", renderer);
@@ -659,12 +748,38 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count) {
 void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats* stats) {
     Impl& m = *impl_;
     const RenderSettings s = resolveSettings(*file_, settings);
-    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
+    // Reuse needs float targets for the fronts (GLES: an extension); without them every frame is drawn whole.
+    const bool reuse = s.reuse && m.floatTargets;
+    Impl::ReuseResult frame;
+    frame.pixels = static_cast<uint64_t>(s.width) * static_cast<uint64_t>(s.height);
+    const auto drawIt = [&] {
+        if (!reuse) {
+            glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
+            m.drawFrame(s, false);
+            return;
+        }
+        frame = m.reuseFrame(s, false);
+        // The view's own pixels to the caller's framebuffer, at its origin.
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, frame.view->fbo);
+        glReadBuffer(GL_COLOR_ATTACHMENT0);
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
+        glDisable(GL_SCISSOR_TEST);
+        glBlitFramebuffer(0, 0, s.width, s.height, 0, 0, s.width, s.height, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
+        check("copying the frame into the framebuffer", m.renderer);
+    };
+    const auto fill = [&](double ms) {
+        *stats = RenderStats{};
+        stats->milliseconds = ms;
+        stats->bricksVisibleFraction = m.skip->bricksVisibleFraction();
+        stats->pixelsRedrawn = frame.pixels;
+        stats->reused = frame.reused;
+    };
     if (m.wallClock) {
         // The CPU is the GPU (or the GPU cannot be timed): the frame's work is the wall
         // time until it is finished.
         const auto start = std::chrono::steady_clock::now();
-        m.drawFrame(s, false);
+        drawIt();
         glFinish();
 #ifdef BOLDCAST_GLES
         // A browser's finish() need not wait for the GPU process; a read of one pixel does.
@@ -674,11 +789,7 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
             glReadPixels(0, 0, 1, 1, GL_RGBA, GL_UNSIGNED_BYTE, px);
         }
 #endif
-        if (stats) {
-            *stats = RenderStats{};
-            stats->milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-            stats->bricksVisibleFraction = m.skip->bricksVisibleFraction();
-        }
+        if (stats) fill(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
         return;
     }
 #ifndef BOLDCAST_GLES
@@ -694,14 +805,10 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
         m.pending[q] = false;
     }
     glBeginQuery(GL_TIME_ELAPSED, m.queries[q]);
-    m.drawFrame(s, false);
+    drawIt();
     glEndQuery(GL_TIME_ELAPSED);
     m.pending[q] = true;
-    if (stats) {
-        *stats = RenderStats{};
-        stats->milliseconds = ms;
-        stats->bricksVisibleFraction = m.skip->bricksVisibleFraction();
-    }
+    if (stats) fill(ms);
 #endif
 }
 
@@ -735,20 +842,203 @@ void GlRenderer::Impl::ensureTarget(int w, int h) {
     fboH = h;
 }
 
+
+namespace {
+
+GLuint makeTexture2D(GLenum internal, GLenum format, GLenum type, int w, int h) {
+    GLuint t = 0;
+    glGenTextures(1, &t);
+    glBindTexture(GL_TEXTURE_2D, t);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, format, type, nullptr);
+    return t;
+}
+
+}  // namespace
+
+void GlRenderer::Impl::deleteView(View& v) {
+    GLuint tex[] = {v.colour, v.counts, v.front, v.frontState};
+    glDeleteTextures(static_cast<GLsizei>(std::size(tex)), tex);
+    GLuint fbos[] = {v.fbo, v.storeFbo};
+    glDeleteFramebuffers(static_cast<GLsizei>(std::size(fbos)), fbos);
+    v = View{};
+}
+
+// A view's target at w × h (its pixels are lost when the size changes): colour (RGBA8) and
+// counts (RGBA32F) in `fbo`; with them the fronts, colour (RGBA32F) and state (RG32F: T
+// and k, exact), in `storeFbo`, for a file with activity.
+void GlRenderer::Impl::ensureView(View& v, int w, int h) {
+    if (v.fbo && v.w == w && v.h == h) return;
+    deleteView(v);
+    v.colour = makeTexture2D(GL_RGBA8, GL_RGBA, GL_UNSIGNED_BYTE, w, h);
+    v.counts = makeTexture2D(GL_RGBA32F, GL_RGBA, GL_FLOAT, w, h);
+    const auto complete = [&](const char* what) {
+        if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+            throw GlError(std::string(what) + " framebuffer of " + toString(w) + "x" + toString(h) + " is not supported (" + renderer + ")");
+    };
+    glGenFramebuffers(1, &v.fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, v.colour, 0);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, v.counts, 0);
+    complete("an RGBA8 + RGBA32F");
+    if (f->timesteps() > 0) {
+        v.front = makeTexture2D(GL_RGBA32F, GL_RGBA, GL_FLOAT, w, h);
+        v.frontState = makeTexture2D(GL_RG32F, GL_RG, GL_FLOAT, w, h);
+        glGenFramebuffers(1, &v.storeFbo);
+        glBindFramebuffer(GL_FRAMEBUFFER, v.storeFbo);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, v.colour, 0);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, v.counts, 0);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, v.front, 0);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT3, GL_TEXTURE_2D, v.frontState, 0);
+        complete("an RGBA8 + RGBA32F + RGBA32F + RG32F");
+    }
+    check("creating a view's framebuffers", renderer);
+    v.w = w;
+    v.h = h;
+}
+
+// The union of `rects` as disjoint rectangles (the runs of each row of their mask, merged
+// with the same run of the rows below), two triangles each, into rectBuffer; returns the
+// vertices and sets `pixels` to the pixels covered.
+GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w, int h, uint64_t& pixels) {
+    pixels = static_cast<uint64_t>(rectMask(rects, w, h, mask));
+    rectVertices.clear();
+    const auto emit = [&](const PixelRect& r) {
+        // Clip space; row 0 of the mask is the top.
+        const float x0 = 2.0f * static_cast<float>(r.x0) / static_cast<float>(w) - 1.0f;
+        const float x1 = 2.0f * static_cast<float>(r.x1) / static_cast<float>(w) - 1.0f;
+        const float yTop = 1.0f - 2.0f * static_cast<float>(r.y0) / static_cast<float>(h);
+        const float yBottom = 1.0f - 2.0f * static_cast<float>(r.y1) / static_cast<float>(h);
+        for (float v : {x0, yBottom, x1, yBottom, x1, yTop, x0, yBottom, x1, yTop, x0, yTop}) rectVertices.push_back(v);
+    };
+    std::vector<PixelRect> open, runs;  // open: y0 and the run's x range, y1 not yet known
+    for (int y = 0; y <= h; ++y) {
+        runs.clear();
+        const uint8_t* row = mask.data() + static_cast<size_t>(y) * static_cast<size_t>(w);
+        for (int x = 0; y < h && x < w;) {
+            if (!row[x]) {
+                ++x;
+                continue;
+            }
+            int x1 = x;
+            while (x1 < w && row[x1]) ++x1;
+            runs.push_back({x, y, x1, y + 1});
+            x = x1;
+        }
+        // Both lists run left to right without overlaps: a run that continues an open
+        // rectangle extends it, every other open rectangle ends at this row.
+        size_t i = 0;
+        for (PixelRect& r : runs) {
+            for (; i < open.size() && open[i].x0 < r.x0; ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
+            if (i < open.size() && open[i].x0 == r.x0) {
+                if (open[i].x1 == r.x1) r.y0 = open[i].y0;
+                else emit({open[i].x0, open[i].y0, open[i].x1, y});
+                ++i;
+            }
+        }
+        for (; i < open.size(); ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
+        open.swap(runs);
+    }
+    if (!rectVao) {
+        glGenVertexArrays(1, &rectVao);
+        glGenBuffers(1, &rectBuffer);
+        glBindVertexArray(rectVao);
+        glBindBuffer(GL_ARRAY_BUFFER, rectBuffer);
+        glEnableVertexAttribArray(0);
+        glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 0, nullptr);
+        glBindVertexArray(0);
+    }
+    glBindBuffer(GL_ARRAY_BUFFER, rectBuffer);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(rectVertices.size() * sizeof(float)), rectVertices.data(), GL_STREAM_DRAW);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    return static_cast<GLsizei>(rectVertices.size() / 2);
+}
+
+// A frame into a view's own target (left bound as GL_FRAMEBUFFER, colour and counts
+// attached as render() reads them). At the view of one of the last two frames, only the
+// pixels the time step can change are drawn, each from its ray's front, and nothing at all
+// for a mode without activity; otherwise the least recently used view is primed: drawn
+// whole, its fronts stored.
+GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings& s, bool count) {
+    const int w = s.width, h = s.height;
+    ReuseResult out;
+    for (View& v : views)
+        if (v.valid && v.w == w && v.h == h && sameView(v.s, s)) out.view = &v;
+    glDisable(GL_SCISSOR_TEST);
+    if (out.view) {
+        View& v = *out.view;
+        out.reused = true;
+        v.use = ++viewClock;
+        std::vector<uint8_t> bricks;
+        std::vector<PixelRect> rects;
+        if (v.fronts) {
+            bricks = activityBricks(*f, s, f->stepBounds(s.time));
+            if (s.time != v.s.time) rects = changedRects(*f, viewRays(*f, s), w, h, skip->cellSize(), v.bricks, bricks);
+        }
+        glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
+        const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, count ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
+        glDrawBuffers(2, bufs);
+        if (count) {
+            // Only the pixels drawn count their samples.
+            const float zero[4] = {0, 0, 0, 0};
+            glClearBufferfv(GL_COLOR, 1, zero);
+        }
+        const GLsizei vertices = rects.empty() ? 0 : uploadRects(rects, w, h, out.pixels);
+        if (vertices > 0) drawFrame(s, count, kFrontResume, &v, vertices);
+        else skip->update(s);  // nothing to draw; the stats' visible bricks are this step's
+        v.s = s;
+        if (v.fronts) v.bricks = std::move(bricks);
+        return out;
+    }
+    View& v = views[0].valid && (!views[1].valid || views[1].use < views[0].use) ? views[1] : views[0];
+    ensureView(v, w, h);
+    v.valid = false;  // until it is drawn
+    const bool fronts = sampledParts(*f, s.mode) & kCellActivity;
+    if (fronts) {
+        updateUnionCells(s);
+        glBindFramebuffer(GL_FRAMEBUFFER, v.storeFbo);
+        const GLenum bufs[4] = {GL_COLOR_ATTACHMENT0, count ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE), GL_COLOR_ATTACHMENT2,
+                                GL_COLOR_ATTACHMENT3};
+        glDrawBuffers(4, bufs);
+        drawFrame(s, count, kFrontStore);
+        glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
+    } else {
+        glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
+        const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, count ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
+        glDrawBuffers(2, bufs);
+        drawFrame(s, count);
+    }
+    v.s = s;
+    v.fronts = fronts;
+    v.bricks = fronts ? activityBricks(*f, s, f->stepBounds(s.time)) : std::vector<uint8_t>{};
+    v.valid = true;
+    v.use = ++viewClock;
+    out.view = &v;
+    out.pixels = static_cast<uint64_t>(w) * static_cast<uint64_t>(h);
+    return out;
+}
+
 void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats) {
     Impl& m = *impl_;
     const auto start = std::chrono::steady_clock::now();
     const RenderSettings s = resolveSettings(*file_, settings);
-    m.ensureTarget(s.width, s.height);
-    glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
-    // The counts' attachment only when the program writes it (GLES refuses a draw buffer
-    // the fragment shader has no output for).
-    const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, stats ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
-    glDrawBuffers(2, bufs);
+    const bool reuse = s.reuse && m.floatTargets;
+    Impl::ReuseResult frame;
+    frame.pixels = static_cast<uint64_t>(s.width) * static_cast<uint64_t>(s.height);
+    if (!reuse) {
+        m.ensureTarget(s.width, s.height);
+        glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+        // The counts' attachment only when the program writes it (GLES refuses a draw buffer
+        // the fragment shader has no output for).
+        const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, stats ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
+        glDrawBuffers(2, bufs);
+    }
 #ifndef BOLDCAST_GLES
     glBeginQuery(GL_TIME_ELAPSED, m.renderQuery);
 #endif
-    m.drawFrame(s, stats != nullptr);
+    if (reuse) frame = m.reuseFrame(s, stats != nullptr);  // leaves the view's target bound, laid out as m.fbo
+    else m.drawFrame(s, stats != nullptr);
 #ifndef BOLDCAST_GLES
     glEndQuery(GL_TIME_ELAPSED);
 #endif
@@ -775,6 +1065,8 @@ void GlRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSta
         st.milliseconds = m.wallClock ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()
                                       : static_cast<double>(ns) * 1e-6;
         st.bricksVisibleFraction = m.skip->bricksVisibleFraction();
+        st.pixelsRedrawn = frame.pixels;
+        st.reused = frame.reused;
         *stats = st;
     }
     glReadBuffer(GL_COLOR_ATTACHMENT0);
