@@ -11,10 +11,18 @@
 // the GPU column is the timer-query time. Samples per ray come from a second,
 // counted pass over the same frames, whose last images also say whether skip and
 // no-skip agree. Prints a markdown table.
+//
+// With a prep'd .bcv, a second table: playing with the camera still (the time step
+// advancing every frame), reuse on (RenderSettings::reuse: only what the step can change
+// is redrawn) against the full redraw, with skipping on and off, in the same run; the
+// time is the mean over the frames after a warm-up that primes the view, so that it is
+// the rate of steady playback. The frames of reuse on and off alternate, so that both
+// see the same machine load; a last row orbits the camera, where every frame primes.
 #include <GLFW/glfw3.h>
 #include <GL/glcorearb.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -89,6 +97,59 @@ void row(const char* scene, GlRenderer& r, RenderSettings s, int frames, bool ad
     std::fflush(stdout);
 }
 
+struct Playing {
+    double ms = 0, redrawn = 0;  // mean frame time; mean fraction of the pixels redrawn
+    int reusedFrames = 0, frames = 0;
+    std::vector<uint8_t> last;  // the last frame, read back from the framebuffer
+};
+
+// `frames` frames of settings a and b in turn (so that both see the same machine load),
+// the time step advancing by one each frame, the camera still or (`orbit`) turning 360°.
+std::array<Playing, 2> play(GlRenderer& r, const RenderSettings& a, const RenderSettings& b, int frames, bool orbit, unsigned fbo) {
+    std::array<Playing, 2> out;
+    const int64_t steps = std::max<int64_t>(1, r.file().timesteps());
+    for (int f = -2; f < frames; ++f) {
+        for (int i = 0; i < 2; ++i) {
+            RenderSettings s = i == 0 ? a : b;
+            s.time = (f + 2) % steps;
+            if (orbit) s.camera.azimuthDeg += 360.0 * std::max(f, 0) / frames;
+            const auto t0 = std::chrono::steady_clock::now();
+            RenderStats st;
+            r.draw(s, fbo, &st);
+            glFinish();
+            const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            r.prefetch(s.time);
+            Playing& p = out[static_cast<size_t>(i)];
+            if (f == frames - 1) {
+                p.last.resize(static_cast<size_t>(s.width) * s.height * 4);
+                glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
+                glReadPixels(0, 0, s.width, s.height, GL_RGBA, GL_UNSIGNED_BYTE, p.last.data());
+                glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
+            }
+            if (f < 0) continue;
+            p.ms += ms / frames;
+            p.redrawn += static_cast<double>(st.pixelsRedrawn) / (static_cast<double>(s.width) * s.height) / frames;
+            p.reusedFrames += st.reused ? 1 : 0;
+            ++p.frames;
+        }
+    }
+    return out;
+}
+
+void reuseRow(const char* scene, GlRenderer& r, const RenderSettings& s, int frames, bool orbit, unsigned fbo) {
+    RenderSettings full = s, reuseNoSkip = s, fullNoSkip = s;
+    full.reuse = false;
+    reuseNoSkip.skip = false;
+    fullNoSkip.reuse = false;
+    fullNoSkip.skip = false;
+    const auto ab = play(r, s, full, frames, orbit, fbo), cd = play(r, reuseNoSkip, fullNoSkip, frames, orbit, fbo);
+    const Playing &a = ab[0], &b = ab[1], &c = cd[0], &d = cd[1];
+    std::printf("| %s | %.1f ms (%.1f fps) | %.1f ms (%.1f fps) | %.2fx | %.1f ms (%.1f fps) | %.1f ms (%.1f fps) | %.2fx | %.1f %% | %d / %d | %s |\n",
+                scene, a.ms, 1000.0 / a.ms, b.ms, 1000.0 / b.ms, b.ms / a.ms, c.ms, 1000.0 / c.ms, d.ms, 1000.0 / d.ms, d.ms / c.ms,
+                100.0 * a.redrawn, a.reusedFrames, a.frames, a.last == b.last && c.last == d.last && a.last == c.last ? "yes" : "NO");
+    std::fflush(stdout);
+}
+
 // A framebuffer with one RGBA8 colour texture, as a window's back buffer.
 unsigned makeTarget(int size) {
     GLuint tex = 0, fbo = 0;
@@ -148,6 +209,27 @@ int main(int argc, char** argv) {
                 row("combined: ch2 + activity, time advancing", cr, c, frames, true, fbo);
                 c.mode = shared::kModeActivity;
                 row("activity only, time advancing", cr, c, frames, true, fbo);
+
+                std::printf("\n| playing, camera still | reuse, skip | full redraw, skip | speed-up | reuse, no skip | full redraw, no skip | speed-up | pixels redrawn (reuse) | reused frames | identical |\n");
+                std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+                RenderSettings still;
+                still.width = still.height = size;
+                still.camera.azimuthDeg = -60;
+                still.camera.elevationDeg = 15;
+                reuseRow("combined, translucent (the demo's view)", cr, still, frames, false, fbo);
+                still.blend = shared::kBlendActivityOverAnatomy;
+                still.tf = presetTf("brain");
+                still.camera.azimuthDeg = -90;
+                still.camera.elevationDeg = 10;
+                still.clips.push_back({{-1, 0, 0}, 40.0});
+                reuseRow("combined over anatomy, brain, cut at x = -40 mm", cr, still, frames, false, fbo);
+                still = RenderSettings{};
+                still.width = still.height = size;
+                still.mode = shared::kModeActivity;
+                reuseRow("activity only", cr, still, frames, false, fbo);
+                // What reuse costs where there is nothing to reuse: every frame primes its view.
+                still.mode = shared::kModeCombined;
+                reuseRow("combined, camera orbiting (nothing to reuse)", cr, still, frames, true, fbo);
             }
         }
         glfwDestroyWindow(window);

@@ -21,6 +21,25 @@ vec4 classify(vec3 p, float t, bool activity, Ray r) {
     return K;
 }
 
+#if BC_FRONT == 1
+// The ray's front, taken in the march (a test per sample, where a march of its own up to
+// it would split the SIMD group's loop in two): the composite before the first sample
+// marched at or after gFrontK, which equals that at gFrontK itself, the samples skipped
+// in between being exactly 0.
+int gFrontK;
+bool gFrontTaken = false;
+vec4 gFrontC = vec4(0.0f);
+float gFrontT = 1.0f;
+#define TAKE_FRONT(k, C, T)                       \
+    if (!gFrontTaken && (k) >= gFrontK) {         \
+        gFrontTaken = true;                       \
+        gFrontC = (C);                            \
+        gFrontT = (T);                            \
+    }
+#else
+#define TAKE_FRONT(k, C, T)
+#endif
+
 // Composites samples [kFrom, kTo] of the ray, front to back in transmittance form
 // (render_shared.h), with or without their activity part; returns true once early
 // termination stops the ray. `activity` is a constant at every call, so each call
@@ -28,6 +47,7 @@ vec4 classify(vec3 p, float t, bool activity, Ray r) {
 // whole SIMD group, so activity left out must be left out of the loop, not skipped in it.
 bool march(int kFrom, int kTo, const bool activity, Ray r, inout vec4 C, inout float T, inout vec2 counts) {
     for (int k = kFrom; k <= kTo; ++k) {
+        TAKE_FRONT(k, C, T)
         float t = r.t0 + float(k) * uDt;
         vec4 K = classify(r.o + t * r.d, t, activity, r);
 #if BC_COUNT
@@ -102,25 +122,19 @@ void main() {
     int kFrom, kTo;
     raySamples(r, kFrom, kTo);
 #if BC_FRONT == 1
-    // The front: the first sample in a cell where activity is ever visible. Before it every
-    // sample is structure alone at every step (with BC_SKIP 0 classified as the brute-force
-    // reference classifies it, activity included, which it cannot show there).
-    int kFront = firstUnionFlagged(r, 1, kFrom, kTo);
-    bool done;
-    if (kFront > kTo) {
-        // No activity on this ray at any step: drawn whole, its front is its colour.
-        composite(kFrom, kTo, r, C, T, counts);
-        done = true;
+    // The front: at the first sample in a cell where activity is ever visible. Before it
+    // every sample is structure alone at every step; from it on, the frame resumes.
+    gFrontK = firstUnionFlagged(r, 1, kFrom, kTo);
+    bool done = composite(kFrom, kTo, r, C, T, counts);
+    if (gFrontTaken) {
+        outFront = gFrontC;
+        outFrontState = vec2(gFrontT, float(gFrontK));
     } else {
-#if BC_SKIP
-        done = march(firstUnionFlagged(r, 0, kFrom, kFront - 1), kFront - 1, false, r, C, T, counts);
-#else
-        done = march(kFrom, kFront - 1, true, r, C, T, counts);
-#endif
+        // Every sample marched came before the front: the ray ended there (or met no such
+        // cell), or the samples from the front on were all skipped.
+        outFront = C;
+        outFrontState = vec2(T, done || gFrontK > kTo ? kFrontDone : float(gFrontK));
     }
-    outFront = C;
-    outFrontState = vec2(T, done ? kFrontDone : float(kFront));
-    if (!done) composite(kFront, kTo, r, C, T, counts);
 #else
     composite(kFrom, kTo, r, C, T, counts);
 #endif

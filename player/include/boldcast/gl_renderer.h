@@ -74,6 +74,11 @@ public:
 
     // Draws settings.width × settings.height pixels into framebuffer `fbo` (0: the
     // window's) at its origin. Premultiplied RGBA, as the CPU renderer's.
+    // With settings.reuse (boldcast/reuse.h) the frame is rendered into a target the
+    // renderer keeps per view (two views, least recently used replaced) and copied into
+    // `fbo`: at the view of one of them, only the pixels the time step can change are
+    // drawn, each ray from its cached front; without it, straight into `fbo`.
+    // stats->pixelsRedrawn and stats->reused say which.
     // stats (optional) gets in `milliseconds` the GPU time of the frame drawn two calls
     // ago (timer queries, read without stalling the pipeline); on a software
     // rasterizer, whose timer queries do not see the rasterization, the wall time of
@@ -82,7 +87,8 @@ public:
     // Renders into the renderer's own framebuffer and reads the image back (row 0 at
     // the top), with stats as CpuRenderer's: rays, samples, zero-opacity samples
     // counted on the GPU, and in `milliseconds` the GPU time of this frame (software
-    // rasterizers: the wall time of the call).
+    // rasterizers: the wall time of the call). Reuse as draw()'s, in the same targets;
+    // a frame that reuses counts the rays and samples of the pixels it draws.
     void render(const RenderSettings& settings, uint8_t* rgba, RenderStats* stats = nullptr);
     // True on a software rasterizer (Mesa llvmpipe, softpipe).
     bool software() const;
