@@ -30,12 +30,14 @@ int gFrontK;
 bool gFrontTaken = false;
 vec4 gFrontC = vec4(0.0f);
 float gFrontT = 1.0f;
-#define TAKE_FRONT(k, C, T)                       \
-    if (!gFrontTaken && (k) >= gFrontK) {         \
-        gFrontTaken = true;                       \
-        gFrontC = (C);                            \
-        gFrontT = (T);                            \
+void takeFront(int k, vec4 C, float T) {
+    if (!gFrontTaken && k >= gFrontK) {
+        gFrontTaken = true;
+        gFrontC = C;
+        gFrontT = T;
     }
+}
+#define TAKE_FRONT(k, C, T) takeFront(k, C, T);
 #else
 #define TAKE_FRONT(k, C, T)
 #endif
