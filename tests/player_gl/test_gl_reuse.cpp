@@ -199,6 +199,7 @@ TEST_CASE("gl reuse: every frame of a still view is the full redraw's, byte for 
             off.reuse = false;
             std::vector<size_t> visible;
             Image last;
+            uint64_t reusedSamples = 0, fullSamples = 0;
             // Fourteen frames that wrap around the end of the run.
             for (int i = 0; i < 14; ++i) {
                 const int64_t t = (steps - 5 + i * stride) % steps;
@@ -213,8 +214,10 @@ TEST_CASE("gl reuse: every frame of a still view is the full redraw's, byte for 
                 // The second sequence of a scene goes on from the first one's view.
                 CHECK(a.reused == (i > 0 || stride > 1));
                 if (!a.reused) CHECK(a.pixelsRedrawn == pixels);
-                // Fewer samples than the full frame, never more once the view is primed.
-                if (i > 0) CHECK(a.samples <= b.samples);
+                if (a.reused) {
+                    reusedSamples += a.samples;
+                    fullSamples += b.samples;
+                }
                 if (i > 0) {
                     redrawn += a.pixelsRedrawn;
                     all += pixels;
@@ -231,6 +234,11 @@ TEST_CASE("gl reuse: every frame of a still view is the full redraw's, byte for 
                 CHECK(*std::min_element(visible.begin(), visible.end()) < *std::max_element(visible.begin(), visible.end()));
             }
             if (sc.s.thresholdPos == 1e6) CHECK(*std::max_element(visible.begin(), visible.end()) == 0);
+            // Reused frames classify fewer samples than full ones. Not so in activity-only mode,
+            // where a full frame samples only the step's activity and a resumed ray skips by
+            // the union's cells, whose activity spans are wider (it saves the cells' update).
+            INFO("samples: reused " << reusedSamples << ", full " << fullSamples);
+            if (sc.s.mode != shared::kModeActivity) CHECK(reusedSamples < fullSamples);
         }
     }
     INFO("pixels redrawn " << redrawn << " of " << all);

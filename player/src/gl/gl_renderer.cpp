@@ -672,11 +672,17 @@ GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool cou
 // Sets the frame's state and draws into the bound framebuffer: one full-viewport triangle,
 // or (kFrontResume) the rectangles' triangles uploadRects put in rectBuffer, starting from
 // `view`'s fronts. kFrontStore needs the union's cells up to date (updateUnionCells).
+//
+// A resumed ray skips by the union's cells, not the step's: they flag a superset (every
+// sample they leave out is exactly 0 at every step, and activity is invisible at every
+// step outside their activity span), so the image is the same, and a time step then
+// costs no update of the cells' codes.
 void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front, const View* view, GLsizei rectVertexCount) {
     const bool hasFunc = f->timesteps() > 0;
     const uint8_t want = sampledParts(*f, s.mode);
     const bool wantAct = want & kCellActivity;
-    updateCells(s);
+    if (front == kFrontResume) skip->update(s);  // only for the stats' visible bricks
+    else updateCells(s);
     updateTables(s);
     const GLuint actTex = wantAct ? activityFor(s.time) : noActivity;
     FrameBlock u{};
@@ -715,7 +721,7 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front,
     glActiveTexture(GL_TEXTURE0 + kUnitTables);
     glBindTexture(GL_TEXTURE_2D, tables);
     glActiveTexture(GL_TEXTURE0 + kUnitCells);
-    glBindTexture(GL_TEXTURE_3D, cells);
+    glBindTexture(GL_TEXTURE_3D, front == kFrontResume ? unionCells : cells);
     if (front != kFrontNone) {
         glActiveTexture(GL_TEXTURE0 + kUnitUnionCells);
         glBindTexture(GL_TEXTURE_3D, unionCells);
