@@ -223,8 +223,9 @@ struct GlRenderer::Impl {
     void updateCells(const RenderSettings& s);
     void updateUnionCells(const RenderSettings& s);
     void updateTables(const RenderSettings& s);
-    GLuint program(const RenderSettings& s, uint8_t want, bool count, int front = kFrontNone);
-    void drawFrame(const RenderSettings& s, bool count, int front = kFrontNone, const View* view = nullptr, GLsizei rectVertexCount = 0);
+    GLuint program(const RenderSettings& s, uint8_t want, bool count, int front = kFrontNone, bool rects = false);
+    void drawFrame(const RenderSettings& s, bool count, int front = kFrontNone, const View* view = nullptr, GLint firstVertex = 0,
+                   GLsizei vertices = 0);
     void ensureTarget(int w, int h);
     void ensureView(View& v, int w, int h);
     void deleteView(View& v);
@@ -234,7 +235,7 @@ struct GlRenderer::Impl {
         bool reused = false;
     };
     ReuseResult reuseFrame(const RenderSettings& s, bool count);
-    GLsizei uploadRects(const std::vector<PixelRect>& rects, int w, int h, uint64_t& pixels);
+    GLsizei uploadRects(const std::vector<PixelRect>& rects, int w, int h, bool outside, uint64_t& pixels, GLsizei& insideVertices);
 
     // Here rather than in ~GlRenderer, so that a constructor that throws half-way
     // releases what it made (deleting the name 0 is a no-op).
@@ -629,13 +630,14 @@ void GlRenderer::Impl::updateTables(const RenderSettings& s) {
     tableUploaded = tableData;
 }
 
-GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count, int front) {
+GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool count, int front, bool rects) {
     const bool ext = s.mode == shared::kModeMip || s.mode == shared::kModeMinIp;
     const bool over = !ext && s.blend == shared::kBlendActivityOverAnatomy;
     const bool max = s.mode == shared::kModeMip;
     const int parts = ext ? kCellStructural : want;
     if (ext) front = kFrontNone;
-    const int key = (ext ? 1 : 0) | (s.skip ? 2 : 0) | (parts << 2) | (over ? 16 : 0) | (count ? 32 : 0) | (max ? 64 : 0) | (front << 7);
+    const int key = (ext ? 1 : 0) | (s.skip ? 2 : 0) | (parts << 2) | (over ? 16 : 0) | (count ? 32 : 0) | (max ? 64 : 0) | (front << 7) |
+                    (rects ? 512 : 0);
     auto it = programs.find(key);
     if (it != programs.end()) return it->second;
     const std::string options = "#define BC_ACTIVITY_PAD " + std::to_string(kActivityPad) + "\n#define BC_SKIP " + std::to_string(s.skip ? 1 : 0) + "\n#define BC_PARTS " + std::to_string(parts) +
@@ -645,7 +647,7 @@ GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool cou
     std::vector<gl::SourcePart> fragment = {{"(configuration)", options}};
     for (gl::SourcePart& part : embedded({"render_shared.h", "prelude.glsl", ext ? "extremum.frag" : "composite.frag"}))
         fragment.push_back(std::move(part));
-    const GLuint id = gl::buildProgram(embedded({front == kFrontResume ? "rects.vert" : "fullscreen.vert"}), fragment);
+    const GLuint id = gl::buildProgram(embedded({rects ? "rects.vert" : "fullscreen.vert"}), fragment);
     // The block and the samplers are bound once: to binding point 0 and the texture units.
     const GLuint block = glGetUniformBlockIndex(id, "Frame");
     GLint blockSize = 0;
@@ -670,14 +672,15 @@ GLuint GlRenderer::Impl::program(const RenderSettings& s, uint8_t want, bool cou
 }
 
 // Sets the frame's state and draws into the bound framebuffer: one full-viewport triangle,
-// or (kFrontResume) the rectangles' triangles uploadRects put in rectBuffer, starting from
-// `view`'s fronts. kFrontStore needs the union's cells up to date (updateUnionCells).
+// or (`vertices` > 0) those of the rectangles' triangles uploadRects put in rectBuffer;
+// kFrontResume starts from `view`'s fronts, kFrontStore needs the union's cells up to date
+// (updateUnionCells).
 //
 // A resumed ray skips by the union's cells, not the step's: they flag a superset (every
 // sample they leave out is exactly 0 at every step, and activity is invisible at every
 // step outside their activity span), so the image is the same, and a time step then
 // costs no update of the cells' codes.
-void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front, const View* view, GLsizei rectVertexCount) {
+void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front, const View* view, GLint firstVertex, GLsizei vertices) {
     const bool hasFunc = f->timesteps() > 0;
     const uint8_t want = sampledParts(*f, s.mode);
     const bool wantAct = want & kCellActivity;
@@ -713,7 +716,7 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front,
     glBindBuffer(GL_UNIFORM_BUFFER, 0);
     glBindBufferBase(GL_UNIFORM_BUFFER, kFrameBinding, frameBuffer);
 
-    glUseProgram(program(s, want, count, front));
+    glUseProgram(program(s, want, count, front, vertices > 0));
     glActiveTexture(GL_TEXTURE0 + kUnitStructural);
     glBindTexture(GL_TEXTURE_3D, structural);
     glActiveTexture(GL_TEXTURE0 + kUnitActivity);
@@ -739,9 +742,9 @@ void GlRenderer::Impl::drawFrame(const RenderSettings& s, bool count, int front,
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_SCISSOR_TEST);
     glDisable(GL_CULL_FACE);
-    if (front == kFrontResume) {
+    if (vertices > 0) {
         glBindVertexArray(rectVao);
-        glDrawArrays(GL_TRIANGLES, 0, rectVertexCount);
+        glDrawArrays(GL_TRIANGLES, firstVertex, vertices);
     } else {
         glBindVertexArray(vao);
         glDrawArrays(GL_TRIANGLES, 0, 3);
@@ -905,9 +908,11 @@ void GlRenderer::Impl::ensureView(View& v, int w, int h) {
 }
 
 // The union of `rects` as disjoint rectangles (the runs of each row of their mask, merged
-// with the same run of the rows below), two triangles each, into rectBuffer; returns the
-// vertices and sets `pixels` to the pixels covered.
-GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w, int h, uint64_t& pixels) {
+// with the same run of the rows below), two triangles each, into rectBuffer, and after
+// them (`outside`) those of the rest of the frame; returns the vertices, sets
+// `insideVertices` to those of the union and `pixels` to the pixels it covers.
+GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w, int h, bool outside, uint64_t& pixels,
+                                      GLsizei& insideVertices) {
     pixels = static_cast<uint64_t>(rectMask(rects, w, h, mask));
     rectVertices.clear();
     const auto emit = [&](const PixelRect& r) {
@@ -919,32 +924,37 @@ GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w
         for (float v : {x0, yBottom, x1, yBottom, x1, yTop, x0, yBottom, x1, yTop, x0, yTop}) rectVertices.push_back(v);
     };
     std::vector<PixelRect> open, runs;  // open: y0 and the run's x range, y1 not yet known
-    for (int y = 0; y <= h; ++y) {
-        runs.clear();
-        const uint8_t* row = mask.data() + static_cast<size_t>(y) * static_cast<size_t>(w);
-        for (int x = 0; y < h && x < w;) {
-            if (!row[x]) {
-                ++x;
-                continue;
+    for (const uint8_t inside : {uint8_t(1), uint8_t(0)}) {
+        if (!inside && !outside) break;
+        open.clear();
+        for (int y = 0; y <= h; ++y) {
+            runs.clear();
+            const uint8_t* row = mask.data() + static_cast<size_t>(y) * static_cast<size_t>(w);
+            for (int x = 0; y < h && x < w;) {
+                if (row[x] != inside) {
+                    ++x;
+                    continue;
+                }
+                int x1 = x;
+                while (x1 < w && row[x1] == inside) ++x1;
+                runs.push_back({x, y, x1, y + 1});
+                x = x1;
             }
-            int x1 = x;
-            while (x1 < w && row[x1]) ++x1;
-            runs.push_back({x, y, x1, y + 1});
-            x = x1;
-        }
-        // Both lists run left to right without overlaps: a run that continues an open
-        // rectangle extends it, every other open rectangle ends at this row.
-        size_t i = 0;
-        for (PixelRect& r : runs) {
-            for (; i < open.size() && open[i].x0 < r.x0; ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
-            if (i < open.size() && open[i].x0 == r.x0) {
-                if (open[i].x1 == r.x1) r.y0 = open[i].y0;
-                else emit({open[i].x0, open[i].y0, open[i].x1, y});
-                ++i;
+            // Both lists run left to right without overlaps: a run that continues an open
+            // rectangle extends it, every other open rectangle ends at this row.
+            size_t i = 0;
+            for (PixelRect& r : runs) {
+                for (; i < open.size() && open[i].x0 < r.x0; ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
+                if (i < open.size() && open[i].x0 == r.x0) {
+                    if (open[i].x1 == r.x1) r.y0 = open[i].y0;
+                    else emit({open[i].x0, open[i].y0, open[i].x1, y});
+                    ++i;
+                }
             }
+            for (; i < open.size(); ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
+            open.swap(runs);
         }
-        for (; i < open.size(); ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
-        open.swap(runs);
+        if (inside) insideVertices = static_cast<GLsizei>(rectVertices.size() / 2);
     }
     if (!rectVao) {
         glGenVertexArrays(1, &rectVao);
@@ -965,7 +975,8 @@ GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w
 // attached as render() reads them). At the view of one of the last two frames, only the
 // pixels the time step can change are drawn, each from its ray's front, and nothing at all
 // for a mode without activity; otherwise the least recently used view is primed: drawn
-// whole, its fronts stored.
+// whole, the fronts stored where a ray can meet activity at some step (the rectangles of
+// the bricks visible at any step; the other pixels never change at this view).
 GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings& s, bool count) {
     const int w = s.width, h = s.height;
     ReuseResult out;
@@ -990,8 +1001,9 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
             const float zero[4] = {0, 0, 0, 0};
             glClearBufferfv(GL_COLOR, 1, zero);
         }
-        const GLsizei vertices = rects.empty() ? 0 : uploadRects(rects, w, h, out.pixels);
-        if (vertices > 0) drawFrame(s, count, kFrontResume, &v, vertices);
+        GLsizei vertices = 0;
+        if (!rects.empty()) uploadRects(rects, w, h, false, out.pixels, vertices);
+        if (vertices > 0) drawFrame(s, count, kFrontResume, &v, 0, vertices);
         else skip->update(s);  // nothing to draw; the stats' visible bricks are this step's
         v.s = s;
         if (v.fronts) v.bricks = std::move(bricks);
@@ -1001,19 +1013,29 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
     ensureView(v, w, h);
     v.valid = false;  // until it is drawn
     const bool fronts = sampledParts(*f, s.mode) & kCellActivity;
+    const uint64_t all = static_cast<uint64_t>(w) * static_cast<uint64_t>(h);
+    // The vertices of the pixels that store fronts, and of the rest; none: all of one kind.
+    GLsizei store = 0, total = 0;
+    uint64_t storePixels = fronts ? all : 0;
     if (fronts) {
         updateUnionCells(s);
+        const std::vector<uint8_t> ever = activityBricks(*f, s, f->unionBounds());
+        const std::vector<PixelRect> rects = changedRects(*f, viewRays(*f, s), w, h, skip->cellSize(), ever, ever);
+        storePixels = 0;
+        if (!rects.empty()) total = uploadRects(rects, w, h, true, storePixels, store);
+    }
+    if (storePixels > 0) {
         glBindFramebuffer(GL_FRAMEBUFFER, v.storeFbo);
         const GLenum bufs[4] = {GL_COLOR_ATTACHMENT0, count ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE), GL_COLOR_ATTACHMENT2,
                                 GL_COLOR_ATTACHMENT3};
         glDrawBuffers(4, bufs);
-        drawFrame(s, count, kFrontStore);
-        glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
-    } else {
-        glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
+        drawFrame(s, count, kFrontStore, nullptr, 0, storePixels == all ? 0 : store);
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
+    if (storePixels < all) {
         const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, count ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
         glDrawBuffers(2, bufs);
-        drawFrame(s, count);
+        drawFrame(s, count, kFrontNone, nullptr, store, storePixels == 0 ? 0 : total - store);
     }
     v.s = s;
     v.fronts = fronts;
@@ -1021,7 +1043,7 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
     v.valid = true;
     v.use = ++viewClock;
     out.view = &v;
-    out.pixels = static_cast<uint64_t>(w) * static_cast<uint64_t>(h);
+    out.pixels = all;
     return out;
 }
 
