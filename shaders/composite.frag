@@ -90,7 +90,9 @@ bool composite(int kFrom, int kTo, Ray r, inout vec4 C, inout float T, inout vec
 }
 
 #if BC_FRONT == 2
-// From the ray's front: only rays whose pixels the time step can change are drawn.
+// From the ray's front: only rays whose pixels the time step can change are drawn. uCells
+// holds the union's cells here (a superset of the step's flags: the same image, and no
+// update of the cells at each step).
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec4 C = texelFetch(uFront, px, 0);
