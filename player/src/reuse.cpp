@@ -87,7 +87,7 @@ std::vector<ScreenRect> changedRects(const BcvFile& file, const shared::ViewRays
     const ScreenRect whole{0, 0, width, height};
     const double B = g.brickSize, S = cellSize;
     for (uint64_t b = 0; b < g.count(); ++b) {
-        if (!(bricksA[b] || bricksB[b])) continue;
+        if (!(bricksA[static_cast<size_t>(b)] || bricksB[static_cast<size_t>(b)])) continue;
         const int64_t bi[3] = {static_cast<int64_t>(b % static_cast<uint64_t>(g.bricks[0])),
                                static_cast<int64_t>((b / static_cast<uint64_t>(g.bricks[0])) % static_cast<uint64_t>(g.bricks[1])),
                                static_cast<int64_t>(b / static_cast<uint64_t>(g.bricks[0] * g.bricks[1]))};

@@ -199,8 +199,8 @@ struct GlRenderer::Impl {
     struct View {
         bool valid = false;
         RenderSettings s;  // resolved, of the frame the pixels show
-        bool fronts = false;  // the mode samples activity: the fronts are stored, and `bricks` is of s.time
-        std::vector<uint8_t> bricks;
+        bool fronts = false;  // the mode samples activity: the fronts are stored, and `visible` is of s.time
+        std::vector<ScreenRect> visible;  // visibleActivityRects at s.time
         int w = 0, h = 0;
         GLuint fbo = 0, storeFbo = 0, colour = 0, counts = 0, front = 0, frontState = 0;
         uint64_t use = 0;
@@ -235,7 +235,13 @@ struct GlRenderer::Impl {
         bool reused = false;
     };
     ReuseResult reuseFrame(const RenderSettings& s, bool count);
-    GLsizei uploadRects(const std::vector<PixelRect>& rects, int w, int h, bool outside, uint64_t& pixels, GLsizei& insideVertices);
+    // visibleActivityRects (reuse.h) of the step s.time at s's view.
+    std::vector<ScreenRect> visibleRects(const RenderSettings& s) {
+        const uint8_t* voxels = f->stepVolume(s.time, visibleScratch);
+        return visibleActivityRects(*f, s, viewRays(*f, s), voxels, f->stepInfo(s.time).scale);
+    }
+    std::vector<uint8_t> visibleScratch;
+    GLsizei uploadRects(const std::vector<ScreenRect>& rects, int w, int h, bool outside, uint64_t& pixels, GLsizei& insideVertices);
 
     // Here rather than in ~GlRenderer, so that a constructor that throws half-way
     // releases what it made (deleting the name 0 is a no-op).
@@ -911,11 +917,11 @@ void GlRenderer::Impl::ensureView(View& v, int w, int h) {
 // with the same run of the rows below), two triangles each, into rectBuffer, and after
 // them (`outside`) those of the rest of the frame; returns the vertices, sets
 // `insideVertices` to those of the union and `pixels` to the pixels it covers.
-GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w, int h, bool outside, uint64_t& pixels,
+GLsizei GlRenderer::Impl::uploadRects(const std::vector<ScreenRect>& rects, int w, int h, bool outside, uint64_t& pixels,
                                       GLsizei& insideVertices) {
     pixels = static_cast<uint64_t>(rectMask(rects, w, h, mask));
     rectVertices.clear();
-    const auto emit = [&](const PixelRect& r) {
+    const auto emit = [&](const ScreenRect& r) {
         // Clip space; row 0 of the mask is the top.
         const float x0 = 2.0f * static_cast<float>(r.x0) / static_cast<float>(w) - 1.0f;
         const float x1 = 2.0f * static_cast<float>(r.x1) / static_cast<float>(w) - 1.0f;
@@ -923,7 +929,7 @@ GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w
         const float yBottom = 1.0f - 2.0f * static_cast<float>(r.y1) / static_cast<float>(h);
         for (float v : {x0, yBottom, x1, yBottom, x1, yTop, x0, yBottom, x1, yTop, x0, yTop}) rectVertices.push_back(v);
     };
-    std::vector<PixelRect> open, runs;  // open: y0 and the run's x range, y1 not yet known
+    std::vector<ScreenRect> open, runs;  // open: y0 and the run's x range, y1 not yet known
     for (const uint8_t inside : {uint8_t(1), uint8_t(0)}) {
         if (!inside && !outside) break;
         open.clear();
@@ -943,7 +949,7 @@ GLsizei GlRenderer::Impl::uploadRects(const std::vector<PixelRect>& rects, int w
             // Both lists run left to right without overlaps: a run that continues an open
             // rectangle extends it, every other open rectangle ends at this row.
             size_t i = 0;
-            for (PixelRect& r : runs) {
+            for (ScreenRect& r : runs) {
                 for (; i < open.size() && open[i].x0 < r.x0; ++i) emit({open[i].x0, open[i].y0, open[i].x1, y});
                 if (i < open.size() && open[i].x0 == r.x0) {
                     if (open[i].x1 == r.x1) r.y0 = open[i].y0;
@@ -987,11 +993,13 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
         View& v = *out.view;
         out.reused = true;
         v.use = ++viewClock;
-        std::vector<uint8_t> bricks;
-        std::vector<PixelRect> rects;
-        if (v.fronts) {
-            bricks = activityBricks(*f, s, f->stepBounds(s.time));
-            if (s.time != v.s.time) rects = changedRects(*f, viewRays(*f, s), w, h, skip->cellSize(), v.bricks, bricks);
+        // The pixels where activity is visible at the last frame's step or this one's.
+        const bool newStep = v.fronts && s.time != v.s.time;
+        std::vector<ScreenRect> visible, rects;
+        if (newStep) {
+            visible = visibleRects(s);
+            rects = v.visible;
+            rects.insert(rects.end(), visible.begin(), visible.end());
         }
         glBindFramebuffer(GL_FRAMEBUFFER, v.fbo);
         const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, count ? GLenum(GL_COLOR_ATTACHMENT1) : GLenum(GL_NONE)};
@@ -1006,7 +1014,7 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
         if (vertices > 0) drawFrame(s, count, kFrontResume, &v, 0, vertices);
         else skip->update(s);  // nothing to draw; the stats' visible bricks are this step's
         v.s = s;
-        if (v.fronts) v.bricks = std::move(bricks);
+        if (newStep) v.visible = std::move(visible);
         return out;
     }
     View& v = views[0].valid && (!views[1].valid || views[1].use < views[0].use) ? views[1] : views[0];
@@ -1020,7 +1028,7 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
     if (fronts) {
         updateUnionCells(s);
         const std::vector<uint8_t> ever = activityBricks(*f, s, f->unionBounds());
-        const std::vector<PixelRect> rects = changedRects(*f, viewRays(*f, s), w, h, skip->cellSize(), ever, ever);
+        const std::vector<ScreenRect> rects = changedRects(*f, viewRays(*f, s), w, h, skip->cellSize(), ever, ever);
         storePixels = 0;
         if (!rects.empty()) total = uploadRects(rects, w, h, true, storePixels, store);
     }
@@ -1039,7 +1047,7 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
     }
     v.s = s;
     v.fronts = fronts;
-    v.bricks = fronts ? activityBricks(*f, s, f->stepBounds(s.time)) : std::vector<uint8_t>{};
+    v.visible = fronts ? visibleRects(s) : std::vector<ScreenRect>{};
     v.valid = true;
     v.use = ++viewClock;
     out.view = &v;
