@@ -271,18 +271,22 @@ BC_INLINE void extremum(const Frame& fr, const StructuralSampler<Vox> structural
 
 // A pixel's composite where its ray first meets a cell where activity can ever be
 // visible (the reuse front, reuse.h): the premultiplied colour, the transmittance and
-// the lattice index to march on from; resume < 0 when nothing after it can change
-// (the ray ended, stopped early, or never meets such a cell).
+// the lattice index to march on from; resume kDone when nothing after it can change
+// (no ray, or it ended, stopped early or never meets such a cell), kUnknown until the
+// pixel is first drawn from its front.
 struct PixelFront {
     float c[4];
     float transmittance;
     int32_t resume;
 };
+constexpr int32_t kDone = -1, kUnknown = -2;
 
-// How a frame's pixels are drawn: every ray from its start (kFull); every ray from its
-// start, recording its front on the way (kPrime); or only the pixels of the mask, each
-// from its recorded front, the others left as the caller's buffer has them (kResume).
-enum class Pass { kFull, kPrime, kResume };
+// How a frame's pixels are drawn: every ray from its start (kFull: a view drawn for the
+// first time, or reuse off), or only the pixels of the mask, each from its front (found
+// the first time it is needed), the others left as the caller's buffer has them (kResume).
+// A view's fronts are found only when the view is drawn again, so that a moving camera
+// costs nothing more than a full redraw.
+enum class Pass { kFull, kResume };
 
 // Everything one frame's tiles read.
 struct TileJob {
@@ -298,10 +302,10 @@ struct TileJob {
     uint8_t* rgba;
     float* rgbaFloat;
     Pass pass;
-    const SkipView* reach;       // kPrime: the cells of the run's union bounds
-    PixelFront* front;           // kPrime: written; kResume: read
+    const SkipView* reach;       // kResume: the cells of the run's union bounds (for fronts not yet found)
+    PixelFront* front;           // kResume: read, and written where kUnknown
     const uint8_t* mask;         // kResume: the pixels to draw
-    uint8_t* hit;                // kPrime, kResume: per pixel, whether it showed activity (updated)
+    uint8_t* hit;                // per pixel, whether it showed activity (written where drawn; null: not kept)
 };
 
 // The pixels of one tile with one march: kKind 0 additive compositing, 1 activity
@@ -313,15 +317,13 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
             const size_t pixel = static_cast<size_t>(py) * static_cast<size_t>(j.width) + static_cast<size_t>(px);
             uint8_t* out = j.rgba + pixel * 4;
             float* outF = j.rgbaFloat ? j.rgbaFloat + pixel * 4 : nullptr;
-            if (kKind < 2 && j.pass == Pass::kResume && (!j.mask[pixel] || j.front[pixel].resume < 0)) continue;
+            if (kKind < 2 && j.pass == Pass::kResume && (!j.mask[pixel] || j.front[pixel].resume == kDone)) continue;
             Ray r;
             if (!shared::pixelRay(j.rays, static_cast<float>(px), static_cast<float>(py), r)) {
                 std::memset(out, 0, 4);
                 if (outF) std::fill(outF, outF + 4, 0.0f);
-                if (kKind < 2 && j.pass == Pass::kPrime) {
-                    j.front[pixel] = PixelFront{{0, 0, 0, 0}, 1.0f, -1};
-                    j.hit[pixel] = 0;
-                }
+                if (kKind < 2 && j.pass == Pass::kResume) j.front[pixel].resume = kDone;
+                if (kKind < 2 && j.hit) j.hit[pixel] = 0;
                 continue;
             }
             ++a.rays;
@@ -336,28 +338,25 @@ BC_INLINE void tilePixels(const TileJob& j, const StructuralSampler<Vox>& struct
                 C[3] = any ? 1.0f : 0.0f;
             } else if (j.pass == Pass::kFull) {
                 composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray, -1);
+                if (j.hit) j.hit[pixel] = ray.hit ? 1 : 0;
                 for (int c = 0; c < 4; ++c) C[c] = ray.c[c];
             } else {
-                int64_t from = -1;
-                if (j.pass == Pass::kPrime) {
+                PixelFront& f = j.front[pixel];
+                if (f.resume == kUnknown) {
+                    // Its first frame from the front: the march up to it, recorded.
                     composite<Vox, kSkip, kKind == 1, W, true>(j.fr, structural, j.activity, *j.reach, j.want, r, ray, -1);
-                    PixelFront& f = j.front[pixel];
                     for (int c = 0; c < 4; ++c) f.c[c] = ray.c[c];
                     f.transmittance = ray.transmittance;
-                    f.resume = static_cast<int32_t>(ray.resume);
-                    from = ray.resume;
-                    a.unavoidable += ray.samples;
+                    f.resume = ray.resume >= 0 ? static_cast<int32_t>(ray.resume) : kDone;
                 } else {
-                    const PixelFront& f = j.front[pixel];
                     ray.c = F4{f.c[0], f.c[1], f.c[2], f.c[3]};
                     ray.transmittance = f.transmittance;
-                    from = f.resume;
                 }
                 const uint64_t before = ray.samples;
-                if (from >= 0) composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray, from);
+                if (f.resume >= 0) composite<Vox, kSkip, kKind == 1, W>(j.fr, structural, j.activity, j.sk, j.want, r, ray, f.resume);
                 // What the march from the front classified is unavoidable where the pixel shows
                 // activity now or did in the frame it replaces (else it could have been kept).
-                if (j.pass == Pass::kPrime || ray.hit || j.hit[pixel]) a.unavoidable += ray.samples - before;
+                if (ray.hit || j.hit[pixel]) a.unavoidable += ray.samples - before;
                 j.hit[pixel] = ray.hit ? 1 : 0;
                 for (int c = 0; c < 4; ++c) C[c] = ray.c[c];
             }
@@ -441,7 +440,7 @@ struct CpuRenderer::Impl {
         bool valid = false;
         RenderSettings view;  // resolved; its time is the frame's
         uint64_t lastUse = 0;
-        bool fronts = false;   // front[] recorded (views that sample activity)
+        bool fronts = false;   // front[] allocated (kUnknown until a pixel is first drawn from it)
         std::vector<uint8_t> rgba;
         std::vector<float> rgbaFloat;  // empty when the frame was drawn without it
         std::vector<PixelFront> front;
@@ -565,40 +564,45 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
                 std::vector<ScreenRect> rects = cache->visible;
                 rects.insert(rects.end(), visibleNow.begin(), visibleNow.end());
                 pixelsRedrawn = static_cast<uint64_t>(rectMask(rects, s.width, s.height, m.mask));
+                if (pixelsRedrawn > 0) {
+                    if (!cache->fronts) {
+                        cache->front.assign(pixels, PixelFront{{0, 0, 0, 0}, 1.0f, kUnknown});
+                        cache->fronts = true;
+                    }
+                    // The union's cells as a skip grid would flag them (skipping on, whatever the
+                    // settings say: the front pass classifies every sample when it is off).
+                    if (!m.reach) m.reach = std::make_unique<SkipGrid>(*m.skip);
+                    RenderSettings u = s;
+                    u.skip = true;
+                    m.reach->update(u, m.f->unionBounds());
+                }
             }
         } else {
             cache = &*std::min_element(m.caches.begin(), m.caches.end(),
                                        [](const Impl::ViewCache& a, const Impl::ViewCache& b) { return a.lastUse < b.lastUse; });
             cache->valid = false;
-            cache->fronts = wantAct;
+            cache->fronts = false;  // found when the view is drawn again
             if (wantAct) {
-                pass = Pass::kPrime;
-                cache->front.resize(pixels);
                 cache->hit.assign(pixels, 0);
                 visibleNow = visibleActivityRects(*m.f, s, view, m.act, m.actScale);
                 haveVisible = true;
-                // The union's cells as a skip grid would flag them (skipping on, whatever the
-                // settings say: the front pass classifies every sample when it is off).
-                if (!m.reach) m.reach = std::make_unique<SkipGrid>(*m.skip);
-                RenderSettings u = s;
-                u.skip = true;
-                m.reach->update(u, m.f->unionBounds());
             }
         }
         cache->lastUse = ++m.useClock;
     }
-    const SkipView reachView = pass == Pass::kPrime ? SkipView(*m.reach, m.leapVoxels) : sk;
+    const bool resumeMarch = pass == Pass::kResume && pixelsRedrawn > 0;
+    const SkipView reachView = resumeMarch ? SkipView(*m.reach, m.leapVoxels) : sk;
     TileJob job = job0;
     job.pass = pass;
     job.reach = &reachView;
-    job.front = cache && cache->fronts ? cache->front.data() : nullptr;
+    job.front = resumeMarch ? cache->front.data() : nullptr;
     job.mask = m.mask.data();
-    job.hit = cache && cache->fronts ? cache->hit.data() : nullptr;
+    job.hit = cache && wantAct ? cache->hit.data() : nullptr;
 
     // Each tile counts on its own, then adds to the frame's totals: integer sums, in any order the same.
     std::atomic<uint64_t> rays{0}, samples{0}, zero{0}, leaps{0}, unavoidable{0};
     const TileFn renderTile = tileFunction();
-    if (!(pass == Pass::kResume && pixelsRedrawn == 0))
+    if (pass == Pass::kFull || resumeMarch)
         parallelTiles(0, s.height, 16, 0, s.width, 16, [&](int row0, int row1, int col0, int col1) {
             Accum a;
             renderTile(job, row0, row1, col0, col1, a);
