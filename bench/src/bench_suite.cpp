@@ -36,11 +36,13 @@
 #include "boldcast/error.h"
 #if BOLDCAST_BENCH_GL
 #include "boldcast/gl_renderer.h"
+#include "boldcast/gl_stereo.h"
 #endif
 #include "boldcast/nifti.h"
 #include "boldcast/prep.h"
 #include "boldcast/raycast.h"
 #include "boldcast/simulate.h"
+#include "boldcast/stereo.h"
 
 namespace boldcast::bench {
 
@@ -176,6 +178,7 @@ struct Scene {
     // The camera still, one time step per frame: measured with reuse and skipping each
     // on and off (ERT on) instead of skipping × ERT.
     bool still = false;
+    StereoSettings stereo;  // a stereo pair at the same total pixel count (off: mono)
 };
 
 // The name of the scene that measures reuse.
@@ -185,8 +188,9 @@ std::vector<Scene> scenesFor(const std::string& dataset, const BcvFile& file, in
     RenderSettings base;
     base.width = base.height = size;
     std::vector<Scene> out;
-    auto add = [&](const std::string& name, auto&& edit, bool advance, bool still = false) {
-        Scene sc{name, base, advance, still};
+    auto add = [&](const std::string& name, auto&& edit, bool advance, bool still = false, StereoLayout stereo = StereoLayout::Off) {
+        Scene sc{name, base, advance, still, {}};
+        sc.stereo.layout = stereo;
         edit(sc.settings);
         out.push_back(sc);
     };
@@ -221,6 +225,13 @@ std::vector<Scene> scenesFor(const std::string& dataset, const BcvFile& file, in
             s.camera.azimuthDeg = -60;
             s.camera.elevationDeg = 15;
         }, true, true);
+    // The same as a side-by-side pair (each eye half the width, 64 mm apart): the pixels of
+    // the mono frame, two views to reuse.
+    if (file.timesteps() > 0)
+        add(std::string(kStillScene) + ", stereo side by side", [](RenderSettings& s) {
+            s.camera.azimuthDeg = -60;
+            s.camera.elevationDeg = 15;
+        }, true, true, StereoLayout::SideBySide);
     add("MIP", [](RenderSettings& s) { s.mode = shared::kModeMip; }, false);
     return out;
 }
@@ -246,16 +257,17 @@ double percentile(std::vector<double> v, double p) {
     return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
 
-// How the suite drives one backend. `draw` renders a frame into `image` and returns its
-// milliseconds; with `stats`, it also counts its rays and samples. A backend whose
+// How the suite drives one backend. `draw` renders a frame (a stereo pair when the scene's
+// stereo is on) into `image` and returns its milliseconds; with `stats`, it also counts
+// its rays and samples. A backend whose
 // counting costs nothing (the CPU renderer always counts) fills `stats` from the timed
 // frames themselves; one whose counting changes its timing (GL counts through a
 // program of its own) leaves `stats` alone and is counted by `count` in a second pass
 // over every `countEvery`-th of the same frames and the last.
 struct Backend {
-    std::function<double(const RenderSettings&, uint8_t* image, RenderStats* stats)> draw;
+    std::function<double(const RenderSettings&, const StereoSettings&, uint8_t* image, RenderStats* stats)> draw;
     bool drawCounts = false;
-    std::function<void(const RenderSettings&, uint8_t* image, RenderStats& stats)> count;
+    std::function<void(const RenderSettings&, const StereoSettings&, uint8_t* image, RenderStats& stats)> count;
     int countEvery = 1;
 };
 
@@ -299,7 +311,7 @@ Cell measure(const Scene& sc, bool skip, bool ert, bool reuse, int frames, int64
     for (int f = -2; f < frames; ++f) {
         RenderStats st;
         const bool timed = f >= 0;
-        const double t = b.draw(frame(f), (f == frames - 1 ? last : scratch).data(), timed ? &st : nullptr);
+        const double t = b.draw(frame(f), sc.stereo, (f == frames - 1 ? last : scratch).data(), timed ? &st : nullptr);
         if (!timed) continue;
         ms.push_back(t);
         drawn += st.pixelsRedrawn;
@@ -309,7 +321,7 @@ Cell measure(const Scene& sc, bool skip, bool ert, bool reuse, int frames, int64
         for (int f = 0; f < frames; ++f) {
             if (f % b.countEvery != 0 && f != frames - 1) continue;
             RenderStats st;
-            b.count(frame(f), (f == frames - 1 ? last : scratch).data(), st);
+            b.count(frame(f), sc.stereo, (f == frames - 1 ? last : scratch).data(), st);
             add(st);
         }
     Cell c;
@@ -406,7 +418,7 @@ void sceneCells(const std::string& backend, const std::string& dataset, const Bc
                 const Cell& f = r.cells[first + k];
                 c.idealSpeedup =
                     full.samples > 0 && reuse.unavoidable > 0 ? static_cast<double>(full.samples) / static_cast<double>(reuse.unavoidable) : 0.0;
-                r.metrics.push_back({"reuse_speedup_" + backend + "_" + dataset + (c.skip ? "_skip" : "_noskip"),
+                r.metrics.push_back({"reuse_speedup_" + backend + "_" + dataset + (sc.stereo.on() ? "_sbs" : "") + (c.skip ? "_skip" : "_noskip"),
                                      backend + ", " + dataset + ", " + sc.name + ", skipping " + onOff(c.skip) +
                                          ": ms/frame with reuse off over on (medians)",
                                      c.msMedian > 0 ? f.msMedian / c.msMedian : 0.0, "×", c.idealSpeedup,
@@ -440,9 +452,9 @@ Results cpuRuns(const std::string& dataset, const std::string& bcv, const SuiteO
                          std::to_string(o.size) + "² frame, " + dataset, secondsSince(t0) * 1000.0, "ms", 0, ""});
     Backend b;
     b.drawCounts = true;
-    b.draw = [&](const RenderSettings& s, uint8_t* image, RenderStats* stats) {
+    b.draw = [&](const RenderSettings& s, const StereoSettings& stereo, uint8_t* image, RenderStats* stats) {
         RenderStats st;
-        cpu.render(s, image, &st);
+        renderStereo(cpu, s, stereo, image, &st);
         if (stats) *stats = st;
         return st.milliseconds;
     };
@@ -498,10 +510,12 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
         // A window's frame before the swap: the draw, finished (the image is read back by
         // the counting pass).
         Backend b;
-        b.draw = [&](const RenderSettings& s, uint8_t*, RenderStats* stats) {
+        GlStereo pair;
+        b.draw = [&](const RenderSettings& s, const StereoSettings& stereo, uint8_t*, RenderStats* stats) {
             const auto f0 = Clock::now();
             RenderStats st;
-            gpu.draw(s, fbo, stats ? &st : nullptr);
+            if (stereo.on()) pair.draw(gpu, s, stereo, fbo, stats ? &st : nullptr);
+            else gpu.draw(s, fbo, stats ? &st : nullptr);
             glFinish();
             if (stats) {
                 stats->pixelsRedrawn = st.pixelsRedrawn;
@@ -510,7 +524,9 @@ Results glRuns(const std::string& dataset, const std::string& bcv, const SuiteOp
             gpu.prefetch(s.time);
             return secondsSince(f0) * 1000.0;
         };
-        b.count = [&](const RenderSettings& s, uint8_t* image, RenderStats& st) { gpu.render(s, image, &st); };
+        b.count = [&](const RenderSettings& s, const StereoSettings& stereo, uint8_t* image, RenderStats& st) {
+            renderStereo(gpu, s, stereo, image, &st);
+        };
         if (o.quick) b.countEvery = kQuickCountEvery;
         sceneCells("gl", dataset, *file, o, b, r);
         glDeleteFramebuffers(1, &fbo);

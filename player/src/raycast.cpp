@@ -515,32 +515,6 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
     const Frame fr{structuralTable, tables.lut, tables.pos, tables.neg, sc.winLo, sc.winInv, sc.thrPos, sc.thrNeg,
                    sc.dt, sc.invDt, sc.ert, sc.actGain, sc.maxSteps};
     const ActivitySampler activity{m.act, m.act16, m.fn[0], m.fn[1], m.fn[2], m.fn[0], m.fn[0] * m.fn[1], m.actScale};
-    const SkipView sk(*m.skip, m.leapVoxels);
-    const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
-    const bool over = s.blend == shared::kBlendActivityOverAnatomy;
-    // The structural sampler for the file's voxel type (uint8 with no voxels when the file
-    // has no structural volume: its loops then never sample it).
-    // (the constructor checked the sizes against the 32-bit index arithmetic).
-    const TileJob job0{view,
-                      fr,
-                      sk,
-                      activity,
-                      StructuralSampler<uint8_t>::forVolume(m.s8, m.n, m.sScale, m.sOffset),
-                      StructuralSampler<uint16_t>::forVolume(m.s16, m.n, m.sScale, m.sOffset),
-                      m.s16 != nullptr,
-                      s.skip,
-                      over,
-                      mip,
-                      minip,
-                      want,
-                      s.width,
-                      rgba,
-                      rgbaFloat,
-                      Pass::kFull,
-                      nullptr,
-                      nullptr,
-                      nullptr,
-                      nullptr};
     // Reuse: the cached view this frame may draw from, else the one it replaces.
     Impl::ViewCache* cache = nullptr;
     Pass pass = Pass::kFull;
@@ -590,11 +564,39 @@ void CpuRenderer::render(const RenderSettings& settings, uint8_t* rgba, RenderSt
         }
         cache->lastUse = ++m.useClock;
     }
+    // A frame drawn whole skips by this step's cells; one drawn from the fronts by the cells of
+    // the union bounds (a superset: the same image, and no codes to recompute for the step).
+    // A reused frame that draws nothing reads no cells.
     const bool resumeMarch = pass == Pass::kResume && pixelsRedrawn > 0;
-    const SkipView reachView = resumeMarch ? SkipView(*m.reach, m.leapVoxels) : sk;
+    const SkipView sk(resumeMarch || (pass == Pass::kResume && m.reach) ? *m.reach : *m.skip, m.leapVoxels);
+    const bool mip = s.mode == shared::kModeMip, minip = s.mode == shared::kModeMinIp;
+    const bool over = s.blend == shared::kBlendActivityOverAnatomy;
+    // The structural sampler for the file's voxel type (uint8 with no voxels when the file
+    // has no structural volume: its loops then never sample it).
+    // (the constructor checked the sizes against the 32-bit index arithmetic).
+    const TileJob job0{view,
+                      fr,
+                      sk,
+                      activity,
+                      StructuralSampler<uint8_t>::forVolume(m.s8, m.n, m.sScale, m.sOffset),
+                      StructuralSampler<uint16_t>::forVolume(m.s16, m.n, m.sScale, m.sOffset),
+                      m.s16 != nullptr,
+                      s.skip,
+                      over,
+                      mip,
+                      minip,
+                      want,
+                      s.width,
+                      rgba,
+                      rgbaFloat,
+                      Pass::kFull,
+                      nullptr,
+                      nullptr,
+                      nullptr,
+                      nullptr};
     TileJob job = job0;
     job.pass = pass;
-    job.reach = &reachView;
+    job.reach = &job.sk;
     job.front = resumeMarch ? cache->front.data() : nullptr;
     job.mask = m.mask.data();
     job.hit = cache && wantAct ? cache->hit.data() : nullptr;

@@ -9,7 +9,8 @@
 // (structural + activity, the time step advancing every frame) and MIP, the camera
 // orbiting 360° over the frames; and "playing, camera still" (the combined scene from
 // one oblique view, a time step per frame), measured with reuse (RenderSettings::reuse)
-// and skipping each on and off instead, its baseline both off. Backends: cpu (CpuRenderer) and gl (GlRenderer in a
+// and skipping each on and off instead, its baseline both off; and the same as a
+// side-by-side stereo pair at the same total pixel count. Backends: cpu (CpuRenderer) and gl (GlRenderer in a
 // hidden window, when a GL 3.3 context can be made). Every (dataset, scene, backend)
 // runs with skipping and early termination each on and off; the baseline of the
 // speed-ups and image differences is both off.

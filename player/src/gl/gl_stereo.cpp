@@ -57,6 +57,8 @@ void GlStereo::draw(GlRenderer& renderer, const RenderSettings& frame, const Ste
     resize(eyes[0].width, eyes[0].height);
     double ms = 0.0;
     RenderStats eyeStats;
+    uint64_t pixelsRedrawn = 0;
+    bool reused = true;
     for (int e = 0; e < 2; ++e) {
         glBindFramebuffer(GL_FRAMEBUFFER, fbo_[e]);
         glViewport(0, 0, eyes[e].width, eyes[e].height);
@@ -64,6 +66,8 @@ void GlStereo::draw(GlRenderer& renderer, const RenderSettings& frame, const Ste
         glClear(GL_COLOR_BUFFER_BIT);
         renderer.draw(eyes[e], fbo_[e], stats ? &eyeStats : nullptr);
         ms += eyeStats.milliseconds;
+        pixelsRedrawn += eyeStats.pixelsRedrawn;
+        reused = reused && eyeStats.reused;
     }
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
     glViewport(0, 0, frame.width, frame.height);
@@ -89,6 +93,9 @@ void GlStereo::draw(GlRenderer& renderer, const RenderSettings& frame, const Ste
     if (stats) {
         *stats = eyeStats;
         stats->milliseconds = ms;
+        // Of the frame's pixels, as the CPU's renderStereo counts them (an anaglyph's are two eyes' each).
+        stats->pixelsRedrawn = stereo.layout == StereoLayout::Anaglyph ? (pixelsRedrawn + 1) / 2 : pixelsRedrawn;
+        stats->reused = reused;
     }
 }
 
@@ -99,6 +106,7 @@ void renderStereo(GlRenderer& renderer, const RenderSettings& frame, const Stere
     }
     std::vector<uint8_t> eyes[2];
     RenderStats sum;
+    sum.reused = true;
     for (int e = 0; e < 2; ++e) {
         const RenderSettings s = eyeSettings(frame, stereo, e == 0 ? Eye::Left : Eye::Right);
         eyes[e].resize(static_cast<size_t>(s.width) * s.height * 4);
@@ -109,7 +117,10 @@ void renderStereo(GlRenderer& renderer, const RenderSettings& frame, const Stere
         sum.zeroOpacitySamples += eye.zeroOpacitySamples;
         sum.bricksVisibleFraction += eye.bricksVisibleFraction / 2.0;
         sum.milliseconds += eye.milliseconds;
+        sum.pixelsRedrawn += eye.pixelsRedrawn;
+        sum.reused = sum.reused && eye.reused;
     }
+    if (stereo.layout == StereoLayout::Anaglyph) sum.pixelsRedrawn = (sum.pixelsRedrawn + 1) / 2;
     composeStereo(stereo.layout, eyes[0].data(), eyes[1].data(), frame.width, frame.height, rgba);
     if (stats) *stats = sum;
 }
