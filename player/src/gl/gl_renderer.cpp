@@ -201,6 +201,9 @@ struct GlRenderer::Impl {
         RenderSettings s;  // resolved, of the frame the pixels show
         bool fronts = false;  // the mode samples activity: the fronts are stored, and `visible` is of s.time
         std::vector<ScreenRect> visible;  // visibleActivityRects at s.time
+        // Per pixel, 1 where priming stored the front: the only pixels a later frame may draw
+        // (the others' rays meet no activity at any step, so they never change at this view).
+        std::vector<uint8_t> stored;
         int w = 0, h = 0;
         GLuint fbo = 0, storeFbo = 0, colour = 0, counts = 0, front = 0, frontState = 0;
         uint64_t use = 0;
@@ -241,7 +244,8 @@ struct GlRenderer::Impl {
         return visibleActivityRects(*f, s, viewRays(*f, s), voxels, f->stepInfo(s.time).scale);
     }
     std::vector<uint8_t> visibleScratch;
-    GLsizei uploadRects(const std::vector<ScreenRect>& rects, int w, int h, bool outside, uint64_t& pixels, GLsizei& insideVertices);
+    GLsizei uploadRects(const std::vector<ScreenRect>& rects, int w, int h, bool outside, uint64_t& pixels, GLsizei& insideVertices,
+                        const std::vector<uint8_t>* within = nullptr);
 
     // Here rather than in ~GlRenderer, so that a constructor that throws half-way
     // releases what it made (deleting the name 0 is a no-op).
@@ -918,8 +922,24 @@ void GlRenderer::Impl::ensureView(View& v, int w, int h) {
 // them (`outside`) those of the rest of the frame; returns the vertices, sets
 // `insideVertices` to those of the union and `pixels` to the pixels it covers.
 GLsizei GlRenderer::Impl::uploadRects(const std::vector<ScreenRect>& rects, int w, int h, bool outside, uint64_t& pixels,
-                                      GLsizei& insideVertices) {
-    pixels = static_cast<uint64_t>(rectMask(rects, w, h, mask));
+                                      GLsizei& insideVertices, const std::vector<uint8_t>* within) {
+    if (within) {
+        // A frame from the fronts: the rectangles widened to 8-pixel blocks (a rasterizer
+        // shades pixels in groups: many thin quads waste most of each), and only where the
+        // fronts are stored. Drawing more pixels from their fronts changes none.
+        std::vector<ScreenRect> blocks = rects;
+        for (ScreenRect& r : blocks) {
+            r.x0 &= ~7;
+            r.y0 &= ~7;
+            r.x1 = std::min(w, (r.x1 + 7) & ~7);
+            r.y1 = std::min(h, (r.y1 + 7) & ~7);
+        }
+        rectMask(blocks, w, h, mask);
+        pixels = 0;
+        for (size_t i = 0; i < mask.size(); ++i) pixels += (mask[i] &= (*within)[i]);
+    } else {
+        pixels = static_cast<uint64_t>(rectMask(rects, w, h, mask));
+    }
     rectVertices.clear();
     const auto emit = [&](const ScreenRect& r) {
         // Clip space; row 0 of the mask is the top.
@@ -1010,7 +1030,7 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
             glClearBufferfv(GL_COLOR, 1, zero);
         }
         GLsizei vertices = 0;
-        if (!rects.empty()) uploadRects(rects, w, h, false, out.pixels, vertices);
+        if (!rects.empty()) uploadRects(rects, w, h, false, out.pixels, vertices, &v.stored);
         if (vertices > 0) drawFrame(s, count, kFrontResume, &v, 0, vertices);
         else skip->update(s);  // nothing to draw; the stats' visible bricks are this step's
         v.s = s;
@@ -1031,6 +1051,8 @@ GlRenderer::Impl::ReuseResult GlRenderer::Impl::reuseFrame(const RenderSettings&
         const std::vector<ScreenRect> rects = changedRects(*f, viewRays(*f, s), w, h, skip->cellSize(), ever, ever);
         storePixels = 0;
         if (!rects.empty()) total = uploadRects(rects, w, h, true, storePixels, store);
+        if (rects.empty()) v.stored.assign(all, 0);
+        else v.stored = mask;
     }
     if (storePixels > 0) {
         glBindFramebuffer(GL_FRAMEBUFFER, v.storeFbo);
