@@ -44,9 +44,9 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
     const Json j = Json::parse(slurp(out + "/results.json"), "results.json");
     CHECK(j["machine"]["suite"].asString() == "quick");
     CHECK(j["machine"]["cores"].asInt() >= 1);
-    // Two datasets, five scenes each, every scene in four configurations.
+    // Two datasets, six scenes each, every scene in four configurations.
     const Json& cells = j["cells"];
-    REQUIRE(cells.size() == 2 * 5 * 4);
+    REQUIRE(cells.size() == 2 * 6 * 4);
     int stillCells = 0;
     std::set<std::string> datasets;
     for (const Json& c : cells.items()) {
@@ -60,7 +60,7 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         CHECK(c["ms_median"].asNumber() <= c["ms_max"].asNumber());
         CHECK(c["samples_per_ray"].asNumber() > 0);
         const bool skip = c["skip"].asBool(), ert = c["ert"].asBool(), reuse = c["reuse"].asBool();
-        if (c["scene"].asString() == "playing, camera still") {
+        if (c["scene"].asString().rfind("playing, camera still", 0) == 0) {  // mono, and the stereo pair
             // Reuse × skipping, ERT on; the baseline both off. Reuse changes no pixel, draws
             // fewer, and its ideal is measured.
             ++stillCells;
@@ -89,7 +89,7 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         }
     }
     CHECK(datasets == std::set<std::string>{"seed", "colin27"});
-    CHECK(stillCells == 2 * 4);
+    CHECK(stillCells == 2 * 2 * 4);
     std::set<std::string> notes;
     for (const Json& n : j["notes"].items()) notes.insert(n.asString());
     CHECK(notes.count("frames per cell: 3 (the record uses at least 30)") == 1);
@@ -101,13 +101,14 @@ TEST_CASE("cli: bench --quick measures every cell against its baseline and write
         CHECK(m["value"].asNumber() > 0);
     }
     for (const char* name : {"nifti_read_seed", "prep_time_seed", "prep_peak_memory_seed", "open_to_first_frame_cpu_seed",
-                             "peak_memory_cpu_colin27", "reuse_speedup_cpu_seed_skip", "reuse_speedup_cpu_colin27_noskip"})
+                             "peak_memory_cpu_colin27", "reuse_speedup_cpu_seed_skip", "reuse_speedup_cpu_colin27_noskip",
+                             "reuse_speedup_cpu_seed_sbs_skip"})
         CHECK(metrics.count(name) == 1);
     // The report: the table on stdout and in results.md, the CSV, the charts.
     CHECK(r.out.find("colin27") != std::string::npos);
     CHECK(slurp(out + "/results.md").find("| translucent") != std::string::npos);
     const std::string csv = slurp(out + "/results.csv");
-    CHECK(std::count(csv.begin(), csv.end(), '\n') >= 41);  // the header and a row per cell
+    CHECK(std::count(csv.begin(), csv.end(), '\n') >= 49);  // the header and a row per cell
     for (const char* chart : {"fps_seed.png", "samples_colin27.png"}) {
         auto in = OIIO::ImageInput::open(out + "/" + chart);
         REQUIRE(in);

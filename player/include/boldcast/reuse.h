@@ -32,7 +32,6 @@ bool sameView(const RenderSettings& a, const RenderSettings& b);
 struct ScreenRect {
     int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
     bool empty() const { return x1 <= x0 || y1 <= y0; }
-    int64_t area() const { return empty() ? 0 : int64_t(x1 - x0) * (y1 - y0); }
 };
 
 // Where on screen (pixel coordinates of the rays' frame, pixel centres at integers)
