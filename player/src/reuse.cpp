@@ -48,6 +48,27 @@ ScreenRect screenRect(double x0, double y0, double x1, double y1, int width, int
     return r;
 }
 
+// The pixels a box can cover (screenRect of its corners' projections): the box's corners
+// in brick index space, or, with toBrick, in a space that maps to it. False when a corner
+// is not in front of the eye (the box may then cover any pixel).
+bool projectBox(const shared::ViewRays& rays, const double lo[3], const double hi[3], const Mat4* toBrick, int width, int height,
+                ScreenRect& out) {
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (int c = 0; c < 8; ++c) {
+        Vec3 q = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]};
+        if (toBrick) q = transformPoint(*toBrick, q);
+        const double p[3] = {q[0], q[1], q[2]};
+        double px, py;
+        if (!projectPoint(rays, p, px, py)) return false;
+        x0 = std::min(x0, px);
+        x1 = std::max(x1, px);
+        y0 = std::min(y0, py);
+        y1 = std::max(y1, py);
+    }
+    out = screenRect(x0, y0, x1, y1, width, height);
+    return true;
+}
+
 }  // namespace
 
 bool sameView(const RenderSettings& a, const RenderSettings& b) {
@@ -100,22 +121,8 @@ std::vector<ScreenRect> changedRects(const BcvFile& file, const shared::ViewRays
             lo[a] = static_cast<double>(bi[a]) * B - S - 1.0;
             hi[a] = (static_cast<double>(bi[a]) + 1) * B + 1.0;
         }
-        double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-        bool all = false;
-        for (int c = 0; c < 8 && !all; ++c) {
-            const double p[3] = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]};
-            double px, py;
-            if (!projectPoint(rays, p, px, py)) {
-                all = true;
-                break;
-            }
-            x0 = std::min(x0, px);
-            x1 = std::max(x1, px);
-            y0 = std::min(y0, py);
-            y1 = std::max(y1, py);
-        }
-        if (all) return {whole};
-        const ScreenRect r = screenRect(x0, y0, x1, y1, width, height);
+        ScreenRect r;
+        if (!projectBox(rays, lo, hi, nullptr, width, height, r)) return {whole};
         if (!r.empty()) out.push_back(r);
     }
     return out;
@@ -152,24 +159,8 @@ std::vector<ScreenRect> visibleActivityRects(const BcvFile& file, const RenderSe
                 // Samples within one voxel of it: (b − 1, b + 1) per axis, widened.
                 const double fx = static_cast<double>(bx), fy = static_cast<double>(by), fz = static_cast<double>(bz);
                 const double lo[3] = {fx - 1.01, fy - 1.01, fz - 1.01}, hi[3] = {fx + 1.01, fy + 1.01, fz + 1.01};
-                double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-                bool all = false;
-                for (int c = 0; c < 8; ++c) {
-                    const Vec3 pf = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]};
-                    const Vec3 pb = transformPoint(funcToBrick, pf);
-                    const double p[3] = {pb[0], pb[1], pb[2]};
-                    double px, py;
-                    if (!projectPoint(rays, p, px, py)) {
-                        all = true;
-                        break;
-                    }
-                    x0 = std::min(x0, px);
-                    x1 = std::max(x1, px);
-                    y0 = std::min(y0, py);
-                    y1 = std::max(y1, py);
-                }
-                if (all) return {whole};
-                const ScreenRect r = screenRect(x0, y0, x1, y1, width, height);
+                ScreenRect r;
+                if (!projectBox(rays, lo, hi, &funcToBrick, width, height, r)) return {whole};
                 if (!r.empty()) out.push_back(r);
             }
     return out;
