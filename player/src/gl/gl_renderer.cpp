@@ -831,24 +831,30 @@ void GlRenderer::draw(const RenderSettings& settings, unsigned fbo, RenderStats*
 #endif
 }
 
+namespace {
+
+// A w × h texture a framebuffer renders into, read texel for texel (no filtering).
+GLuint makeTexture2D(GLenum internal, GLenum format, GLenum type, int w, int h) {
+    GLuint t = 0;
+    glGenTextures(1, &t);
+    glBindTexture(GL_TEXTURE_2D, t);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, format, type, nullptr);
+    return t;
+}
+
+}  // namespace
+
 void GlRenderer::Impl::ensureTarget(int w, int h) {
     if (fbo && w == fboW && h == fboH) return;
     if (!fbo) glGenFramebuffers(1, &fbo);
     if (colourTex) glDeleteTextures(1, &colourTex);
     if (countTex) glDeleteTextures(1, &countTex);
-    auto makeTarget = [&](GLenum internal, GLenum type) {
-        GLuint t = 0;
-        glGenTextures(1, &t);
-        glBindTexture(GL_TEXTURE_2D, t);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-        glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, GL_RGBA, type, nullptr);
-        return t;
-    };
     if (!floatTargets)
         throw GlError("this WebGL2 context cannot render to float textures (no EXT_color_buffer_float) (" + renderer + ")");
-    colourTex = makeTarget(GL_RGBA8, GL_UNSIGNED_BYTE);
-    countTex = makeTarget(GL_RGBA32F, GL_FLOAT);
+    colourTex = makeTexture2D(GL_RGBA8, GL_RGBA, GL_UNSIGNED_BYTE, w, h);
+    countTex = makeTexture2D(GL_RGBA32F, GL_RGBA, GL_FLOAT, w, h);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
     glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, colourTex, 0);
     glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, countTex, 0);
@@ -861,20 +867,6 @@ void GlRenderer::Impl::ensureTarget(int w, int h) {
     fboH = h;
 }
 
-
-namespace {
-
-GLuint makeTexture2D(GLenum internal, GLenum format, GLenum type, int w, int h) {
-    GLuint t = 0;
-    glGenTextures(1, &t);
-    glBindTexture(GL_TEXTURE_2D, t);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    glTexImage2D(GL_TEXTURE_2D, 0, static_cast<GLint>(internal), w, h, 0, format, type, nullptr);
-    return t;
-}
-
-}  // namespace
 
 void GlRenderer::Impl::deleteView(View& v) {
     GLuint tex[] = {v.colour, v.counts, v.front, v.frontState};
