@@ -54,6 +54,14 @@ struct PrepOptions {
     double floorSigmas = 1.0;    // design-free floor, in noise sigmas of the units
     double displaySigmas = 1.0;  // default display threshold, in noise sigmas of the units
     double structWindowLo = 0, structWindowHi = 0;  // both 0: robust 0.5 % / 99.5 % percentiles
+    // Confounds (docs/prep.md, "Confounds and censoring"): a confounds table (fMRIPrep's
+    // desc-confounds_timeseries.tsv, one row per acquired volume) whose chosen columns are
+    // regressed out of every voxel's series in both modes.
+    std::string confounds;                     // --confounds TSV
+    std::vector<std::string> confoundColumns;  // --confound-columns a,b,... (fMRIPrep's names)
+    std::string confoundStrategy;              // --confound-strategy motion6 | motion24 | acompcor | wm-csf
+    double fdCensor = 0.0;                     // --fd-censor MM (> 0): volumes whose framewise displacement
+                                               // exceeds it are left out of the baseline, noise and GLM estimates
     int brickSize = 16;
     std::string codec = "zstd";
     bool quiet = false;
