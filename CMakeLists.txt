@@ -58,6 +58,7 @@ if(BOLDCAST_CORE_ONLY)
 else()
   add_subdirectory(preprocess)
   add_subdirectory(player)
+  add_subdirectory(preprocess/cohort)
   # Before cmd/: `boldcast bench` links the suite library when it is built.
   if(BOLDCAST_BENCH)
     add_subdirectory(bench)
