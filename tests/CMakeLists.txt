@@ -133,6 +133,13 @@ if(TARGET boldcast_cohort)
     boldcast_warnings(cohort_tests)
     boldcast_discover_tests(cohort_tests TEST_PREFIX "cohort/" PROPERTIES TIMEOUT 900)
   endif()
+  # workflow/Snakefile on a simulated cohort: locally at --cores 2, and through the Slurm profile.
+  if(TARGET boldcast)
+    add_test(NAME cohort/snakemake_workflow
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cohort/workflow_test.sh $<TARGET_FILE:boldcast> ${PROJECT_SOURCE_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/cohort-workflow)
+    set_tests_properties(cohort/snakemake_workflow PROPERTIES SKIP_RETURN_CODE ${skip_code} TIMEOUT 900)
+  endif()
 endif()
 
 if(TARGET boldcast_player_core)
