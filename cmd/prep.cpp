@@ -17,6 +17,7 @@ struct PrepCli {
     int threads = 0;
     bool json = false;
     std::string window;
+    std::string confoundColumns;  // a,b,... (split in the action, so an empty name is an error, not dropped)
 };
 
 }  // namespace
@@ -46,6 +47,10 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
     sub->add_option("--floor", o.floorThreshold, "Per-step floor threshold (default: 1 noise sigma in the units; events mode 0)");
     sub->add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
     sub->add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
+    sub->add_option("--confounds", o.confounds, "Confounds table (fMRIPrep's desc-confounds_timeseries.tsv, one row a volume)");
+    sub->add_option("--confound-columns", c->confoundColumns, "Confounds to regress out, by column name: a,b,...");
+    sub->add_option("--confound-strategy", o.confoundStrategy, "Confounds to regress out: motion6 | motion24 | acompcor | wm-csf");
+    sub->add_option("--fd-censor", o.fdCensor, "Leave volumes with framewise displacement above MM out of the estimates (0: off)");
     sub->add_option("--struct-window", c->window, "Structural display window LO,HI (default: 0.5 / 99.5 percentiles)");
     sub->add_option("--brick-size", o.brickSize, "Brick edge in voxels for empty-space skipping")->capture_default_str();
     sub->add_option("--codec", o.codec, "Activity compression in the .bcv: none | lz4 | zstd")->capture_default_str();
@@ -59,6 +64,15 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
             const std::vector<double> w = parseNumbers(c->window, "--struct-window", 2, 2);
             c->o.structWindowLo = w[0];
             c->o.structWindowHi = w[1];
+        }
+        if (!c->confoundColumns.empty()) {
+            size_t start = 0;
+            for (;;) {
+                const size_t comma = c->confoundColumns.find(',', start);
+                c->o.confoundColumns.push_back(c->confoundColumns.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+                if (comma == std::string::npos) break;
+                start = comma + 1;
+            }
         }
         std::unique_ptr<tbb::global_control> limit;
         if (c->threads > 0)

@@ -96,6 +96,14 @@ TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
         for (const std::string& c : t.conditions) line += (line.empty() ? "" : " + ") + c;
         t.lines.push_back(line.empty() ? "rest" : line);
     }
+    const StepMotion motion = stepMotion(file, t.step);
+    t.censored = motion.censored;
+    t.framewiseDisplacement = motion.framewiseDisplacement;
+    if (t.censored) {
+        char fd[48];
+        std::snprintf(fd, sizeof fd, " (FD %.1f mm)", t.framewiseDisplacement);
+        t.lines.push_back(std::string("censored") + (t.framewiseDisplacement >= 0 ? fd : ""));
+    }
     return t;
 }
 
@@ -233,6 +241,34 @@ std::vector<RunEvent> fileEvents(const BcvFile& file) {
         out.push_back({onset->asNumber(), duration->asNumber(), type && type->isString() ? type->asString() : ""});
     }
     return out;
+}
+
+StepMotion stepMotion(const BcvFile& file, int64_t step) {
+    StepMotion m;
+    const Json& meta = file.metadata();
+    const Json* act = meta.find("activity");
+    const Json* censored = act && act->isObject() ? act->find("censored") : nullptr;
+    if (censored) {
+        if (!censored->isArray()) throw FormatError(file.path(), "metadata activity.censored", censored->dump(), "must be an array of step indices");
+        for (size_t i = 0; i < censored->size(); ++i) {
+            const Json& v = (*censored)[i];
+            if (!v.isNumber() || v.asNumber() < 0 || v.asNumber() != std::floor(v.asNumber()))
+                throw FormatError(file.path(), "metadata activity.censored[" + toString(i) + "]", v.dump(), "must be a step index (a whole number >= 0)");
+            m.censored |= static_cast<int64_t>(v.asNumber()) == step;
+        }
+    }
+    const Json* motion = meta.find("motion");
+    const Json* fd = motion && motion->isObject() ? motion->find("framewise_displacement") : nullptr;
+    if (fd) {
+        if (!fd->isArray()) throw FormatError(file.path(), "metadata motion.framewise_displacement", fd->dump(), "must be an array (mm, one a step)");
+        if (step >= 0 && static_cast<size_t>(step) < fd->size()) {
+            const Json& v = (*fd)[static_cast<size_t>(step)];
+            if (!v.isNumber() || !(v.asNumber() >= 0))
+                throw FormatError(file.path(), "metadata motion.framewise_displacement[" + toString(step) + "]", v.dump(), "must be a number of mm >= 0");
+            m.framewiseDisplacement = v.asNumber();
+        }
+    }
+    return m;
 }
 
 std::vector<std::string> activeConditions(const std::vector<RunEvent>& events, double t, double tr) {

@@ -18,6 +18,7 @@
 
 #include "boldcast/atomic_file.h"
 #include "boldcast/bcv.h"
+#include "boldcast/confounds.h"
 #include "boldcast/design.h"
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
@@ -208,6 +209,20 @@ void validatePrepOptions(const PrepOptions& o) {
         throw FormatError("--struct-window", "", toString(o.structWindowLo) + "," + toString(o.structWindowHi), "needs LO < HI");
     if (o.brickSize < 2 || o.brickSize > 256) throw FormatError("--brick-size", "", toString(o.brickSize), "must be 2..256");
     bcvCodecFromName(o.codec);
+    if (!o.confoundStrategy.empty() && !isConfoundStrategy(o.confoundStrategy))
+        throw FormatError("--confound-strategy", "", o.confoundStrategy, "expected motion6, motion24, acompcor or wm-csf");
+    for (const std::string& col : o.confoundColumns)
+        if (col.empty()) throw FormatError("--confound-columns", "", "", "names an empty column (two commas in a row, or one at an end)");
+    if (o.fdCensor < 0 || !std::isfinite(o.fdCensor))
+        throw FormatError("--fd-censor", "", toString(o.fdCensor), "must be >= 0 mm (0 turns censoring off)");
+    if (o.confounds.empty()) {
+        if (!o.confoundColumns.empty()) throw Error("--confound-columns needs --confounds TSV (the table whose columns it names)");
+        if (!o.confoundStrategy.empty()) throw Error("--confound-strategy needs --confounds TSV (the table whose columns it selects)");
+        if (o.fdCensor > 0) throw Error("--fd-censor needs --confounds TSV (the framewise displacement comes from the confounds table)");
+    } else if (o.confoundColumns.empty() && o.confoundStrategy.empty()) {
+        throw Error("--confounds " + o.confounds +
+                    " needs the regressors to remove: add --confound-strategy motion6|motion24|acompcor|wm-csf or --confound-columns a,b,...");
+    }
 }
 
 namespace {
@@ -241,6 +256,16 @@ struct PrepContext {
     bool glm = false;
     int polort = 0;
 
+    // confounds: the chosen regressors over the kept volumes (centred), framewise
+    // displacement, and the volumes --fd-censor leaves out of the estimates
+    std::vector<std::string> confoundNames;
+    std::vector<std::vector<double>> confoundX;
+    std::vector<double> fdKept;
+    std::vector<bool> censored;      // per kept volume
+    std::vector<size_t> censoredSteps;
+    size_t uncensored = 0;
+    bool censoring() const { return uncensored < T; }
+
     // mask
     std::vector<uint8_t> mask;
     std::string maskSource;
@@ -257,7 +282,8 @@ struct PrepContext {
     std::vector<bool> restVolume;
     std::unique_ptr<PolynomialDetrender> detrender;
     double kernelNorm = 0.0;  // sqrt(Σk²): how temporal smoothing scales white noise
-    std::unique_ptr<OlsFit> ols;
+    std::unique_ptr<OlsFit> ols;                  // events mode: fitted on the uncensored volumes
+    std::unique_ptr<NuisanceRegressor> nuisance;  // design-free with confounds: drift + confounds
 
     // significance
     double noiseMedian = 0.0, floorThr = 0.0, defaultThr = 0.0, powerCut = 0.0;
@@ -267,6 +293,49 @@ struct PrepContext {
     // write
     uint64_t keptTotal = 0;
 };
+
+// The confounds table's chosen columns over the kept volumes, the framewise displacement
+// and the censored volumes; in events mode the regressors join the design's nuisance columns.
+void readConfounds(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    c.censored.assign(c.T, false);
+    c.uncensored = c.T;
+    if (o.confounds.empty()) return;
+    const ConfoundsTable table = readConfoundsTsv(o.confounds);
+    const size_t acquired = c.T + c.K;
+    if (table.rows != acquired)
+        throw FormatError(o.confounds, "rows", toString(table.rows),
+                          "the table has one row a volume, but the functional run " + o.func + " has " + toString(acquired) +
+                              " volumes (count before --skip-volumes)");
+    c.confoundNames = selectConfoundColumns(table, o.confoundStrategy, o.confoundColumns);
+    const auto dropSkipped = [&](const std::vector<double>& v) { return std::vector<double>(v.begin() + static_cast<std::ptrdiff_t>(c.K), v.end()); };
+    std::vector<float> col(c.T), work;
+    for (const std::string& name : c.confoundNames) {
+        std::vector<double> x = dropSkipped(table.columns[table.find(name)]);
+        if (o.highpass > 0) {
+            // FSL practice: the regressors are filtered as the data is, so they model what is left of it.
+            for (size_t t = 0; t < c.T; ++t) col[t] = static_cast<float>(x[t]);
+            highpassFsl(col.data(), c.T, o.highpass, c.tr, work);
+            for (size_t t = 0; t < c.T; ++t) x[t] = col[t];
+        }
+        double mean = 0.0;
+        for (double v : x) mean += v;
+        mean /= static_cast<double>(c.T);
+        for (double& v : x) v -= mean;
+        c.confoundX.push_back(std::move(x));
+    }
+    // Without --fd-censor a table that gives no displacement is fine: the record says null.
+    if (o.fdCensor > 0 || hasFramewiseDisplacement(table)) c.fdKept = dropSkipped(framewiseDisplacement(table));
+    if (o.fdCensor > 0)
+        for (size_t t = 0; t < c.T; ++t)
+            if (c.fdKept[t] > o.fdCensor) {
+                c.censored[t] = true;
+                c.censoredSteps.push_back(t);
+            }
+    c.uncensored = c.T - c.censoredSteps.size();
+    if (c.glm)
+        for (const auto& x : c.confoundX) c.design.X.push_back(x);
+}
 
 void stageRead(PrepContext& c) {
     const PrepOptions& o = c.o;
@@ -320,6 +389,7 @@ void stageRead(PrepContext& c) {
         for (const auto& w : c.design.warnings) c.warn(o.events + ": " + w);
         c.events = std::move(events);
     }
+    readConfounds(c);
 }
 
 // The structural display window: given, or the robust 0.5 % / 99.5 % percentiles of its nonzero voxels.
@@ -446,12 +516,46 @@ void prepareModel(PrepContext& c) {
         for (size_t t = 0; t < T; ++t) c.restVolume[t] = !c.design.inTask[t];
     if (c.baseline.kind == Baseline::Rest && std::none_of(c.restVolume.begin(), c.restVolume.end(), [](bool b) { return b; }))
         throw FormatError(o.events, "", "", "--baseline rest: every volume lies inside a task block");
+    if (c.censoring()) {
+        const std::string counts = "leaves " + toString(c.uncensored) + " of the " + toString(T) + " kept volumes uncensored";
+        const size_t need = c.glm ? c.design.X.size() + 2 : 2;
+        if (c.uncensored < need)
+            throw FormatError("--fd-censor", "", toString(o.fdCensor),
+                              counts + "; the " + (c.glm ? "events model needs at least its " + toString(c.design.X.size()) + " columns + 2"
+                                                         : std::string("design-free model needs at least 2")));
+        for (size_t t = 0; t < T; ++t)
+            if (c.censored[t]) c.restVolume[t] = false;
+        if (c.baseline.kind == Baseline::Rest && std::none_of(c.restVolume.begin(), c.restVolume.end(), [](bool b) { return b; }))
+            throw FormatError("--fd-censor", "", toString(o.fdCensor), counts + ", none of them at rest (--baseline rest)");
+        if (c.baseline.kind == Baseline::First &&
+            std::all_of(c.censored.begin(), c.censored.begin() + static_cast<std::ptrdiff_t>(c.baseline.first), [](bool b) { return b; }))
+            throw FormatError("--fd-censor", "", toString(o.fdCensor), "censors all of the first " + toString(c.baseline.first) + " volumes (--baseline " + o.baseline + ")");
+    }
     c.detrender = std::make_unique<PolynomialDetrender>(T, o.highpass > 0 ? 0 : c.polort);
     const std::vector<float> tkernel = gaussianKernel(o.tsigma);
     c.kernelNorm = 0.0;
     for (float k : tkernel) c.kernelNorm += static_cast<double>(k) * k;
     c.kernelNorm = std::sqrt(c.kernelNorm);
-    if (c.glm) c.ols = std::make_unique<OlsFit>(c.design);
+    if (c.glm && !c.confoundX.empty()) {
+        // A confound that repeats the drift or another confound is named here; OlsFit would name it by position only.
+        NuisanceRegressor(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored);
+    }
+    if (c.glm && c.censoring()) {
+        // The fit sees the uncensored volumes only: the design's rows there.
+        Design kept = c.design;
+        kept.timepoints = c.uncensored;
+        for (auto& col : kept.X) {
+            std::vector<double> rows;
+            for (size_t t = 0; t < T; ++t)
+                if (!c.censored[t]) rows.push_back(col[t]);
+            col = std::move(rows);
+        }
+        c.ols = std::make_unique<OlsFit>(kept);
+    } else if (c.glm) {
+        c.ols = std::make_unique<OlsFit>(c.design);
+    }
+    if (!c.glm && !c.confoundX.empty())
+        c.nuisance = std::make_unique<NuisanceRegressor>(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored);
 }
 
 // Runs `perVoxel(x, voxel, work)` on the series x[0..T) of every in-mask voxel
@@ -564,10 +668,75 @@ double baselineOf(const PrepContext& c, const float* x, std::vector<float>& w) {
     return 0.0;
 }
 
+// The uncensored samples of x in order, in `kept` (x itself when nothing is censored); their count in n.
+const float* uncensoredOf(const PrepContext& c, const float* x, std::vector<float>& kept, size_t& n) {
+    n = c.uncensored;
+    if (!c.censoring()) return x;
+    kept.clear();
+    for (size_t t = 0; t < c.T; ++t)
+        if (!c.censored[t]) kept.push_back(x[t]);
+    return kept.data();
+}
+
+// Design-free with confounds: as below, but the drift and the confounds are one least-squares
+// fit over the uncensored volumes, and the noise, baseline and power see those volumes only.
+// Censored samples are interpolated from their uncensored neighbours before the high-pass and
+// again before temporal smoothing, so their spikes reach no other volume; their activity is 0.
+void temporalModelWithConfounds(PrepContext& c, float* x, uint64_t gv, std::vector<float>& w, std::vector<float>& keptBuf,
+                                std::vector<float>& noiseBuf) {
+    const size_t T = c.T;
+    size_t n = 0;
+    const double mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
+    if (c.censoring()) interpolateCensored(x, c.censored);
+    if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);  // the regression's constant removes the mean it restores
+    c.nuisance->regress(x);
+    if (c.censoring()) interpolateCensored(x, c.censored);
+    const float* kept = uncensoredOf(c, x, keptBuf, n);
+    const double noise = robustNoiseSigma(kept, n, noiseBuf) * (c.o.tsigma > 0 ? c.kernelNorm : 1.0);
+    if (c.o.tsigma > 0) smoothGaussian1D(x, T, c.o.tsigma, w);
+    kept = uncensoredOf(c, x, keptBuf, n);
+    double b = 0.0;
+    switch (c.baseline.kind) {
+        case Baseline::Median: b = median(kept, n, noiseBuf); break;
+        case Baseline::Mean: b = seriesMean(kept, n); break;
+        case Baseline::First:
+        case Baseline::Rest: {
+            size_t m = 0;
+            for (size_t t = 0; t < T; ++t)
+                if (!c.censored[t] && (c.baseline.kind == Baseline::Rest ? c.restVolume[t] : t < c.baseline.first)) {
+                    b += x[t];
+                    ++m;
+                }
+            b /= static_cast<double>(m);
+            break;
+        }
+    }
+    const double unit = unitScale(c.o.units, noise, mean);
+    double power = 0.0;
+    for (size_t t = 0; t < T; ++t) {
+        if (c.censored[t]) {
+            x[t] = 0.0f;  // the data here is not trusted
+            continue;
+        }
+        x[t] = static_cast<float>((x[t] - b) * unit);
+        const double zs = noise > 0 ? x[t] / (noise * unit) : 0.0;
+        power += zs * zs;
+    }
+    c.noiseUnits[gv] = static_cast<float>(noise * unit);
+    c.powerMap[gv] = static_cast<float>(power / static_cast<double>(n));
+}
+
 // Design-free: smooth, detrend, noise, temporal smoothing, baseline, units; and each voxel's power.
 void stageTemporalModel(PrepContext& c) {
     prepareModel(c);
     const size_t T = c.T;
+    if (c.nuisance) {
+        tbb::enumerable_thread_specific<std::vector<float>> keptBufs, noiseBufs;
+        modelSlabs(c, [&c, &keptBufs, &noiseBufs](float* x, uint64_t gv, std::vector<float>& w) {
+            temporalModelWithConfounds(c, x, gv, w, keptBufs.local(), noiseBufs.local());
+        });
+        return;
+    }
     modelSlabs(c, [&c, T](float* x, uint64_t gv, std::vector<float>& w) {
         const double mean = seriesMean(x, T);
         detrend(c, x, mean, w);
@@ -593,11 +762,18 @@ void stageGlm(PrepContext& c) {
     prepareModel(c);
     const size_t T = c.T;
     tbb::enumerable_thread_specific<OlsFit::Result> fits;
-    modelSlabs(c, [&c, &fits, T](float* x, uint64_t gv, std::vector<float>& w) {
-        const double mean = seriesMean(x, T);
+    tbb::enumerable_thread_specific<std::vector<float>> keptBufs;
+    modelSlabs(c, [&c, &fits, &keptBufs, T](float* x, uint64_t gv, std::vector<float>& w) {
+        std::vector<float>& keptBuf = keptBufs.local();
+        size_t n = 0;
+        const double mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
         OlsFit::Result& fit = fits.local();
-        if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);
-        c.ols->fit(x, fit);
+        if (c.o.highpass > 0) {
+            // A censored spike would leak into its neighbours through the filter's running line.
+            if (c.censoring()) interpolateCensored(x, c.censored);
+            highpassFsl(x, T, c.o.highpass, c.tr, w);
+        }
+        c.ols->fit(uncensoredOf(c, x, keptBuf, n), fit);
         double tbest = 0.0;
         for (double tv : fit.t)
             if (std::fabs(tv) > std::fabs(tbest)) tbest = tv;
@@ -651,6 +827,13 @@ void stageSignificance(PrepContext& c) {
     }
 }
 
+// The kept-step indices of the censored volumes.
+Json censoredJson(const PrepContext& c) {
+    Json a = Json::array();
+    for (size_t t : c.censoredSteps) a.push(static_cast<unsigned long long>(t));
+    return a;
+}
+
 Json provenanceOf(const PrepContext& c) {
     const PrepOptions& o = c.o;
     Json provenance = Json::object();
@@ -661,6 +844,7 @@ Json provenanceOf(const PrepContext& c) {
     inputs.set("struct", o.structural.empty() ? Json() : Json(o.structural));
     inputs.set("events", o.events.empty() ? Json() : Json(o.events));
     inputs.set("mask", o.mask.empty() ? Json() : Json(o.mask));
+    inputs.set("confounds", o.confounds.empty() ? Json() : Json(o.confounds));
     provenance.set("inputs", inputs);
     Json params = Json::object();
     params.set("skip_volumes", o.skipVolumes);
@@ -684,6 +868,11 @@ Json provenanceOf(const PrepContext& c) {
     params.set("mask_voxels", static_cast<unsigned long long>(c.maskCount));
     params.set("brick_size", o.brickSize);
     params.set("codec", o.codec);
+    params.set("confound_strategy", o.confoundStrategy.empty() ? Json() : Json(o.confoundStrategy));
+    params.set("confound_columns", Json::arrayOf(c.confoundNames));
+    params.set("fd_censor_mm", o.fdCensor > 0 ? Json(o.fdCensor) : Json());
+    params.set("censored_volumes", censoredJson(c));
+    if (!o.confounds.empty()) params.set("framewise_displacement", c.fdKept.empty() ? Json() : Json::arrayOf(c.fdKept));
     provenance.set("parameters", params);
     if (!o.commandLine.empty()) provenance.set("command_line", Json::arrayOf(o.commandLine));
     return provenance;
@@ -714,7 +903,16 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
         }
         act.set("events", events);
     }
+    // The steps --fd-censor left out of the estimates (the players mark them).
+    act.set("censored", censoredJson(c));
     extra.set("activity", act);
+    if (!o.confounds.empty()) {
+        Json motion = Json::object();
+        motion.set("framewise_displacement", c.fdKept.empty() ? Json() : Json::arrayOf(c.fdKept));
+        motion.set("fd_censor_mm", o.fdCensor > 0 ? Json(o.fdCensor) : Json());
+        motion.set("confound_columns", Json::arrayOf(c.confoundNames));
+        extra.set("motion", motion);
+    }
     Json display = Json::object();
     if (c.hasStruct) display.set("window", Json::arrayOf(std::vector<double>{c.structLo, c.structHi}));
     extra.set("display", display);
@@ -863,6 +1061,10 @@ Json summaryOf(const PrepContext& c, Clock::time_point tStart) {
     if (!o.vdb.empty()) sizes.set("vdb", static_cast<unsigned long long>(fileBytes(o.vdb)));
     if (!o.activityNifti.empty()) sizes.set("activity_nifti", static_cast<unsigned long long>(fileBytes(o.activityNifti)));
     summary.set("sizes", sizes);
+    summary.set("confound_columns", Json::arrayOf(c.confoundNames));
+    summary.set("censored_volumes", censoredJson(c));
+    summary.set("censored_fraction", static_cast<double>(c.censoredSteps.size()) / static_cast<double>(c.T));
+    summary.set("framewise_displacement", Json::arrayOf(c.fdKept));
     summary.set("warnings", c.warnings);
     return summary;
 }

@@ -23,7 +23,10 @@
 // first kept volume (the volumes --skip-volumes dropped are not counted), and the step
 // index 0-based out of the last index, as the player's time slider shows it. When the
 // file records its events (prep's activity.events), a second line names the conditions
-// whose [onset, onset + duration) overlaps the volume's [t, t + TR), or "rest".
+// whose [onset, onset + duration) overlaps the volume's [t, t + TR), or "rest". At a step
+// prep censored (activity.censored, --fd-censor) a further line reads "censored (FD 1.3 mm)",
+// the volume's framewise displacement from the file's motion record: its activity is not
+// an estimate (design-free: 0; events: the model's prediction).
 //
 // The orientation letters: each world axis (R = +x, A = +y, S = +z, RAS+ mm) is taken
 // through the renderer's own rays (viewRays in brick index space, mapped back to the
@@ -97,6 +100,8 @@ struct TimeStampLayout {
     int64_t step = 0, lastStep = 0;
     bool hasEvents = false;             // the file records its events
     std::vector<std::string> conditions;  // active at this step (empty: rest)
+    bool censored = false;              // prep left this step out of its estimates
+    double framewiseDisplacement = -1;  // mm, at this step (-1: the file records none)
     std::vector<std::string> lines;     // what is drawn, top line first
 };
 
@@ -141,6 +146,15 @@ struct RunEvent {
 // The events the file records, or none (a file from before prep recorded them, or a
 // run without an events table). A malformed entry is a FormatError naming it.
 std::vector<RunEvent> fileEvents(const BcvFile& file);
+// Whether prep censored `step` (activity.censored) and its framewise displacement in mm
+// (motion.framewise_displacement; -1 when the file has none). A malformed entry is a
+// FormatError naming it.
+struct StepMotion {
+    bool censored = false;
+    double framewiseDisplacement = -1;
+};
+StepMotion stepMotion(const BcvFile& file, int64_t step);
+
 // The conditions whose [onset, onset + duration) overlaps [t, t + tr), each once, in
 // the order of their first event; an event of no trial type is "task".
 std::vector<std::string> activeConditions(const std::vector<RunEvent>& events, double t, double tr);
