@@ -260,6 +260,64 @@ TEST_CASE("annotation: the time stamp gives seconds and the 0-based step, and th
     }
 }
 
+TEST_CASE("annotation: a step prep censored says so, with its framewise displacement", "[annotation]") {
+    const std::string dir = test::scratchDir("annotation-censored");
+    // writeRun's grid and steps, with the motion record beside the activity.
+    Grid g;
+    g.dims = {12, 10, 8};
+    const auto write = [&](const std::string& name, const Json& censored, const Json& fd) {
+        BcvWriter w(dir + "/" + name, {});
+        w.setStructural(FloatVolume(g, 100.0f));
+        w.beginActivity(g, 10, 2.0);
+        std::vector<float> a(g.voxelCount(), 0.0f);
+        for (int t = 0; t < 10; ++t) w.addStep(a.data(), 2.0 * t);
+        Json act = Json::object();
+        act.set("units", "z");
+        act.set("censored", censored);
+        Json extra = Json::object();
+        extra.set("activity", act);
+        if (!fd.isNull()) {
+            Json motion = Json::object();
+            motion.set("framewise_displacement", fd);
+            extra.set("motion", motion);
+        }
+        w.finish(extra);
+        return BcvFile::open(dir + "/" + name);
+    };
+    const std::vector<double> fd = {0, 0.1, 1.26, 0.2, 0.1, 0.94, 0.1, 0.1, 0.1, 0.1};
+    const auto file = write("run.bcv", Json::arrayOf(std::vector<int>{2, 5}), Json::arrayOf(fd));
+    RenderSettings s;
+    s.width = s.height = 128;
+    const auto at = [&](const std::shared_ptr<const BcvFile>& f, int64_t t) {
+        s.time = t;
+        return annotationLayout(*f, resolveSettings(*f, s));
+    };
+    const AnnotationLayout l2 = at(file, 2);
+    CHECK(l2.time.censored);
+    CHECK(l2.time.framewiseDisplacement == 1.26);
+    REQUIRE(l2.time.lines.size() == 2);
+    CHECK(l2.time.lines[0] == "t = 4.0 s   step 2/9");
+    CHECK(l2.time.lines[1] == "censored (FD 1.3 mm)");
+    // Drawn under the first line, as every front end draws the layout's texts.
+    bool drawn = false;
+    for (const AnnotationText& x : l2.texts) drawn |= x.text == "censored (FD 1.3 mm)";
+    CHECK(drawn);
+    CHECK(at(file, 5).time.lines[1] == "censored (FD 0.9 mm)");
+    const TimeStampLayout t3 = at(file, 3).time;
+    CHECK_FALSE(t3.censored);
+    CHECK(t3.framewiseDisplacement == 0.2);
+    CHECK(t3.lines.size() == 1);
+    // A file without the displacements still marks the step.
+    const auto bare = write("bare.bcv", Json::arrayOf(std::vector<int>{4}), Json());
+    CHECK(at(bare, 4).time.lines.back() == "censored");
+    CHECK(stepMotion(*bare, 4).framewiseDisplacement == -1);
+    // Malformed records name their field.
+    const auto bad = write("bad.bcv", Json::arrayOf(std::vector<double>{1.5}), Json());
+    CHECK_THROWS_WITH(stepMotion(*bad, 1), Catch::Contains("activity.censored[0]") && Catch::Contains("1.5"));
+    const auto badFd = write("badfd.bcv", Json::array(), Json::arrayOf(std::vector<std::string>{"x"}));
+    CHECK_THROWS_WITH(stepMotion(*badFd, 0), Catch::Contains("motion.framewise_displacement[0]"));
+}
+
 TEST_CASE("annotation: orientation letters follow the world, whichever way the file's voxels run", "[annotation]") {
     const std::string dir = test::scratchDir("annotation-letters");
     // The same world (a cube about the origin) in voxel orders and flips, and obliquely;
