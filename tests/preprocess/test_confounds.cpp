@@ -17,6 +17,7 @@
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
 #include "boldcast/prep.h"
+#include "run_command.h"
 #include "test_paths.h"
 
 using namespace boldcast;
@@ -468,3 +469,31 @@ TEST_CASE("prep --confounds: bad options, lengths and columns are errors naming 
     o.fdCensor = 0.5;
     expectError(o, {"--fd-censor = 0.5", "leaves 4 of the 20", "at least its"});
 }
+
+#ifdef BOLDCAST_EXE
+TEST_CASE("boldcast prep: the confound flags, --confound-columns split at commas", "[confounds][cli]") {
+    const std::string dir = test::scratchDir("confounds-cli-" + std::to_string(::getpid()));
+    const size_t T = 24;
+    const std::string func = writeRun(dir + "/run.nii", T, [](int64_t i, size_t t) { return 500.0f + static_cast<float>(i) + noise(i, t); });
+    std::vector<double> csf(T), wm(T), fd(T, 0.1);
+    for (size_t t = 0; t < T; ++t) {
+        csf[t] = confoundA(t);
+        wm[t] = confoundB(t);
+    }
+    fd[7] = 0.9;
+    const std::string table = writeTable(dir + "/c.tsv", {"csf", "white_matter", "framewise_displacement"}, {csf, wm, fd});
+    const test::CommandResult r = test::runCommand(
+        BOLDCAST_EXE, {"prep", "--func", func, "-o", dir + "/run.bcv", "--confounds", table, "--confound-columns", "white_matter,csf",
+                       "--fd-censor", "0.5", "--fwhm", "0", "--quiet", "--json"},
+        dir);
+    REQUIRE(r.code == 0);
+    const Json s = Json::parse(r.out);
+    CHECK(s["confound_columns"] == Json::arrayOf(std::vector<std::string>{"white_matter", "csf"}));
+    CHECK(s["censored_volumes"] == Json::arrayOf(std::vector<int>{7}));
+    const test::CommandResult bad = test::runCommand(
+        BOLDCAST_EXE, {"prep", "--func", func, "-o", dir + "/bad.bcv", "--confounds", table, "--confound-columns", "csf,", "--quiet"}, dir);
+    CHECK(bad.code != 0);
+    CHECK_THAT(bad.err, Catch::Contains("--confound-columns") && Catch::Contains("empty"));
+    CHECK_FALSE(fs::exists(dir + "/bad.bcv"));
+}
+#endif
