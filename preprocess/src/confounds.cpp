@@ -263,7 +263,8 @@ std::vector<double> framewiseDisplacement(const ConfoundsTable& table) {
 }
 
 NuisanceRegressor::NuisanceRegressor(size_t timepoints, int order, const std::vector<std::vector<double>>& regressors,
-                                     const std::vector<std::string>& names, const std::vector<bool>& censored)
+                                     const std::vector<std::string>& names, const std::vector<bool>& censored,
+                                     const std::string& source)
     : n_(timepoints) {
     if (censored.size() != n_)
         throw Error("NuisanceRegressor: censored has " + std::to_string(censored.size()) + " entries for " + std::to_string(n_) + " volumes");
@@ -305,7 +306,7 @@ NuisanceRegressor::NuisanceRegressor(size_t timepoints, int order, const std::ve
         std::vector<double> c = cols[k];
         const double before = std::sqrt(dot(c, c.data()));
         if (!(before > 0.0))
-            throw FormatError("nuisance regression", "regressor " + colNames[k], "0",
+            throw FormatError(source, "regressor " + colNames[k], "0",
                               "is zero at every uncensored volume");
         for (int pass = 0; pass < 2; ++pass)
             for (size_t q = 0; q < k; ++q) {
@@ -316,7 +317,7 @@ NuisanceRegressor::NuisanceRegressor(size_t timepoints, int order, const std::ve
         const double after = std::sqrt(dot(c, c.data()));
         // Below this the column is a combination of the earlier ones to ~1e-5 of its size.
         if (!(after > 1e-5 * before))
-            throw FormatError("nuisance regression", "regressor " + colNames[k], "",
+            throw FormatError(source, "regressor " + colNames[k], "",
                               "is (nearly) a linear combination of the drift terms and the regressors before it over the "
                               "uncensored volumes; drop it or lower the drift order");
         for (size_t t = 0; t < n_; ++t) basis_[k * n_ + t] = c[t] / after;

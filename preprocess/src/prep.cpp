@@ -538,7 +538,7 @@ void prepareModel(PrepContext& c) {
     c.kernelNorm = std::sqrt(c.kernelNorm);
     if (c.glm && !c.confoundX.empty()) {
         // A confound that repeats the drift or another confound is named here; OlsFit would name it by position only.
-        NuisanceRegressor(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored);
+        NuisanceRegressor(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored, o.confounds);
     }
     if (c.glm && c.censoring()) {
         // The fit sees the uncensored volumes only: the design's rows there.
@@ -555,7 +555,7 @@ void prepareModel(PrepContext& c) {
         c.ols = std::make_unique<OlsFit>(c.design);
     }
     if (!c.glm && !c.confoundX.empty())
-        c.nuisance = std::make_unique<NuisanceRegressor>(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored);
+        c.nuisance = std::make_unique<NuisanceRegressor>(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored, o.confounds);
 }
 
 // Runs `perVoxel(x, voxel, work)` on the series x[0..T) of every in-mask voxel

@@ -448,6 +448,15 @@ TEST_CASE("prep --confounds: bad options, lengths and columns are errors naming 
     o = base;
     o.confounds = writeTable(dir + "/short.tsv", {"csf"}, {std::vector<double>(csf.begin(), csf.end() - 1)});
     expectError(o, {"short.tsv", "rows = 19", "20 volumes", func});
+    // A confound that repeats another (here 2 csf + 1), in either mode.
+    std::vector<double> twice(T);
+    for (size_t t = 0; t < T; ++t) twice[t] = 2 * csf[t] + 1;
+    o = base;
+    o.confounds = writeTable(dir + "/twice.tsv", {"csf", "csf_again"}, {csf, twice});
+    o.confoundColumns = {"csf", "csf_again"};
+    expectError(o, {"twice.tsv", "regressor csf_again", "linear combination"});
+    o.events = writeText(dir + "/events-twice.tsv", "onset\tduration\n4\t10\n");
+    expectError(o, {"twice.tsv", "regressor csf_again", "linear combination"});
     // --skip-volumes does not change the count the table must have.
     o = base;
     o.skipVolumes = 3;

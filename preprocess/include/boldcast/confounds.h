@@ -65,7 +65,8 @@ std::vector<double> framewiseDisplacementFromMotion(const std::vector<std::vecto
 class NuisanceRegressor {
 public:
     NuisanceRegressor(size_t timepoints, int order, const std::vector<std::vector<double>>& regressors,
-                      const std::vector<std::string>& names, const std::vector<bool>& censored);
+                      const std::vector<std::string>& names, const std::vector<bool>& censored,
+                      const std::string& source = "nuisance regression");  // the file messages name
     void regress(float* series) const;
     size_t columns() const { return cols_; }
 
