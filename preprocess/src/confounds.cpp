@@ -322,6 +322,9 @@ NuisanceRegressor::NuisanceRegressor(size_t timepoints, int order, const std::ve
                               "uncensored volumes; drop it or lower the drift order");
         for (size_t t = 0; t < n_; ++t) basis_[k * n_ + t] = c[t] / after;
     }
+    weighted_.resize(basis_.size());
+    for (size_t k = 0; k < cols_; ++k)
+        for (size_t t = 0; t < n_; ++t) weighted_[k * n_ + t] = weight_[t] * basis_[k * n_ + t];
 }
 
 void NuisanceRegressor::regress(float* series) const {
@@ -330,8 +333,9 @@ void NuisanceRegressor::regress(float* series) const {
     // rounding far below float precision.
     for (size_t k = 0; k < cols_; ++k) {
         const double* b = &basis_[k * n_];
+        const double* wb = &weighted_[k * n_];
         double p = 0.0;
-        for (size_t t = 0; t < n_; ++t) p += weight_[t] * b[t] * y[t];
+        for (size_t t = 0; t < n_; ++t) p += wb[t] * y[t];
         for (size_t t = 0; t < n_; ++t) y[t] -= p * b[t];
     }
     for (size_t t = 0; t < n_; ++t) series[t] = static_cast<float>(y[t]);

@@ -73,7 +73,8 @@ public:
 private:
     size_t n_ = 0, cols_ = 0;
     std::vector<double> basis_;  // cols x n: orthonormal over the uncensored rows, extended to all rows
-    std::vector<double> weight_;  // 1 for an uncensored row, 0 for a censored one
+    std::vector<double> weight_;    // 1 for an uncensored row, 0 for a censored one
+    std::vector<double> weighted_;  // basis_ times weight_: the projections' inner products
 };
 
 // Replaces the censored samples of a series by linear interpolation between the nearest
