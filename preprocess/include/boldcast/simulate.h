@@ -2,6 +2,7 @@
 // tests, the demo, and users without data.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -33,12 +34,44 @@ struct SimulateOptions {
     double colouredPercent = 0.8;  // spatially coloured noise σ (smoothed, FWHM 6 mm), %
     double driftPercent = 2.0;   // slow drift amplitude over the run, %
     double activationPercent = 2.0;  // peak BOLD change of the positive region, %; negative region -0.75 of it
+    // Rigid head motion, task-correlated (docs/prep.md, "The simulator"): each of the six
+    // parameters mixes a jerk at every block onset that settles over a volume or two, a smaller
+    // one back at every block end, and a slow random walk, in its own proportions.
+    // The largest |trans_x|, |trans_y|, |trans_z| over the run is motionMm; the largest
+    // |rot_*| is motionDeg. Both 0: a still head, and the run is what it was without motion.
+    double motionMm = 0.0;
+    double motionDeg = 0.0;
+    // What realigned data still carries, as fractions: motionEdgeFraction of the first-order
+    // intensity change -∇I·d at each voxel (d its displacement, mm), plus
+    // motionSpinHistory·|∇I|·|d|²/mm (a spin-history-like term).
+    double motionEdgeFraction = 0.04;
+    double motionSpinHistory = 0.01;
     int threads = 0;  // 0 = all cores; the output is identical at any count
 };
 
+// One volume's rigid motion in fMRIPrep's conventions: translations in mm along the world's
+// (RAS) x, y, z; rotations in radians about the world's x, y, z axes through the functional
+// grid's centre. A point p of the still head is at R(p - c) + c + t in that volume, where
+// R = Rz(rot_z)·Ry(rot_y)·Rx(rot_x), c the grid centre and t the translations.
+struct MotionParameters {
+    double transX = 0, transY = 0, transZ = 0;  // mm
+    double rotX = 0, rotY = 0, rotZ = 0;        // radians
+};
+
+// The simulator's tissue classes on the functional grid (the structural at each voxel's centre).
+enum class Tissue : uint8_t { Outside = 0, Csf = 1, Grey = 2, White = 3 };
+
 struct SimulatedRun {
     NiftiImage structural;  // float32 or uint8, its own grid
-    NiftiImage functional;  // int16, 4D, on an oblique grid of its own (sform and qform set), TR set
+    // int16, 4D, on an oblique grid of its own (sform and qform set), TR set: the still head,
+    // as realignment would give it (with motion, plus what realigned data still carries; without,
+    // the motion-free run itself).
+    NiftiImage functional;
+    // The moved head as acquired (each volume sampled at the rigidly moved positions), same grid
+    // and type; empty (byteCount() 0) when there is no motion: then it is `functional`.
+    NiftiImage raw;
+    std::vector<MotionParameters> motion;  // one per volume (all zero without motion)
+    std::vector<Tissue> tissue;            // functional grid
     std::vector<Event> events;  // block design, trial_type "task"
     FloatVolume truth;          // functional grid: +1 positive region, -1 negative region, 0 elsewhere
     Json description;           // grids, TR, regions (world centres, radii), amplitudes, seed;
@@ -47,8 +80,46 @@ struct SimulatedRun {
 
 SimulatedRun simulateRun(const SimulateOptions& options);
 
+// The raw (acquired) run: `raw` when the head moved, else `functional`.
+const NiftiImage& acquiredRun(const SimulatedRun& run);
+
+// fMRIPrep's desc-confounds_timeseries columns for a run, computed from its realigned
+// functional and its motion: trans_x .. rot_z, each with _derivative1, _power2 and
+// _derivative1_power2; framewise_displacement (Power: |Δt| summed + 50 mm × |Δrot| summed);
+// global_signal, csf, white_matter (means over the brain and the tissue classes);
+// a_comp_cor_00..05 (the leading left singular vectors of the WM and CSF voxels' series,
+// each detrended by a quadratic, unit norm); dvars and std_dvars. NaN is n/a (first rows of
+// the derivative columns, FD and DVARS).
+struct ConfoundsTable {
+    std::vector<std::string> columns;
+    std::vector<std::vector<double>> rows;  // rows[t][column]
+    Json description;                       // the sidecar (.json) fMRIPrep writes beside it
+};
+ConfoundsTable simulatedConfounds(const SimulatedRun& run);
+// Tab separated, a header row, "n/a" for NaN, numbers as %.10g.
+std::string confoundsTsv(const ConfoundsTable& table);
+// The brain mask on the functional grid (the tissue classes other than Outside), 0/1 uint8.
+NiftiImage functionalBrainMask(const SimulatedRun& run);
+
 // Writes DIR/struct.nii.gz, DIR/func.nii.gz, DIR/events.tsv, DIR/truth.nii.gz
-// (float32, functional grid) and DIR/simulation.json; returns the file paths.
+// (float32, functional grid) and DIR/simulation.json; with motion also DIR/func_raw.nii.gz
+// (the moved head; func.nii.gz is then the realigned run) and DIR/confounds.tsv.
+// Returns the file paths.
 std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::string& directory);
+
+// `boldcast simulate --bids DIR`: a raw BIDS dataset of simulated runs with known truth.
+struct SimulateBidsOptions {
+    SimulateOptions run;  // its seed is the dataset's; each subject and session gets its own (bidsRunSeed)
+    std::string directory;
+    int subjects = 1;
+    int sessions = 1;     // 1: no ses- level
+    std::string task = "motor";
+    bool fmriprep = false;  // also derivatives/fmriprep/ (the realigned runs, masks, confounds)
+    std::string version;    // the generator's, for GeneratedBy ("" leaves it out)
+};
+// The seed of subject `subject` (1-based), session `session` (1-based).
+uint64_t bidsRunSeed(uint64_t datasetSeed, int subject, int session);
+// Writes the dataset (docs/prep.md, "The simulator", has the layout); returns the paths written.
+std::vector<std::string> writeSimulatedBids(const SimulateBidsOptions& options);
 
 }  // namespace boldcast

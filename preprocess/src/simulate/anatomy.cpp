@@ -169,6 +169,12 @@ Structural loadStructural(const SimulateOptions& o) {
     return s;
 }
 
+bool structuralDependsOnSeed(const SimulateOptions& o) {
+    if (o.structural == "analytic") return true;
+    std::error_code ec;
+    return o.structural.empty() && !std::filesystem::exists(kColin27, ec);
+}
+
 // T2*-like intensity of a structural voxel: in the brain, white matter (T1
 // bright) 650, grey 900, CSF (T1 dark) 1300; other head tissue 60 + 0.8·T1;
 // outside the head 0 (the background is added on the functional grid).

@@ -140,5 +140,24 @@ std::vector<float> functionalBaseline(const Structural& s, const FunctionalGeome
     return baseline;
 }
 
+std::vector<Tissue> functionalTissue(const Structural& s, const Dims& fd, const Mat4& A) {
+    std::vector<Tissue> tissue(voxelCount(fd), Tissue::Outside);
+    const Mat4 toStruct = multiply(inverseAffine(s.affine), A);
+    std::vector<float> brain(s.brain.begin(), s.brain.end());
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, fd[2]), [&](const tbb::blocked_range<int64_t>& range) {
+        for (int64_t k = range.begin(); k != range.end(); ++k)
+            for (int64_t j = 0; j < fd[1]; ++j)
+                for (int64_t i = 0; i < fd[0]; ++i) {
+                    const Vec3 q = transformPoint(toStruct, {static_cast<double>(i), static_cast<double>(j), static_cast<double>(k)});
+                    double t1, inBrain;
+                    trilinear2(s.t1.data(), brain.data(), s.dims, q[0], q[1], q[2], t1, inBrain);
+                    Tissue c = Tissue::Outside;
+                    if (inBrain >= 0.5) c = t1 < 60.0 ? Tissue::Csf : (t1 >= 100.0 ? Tissue::White : Tissue::Grey);
+                    tissue[static_cast<size_t>(i + fd[0] * (j + fd[1] * k))] = c;
+                }
+    });
+    return tissue;
+}
+
 }  // namespace sim
 }  // namespace boldcast

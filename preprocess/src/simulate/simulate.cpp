@@ -51,35 +51,86 @@ struct RunParts {
     VoxelDrift voxelDrift;
     DriftShape drift;
     ColouredNoise coloured;
+    MotionModel motion;
+    Vec3 centre{};                    // the rotations' centre (world mm)
+    std::vector<float> gradient;      // with motion: the baseline's world gradient, 3 per voxel (per mm)
 };
 
-// Every volume: white and coloured noise, drift and the response on the
-// baseline, rounded into int16. Parallel over volumes.
-NiftiImage synthesizeRun(const SimulateOptions& o, const RunParts& p) {
+// The baseline's gradient in world mm: central differences along the grid's axes (one-sided
+// at its faces), taken to world axes by the inverse transpose of the affine's linear part.
+std::vector<float> worldGradient(const std::vector<float>& b, const Dims& d, const Mat4& A) {
+    const Mat4 inv = inverseAffine(A);
+    std::vector<float> g(b.size() * 3);
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, d[2]), [&](const tbb::blocked_range<int64_t>& range) {
+        for (int64_t k = range.begin(); k != range.end(); ++k)
+            for (int64_t j = 0; j < d[1]; ++j)
+                for (int64_t i = 0; i < d[0]; ++i) {
+                    const int64_t at[3] = {i, j, k};
+                    const int64_t stride[3] = {1, d[0], d[0] * d[1]};
+                    const size_t v = static_cast<size_t>(i + d[0] * (j + d[1] * k));
+                    double gi[3];
+                    for (int c = 0; c < 3; ++c) {
+                        const int64_t lo = at[c] > 0 ? -1 : 0, hi = at[c] + 1 < d[c] ? 1 : 0;
+                        const double span = static_cast<double>(hi - lo);
+                        gi[c] = span > 0 ? (b[static_cast<size_t>(static_cast<int64_t>(v) + hi * stride[c])] -
+                                            b[static_cast<size_t>(static_cast<int64_t>(v) + lo * stride[c])]) / span
+                                         : 0.0;
+                    }
+                    for (int r = 0; r < 3; ++r)
+                        g[3 * v + static_cast<size_t>(r)] = static_cast<float>(inv[0][r] * gi[0] + inv[1][r] * gi[1] + inv[2][r] * gi[2]);
+                }
+    });
+    return g;
+}
+
+// Rows 0..2 of a 4x4 as float, for the per-voxel loops.
+struct Affine3x4 {
+    float m[3][4];
+    explicit Affine3x4(const Mat4& a) {
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 4; ++c) m[r][c] = static_cast<float>(a[r][c]);
+    }
+};
+
+NiftiHeader runHeader(const SimulateOptions& o, const RunParts& p) {
     const Dims fd = p.g.dims;
-    const size_t V = voxelCount(fd);
-    const int64_t T = p.g.timepoints;
-    NiftiHeader h = makeHeader({fd[0], fd[1], fd[2], T}, DataType::Int16);
+    NiftiHeader h = makeHeader({fd[0], fd[1], fd[2], p.g.timepoints}, DataType::Int16);
     setAffine(h, p.A, 1, 1);
     h.pixdim[4] = p.g.tr;
     h.xyztUnits = 2 | 8;  // mm, s
     h.sclSlope = 1.0;
     h.sclInter = 0.0;
     h.description = "boldcast simulate seed " + std::to_string(o.seed);
+    return h;
+}
+
+// Every volume: white and coloured noise, drift and the response on the baseline, rounded
+// into int16 (the still head). With motion, that plus what realignment leaves (the edge
+// and spin-history terms) is the realigned run, and the raw run samples the baseline and
+// the activation at the moved positions under the same noise and drift. Parallel over volumes.
+void synthesizeRun(const SimulateOptions& o, const RunParts& p, NiftiImage& realigned, NiftiImage& raw) {
+    const Dims fd = p.g.dims;
+    const size_t V = voxelCount(fd);
+    const int64_t T = p.g.timepoints;
+    const bool moving = p.motion.on;
     std::vector<uint8_t> bytes(V * static_cast<size_t>(T) * sizeof(int16_t));
+    std::vector<uint8_t> rawBytes(moving ? bytes.size() : 0);
     struct Scratch {
         std::vector<float> white, field, smooth, tmp;
-        std::vector<int16_t> out;
+        std::vector<int16_t> out, outRaw;
     };
     tbb::enumerable_thread_specific<Scratch> scratch;
     const float white = static_cast<float>(o.noisePercent / 100.0);
     const float coloured = static_cast<float>(o.colouredPercent / 100.0);
+    const float edgeFraction = static_cast<float>(o.motionEdgeFraction);
+    const float spinHistory = static_cast<float>(o.motionSpinHistory);
     const std::vector<float>& baseline = p.baseline;
     const std::vector<float>& activation = p.activation;
     const std::vector<float>& driftAmp = p.voxelDrift.amp;
     const std::vector<float>& driftCos = p.voxelDrift.cosPhase;
     const std::vector<float>& driftSin = p.voxelDrift.sinPhase;
     const std::vector<float>& fieldScale = p.coloured.fieldScale;
+    const Mat4 toWorldInv = inverseAffine(p.A);
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, T, 1), [&](const tbb::blocked_range<int64_t>& range) {
         Scratch& sc = scratch.local();
         if (sc.white.size() != V) {
@@ -88,6 +139,7 @@ NiftiImage synthesizeRun(const SimulateOptions& o, const RunParts& p) {
             sc.smooth.resize(V);
             sc.tmp.resize(V);
             sc.out.resize(V);
+            if (moving) sc.outRaw.resize(V);
         }
         for (int64_t t = range.begin(); t != range.end(); ++t) {
             for (size_t v = 0; v < V; ++v) {
@@ -97,17 +149,57 @@ NiftiImage synthesizeRun(const SimulateOptions& o, const RunParts& p) {
             const size_t ts = static_cast<size_t>(t);
             const float bold = static_cast<float>(p.response[ts]);
             const float poly = p.drift.poly[ts], st = p.drift.sinT[ts], ct = p.drift.cosT[ts];
-            for (size_t v = 0; v < V; ++v) {
-                const float b = baseline[v];
-                const float rel = 1.0f + activation[v] * bold + driftAmp[v] * poly + driftCos[v] * st + driftSin[v] * ct +
-                                  white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
-                const float y = std::round(b * rel);
-                sc.out[v] = static_cast<int16_t>(std::clamp(y, -32768.0f, 32767.0f));
+            // With motion: the displacement of voxel index (i, j, k) is D·(i, j, k, 1), D = (M - I)·A
+            // (M the volume's rigid transform), and the still head's point seen there is at index Q·(i, j, k, 1).
+            Mat4 D{}, Q{};
+            if (moving) {
+                const Mat4 M = motionTransform(p.motion.parameters[ts], p.centre);
+                const Mat4 MA = multiply(M, p.A);
+                D = MA;
+                for (int r = 0; r < 3; ++r)
+                    for (int c = 0; c < 4; ++c) D[r][c] -= p.A[r][c];
+                Q = multiply(toWorldInv, multiply(inverseAffine(M), p.A));
             }
+            const Affine3x4 Df(D);
+            for (int64_t k = 0; k < fd[2]; ++k)
+                for (int64_t j = 0; j < fd[1]; ++j)
+                    for (int64_t i = 0; i < fd[0]; ++i) {
+                        const size_t v = static_cast<size_t>(i + fd[0] * (j + fd[1] * k));
+                        // The expression's order is the motion-free run's own (its bytes stay as they were).
+                        const float b = baseline[v];
+                        const float rel = 1.0f + activation[v] * bold + driftAmp[v] * poly + driftCos[v] * st +
+                                          driftSin[v] * ct + white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
+                        float y = b * rel;
+                        if (moving) {
+                            const float fi = static_cast<float>(i), fj = static_cast<float>(j), fk = static_cast<float>(k);
+                            float d[3];
+                            for (int r = 0; r < 3; ++r)
+                                d[r] = Df.m[r][0] * fi + Df.m[r][1] * fj + Df.m[r][2] * fk + Df.m[r][3];
+                            const float* g = p.gradient.data() + 3 * v;
+                            const float along = g[0] * d[0] + g[1] * d[1] + g[2] * d[2];
+                            const float gNorm = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+                            const float d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                            y += -edgeFraction * along + spinHistory * gNorm * d2;
+                            const double di = static_cast<double>(i), dj = static_cast<double>(j), dk = static_cast<double>(k);
+                            const double qi = Q[0][0] * di + Q[0][1] * dj + Q[0][2] * dk + Q[0][3];
+                            const double qj = Q[1][0] * di + Q[1][1] * dj + Q[1][2] * dk + Q[1][3];
+                            const double qk = Q[2][0] * di + Q[2][1] * dj + Q[2][2] * dk + Q[2][3];
+                            double bm, am;
+                            trilinear2(baseline.data(), activation.data(), fd, qi, qj, qk, bm, am);
+                            const float relMoved = 1.0f + static_cast<float>(am) * bold + driftAmp[v] * poly + driftCos[v] * st +
+                                                   driftSin[v] * ct + white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
+                            const float yr = std::round(static_cast<float>(bm) * relMoved);
+                            sc.outRaw[v] = static_cast<int16_t>(std::clamp(yr, -32768.0f, 32767.0f));
+                        }
+                        y = std::round(y);
+                        sc.out[v] = static_cast<int16_t>(std::clamp(y, -32768.0f, 32767.0f));
+                    }
             std::memcpy(bytes.data() + ts * V * sizeof(int16_t), sc.out.data(), V * sizeof(int16_t));
+            if (moving) std::memcpy(rawBytes.data() + ts * V * sizeof(int16_t), sc.outRaw.data(), V * sizeof(int16_t));
         }
     });
-    return NiftiImage(std::move(h), std::move(bytes));
+    realigned = NiftiImage(runHeader(o, p), std::move(bytes));
+    if (moving) raw = NiftiImage(runHeader(o, p), std::move(rawBytes));
 }
 
 Json functionalJson(const FunctionalGeometry& g, const Mat4& A) {
@@ -151,16 +243,34 @@ Json describe(const SimulateOptions& o, const Structural& s, const Json& structI
     d.set("truth", "voxel centres within a region's radius: +1 positive, -1 negative; the signal tapers (cosine) over radius +/- edgeMm");
     d.set("noise", noiseJson(o, p.drift));
     d.set("activationPercent", o.activationPercent);
+    if (p.motion.on) {
+        d.set("motion", motionJson(o, p.motion, p.centre));
+    } else {
+        Json still = Json::object();
+        still.set("peakTranslationMm", 0.0);
+        still.set("peakRotationDegrees", 0.0);
+        d.set("motion", still);
+    }
     d.set("rng", "SplitMix64 counter hash of (seed, stream, voxel, t); Box-Muller normals");
     return d;
 }
 
-SimulatedRun simulate(const SimulateOptions& o) {
+void checkOptions(const SimulateOptions& o) {
     if (!(o.noisePercent >= 0.0) || !(o.colouredPercent >= 0.0) || !(o.driftPercent >= 0.0) ||
         !std::isfinite(o.noisePercent + o.colouredPercent + o.driftPercent + o.activationPercent))
         throw Error("simulate: noise, coloured and drift percentages must be finite and >= 0, activation finite");
+}
+
+SimulatedRun simulate(const SimulateOptions& o) {
+    checkOptions(o);
+    return simulateWithStructural(o, loadStructural(o));
+}
+
+}  // namespace
+
+SimulatedRun sim::simulateWithStructural(const SimulateOptions& o, const Structural& s) {
+    checkOptions(o);
     SimulatedRun run;
-    const Structural s = loadStructural(o);
     Json structInfo;
     run.structural = structuralImage(s, o.size, structInfo);
 
@@ -174,13 +284,18 @@ SimulatedRun simulate(const SimulateOptions& o) {
     p.voxelDrift = voxelDrift(o.seed, voxelCount(p.g.dims));
     p.drift = driftShape(o.seed, p.g.timepoints, p.g.tr, o.driftPercent);
     p.coloured = colouredNoise(p.g.dims, p.g.voxelMm);
+    p.motion = motionModel(o, run.events, p.g);
+    p.centre = gridCentre(p.A, p.g.dims);
+    if (p.motion.on) p.gradient = worldGradient(p.baseline, p.g.dims, p.A);
 
-    run.functional = synthesizeRun(o, p);
+    synthesizeRun(o, p, run.functional, run.raw);
+    run.motion = p.motion.parameters;
+    run.tissue = functionalTissue(s, p.g.dims, p.A);
     run.description = describe(o, s, structInfo, p, run.events);
     return run;
 }
 
-}  // namespace
+const NiftiImage& acquiredRun(const SimulatedRun& run) { return run.raw.byteCount() > 0 ? run.raw : run.functional; }
 
 SimulatedRun simulateRun(const SimulateOptions& options) {
     if (options.threads < 0) throw Error("simulate: threads = " + std::to_string(options.threads) + ": must be >= 0");

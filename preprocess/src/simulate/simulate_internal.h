@@ -72,6 +72,8 @@ enum Stream : uint64_t {
     kStreamDriftPhase = 4, // (voxel)
     kStreamGlobal = 5,     // (k, 0): run-wide drift shape
     kStreamTexture = 6,    // (voxel): analytic head texture
+    kStreamMotion = 7,     // (parameter, t): the motion's random walk
+    kStreamMotionMix = 8,  // (parameter, k): each parameter's mix of terms and its weight
 };
 
 // ---------------------------------------------------------------------------
@@ -151,6 +153,10 @@ struct Structural {
 
 // Colin27 when installed and no other source is given, the analytic head, or a NIfTI; with head and brain masks.
 Structural loadStructural(const SimulateOptions& o);
+// Whether loadStructural's result depends on the seed (the analytic head's texture does).
+bool structuralDependsOnSeed(const SimulateOptions& o);
+// simulateRun on a structural already loaded (a dataset of many runs loads it once).
+SimulatedRun simulateWithStructural(const SimulateOptions& o, const Structural& s);
 // T2*-like intensity of a structural voxel (the functional baseline's source).
 float t2StarOf(float t1, bool head, bool brain);
 // The structural as the run's image, and its facts for the description in `info`.
@@ -180,6 +186,33 @@ constexpr double kAirRayleighSigma = 32.0;
 // Per functional voxel: the T2* map and head mask averaged over the voxel's
 // footprint, plus Rayleigh background (the air) where the head does not fill it.
 std::vector<float> functionalBaseline(const Structural& s, const FunctionalGeometry& g, const Mat4& A, uint64_t seed);
+
+// Per functional voxel, the structural's tissue class at the voxel's centre: outside the
+// brain mask, or by T1 within it (CSF below 60, white matter from 100, grey between).
+std::vector<Tissue> functionalTissue(const Structural& s, const Dims& fd, const Mat4& A);
+
+// ---------------------------------------------------------------------------
+// Head motion (motion.cpp).
+
+constexpr double kMotionSettleVolumes = 1.5;       // a jerk's decay time constant
+constexpr double kMotionSmoothVolumes = 0.75;      // the jerks' smoothing, sigma in volumes
+constexpr double kMotionWalkSmoothVolumes = 10.0;  // the random walk's
+
+struct MotionMix {
+    double onset = 0, offset = 0, walk = 0, weight = 0;
+};
+struct MotionModel {
+    bool on = false;
+    std::vector<MotionParameters> parameters;  // per volume
+    MotionMix mix[6];
+};
+MotionModel motionModel(const SimulateOptions& o, const std::vector<Event>& events, const FunctionalGeometry& g);
+// The functional grid's centre in world mm (the rotations' centre).
+Vec3 gridCentre(const Mat4& A, const Dims& d);
+// World (still) -> world (moved): p -> R(p - c) + c + t.
+Mat4 motionTransform(const MotionParameters& m, const Vec3& centre);
+// The description's "motion".
+Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& centre);
 
 // ---------------------------------------------------------------------------
 // The block design and the BOLD response (hemodynamics.cpp).

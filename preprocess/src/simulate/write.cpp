@@ -1,4 +1,4 @@
-// Writes a simulated run's five files.
+// Writes a simulated run's five files (seven with motion).
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -55,6 +55,15 @@ std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::s
     const std::string truthPath = dir + "truth.nii.gz";
     writeNifti(truthPath, NiftiImage(std::move(th), std::move(truthBytes)));
     paths.push_back(truthPath);
+
+    if (run.raw.byteCount() > 0) {
+        const std::string rawPath = dir + "func_raw.nii.gz";
+        writeNifti(rawPath, run.raw);
+        paths.push_back(rawPath);
+        const std::string confoundsPath = dir + "confounds.tsv";
+        AtomicFile::writeWhole(confoundsPath, confoundsTsv(simulatedConfounds(run)));
+        paths.push_back(confoundsPath);
+    }
 
     const std::string jsonPath = dir + "simulation.json";
     AtomicFile::writeWhole(jsonPath, run.description.dump(2) + "\n");
