@@ -74,7 +74,7 @@ endif()
 
 # boldcast_image_io: image files through OpenImageIO, for the executables and the player,
 # and the annotation layouts drawn into images (OpenImageIO's text rendering).
-add_library(boldcast_image_io src/image_io/image_io.cpp src/image_io/annotation_image.cpp)
+add_library(boldcast_image_io src/image_io/image_io.cpp src/image_io/annotation_image.cpp src/image_io/image_memory.cpp)
 target_include_directories(boldcast_image_io PUBLIC include)
 add_library(boldcast::image_io ALIAS boldcast_image_io)
 target_link_libraries(boldcast_image_io PUBLIC boldcast_formats boldcast_player_core PRIVATE OpenImageIO::OpenImageIO)
