@@ -31,7 +31,7 @@ std::vector<double> niceTicks(double lo, double hi, int target) {
 
 // A plot's frame: data ranges mapped into the area inside the margins.
 struct Frame {
-    double width = 720, height = 220, left = 62, right = 16, top = 14, bottom = 44;
+    double width = 720, height = 236, left = 62, right = 16, top = 28, bottom = 44;
     double x0 = 0, x1 = 1, y0 = 0, y1 = 1;
     double x(double v) const { return left + (v - x0) / (x1 - x0) * (width - left - right); }
     double y(double v) const { return height - bottom - (v - y0) / (y1 - y0) * (height - top - bottom); }
@@ -93,7 +93,7 @@ std::string censoredLines(const Frame& f, const RunAnalysis& run) {
 }
 
 std::string legendText(const Frame& f, double x, const std::string& cssClass, const std::string& text) {
-    return "<text class=\"legend " + cssClass + "\" x=\"" + px(x) + "\" y=\"" + px(f.plotTop() + 10) + "\">" + escapeHtml(text) +
+    return "<text class=\"legend " + cssClass + "\" x=\"" + px(x) + "\" y=\"" + px(f.plotTop() - 10) + "\">" + escapeHtml(text) +
            "</text>\n";
 }
 
@@ -144,7 +144,10 @@ std::string timeCourseSvg(const RunAnalysis& run) {
         s += legendText(f, lx, "event", "shaded: task events");
         lx += 130;
     }
-    s += legendText(f, lx, "threshold", "dashed: display threshold +/-" + shortNumber(run.thresholdPos) + " " + units);
+    const std::string thresholds = run.thresholdPos == run.thresholdNeg
+                                       ? "+/-" + shortNumber(run.thresholdPos)
+                                       : "+" + shortNumber(run.thresholdPos) + " / -" + shortNumber(run.thresholdNeg);
+    s += legendText(f, lx, "threshold", "dashed: display threshold " + thresholds + " " + units);
     lx += 220;
     if (!run.censored.empty()) s += legendText(f, lx, "censored", "red lines: censored steps");
     return s + "</svg>";
