@@ -272,6 +272,7 @@ TEST_CASE("reports: a participant's page names its run, embeds its pictures, lis
     }
     REQUIRE(most > 0);
     CHECK(s.find("cut-away at step " + std::to_string(peakStep) + " ") != std::string::npos);
+    CHECK(s.find("s): " + std::to_string(most) + " voxels past the display threshold") != std::string::npos);
 
     // The time course: one point a step, its values the file's at the peak voxel, whose
     // largest |activity| is the run's.

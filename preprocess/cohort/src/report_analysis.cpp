@@ -80,13 +80,13 @@ bool motionRecord(const BcvFile& file, RunMotion& m) {
 // One step's share of the pass: its supra-threshold count and its largest |activity|.
 struct StepPeak {
     uint64_t count = 0;
-    float magnitude = 0.0f;
+    float magnitude = 0.0f, value = 0.0f;
     uint64_t voxel = 0;
 };
 
 }  // namespace
 
-RunAnalysis analyseRun(const BcvFile& file) {
+RunAnalysis analyseRun(const BcvFile& file, bool timeCourse) {
     RunAnalysis r;
     r.timesteps = file.timesteps();
     if (r.timesteps < 1) throw FormatError(file.path(), "metadata functional.timesteps", "0", "a report needs the run's activity");
@@ -114,6 +114,7 @@ RunAnalysis analyseRun(const BcvFile& file) {
             p.count += (v >= thrPos || -v >= thrNeg) ? 1 : 0;
             if (std::fabs(v) > p.magnitude) {
                 p.magnitude = std::fabs(v);
+                p.value = v;
                 p.voxel = i;
             }
         }
@@ -144,11 +145,12 @@ RunAnalysis analyseRun(const BcvFile& file) {
                    static_cast<int64_t>(voxel / (static_cast<uint64_t>(g.dims[0]) * static_cast<uint64_t>(g.dims[1])))};
     r.peakWorld = transformPoint(g.indexToWorld, {static_cast<double>(r.peakVoxel[0]), static_cast<double>(r.peakVoxel[1]),
                                                   static_cast<double>(r.peakVoxel[2])});
+    r.peakValue = steps[static_cast<size_t>(r.peakValueStep)].value;
+    if (!timeCourse) return r;
     r.timeCourse.resize(steps.size());
     tbb::parallel_for(int64_t{0}, r.timesteps, [&](int64_t t) {
         r.timeCourse[static_cast<size_t>(t)] = file.stepActivity(t).voxels[voxel];
     });
-    r.peakValue = r.timeCourse[static_cast<size_t>(r.peakValueStep)];
     return r;
 }
 

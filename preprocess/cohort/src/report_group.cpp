@@ -39,7 +39,7 @@ GroupRow groupRow(const std::string& outputDir, const RunRecord& run) {
     if (!run.ok) return row;
     try {
         const auto file = BcvFile::open(outputPath(outputDir, run.bcv));
-        const RunAnalysis a = analyseRun(*file);
+        const RunAnalysis a = analyseRun(*file, false);
         row.hasPeak = true;  // an all-zero run's peak is 0: measured, not missing
         row.peakValue = a.peakValue;
         row.units = a.units;

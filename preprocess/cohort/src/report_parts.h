@@ -51,15 +51,17 @@ struct RunAnalysis {
     Vec3 peakWorld{};                    // its centre, world mm (RAS+)
     double peakValue = 0.0;              // signed: the activity of largest magnitude there
     int64_t peakValueStep = 0;           // the step it is at
-    std::vector<double> timeCourse;      // the peak voxel's activity at each step (empty without a peak)
+    std::vector<double> timeCourse;      // the peak voxel's activity at each step (empty without a peak or when not asked for)
     std::vector<RunEvent> events;        // the file's activity.events
     std::vector<int64_t> censored;       // the file's activity.censored: steps left out of the estimates
     bool hasMotion = false;              // the file has metadata `motion`
     RunMotion motion;
 };
-// Reads every step of `file` (in parallel). Throws FormatError naming the file and the
-// metadata field when activity.censored or motion is malformed.
-RunAnalysis analyseRun(const BcvFile& file);
+// Reads every step of `file` (in parallel), and again for the peak voxel's time course
+// unless `timeCourse` is false (the group's table needs only the peak). Throws
+// FormatError naming the file and the metadata field when activity.censored or motion
+// is malformed.
+RunAnalysis analyseRun(const BcvFile& file, bool timeCourse = true);
 
 // A picture as the bytes of an RGB PNG (the renderer's premultiplied colour over black).
 struct Picture {
