@@ -344,12 +344,18 @@ TEST_CASE("reports: the motion plot appears exactly when the .bcv records motion
     withMotion(p.output + "/" + p.bcvRelative, p.output + "/" + moved.bcv, motion, censored);
     moved.prepSummary.set("censored_volumes", static_cast<long long>(censored.size()));
     moved.prepSummary.set("censored_fraction", static_cast<double>(censored.size()) / static_cast<double>(T));
+    // A motion record of the wrong length: its run's section names the file and the field.
+    RunRecord broken = record(p, "02", "4");
+    broken.bcv = "sub-02/func/sub-02_task-motor_run-4_desc-activity.bcv";
+    Json shortMotion = motion;
+    shortMotion.set("framewise_displacement", Json::arrayOf(std::vector<double>{0.1, 0.2}));
+    withMotion(p.output + "/" + p.bcvRelative, p.output + "/" + broken.bcv, shortMotion, censored);
     RunRecord failed = record(p, "02", "3");
     failed.ok = false;
     failed.bcv.clear();
     failed.prepSummary = Json();
     failed.error = "sub-02/func/sub-02_task-motor_run-3_bold.json: RepetitionTime: missing (run sub-02_task-motor_run-3)";
-    writeParticipantReport(p.output, "02", {plain, moved, failed});
+    writeParticipantReport(p.output, "02", {plain, moved, failed, broken});
     const std::string html = readText(p.output + "/sub-02.html");
 
     CHECK(section(html, plain.id).find("class=\"motion\"") == std::string::npos);
@@ -375,6 +381,12 @@ TEST_CASE("reports: the motion plot appears exactly when the .bcv records motion
     CHECK(bad.find("<img") == std::string::npos);
     CHECK(bad.find("<svg") == std::string::npos);
     CHECK(bad.find("<table class=\"options\">") != std::string::npos);
+
+    const std::string wrong = section(html, broken.id);
+    CHECK(wrong.find("<p class=\"error\">The report could not read this run's outputs: " + p.output + "/" + broken.bcv +
+                     ": metadata motion.framewise_displacement = 2 values: must have one value per step (" + std::to_string(T) +
+                     ")</p>") != std::string::npos);
+    CHECK(wrong.find("<img") == std::string::npos);
 }
 
 TEST_CASE("reports: group.tsv has one row per run with the records' values, and index.html links each run and shows its picture") {
