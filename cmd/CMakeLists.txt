@@ -8,8 +8,8 @@ target_include_directories(boldcast_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(boldcast_cli PUBLIC boldcast_player_core CLI11::CLI11)
 boldcast_warnings(boldcast_cli)
 
-add_executable(boldcast main.cpp info.cpp verify.cpp prep.cpp render.cpp score.cpp simulate.cpp)
-target_link_libraries(boldcast PRIVATE boldcast_cli boldcast_formats boldcast_vdb boldcast_preprocess boldcast_player_core
+add_executable(boldcast main.cpp info.cpp verify.cpp prep.cpp render.cpp score.cpp simulate.cpp bids.cpp)
+target_link_libraries(boldcast PRIVATE boldcast_cli boldcast_formats boldcast_vdb boldcast_preprocess boldcast_cohort boldcast_player_core
                       boldcast_image_io CLI11::CLI11 TBB::tbb)
 boldcast_warnings(boldcast)
 # `boldcast bench` when the benchmarks are built (BOLDCAST_BENCH).

@@ -16,6 +16,7 @@ Action addPrep(CLI::App& app, int argc, char** argv);
 Action addSimulate(CLI::App& app);
 Action addScore(CLI::App& app);
 Action addRender(CLI::App& app);
+Action addBids(CLI::App& app, int argc, char** argv);
 #if BOLDCAST_HAVE_BENCH
 Action addBench(CLI::App& app);
 #endif

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
     add(boldcast::cmd::addSimulate);
     add(boldcast::cmd::addScore);
     add(boldcast::cmd::addRender);
+    add([&](CLI::App& a) { return boldcast::cmd::addBids(a, argc, argv); });
 #if BOLDCAST_HAVE_BENCH
     add(boldcast::cmd::addBench);
 #endif
