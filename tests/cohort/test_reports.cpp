@@ -465,6 +465,21 @@ TEST_CASE("reports: group.tsv has one row per run with the records' values, and 
     const std::string peakCell = between(between(html, "<tr class=\"ok\" id=\"" + a.id + "\">", "</tr>"), "<td class=\"num peak\">", "</td>");
     CHECK(peakCell.find(" z") != std::string::npos);
     CHECK(std::fabs(std::strtod(peakCell.c_str(), nullptr) - peak) <= 0.01 * std::fabs(peak));
+
+    // A page made in this process keeps its run's row for the index: the same picture as
+    // one drawn afresh; and a .bcv written since is read again.
+    writeParticipantReport(p.output, "01", {a});
+    writeGroupReport(p.output, {a, b, c});
+    CHECK(images(readText(p.output + "/index.html"))[0].png == thumbs[0].png);
+    const int64_t T = f->timesteps();
+    Json motion = Json::object();
+    motion.set("framewise_displacement", Json::arrayOf(std::vector<double>(static_cast<size_t>(T), 0.1)));
+    motion.set("fd_censor_mm", 0.5);
+    withMotion(p.output + "/" + a.bcv, p.output + "/rewritten.bcv", motion, {5, 6});
+    fs::rename(p.output + "/rewritten.bcv", p.output + "/" + a.bcv);
+    writeGroupReport(p.output, {a, b, c});
+    const std::string again = readText(p.output + "/group.tsv");
+    CHECK(again.find("\tz\t" + Json(2.0 / static_cast<double>(T)).dump() + "\t") != std::string::npos);
 }
 
 TEST_CASE("reports: a bad participant label or a run of another participant is an error naming it, and no page is written") {

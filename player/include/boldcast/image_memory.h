@@ -10,7 +10,8 @@ namespace boldcast {
 
 // A width × height image of `channels` 8-bit channels (1 gray, 3 RGB, 4 RGBA; row 0 at
 // the top) as the bytes of a PNG file. RGBA is premultiplied, as the renderers write it
-// and as writeImage takes it; the PNG holds it straight, as PNG does. Throws IoError
+// and as writeImage takes it; the PNG holds it straight, as PNG does. Compressed for speed
+// (zlib level 1), not size. Throws IoError
 // naming `name` when OpenImageIO cannot encode it.
 std::vector<uint8_t> encodePng(const uint8_t* pixels, int width, int height, int channels, const std::string& name);
 

@@ -17,7 +17,10 @@ std::vector<uint8_t> encodePng(const uint8_t* pixels, int width, int height, int
     auto out = OIIO::ImageOutput::create("png");
     if (!out) throw IoError(name, "OpenImageIO has no PNG writer (" + OIIO::geterror() + ")");
     if (!out->set_ioproxy(&proxy)) throw IoError(name, "OpenImageIO's PNG writer cannot write to memory");
-    const OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
+    OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
+    // Fast deflate: a report's pictures encode four times faster than at zlib's default
+    // level 6, for a tenth more bytes.
+    spec.attribute("png:compressionLevel", 1);
     // The name only labels OpenImageIO's messages: the proxy receives the bytes.
     if (!out->open(name, spec)) throw IoError(name, "cannot encode PNG: " + out->geterror());
     const bool ok = out->write_image(OIIO::TypeDesc::UINT8, pixels);

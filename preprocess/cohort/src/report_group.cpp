@@ -11,8 +11,6 @@ namespace report {
 
 namespace {
 
-constexpr int kThumbnailSize = 160;
-
 // What a row shows of a run: the record's figures and, for a run whose outputs can be
 // read, its peak and thumbnail.
 struct GroupRow {
@@ -38,19 +36,22 @@ GroupRow groupRow(const std::string& outputDir, const RunRecord& run) {
     row.censoredFraction = row.prep.censoredFraction;
     if (!run.ok) return row;
     try {
-        const auto file = BcvFile::open(outputPath(outputDir, run.bcv));
-        const RunAnalysis a = analyseRun(*file, false);
-        row.hasPeak = true;  // an all-zero run's peak is 0: measured, not missing
-        row.peakValue = a.peakValue;
-        row.units = a.units;
-        if (!row.hasCensoredFraction && a.hasMotion) {
-            row.hasCensoredFraction = true;
-            row.censoredFraction = static_cast<double>(a.censored.size()) / static_cast<double>(a.timesteps);
+        const std::string path = outputPath(outputDir, run.bcv);
+        RowFigures f;
+        if (!keptRowFigures(path, f)) {
+            const auto file = BcvFile::open(path);
+            const RunAnalysis a = analyseRun(*file, false);
+            CpuRenderer renderer(file);
+            f = rowFigures(renderer, a, renderCutaway(renderer, a, kCutawaySize));
         }
-        CpuRenderer renderer(file);
-        AnnotationParts parts;
-        parts.timeStamp = parts.orientation = false;
-        row.thumbnail = renderCutaway(renderer, a, kThumbnailSize, parts);
+        row.hasPeak = true;  // an all-zero run's peak is 0: measured, not missing
+        row.peakValue = f.peakValue;
+        row.units = f.units;
+        if (!row.hasCensoredFraction && f.hasMotion) {
+            row.hasCensoredFraction = true;
+            row.censoredFraction = static_cast<double>(f.censoredSteps) / static_cast<double>(f.timesteps);
+        }
+        row.thumbnail = f.thumbnail;
     } catch (const Error& e) {
         row.status = "unreadable";
         row.error = e.what();

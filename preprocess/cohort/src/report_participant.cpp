@@ -12,7 +12,6 @@ namespace report {
 
 namespace {
 
-constexpr int kCutawaySize = 480;
 constexpr int kSheetTiles = 12;
 constexpr int kSheetTileSize = 128;
 
@@ -121,7 +120,9 @@ std::string runFigures(const std::string& outputDir, const RunRecord& run, const
     };
     std::string s;
 
-    const Picture cut = renderCutaway(renderer, a, kCutawaySize, AnnotationParts{});
+    const std::vector<uint8_t> raw = renderCutaway(renderer, a, kCutawaySize);
+    keepRowFigures(file->path(), rowFigures(renderer, a, raw));
+    const Picture cut = annotatedCutaway(renderer, a, raw, kCutawaySize);
     s += "<figure class=\"cutaway\">" + imgTag(cut, "cutaway", run.id + ": cut-away at " + stepAt(a.peakStep)) + "<figcaption>";
     s += "The peak step, " + escapeHtml(stepAt(a.peakStep)) + ": " + std::to_string(a.suprathreshold[static_cast<size_t>(a.peakStep)]) +
          " voxels past the display threshold (+" + escapeHtml(shortNumber(a.thresholdPos)) + " / -" +

@@ -72,14 +72,38 @@ struct Picture {
 // (azimuth -90, elevation 10), brain opacity, activity over anatomy, cut away up to the
 // sagittal plane through the peak voxel (x >= its x is kept); no cut without a peak.
 RenderSettings cutawayScene(const BcvFile& file, const RunAnalysis& run, int size);
-// The scene at the peak step, size × size, with `parts` of the annotations drawn.
-Picture renderCutaway(CpuRenderer& renderer, const RunAnalysis& run, int size, const AnnotationParts& parts);
+// The page's cut-away and, shrunk, the index's thumbnail (480 / 3 = 160 pixels).
+constexpr int kCutawaySize = 480;
+constexpr int kThumbnailShrink = 3;
+// The scene at the peak step, size × size, unannotated: premultiplied RGBA.
+std::vector<uint8_t> renderCutaway(CpuRenderer& renderer, const RunAnalysis& run, int size);
+// That image with every annotation drawn (colour bar, time stamp, orientation letters).
+Picture annotatedCutaway(CpuRenderer& renderer, const RunAnalysis& run, std::vector<uint8_t> rgba, int size);
+// That image shrunk `shrink` times (each pixel the mean of a shrink² block) with the colour
+// bar of the smaller size.
+Picture cutawayThumbnail(CpuRenderer& renderer, const RunAnalysis& run, const std::vector<uint8_t>& rgba, int size, int shrink);
 // The steps a contact sheet shows: `tiles` of them (fewer in a shorter run) evenly spread
 // over the run, the first and the last included.
 std::vector<int64_t> sheetSteps(int64_t timesteps, int tiles);
 // The cut-away scene at `steps`, tiles of tileSize² in a grid, with each tile's time stamp,
 // one colour bar and one set of orientation letters.
 Picture renderContactSheet(CpuRenderer& renderer, const RunAnalysis& run, const std::vector<int64_t>& steps, int tileSize);
+// What the group's row shows of a run whose .bcv can be read.
+struct RowFigures {
+    double peakValue = 0.0;  // RunAnalysis::peakValue (0 for a run without activity)
+    std::string units;
+    bool hasMotion = false;
+    int64_t censoredSteps = 0, timesteps = 0;
+    Picture thumbnail;
+};
+RowFigures rowFigures(CpuRenderer& renderer, const RunAnalysis& run, const std::vector<uint8_t>& cutaway);
+// Kept by the participant's page for the index made later in the same process
+// (`boldcast bids ... group` writes the pages that are out of date, then the index), so
+// that a run is not read and drawn twice. Keyed by the .bcv's path, size and
+// modification time: a file written since is read again.
+void keepRowFigures(const std::string& bcvPath, const RowFigures& figures);
+bool keptRowFigures(const std::string& bcvPath, RowFigures& figures);
+
 // <img> with the picture as a data: URI.
 std::string imgTag(const Picture& picture, const std::string& cssClass, const std::string& alt);
 

@@ -40,12 +40,48 @@ RenderSettings cutawayScene(const BcvFile& file, const RunAnalysis& run, int siz
     return s;
 }
 
-Picture renderCutaway(CpuRenderer& renderer, const RunAnalysis& run, int size, const AnnotationParts& parts) {
-    const RenderSettings s = cutawayScene(renderer.file(), run, size);
+std::vector<uint8_t> renderCutaway(CpuRenderer& renderer, const RunAnalysis& run, int size) {
     std::vector<uint8_t> rgba(static_cast<size_t>(size) * static_cast<size_t>(size) * 4);
-    renderer.render(s, rgba.data());
-    drawAnnotations(annotationLayout(renderer.file(), renderer.resolved(s), parts), rgba.data(), size, size);
+    renderer.render(cutawayScene(renderer.file(), run, size), rgba.data());
+    return rgba;
+}
+
+Picture annotatedCutaway(CpuRenderer& renderer, const RunAnalysis& run, std::vector<uint8_t> rgba, int size) {
+    const RenderSettings s = renderer.resolved(cutawayScene(renderer.file(), run, size));
+    drawAnnotations(annotationLayout(renderer.file(), s), rgba.data(), size, size);
     return encode(rgba, size, size, renderer.file().path() + " cut-away");
+}
+
+Picture cutawayThumbnail(CpuRenderer& renderer, const RunAnalysis& run, const std::vector<uint8_t>& rgba, int size, int shrink) {
+    const int small = size / shrink;
+    std::vector<uint8_t> out(static_cast<size_t>(small) * static_cast<size_t>(small) * 4);
+    const size_t n = static_cast<size_t>(shrink) * static_cast<size_t>(shrink);
+    for (size_t y = 0; y < static_cast<size_t>(small); ++y)
+        for (size_t x = 0; x < static_cast<size_t>(small); ++x)
+            for (size_t c = 0; c < 4; ++c) {
+                // Premultiplied values average correctly as they are.
+                size_t sum = 0;
+                for (size_t dy = 0; dy < static_cast<size_t>(shrink); ++dy)
+                    for (size_t dx = 0; dx < static_cast<size_t>(shrink); ++dx)
+                        sum += rgba[((y * static_cast<size_t>(shrink) + dy) * static_cast<size_t>(size) + x * static_cast<size_t>(shrink) + dx) * 4 + c];
+                out[(y * static_cast<size_t>(small) + x) * 4 + c] = static_cast<uint8_t>((sum + n / 2) / n);
+            }
+    AnnotationParts parts;
+    parts.timeStamp = parts.orientation = false;
+    const RenderSettings s = renderer.resolved(cutawayScene(renderer.file(), run, small));
+    drawAnnotations(annotationLayout(renderer.file(), s, parts), out.data(), small, small);
+    return encode(out, small, small, renderer.file().path() + " thumbnail");
+}
+
+RowFigures rowFigures(CpuRenderer& renderer, const RunAnalysis& run, const std::vector<uint8_t>& cutaway) {
+    RowFigures f;
+    f.peakValue = run.peakValue;
+    f.units = run.units;
+    f.hasMotion = run.hasMotion;
+    f.censoredSteps = static_cast<int64_t>(run.censored.size());
+    f.timesteps = run.timesteps;
+    f.thumbnail = cutawayThumbnail(renderer, run, cutaway, kCutawaySize, kThumbnailShrink);
+    return f;
 }
 
 std::vector<int64_t> sheetSteps(int64_t timesteps, int tiles) {
