@@ -15,6 +15,7 @@
 #include "boldcast/confounds.h"
 #include "boldcast/design.h"
 #include "boldcast/error.h"
+#include "boldcast/filters.h"
 #include "boldcast/nifti.h"
 #include "boldcast/prep.h"
 #include "run_command.h"
@@ -375,6 +376,34 @@ TEST_CASE("prep --fd-censor: a censored volume's value changes no estimate, and 
             CHECK(fa->metadata()["activity"]["noise_sigma_median"].asNumber() != fc->metadata()["activity"]["noise_sigma_median"].asNumber());
             if (!glm) {
                 for (int64_t i = 0; i < kVoxels; ++i) CHECK(a[step * kVoxels + static_cast<size_t>(i)] == 0.0f);
+            } else {
+                // The closed form: OLS of the run without that volume ([task, drift, centred csf]
+                // minus its row), and the fitted task signal at every step, the censored one included.
+                const size_t K = 2, kept = T - K;
+                std::vector<Event> ev = readEventsTsv(events);
+                for (Event& e : ev) e.onset -= static_cast<double>(K) * 2.0;
+                Design d = buildDesign(ev, kept, 2.0, afniPolortOrder(kept, 2.0), events);
+                std::vector<double> csf(cols[0].begin() + K, cols[0].end());
+                double mean = 0.0;
+                for (double v : csf) mean += v / static_cast<double>(kept);
+                for (double& v : csf) v -= mean;
+                d.X.push_back(csf);
+                Design without = d;
+                without.timepoints = kept - 1;
+                for (auto& col : without.X) col.erase(col.begin() + static_cast<std::ptrdiff_t>(step));
+                const OlsFit fit(without);
+                const auto value = series(600.0f);
+                double worst = 0.0;
+                for (const int64_t i : {int64_t(0), int64_t(37), kVoxels - 1}) {
+                    std::vector<float> y;
+                    for (size_t t = K; t < T; ++t)
+                        if (t != spikeAt) y.push_back(value(i, t));
+                    OlsFit::Result r;
+                    fit.fit(y.data(), r);
+                    for (size_t t = 0; t < kept; ++t)
+                        worst = std::max(worst, std::fabs(a[t * kVoxels + static_cast<size_t>(i)] - r.beta[0] * d.X[0][t]));
+                }
+                CHECK(worst < 1e-4);
             }
             // The record: the censored step, every kept step's FD, the columns.
             const Json& m = fa->metadata();
