@@ -334,9 +334,14 @@ void NuisanceRegressor::regress(float* series) const {
     for (size_t k = 0; k < cols_; ++k) {
         const double* b = &basis_[k * n_];
         const double* wb = &weighted_[k * n_];
-        double p = 0.0;
-        for (size_t t = 0; t < n_; ++t) p += wb[t] * y[t];
-        for (size_t t = 0; t < n_; ++t) y[t] -= p * b[t];
+        // Four independent sums (a fixed order, so reproducible): one chain would wait on each add.
+        double s[4] = {0.0, 0.0, 0.0, 0.0};
+        size_t t = 0;
+        for (; t + 4 <= n_; t += 4)
+            for (size_t j = 0; j < 4; ++j) s[j] += wb[t + j] * y[t + j];
+        for (; t < n_; ++t) s[0] += wb[t] * y[t];
+        const double p = (s[0] + s[1]) + (s[2] + s[3]);
+        for (t = 0; t < n_; ++t) y[t] -= p * b[t];
     }
     for (size_t t = 0; t < n_; ++t) series[t] = static_cast<float>(y[t]);
 }
