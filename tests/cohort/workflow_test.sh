@@ -48,6 +48,8 @@ smk out > run3.log 2>&1 || { tail -40 run3.log; fail "the mended workflow failed
 [ "$(grep -c $'\tok\t' out/group.tsv)" = 4 ] || { cat out/group.tsv; fail "group.tsv should list 4 runs ok"; }
 
 # 3. The Slurm profile, two participants.
+# snakemake's Slurm code reads $USER, which a CI shell may not set.
+export USER=${USER:-$(id -un)}
 export PATH="$SRC/tests/cohort/slurm:$PATH" FAKE_SLURM_DIR="$SCRATCH/slurm-state"
 smk out-slurm --profile "$SRC/workflow/profiles/slurm" --max-status-checks-per-second 10 \
   --default-resources slurm_account=test_account slurm_partition=local runtime=10 \
