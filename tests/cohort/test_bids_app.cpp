@@ -362,13 +362,66 @@ TEST_CASE("bids app: the memory prediction lies between prep's measured peak and
     INFO("measured " << peak / 1048576 << " MiB, predicted " << predicted / 1048576 << " MiB");
     CHECK(predicted > peak);
     CHECK(predicted < 2 * peak);
-    // The HCP-scale run of docs/PERFORMANCE-full.md (104x104x72 x 1200 int16, 260x311x260
-    // structural, .bcv only): its measured 2479 MiB must be covered too.
+    // The HCP-scale run (104x104x72 x 1200 int16, 260x311x260 structural) measured once, too
+    // long for a test: .bcv only 2479 MiB (docs/PERFORMANCE-full.md); events mode with the .vdb
+    // and the activity NIfTI, as the app runs it, 2785 MiB (docs/bids-app.md).
     const NiftiHeader hcp = makeHeader({104, 104, 72, 1200}, DataType::Int16);
-    const NiftiHeader hcpStruct = makeHeader({260, 311, 260}, DataType::Float32);
-    const double hcpPredicted = static_cast<double>(predictPrepPeakBytes(hcp, &hcpStruct, false));
-    CHECK(hcpPredicted > 2479.0 * 1048576);
-    CHECK(hcpPredicted < 2 * 2479.0 * 1048576);
+    const NiftiHeader hcpStruct = makeHeader({260, 311, 260}, DataType::UInt8);
+    for (const auto& [vdb, measuredMiB] : {std::pair<bool, double>{false, 2479.0}, {true, 2785.0}}) {
+        const double hcpPredicted = static_cast<double>(predictPrepPeakBytes(hcp, &hcpStruct, vdb));
+        INFO("HCP scale, vdb " << vdb << ": predicted " << hcpPredicted / 1048576 << " MiB");
+        CHECK(hcpPredicted > measuredMiB * 1048576);
+        CHECK(hcpPredicted < 2 * measuredMiB * 1048576);
+    }
     CHECK(prepThreadsFor(64ull * 64 * 24 * 126, 16) == 1);
     CHECK(prepThreadsFor(104ull * 104 * 72 * 1200, 16) == 16);
+}
+
+TEST_CASE("bids app: RepetitionTime and SliceTiming are checked, each error naming the run and the field", "[bids-app]") {
+    const std::string dir = test::scratchDir("bids-app-sidecars");
+    const std::string root = dir + "/bids";
+    test::writeTinyDataset(root, {"01", "02", "03", "04", "05"});
+    fs::remove(root + "/task-motor_bold.json");  // each subject's own sidecar below
+    writeText(root + "/sub-01/sub-01_task-motor_bold.json", R"({"TaskName": "motor"})");
+    writeText(root + "/sub-02/sub-02_task-motor_bold.json", R"({"RepetitionTime": 2, "SliceTiming": [0, 0.5, 1]})");
+    writeText(root + "/sub-03/sub-03_task-motor_bold.json",
+              R"({"RepetitionTime": 2, "SliceTiming": [0, 0.25, 0.5, 0.75, 1, 1.25, 1.5, 2.0]})");
+    writeText(root + "/sub-04/sub-04_task-motor_bold.json", R"({"RepetitionTime": 2.5, "TaskName": "motor"})");
+    writeText(root + "/sub-05/sub-05_task-motor_bold.json", R"({"RepetitionTime": 2, "TaskName": "motor",})");
+    const auto r = bids({root, dir + "/out", "participant", "--skip-bids-validation", "--plan"}, dir);
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const Json plan = Json::parse(r.out);
+    REQUIRE(plan["runs"].size() == 5);
+    const std::string b1 = root + "/sub-01/func/sub-01_task-motor_bold.nii.gz";
+    CHECK(plan["runs"][0]["error"].asString().rfind(b1 + ": RepetitionTime: missing from the sidecars (merged from " + root +
+                                                    "/sub-01/sub-01_task-motor_bold.json)", 0) == 0);
+    CHECK(plan["runs"][1]["error"].asString().find("SliceTiming = 3 entries: expected one per slice (8, dim[3]") != std::string::npos);
+    CHECK(plan["runs"][2]["error"].asString().find("SliceTiming[7] = 2: must be within [0, RepetitionTime = 2 s)") != std::string::npos);
+    // A TR that disagrees with the header: the sidecar's is used, with a warning.
+    CHECK(plan["runs"][3]["error"].isNull());
+    CHECK(plan["runs"][3]["warnings"][0].asString().find("RepetitionTime 2.5 s in the sidecars, pixdim[4] 2 s") != std::string::npos);
+    // A malformed sidecar names its file.
+    CHECK(plan["runs"][4]["error"].asString().find(root + "/sub-05/sub-05_task-motor_bold.json") != std::string::npos);
+}
+
+TEST_CASE("bids app: group reads every record, names a broken one, and exits 1 when a run failed", "[bids-app]") {
+    const std::string dir = test::scratchDir("bids-app-group");
+    const std::string root = dir + "/bids", out = dir + "/out";
+    test::writeTinyDataset(root, {"01", "02"});
+    fs::remove(root + "/sub-02/anat/sub-02_T1w.nii.gz");
+    const auto p = bids({root, out, "participant", "--skip-bids-validation", "--no-vdb"}, dir);
+    REQUIRE(p.code == 1);
+    writeText(out + "/logs/sub-09_task-motor.json", "{\"id\": ");
+    auto g = bids({root, out, "group"}, dir);
+    CHECK(g.code == 1);
+    CHECK(g.err.find("skipping a broken run record: " + out + "/logs/sub-09_task-motor.json") != std::string::npos);
+    CHECK(g.err.find("failed: sub-02_task-motor: ") != std::string::npos);
+    // The failed participant fixed and redone: group exits 0.
+    test::writeTinyT1w(root + "/sub-02/anat/sub-02_T1w.nii.gz");
+    REQUIRE(bids({root, out, "participant", "--skip-bids-validation", "--no-vdb", "--participant-label", "02"}, dir).code == 0);
+    fs::remove(out + "/logs/sub-09_task-motor.json");
+    g = bids({root, out, "group"}, dir);
+    CHECK(g.code == 0);
+    CHECK(g.err.empty());
 }

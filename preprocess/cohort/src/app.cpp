@@ -222,9 +222,13 @@ struct App {
         if (usesConfounds(o.prep) && o.derivatives.empty())
             throw BidsAppError("--confound-strategy, --confound-columns and --fd-censor need --derivatives (fMRIPrep's confounds tables)");
         if (o.plan && o.level != "participant") throw BidsAppError("--plan lists the participant level's jobs: give participant");
+        // The options alone, as prep checks them; what depends on a run's files (events for
+        // --mode events, a confounds table) is checked per run.
         PrepOptions probe = o.prep;
         probe.func = "func.nii.gz";
         probe.output = "out.bcv";
+        probe.events = "events.tsv";
+        if (usesConfounds(o.prep)) probe.confounds = "confounds.tsv";
         try {
             validatePrepOptions(probe);
         } catch (const Error& e) {
@@ -565,6 +569,16 @@ struct App {
         AtomicFile::writeWhole((fs::path(outputDir) / "logs" / (r.id + ".json")).string(), r.toJson().dump(2) + "\n");
     }
 
+    // Errors name the file at fault; one that names none of the run's files (an option that
+    // does not fit this run, as --mode events without an events table) is put on its bold.
+    static std::string namingAFile(const Job& job, const std::string& message) {
+        std::vector<std::string> files = {job.run.path, job.func, job.t1w, job.events, job.mask, job.confounds};
+        files.insert(files.end(), job.sidecars.begin(), job.sidecars.end());
+        for (const std::string& f : files)
+            if (!f.empty() && message.find(f) != std::string::npos) return message;
+        return job.run.path + ": " + message;
+    }
+
     // Runs one job; returns its record (saved).
     RunRecord runJob(const Job& job, bool& skipped) const {
         RunRecord r = recordOf(job);
@@ -575,7 +589,7 @@ struct App {
             return *done;
         }
         if (!job.error.empty()) {
-            r.error = job.error;
+            r.error = namingAFile(job, job.error);
             removeOutputs(job);
             saveRecord(r);
             out << job.id << ": failed\n";
@@ -610,9 +624,8 @@ struct App {
             if (const Json* w = summary.find("warnings"))
                 for (const Json& s : w->items()) r.warnings.push_back(s.isString() ? s.asString() : s.dump());
         } catch (const std::exception& e) {
-            // The inputs are named by prep's own errors; the record's id names the run.
             r.ok = false;
-            r.error = e.what();
+            r.error = namingAFile(job, e.what());
             removeOutputs(job);
         }
         saveRecord(r);
@@ -708,12 +721,13 @@ struct App {
 
     int participant() {
         if (!o.skipValidation) validate();
-        const BidsLayout layout(o.bidsDir);
+        // Absolute paths in the records, so that resuming does not depend on the working folder.
+        const BidsLayout layout(fs::absolute(o.bidsDir).lexically_normal().string());
         std::vector<std::string> warnings;
         const std::vector<BidsRun> runs = select(layout, warnings);
         std::unique_ptr<FmriprepLayout> fmriprep;
         if (!o.derivatives.empty()) {
-            fmriprep = std::make_unique<FmriprepLayout>(o.derivatives);
+            fmriprep = std::make_unique<FmriprepLayout>(fs::absolute(o.derivatives).lexically_normal().string());
             const std::vector<std::string> spaces = fmriprep->spaces();
             const std::string space = o.space.substr(0, o.space.find(':'));
             if (std::find(spaces.begin(), spaces.end(), space) == spaces.end())
@@ -738,11 +752,20 @@ struct App {
             if (!skipped)
                 for (const std::string& w : records.back().warnings) err << "boldcast bids: warning: " << job.id << ": " << w << "\n";
         }
+        int reportErrors = 0;
         if (!o.noReports) {
+            // Every record of the participant, this run's and those other jobs left.
             const auto all = readRecords();
-            for (const std::string& sub : participants) writeParticipantReport(outputDir, sub, recordsOf(all, sub));
+            for (const std::string& sub : participants) {
+                try {
+                    writeParticipantReport(outputDir, sub, recordsOf(all, sub));
+                } catch (const Error& e) {
+                    err << "boldcast bids: failed: the report of sub-" << sub << ": " << e.what() << "\n";
+                    ++reportErrors;
+                }
+            }
         }
-        return reportFailures(records) > 0 ? 1 : 0;
+        return reportFailures(records) + reportErrors > 0 ? 1 : 0;
     }
 
     int group() {
