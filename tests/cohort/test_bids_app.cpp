@@ -273,10 +273,12 @@ TEST_CASE("bids app: fMRIPrep derivatives in a space, and a space that does not 
         const std::string f = der + "/sub-" + s + "/func/sub-" + s + "_task-motor_";
         test::writeTinyBold(f + "space-MNI152NLin2009cAsym_desc-preproc_bold.nii.gz");
         test::writeTinyMask(f + "space-MNI152NLin2009cAsym_desc-brain_mask.nii.gz");
-        writeText(f + "space-MNI152NLin2009cAsym_desc-preproc_bold.json", R"({"RepetitionTime": 2.0, "SkullStripped": false})");
+        writeText(f + "space-MNI152NLin2009cAsym_desc-preproc_bold.json",
+                  R"({"RepetitionTime": 2.0, "SkullStripped": false, "SliceTimingCorrected": true})");
         writeText(f + "desc-confounds_timeseries.tsv", "trans_x\n0\n");
         test::writeTinyT1w(der + "/sub-" + s + "/anat/sub-" + s + "_space-MNI152NLin2009cAsym_desc-preproc_T1w.nii.gz");
     }
+    writeText(root + "/sub-01/func/sub-01_task-motor_bold.json", R"({"SliceTiming": [0, 1, 0.25, 1.25, 0.5, 1.5, 0.75, 1.75]})");
     test::writeTinyBold(der + "/sub-01/func/sub-01_task-motor_space-T1w_desc-preproc_bold.nii.gz");
     test::writeTinyT1w(der + "/sub-01/anat/sub-01_desc-preproc_T1w.nii.gz");
 
@@ -310,6 +312,10 @@ TEST_CASE("bids app: fMRIPrep derivatives in a space, and a space that does not 
     CHECK(noted);
     const Json side = jsonFile(out + "/sub-01/func/" + id + "_desc-activity_bold.json");
     CHECK(side["Sources"][0].asString() == "bids:fmriprep:sub-01/func/sub-01_task-motor_space-MNI152NLin2009cAsym_desc-preproc_bold.nii.gz");
+    // The raw run's SliceTiming, corrected by fMRIPrep as its own sidecar says.
+    CHECK(side["SliceTiming"].size() == 8);
+    CHECK(side["SliceTimingCorrected"].asBool());
+    CHECK(rec.inputs["sidecars"].size() == 3);  // raw top level, raw run, the derivative's
     const Json d = jsonFile(out + "/dataset_description.json");
     CHECK(d["SourceDatasets"].size() == 2);
     CHECK(d["DatasetLinks"]["fmriprep"].asString() == "file://" + fs::weakly_canonical(der).string());

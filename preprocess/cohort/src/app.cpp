@@ -140,6 +140,7 @@ struct Job {
     double tr = 0.0;
     std::string taskName;
     Json sliceTiming;
+    bool sliceTimingCorrected = false;  // by fMRIPrep, before prep
     std::vector<std::string> warnings;
     std::string error;  // non-empty: fails without running
     int64_t voxels = 0, volumes = 0;
@@ -152,8 +153,10 @@ struct Job {
 
 bool usesConfounds(const PrepOptions& p) { return !p.confoundStrategy.empty() || !p.confoundColumns.empty() || p.fdCensor > 0; }
 
-// The RepetitionTime, TaskName and SliceTiming of the merged sidecars, checked against the header.
-void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
+// The RepetitionTime, TaskName and SliceTiming of the merged sidecars, checked against the
+// headers: the TR against prep's input `h`, the slices against the acquisition's `raw` (fMRIPrep
+// resamples the bold to its space, so the slice count is the raw run's).
+void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h, const NiftiHeader& raw) {
     const std::string where = job.sidecars.empty() ? std::string("no sidecar applies to it")
                                                    : "merged from " + joined(job.sidecars);
     const Json* tr = merged.find("RepetitionTime");
@@ -182,7 +185,7 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
             else if (a == "k") axis = 2;
             else throw FormatError(job.run.path, "SliceEncodingDirection", d, "expected i, j, k, i-, j- or k-");
         }
-        const int64_t slices = h.dims[axis];
+        const int64_t slices = raw.dims[axis];
         if (static_cast<int64_t>(st->size()) != slices)
             throw FormatError(job.run.path, "SliceTiming", toString(st->size()) + " entries",
                               "expected one per slice (" + toString(slices) + ", dim[" + toString(axis + 1) + "] of the header)");
@@ -193,6 +196,9 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
                                   "must be within [0, RepetitionTime = " + toString(job.tr) + " s)");
         }
         job.sliceTiming = *st;
+        // fMRIPrep says in its sidecar whether it corrected slice timing.
+        const Json* corrected = merged.find("SliceTimingCorrected");
+        job.sliceTimingCorrected = corrected && corrected->isBool() && corrected->asBool();
     }
 }
 
@@ -362,7 +368,7 @@ struct App {
             }
             job.events = layout.events(run.path, run.name);
             const NiftiHeader h = readNiftiHeader(job.func);
-            readRunMetadata(job, merged, h);
+            readRunMetadata(job, merged, h, job.func == run.path ? h : readNiftiHeader(run.path));
             job.voxels = static_cast<int64_t>(h.voxelsPerVolume());
             job.volumes = h.timepoints();
             t1wHeader = readNiftiHeader(job.t1w);
@@ -491,8 +497,10 @@ struct App {
                         "; Threshold is 1 median noise sigma in the units (z: 1), Floor the per-step cleanup level");
         if (!job.sliceTiming.isNull()) {
             s.set("SliceTiming", job.sliceTiming);
-            s.set("SliceTimingCorrected", false);
-            s.set("SliceTimingNote", "boldcast prep does not correct slice timing; the source's SliceTiming is kept for reference");
+            s.set("SliceTimingCorrected", job.sliceTimingCorrected);
+            s.set("SliceTimingNote", job.sliceTimingCorrected
+                                         ? "slice timing was corrected before boldcast prep (by the derivatives' pipeline)"
+                                         : "boldcast prep does not correct slice timing; the source's SliceTiming is kept for reference");
         }
         s.set("PrepOptions", optionsOf(job));
         return s;
