@@ -77,6 +77,13 @@ std::string joined(const std::vector<std::string>& items, const std::string& sep
     return s;
 }
 
+// A number as a person writes it: 0.72, 3.1 (not toString's 17 digits, 0.71999999999999997).
+std::string num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.15g", v);
+    return buf;
+}
+
 std::string absolute(const std::string& p) { return fs::weakly_canonical(fs::absolute(p)).string(); }
 
 // file:// URI of an absolute path, percent-encoding what a URI path may not hold.
@@ -166,7 +173,7 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h, const N
     job.tr = tr->asNumber();
     const double headerTr = h.trSeconds();
     if (headerTr > 0 && std::fabs(headerTr - job.tr) > 1e-3 * job.tr)
-        job.warnings.push_back("RepetitionTime " + toString(job.tr) + " s in the sidecars, pixdim[4] " + toString(headerTr) +
+        job.warnings.push_back("RepetitionTime " + num(job.tr) + " s in the sidecars, pixdim[4] " + num(headerTr) +
                                " s in " + job.func + ": using the sidecars'");
     if (const Json* t = merged.find("TaskName")) {
         if (!t->isString()) throw FormatError(job.run.path, "TaskName", t->dump(), "must be a string (" + where + ")");
@@ -193,7 +200,7 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h, const N
             const Json& v = (*st)[i];
             if (!v.isNumber() || !(v.asNumber() >= 0) || !(v.asNumber() < job.tr))
                 throw FormatError(job.run.path, "SliceTiming[" + toString(i) + "]", v.dump(),
-                                  "must be within [0, RepetitionTime = " + toString(job.tr) + " s)");
+                                  "must be within [0, RepetitionTime = " + num(job.tr) + " s)");
         }
         job.sliceTiming = *st;
         // fMRIPrep says in its sidecar whether it corrected slice timing.
@@ -441,20 +448,20 @@ struct App {
         add("--confounds", p.confounds);
         add("--confound-strategy", p.confoundStrategy);
         add("--confound-columns", joined(p.confoundColumns, ","));
-        if (p.fdCensor > 0) add("--fd-censor", toString(p.fdCensor));
+        if (p.fdCensor > 0) add("--fd-censor", num(p.fdCensor));
         add("--mode", p.mode);
-        add("--tr", toString(p.tr));
+        add("--tr", num(p.tr));
         if (p.skipVolumes > 0) add("--skip-volumes", toString(p.skipVolumes));
-        if (p.highpass > 0) add("--highpass", toString(p.highpass));
+        if (p.highpass > 0) add("--highpass", num(p.highpass));
         if (p.polort >= 0) add("--polort", toString(p.polort));
-        add("--fwhm", toString(p.fwhm));
-        add("--tsigma", toString(p.tsigma));
+        add("--fwhm", num(p.fwhm));
+        add("--tsigma", num(p.tsigma));
         add("--baseline", p.baseline);
         add("--units", p.units);
         add("--min-cluster", toString(p.minCluster));
-        if (p.floorThreshold >= 0) add("--floor", toString(p.floorThreshold));
-        add("--t-threshold", toString(p.tThreshold));
-        add("--power-z", toString(p.powerZ));
+        if (p.floorThreshold >= 0) add("--floor", num(p.floorThreshold));
+        add("--t-threshold", num(p.tThreshold));
+        add("--power-z", num(p.powerZ));
         add("--brick-size", toString(p.brickSize));
         add("--codec", p.codec);
         add("-o", p.output);
@@ -492,9 +499,11 @@ struct App {
         const PrepOptions& p = o.prep;
         const std::string cluster = " in 26-connected clusters of at least " + toString(p.minCluster) + " voxels";
         s.set("ThresholdRule",
-              glm ? "voxels with |t| > " + toString(p.tThreshold) + cluster + "; displayed from the floor up"
-                  : "voxels whose mean squared activity has a robust z > " + toString(p.powerZ) + " over the brain's" + cluster +
-                        "; Threshold is 1 median noise sigma in the units (z: 1), Floor the per-step cleanup level");
+              glm ? "the fitted task signal in voxels with |t| > " + num(p.tThreshold) + cluster +
+                        "; Threshold is 1 median noise sigma in the units (z: 1), the default display threshold"
+                  : "voxels whose mean squared activity has a robust z > " + num(p.powerZ) + " over the brain's" + cluster +
+                        "; Threshold is 1 median noise sigma in the units (z: 1), the default display threshold, FloorThreshold the "
+                        "per-step cleanup level");
         if (!job.sliceTiming.isNull()) {
             s.set("SliceTiming", job.sliceTiming);
             s.set("SliceTimingCorrected", job.sliceTimingCorrected);
@@ -638,7 +647,7 @@ struct App {
         }
         saveRecord(r);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        out << job.id << ": " << (r.ok ? "done in " + toString(std::round(s * 10) / 10) + " s" : std::string("failed")) << "\n";
+        out << job.id << ": " << (r.ok ? "done in " + num(std::round(s * 10) / 10) + " s" : std::string("failed")) << "\n";
         return r;
     }
 
