@@ -228,6 +228,14 @@ TEST_CASE("bids app: dataset and usage errors exit 2 and name what is wrong", "[
     CHECK(r.code == 2);
     CHECK(r.err.find("Quick validation failed (code: 1 - NOT_INCLUDED) in " + root) != std::string::npos);
     CHECK(r.err.find("--skip-bids-validation") != std::string::npos);
+    writeText(dir + "/valid.sh", "#!/bin/sh\necho \"This dataset appears to be BIDS compatible.\"\nexit 0\n");
+    ::chmod((dir + "/valid.sh").c_str(), 0755);
+    r = bids({root, dir + "/out", "participant", "--plan"}, dir, "BOLDCAST_BIDS_VALIDATOR=" + dir + "/valid.sh");
+    CHECK(r.code == 0);
+    CHECK(r.err.empty());
+    r = bids({root, dir + "/out", "participant", "--plan"}, dir, "BOLDCAST_BIDS_VALIDATOR=" + dir + "/missing.sh");
+    CHECK(r.code == 2);
+    CHECK(r.err.find("missing.sh: not an executable file") != std::string::npos);
     r = bids({root, dir + "/out", "participant", "--plan"}, dir, "BOLDCAST_BIDS_VALIDATOR= PATH=/nonexistent");
     CHECK(r.code == 0);
     CHECK(r.err.find("bids-validator is not on PATH") != std::string::npos);
