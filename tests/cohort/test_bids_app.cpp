@@ -295,12 +295,16 @@ TEST_CASE("bids app: fMRIPrep derivatives in a space, and a space that does not 
     CHECK(r.err.find("--space fsLR: no desc-preproc_bold in that space") != std::string::npos);
     CHECK(r.err.find("spaces found: MNI152NLin2009cAsym, T1w") != std::string::npos);
 
+    r = bids({root, out, "participant", "--skip-bids-validation", "--derivatives", der, "--space", "MNI152NLin2009cAsym:2"}, dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("--space = MNI152NLin2009cAsym:2: expected SPACE or SPACE:res-LABEL") != std::string::npos);
+
     // T1w exists for 01 only: 02 fails alone, naming the spaces it has.
     r = bids({root, out, "participant", "--skip-bids-validation", "--derivatives", der, "--space", "T1w", "--no-reports", "--no-vdb"}, dir);
     INFO(r.out << r.err);
     CHECK(r.code == 1);
     CHECK(fs::is_regular_file(out + "/sub-01/func/sub-01_task-motor_space-T1w_desc-activity_bold.bcv"));
-    const RunRecord bad = recordAt(out + "/logs/sub-02_task-motor.json");
+    const RunRecord bad = recordAt(out + "/logs/sub-02_task-motor_space-T1w.json");
     CHECK_FALSE(bad.ok);
     CHECK(bad.error.find("spaces found for it: MNI152NLin2009cAsym") != std::string::npos);
 

@@ -234,6 +234,15 @@ struct App {
         if (!o.derivatives.empty() && !fs::is_directory(o.derivatives, ec)) throw BidsAppError(o.derivatives + ": --derivatives is not a folder");
         if (usesConfounds(o.prep) && o.derivatives.empty())
             throw BidsAppError("--confound-strategy, --confound-columns and --fd-censor need --derivatives (fMRIPrep's confounds tables)");
+        if (!o.derivatives.empty()) {
+            const size_t colon = o.space.find(':');
+            const std::string name = o.space.substr(0, colon), res = colon == std::string::npos ? "" : o.space.substr(colon + 1);
+            const auto label = [](const std::string& v) {
+                return !v.empty() && std::all_of(v.begin(), v.end(), [](char ch) { return std::isalnum(static_cast<unsigned char>(ch)) != 0; });
+            };
+            if (!label(name) || (colon != std::string::npos && (res.rfind("res-", 0) != 0 || !label(res.substr(4)))))
+                throw BidsAppError("--space = " + o.space + ": expected SPACE or SPACE:res-LABEL (letters and digits)");
+        }
         if (o.plan && o.level != "participant") throw BidsAppError("--plan lists the participant level's jobs: give participant");
         // The options alone, as prep checks them; what depends on a run's files (events for
         // --mode events, a confounds table) is checked per run.
@@ -347,7 +356,12 @@ struct App {
             job.func = run.path;
             NiftiHeader t1wHeader;
             if (fmriprep) {
-                // The space first: the output's name (and the record's) carries it.
+                // The output's name (and the record's) carries the space, also when the run
+                // fails for want of it: once the space is there, its record replaces the failed one.
+                const size_t colon = o.space.find(':');
+                job.outName = job.outName.with("space", o.space.substr(0, colon));
+                if (colon != std::string::npos) job.outName = job.outName.with("res", withoutPrefix(o.space.substr(colon + 1), "res-"));
+                job.id = job.outName.stem();
                 const FmriprepRun d = fmriprep->find(run, o.space);
                 const BidsName dn = parseBidsName(fs::path(d.bold).filename().string());
                 job.outName = job.outName.with("space", dn.get("space")).with("res", dn.get("res"));
