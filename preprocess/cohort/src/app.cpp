@@ -136,6 +136,15 @@ std::string statLine(const std::string& path) {
 
 Json pathOrNull(const std::string& p) { return p.empty() ? Json() : Json(p); }
 
+// A saved run record; throws naming the file when it is not one.
+RunRecord readRecord(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open");
+    std::stringstream s;
+    s << in.rdbuf();
+    return RunRecord::fromJson(Json::parse(s.str(), path), path);
+}
+
 // One selected run, resolved to prep's inputs (or to why it cannot run).
 struct Job {
     BidsRun run;
@@ -571,10 +580,7 @@ struct App {
         std::error_code ec;
         if (!job.error.empty() || !fs::is_regular_file(rec, ec)) return std::nullopt;
         try {
-            std::ifstream in(rec);
-            std::stringstream s;
-            s << in.rdbuf();
-            RunRecord r = RunRecord::fromJson(Json::parse(s.str(), rec.string()), rec.string());
+            RunRecord r = readRecord(rec.string());
             if (!r.ok || r.inputsHash != hash) return std::nullopt;
             for (const std::string& p : {r.bcv, r.vdb, r.activityNifti, r.sidecar})
                 if (!p.empty() && !fs::is_regular_file(fs::path(outputDir) / p, ec)) return std::nullopt;
@@ -677,10 +683,7 @@ struct App {
         std::sort(files.begin(), files.end());
         for (const fs::path& f : files) {
             try {
-                std::ifstream in(f);
-                std::stringstream s;
-                s << in.rdbuf();
-                records.emplace_back(RunRecord::fromJson(Json::parse(s.str(), f.string()), f.string()), fs::last_write_time(f));
+                records.emplace_back(readRecord(f.string()), fs::last_write_time(f));
             } catch (const Error& e) {
                 err << "boldcast bids: warning: skipping a broken run record: " << e.what() << "\n";
             }
