@@ -77,6 +77,13 @@ std::string joined(const std::vector<std::string>& items, const std::string& sep
     return s;
 }
 
+// A number as a person writes it: 0.72, 3.1 (not toString's 17 digits, 0.71999999999999997).
+std::string num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.15g", v);
+    return buf;
+}
+
 std::string absolute(const std::string& p) { return fs::weakly_canonical(fs::absolute(p)).string(); }
 
 // file:// URI of an absolute path, percent-encoding what a URI path may not hold.
@@ -129,6 +136,15 @@ std::string statLine(const std::string& path) {
 
 Json pathOrNull(const std::string& p) { return p.empty() ? Json() : Json(p); }
 
+// A saved run record; throws naming the file when it is not one.
+RunRecord readRecord(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open");
+    std::stringstream s;
+    s << in.rdbuf();
+    return RunRecord::fromJson(Json::parse(s.str(), path), path);
+}
+
 // One selected run, resolved to prep's inputs (or to why it cannot run).
 struct Job {
     BidsRun run;
@@ -140,6 +156,7 @@ struct Job {
     double tr = 0.0;
     std::string taskName;
     Json sliceTiming;
+    bool sliceTimingCorrected = false;  // by fMRIPrep, before prep
     std::vector<std::string> warnings;
     std::string error;  // non-empty: fails without running
     int64_t voxels = 0, volumes = 0;
@@ -152,8 +169,10 @@ struct Job {
 
 bool usesConfounds(const PrepOptions& p) { return !p.confoundStrategy.empty() || !p.confoundColumns.empty() || p.fdCensor > 0; }
 
-// The RepetitionTime, TaskName and SliceTiming of the merged sidecars, checked against the header.
-void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
+// The RepetitionTime, TaskName and SliceTiming of the merged sidecars, checked against the
+// headers: the TR against prep's input `h`, the slices against the acquisition's `raw` (fMRIPrep
+// resamples the bold to its space, so the slice count is the raw run's).
+void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h, const NiftiHeader& raw) {
     const std::string where = job.sidecars.empty() ? std::string("no sidecar applies to it")
                                                    : "merged from " + joined(job.sidecars);
     const Json* tr = merged.find("RepetitionTime");
@@ -163,7 +182,7 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
     job.tr = tr->asNumber();
     const double headerTr = h.trSeconds();
     if (headerTr > 0 && std::fabs(headerTr - job.tr) > 1e-3 * job.tr)
-        job.warnings.push_back("RepetitionTime " + toString(job.tr) + " s in the sidecars, pixdim[4] " + toString(headerTr) +
+        job.warnings.push_back("RepetitionTime " + num(job.tr) + " s in the sidecars, pixdim[4] " + num(headerTr) +
                                " s in " + job.func + ": using the sidecars'");
     if (const Json* t = merged.find("TaskName")) {
         if (!t->isString()) throw FormatError(job.run.path, "TaskName", t->dump(), "must be a string (" + where + ")");
@@ -182,7 +201,7 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
             else if (a == "k") axis = 2;
             else throw FormatError(job.run.path, "SliceEncodingDirection", d, "expected i, j, k, i-, j- or k-");
         }
-        const int64_t slices = h.dims[axis];
+        const int64_t slices = raw.dims[axis];
         if (static_cast<int64_t>(st->size()) != slices)
             throw FormatError(job.run.path, "SliceTiming", toString(st->size()) + " entries",
                               "expected one per slice (" + toString(slices) + ", dim[" + toString(axis + 1) + "] of the header)");
@@ -190,9 +209,12 @@ void readRunMetadata(Job& job, const Json& merged, const NiftiHeader& h) {
             const Json& v = (*st)[i];
             if (!v.isNumber() || !(v.asNumber() >= 0) || !(v.asNumber() < job.tr))
                 throw FormatError(job.run.path, "SliceTiming[" + toString(i) + "]", v.dump(),
-                                  "must be within [0, RepetitionTime = " + toString(job.tr) + " s)");
+                                  "must be within [0, RepetitionTime = " + num(job.tr) + " s)");
         }
         job.sliceTiming = *st;
+        // fMRIPrep says in its sidecar whether it corrected slice timing.
+        const Json* corrected = merged.find("SliceTimingCorrected");
+        job.sliceTimingCorrected = corrected && corrected->isBool() && corrected->asBool();
     }
 }
 
@@ -221,10 +243,23 @@ struct App {
         if (!o.derivatives.empty() && !fs::is_directory(o.derivatives, ec)) throw BidsAppError(o.derivatives + ": --derivatives is not a folder");
         if (usesConfounds(o.prep) && o.derivatives.empty())
             throw BidsAppError("--confound-strategy, --confound-columns and --fd-censor need --derivatives (fMRIPrep's confounds tables)");
+        if (!o.derivatives.empty()) {
+            const size_t colon = o.space.find(':');
+            const std::string name = o.space.substr(0, colon), res = colon == std::string::npos ? "" : o.space.substr(colon + 1);
+            const auto label = [](const std::string& v) {
+                return !v.empty() && std::all_of(v.begin(), v.end(), [](char ch) { return std::isalnum(static_cast<unsigned char>(ch)) != 0; });
+            };
+            if (!label(name) || (colon != std::string::npos && (res.rfind("res-", 0) != 0 || !label(res.substr(4)))))
+                throw BidsAppError("--space = " + o.space + ": expected SPACE or SPACE:res-LABEL (letters and digits)");
+        }
         if (o.plan && o.level != "participant") throw BidsAppError("--plan lists the participant level's jobs: give participant");
+        // The options alone, as prep checks them; what depends on a run's files (events for
+        // --mode events, a confounds table) is checked per run.
         PrepOptions probe = o.prep;
         probe.func = "func.nii.gz";
         probe.output = "out.bcv";
+        probe.events = "events.tsv";
+        if (usesConfounds(o.prep)) probe.confounds = "confounds.tsv";
         try {
             validatePrepOptions(probe);
         } catch (const Error& e) {
@@ -330,7 +365,12 @@ struct App {
             job.func = run.path;
             NiftiHeader t1wHeader;
             if (fmriprep) {
-                // The space first: the output's name (and the record's) carries it.
+                // The output's name (and the record's) carries the space, also when the run
+                // fails for want of it: once the space is there, its record replaces the failed one.
+                const size_t colon = o.space.find(':');
+                job.outName = job.outName.with("space", o.space.substr(0, colon));
+                if (colon != std::string::npos) job.outName = job.outName.with("res", withoutPrefix(o.space.substr(colon + 1), "res-"));
+                job.id = job.outName.stem();
                 const FmriprepRun d = fmriprep->find(run, o.space);
                 const BidsName dn = parseBidsName(fs::path(d.bold).filename().string());
                 job.outName = job.outName.with("space", dn.get("space")).with("res", dn.get("res"));
@@ -358,7 +398,7 @@ struct App {
             }
             job.events = layout.events(run.path, run.name);
             const NiftiHeader h = readNiftiHeader(job.func);
-            readRunMetadata(job, merged, h);
+            readRunMetadata(job, merged, h, job.func == run.path ? h : readNiftiHeader(run.path));
             job.voxels = static_cast<int64_t>(h.voxelsPerVolume());
             job.volumes = h.timepoints();
             t1wHeader = readNiftiHeader(job.t1w);
@@ -431,20 +471,20 @@ struct App {
         add("--confounds", p.confounds);
         add("--confound-strategy", p.confoundStrategy);
         add("--confound-columns", joined(p.confoundColumns, ","));
-        if (p.fdCensor > 0) add("--fd-censor", toString(p.fdCensor));
+        if (p.fdCensor > 0) add("--fd-censor", num(p.fdCensor));
         add("--mode", p.mode);
-        add("--tr", toString(p.tr));
+        add("--tr", num(p.tr));
         if (p.skipVolumes > 0) add("--skip-volumes", toString(p.skipVolumes));
-        if (p.highpass > 0) add("--highpass", toString(p.highpass));
+        if (p.highpass > 0) add("--highpass", num(p.highpass));
         if (p.polort >= 0) add("--polort", toString(p.polort));
-        add("--fwhm", toString(p.fwhm));
-        add("--tsigma", toString(p.tsigma));
+        add("--fwhm", num(p.fwhm));
+        add("--tsigma", num(p.tsigma));
         add("--baseline", p.baseline);
         add("--units", p.units);
         add("--min-cluster", toString(p.minCluster));
-        if (p.floorThreshold >= 0) add("--floor", toString(p.floorThreshold));
-        add("--t-threshold", toString(p.tThreshold));
-        add("--power-z", toString(p.powerZ));
+        if (p.floorThreshold >= 0) add("--floor", num(p.floorThreshold));
+        add("--t-threshold", num(p.tThreshold));
+        add("--power-z", num(p.powerZ));
         add("--brick-size", toString(p.brickSize));
         add("--codec", p.codec);
         add("-o", p.output);
@@ -482,13 +522,17 @@ struct App {
         const PrepOptions& p = o.prep;
         const std::string cluster = " in 26-connected clusters of at least " + toString(p.minCluster) + " voxels";
         s.set("ThresholdRule",
-              glm ? "voxels with |t| > " + toString(p.tThreshold) + cluster + "; displayed from the floor up"
-                  : "voxels whose mean squared activity has a robust z > " + toString(p.powerZ) + " over the brain's" + cluster +
-                        "; Threshold is 1 median noise sigma in the units (z: 1), Floor the per-step cleanup level");
+              glm ? "the fitted task signal in voxels with |t| > " + num(p.tThreshold) + cluster +
+                        "; Threshold is 1 median noise sigma in the units (z: 1), the default display threshold"
+                  : "voxels whose mean squared activity has a robust z > " + num(p.powerZ) + " over the brain's" + cluster +
+                        "; Threshold is 1 median noise sigma in the units (z: 1), the default display threshold, FloorThreshold the "
+                        "per-step cleanup level");
         if (!job.sliceTiming.isNull()) {
             s.set("SliceTiming", job.sliceTiming);
-            s.set("SliceTimingCorrected", false);
-            s.set("SliceTimingNote", "boldcast prep does not correct slice timing; the source's SliceTiming is kept for reference");
+            s.set("SliceTimingCorrected", job.sliceTimingCorrected);
+            s.set("SliceTimingNote", job.sliceTimingCorrected
+                                         ? "slice timing was corrected before boldcast prep (by the derivatives' pipeline)"
+                                         : "boldcast prep does not correct slice timing; the source's SliceTiming is kept for reference");
         }
         s.set("PrepOptions", optionsOf(job));
         return s;
@@ -536,10 +580,7 @@ struct App {
         std::error_code ec;
         if (!job.error.empty() || !fs::is_regular_file(rec, ec)) return std::nullopt;
         try {
-            std::ifstream in(rec);
-            std::stringstream s;
-            s << in.rdbuf();
-            RunRecord r = RunRecord::fromJson(Json::parse(s.str(), rec.string()), rec.string());
+            RunRecord r = readRecord(rec.string());
             if (!r.ok || r.inputsHash != hash) return std::nullopt;
             for (const std::string& p : {r.bcv, r.vdb, r.activityNifti, r.sidecar})
                 if (!p.empty() && !fs::is_regular_file(fs::path(outputDir) / p, ec)) return std::nullopt;
@@ -565,6 +606,16 @@ struct App {
         AtomicFile::writeWhole((fs::path(outputDir) / "logs" / (r.id + ".json")).string(), r.toJson().dump(2) + "\n");
     }
 
+    // Errors name the file at fault; one that names none of the run's files (an option that
+    // does not fit this run, as --mode events without an events table) is put on its bold.
+    static std::string namingAFile(const Job& job, const std::string& message) {
+        std::vector<std::string> files = {job.run.path, job.func, job.t1w, job.events, job.mask, job.confounds};
+        files.insert(files.end(), job.sidecars.begin(), job.sidecars.end());
+        for (const std::string& f : files)
+            if (!f.empty() && message.find(f) != std::string::npos) return message;
+        return job.run.path + ": " + message;
+    }
+
     // Runs one job; returns its record (saved).
     RunRecord runJob(const Job& job, bool& skipped) const {
         RunRecord r = recordOf(job);
@@ -575,7 +626,7 @@ struct App {
             return *done;
         }
         if (!job.error.empty()) {
-            r.error = job.error;
+            r.error = namingAFile(job, job.error);
             removeOutputs(job);
             saveRecord(r);
             out << job.id << ": failed\n";
@@ -610,14 +661,13 @@ struct App {
             if (const Json* w = summary.find("warnings"))
                 for (const Json& s : w->items()) r.warnings.push_back(s.isString() ? s.asString() : s.dump());
         } catch (const std::exception& e) {
-            // The inputs are named by prep's own errors; the record's id names the run.
             r.ok = false;
-            r.error = e.what();
+            r.error = namingAFile(job, e.what());
             removeOutputs(job);
         }
         saveRecord(r);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        out << job.id << ": " << (r.ok ? "done in " + toString(std::round(s * 10) / 10) + " s" : std::string("failed")) << "\n";
+        out << job.id << ": " << (r.ok ? "done in " + num(std::round(s * 10) / 10) + " s" : std::string("failed")) << "\n";
         return r;
     }
 
@@ -633,10 +683,7 @@ struct App {
         std::sort(files.begin(), files.end());
         for (const fs::path& f : files) {
             try {
-                std::ifstream in(f);
-                std::stringstream s;
-                s << in.rdbuf();
-                records.emplace_back(RunRecord::fromJson(Json::parse(s.str(), f.string()), f.string()), fs::last_write_time(f));
+                records.emplace_back(readRecord(f.string()), fs::last_write_time(f));
             } catch (const Error& e) {
                 err << "boldcast bids: warning: skipping a broken run record: " << e.what() << "\n";
             }
@@ -708,12 +755,13 @@ struct App {
 
     int participant() {
         if (!o.skipValidation) validate();
-        const BidsLayout layout(o.bidsDir);
+        // Absolute paths in the records, so that resuming does not depend on the working folder.
+        const BidsLayout layout(fs::absolute(o.bidsDir).lexically_normal().string());
         std::vector<std::string> warnings;
         const std::vector<BidsRun> runs = select(layout, warnings);
         std::unique_ptr<FmriprepLayout> fmriprep;
         if (!o.derivatives.empty()) {
-            fmriprep = std::make_unique<FmriprepLayout>(o.derivatives);
+            fmriprep = std::make_unique<FmriprepLayout>(fs::absolute(o.derivatives).lexically_normal().string());
             const std::vector<std::string> spaces = fmriprep->spaces();
             const std::string space = o.space.substr(0, o.space.find(':'));
             if (std::find(spaces.begin(), spaces.end(), space) == spaces.end())
@@ -738,11 +786,20 @@ struct App {
             if (!skipped)
                 for (const std::string& w : records.back().warnings) err << "boldcast bids: warning: " << job.id << ": " << w << "\n";
         }
+        int reportErrors = 0;
         if (!o.noReports) {
+            // Every record of the participant, this run's and those other jobs left.
             const auto all = readRecords();
-            for (const std::string& sub : participants) writeParticipantReport(outputDir, sub, recordsOf(all, sub));
+            for (const std::string& sub : participants) {
+                try {
+                    writeParticipantReport(outputDir, sub, recordsOf(all, sub));
+                } catch (const Error& e) {
+                    err << "boldcast bids: failed: the report of sub-" << sub << ": " << e.what() << "\n";
+                    ++reportErrors;
+                }
+            }
         }
-        return reportFailures(records) > 0 ? 1 : 0;
+        return reportFailures(records) + reportErrors > 0 ? 1 : 0;
     }
 
     int group() {
