@@ -204,6 +204,14 @@ if(TARGET boldcast)
   set_tests_properties(install/find_package_consumer PROPERTIES TIMEOUT 600)
 endif()
 
+# bids-validator on the datasets `boldcast simulate --bids` writes (tests/bids: its npm package).
+if(TARGET boldcast)
+  add_test(NAME bids/simulated_datasets_validate
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bids/validate_simulated.sh $<TARGET_FILE:boldcast> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/bids-validate)
+  set_tests_properties(bids/simulated_datasets_validate PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE ${skip_code})
+endif()
+
 # The README's layout table against the tree.
 add_test(NAME docs/layout_table_matches_tree
          COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/docs/layout_table.cmake)
