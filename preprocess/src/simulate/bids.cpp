@@ -277,7 +277,7 @@ std::vector<std::string> writeSimulatedBids(const SimulateBidsOptions& o) {
             makeDirectories(prepFunc);
             if (ses == 1) {
                 makeDirectories(prepAnat);
-                w.copy(subjectT1Path, prepAnat + subject + "_desc-preproc_T1w.nii.gz");
+                w.link(subjectT1Path, prepAnat + subject + "_desc-preproc_T1w.nii.gz");
                 const std::string maskPath = prepAnat + subject + "_desc-brain_mask.nii.gz";
                 if (shared && !sharedMaskPath.empty()) {
                     w.copy(sharedMaskPath, maskPath);
