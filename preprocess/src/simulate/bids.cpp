@@ -5,6 +5,8 @@
 // run shares; one participant's runs carry a sidecar of their own that only adds a field.
 // The structural is loaded (and its masks derived) once when it is the same for every run
 // (Colin27 or a given NIfTI), and its compressed file written once and copied.
+#include <tbb/task_arena.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -181,7 +183,9 @@ uint64_t bidsRunSeed(uint64_t datasetSeed, int subject, int session) {
     return datasetSeed + 100ULL * static_cast<uint64_t>(subject - 1) + static_cast<uint64_t>(session - 1);
 }
 
-std::vector<std::string> writeSimulatedBids(const SimulateBidsOptions& o) {
+namespace {
+
+std::vector<std::string> writeBids(const SimulateBidsOptions& o) {
     if (o.directory.empty()) throw Error("simulate: --bids: the directory is empty");
     if (o.subjects < 1 || o.subjects > 9999)
         throw FormatError("--subjects", "", std::to_string(o.subjects), "must be 1..9999");
@@ -369,6 +373,17 @@ std::vector<std::string> writeSimulatedBids(const SimulateBidsOptions& o) {
         w.json(prepRoot + "dataset_description.json", prepDesc);
     }
     return w.paths;
+}
+
+}  // namespace
+
+std::vector<std::string> writeSimulatedBids(const SimulateBidsOptions& options) {
+    if (options.run.threads < 0) throw Error("simulate: threads = " + std::to_string(options.run.threads) + ": must be >= 0");
+    if (options.run.threads > 0) {
+        tbb::task_arena arena(options.run.threads);
+        return arena.execute([&] { return writeBids(options); });
+    }
+    return writeBids(options);
 }
 
 }  // namespace boldcast
