@@ -333,8 +333,9 @@ TEST_CASE("simulate --bids: two participants, two sessions, with fMRIPrep deriva
                                       "derivatives/fmriprep/dataset_description.json"};
     for (const char* sub : {"sub-01", "sub-02"}) {
         const std::string s = sub;
-        for (const std::string a : {"_desc-preproc_T1w.nii.gz", "_desc-preproc_T1w.json", "_desc-brain_mask.nii.gz"})
-            expected.insert("derivatives/fmriprep/" + s + "/anat/" + s + a);
+        for (const std::string space : {"", "_space-MNI152NLin2009cAsym"})
+            for (const std::string a : {"_desc-preproc_T1w.nii.gz", "_desc-preproc_T1w.json", "_desc-brain_mask.nii.gz"})
+                expected.insert("derivatives/fmriprep/" + s + "/anat/" + s + space + a);
         for (const char* ses : {"ses-01", "ses-02"}) {
             const std::string rel = s + "/" + ses + "/", stem = s + "_" + ses;
             expected.insert(rel + "anat/" + stem + "_T1w.nii.gz");
@@ -391,6 +392,15 @@ TEST_CASE("simulate --bids: two participants, two sessions, with fMRIPrep deriva
     CHECK(sameBytes(boldcast::readNifti(prepFunc + "space-MNI152NLin2009cAsym_desc-preproc_bold.nii.gz"), t1wBold));
     CHECK(readText(prepFunc + "desc-confounds_timeseries.tsv") == boldcast::confoundsTsv(boldcast::simulatedConfounds(run)));
     CHECK(sameBytes(boldcast::readNifti(dir + "/sub-01/ses-01/anat/sub-01_ses-01_T1w.nii.gz"), run.structural));
+    CHECK(sameBytes(boldcast::readNifti(dir + "/derivatives/fmriprep/sub-02/anat/sub-02_space-MNI152NLin2009cAsym_desc-preproc_T1w.nii.gz"),
+                    run.structural));
+    // The T1w's brain mask is the structural's grid, and covers the brain (about 1.4 litres on Colin27).
+    const NiftiImage t1Mask = boldcast::readNifti(dir + "/derivatives/fmriprep/sub-02/anat/sub-02_desc-brain_mask.nii.gz");
+    CHECK(t1Mask.header.dims[0] == run.structural.header.dims[0]);
+    const double brainMl = static_cast<double>(std::count(t1Mask.bytes(), t1Mask.bytes() + t1Mask.byteCount(), uint8_t{1})) *
+                           t1Mask.header.pixdim[1] * t1Mask.header.pixdim[2] * t1Mask.header.pixdim[3] / 1000.0;
+    CHECK(brainMl > 1000.0);
+    CHECK(brainMl < 2000.0);
     // Another session's run differs.
     CHECK_FALSE(sameBytes(boldcast::readNifti(dir + "/sub-02/ses-01/func/sub-02_ses-01_task-motor_bold.nii.gz"), run.raw));
 }

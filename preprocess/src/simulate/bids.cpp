@@ -292,6 +292,11 @@ std::vector<std::string> writeBids(const SimulateBidsOptions& o) {
                 Json t1Json = Json::object();
                 t1Json.set("SkullStripped", false);
                 w.json(prepAnat + subject + "_desc-preproc_T1w.json", t1Json);
+                // The T1w in MNI space, as fMRIPrep names it: the same image here.
+                const std::string mni = prepAnat + subject + "_space-" + kMniSpace;
+                w.link(prepAnat + subject + "_desc-preproc_T1w.nii.gz", mni + "_desc-preproc_T1w.nii.gz");
+                w.link(maskPath, mni + "_desc-brain_mask.nii.gz");
+                w.json(mni + "_desc-preproc_T1w.json", t1Json);
             }
             const std::string prepStem = prepFunc + stem + "_" + task;
             const NiftiImage mask = functionalBrainMask(run);
