@@ -2,9 +2,9 @@
 // the task (a jerk at each block onset that settles, a smaller one back at its end) but not
 // a copy of the HRF-convolved regressor, plus a slow random walk; and the rigid transform
 // they give. A sustained shift through each block would be more task-like still, but with
-// its derivative it spans the HRF regressor (R² 0.92 of it on the 24 motion columns in
+// its derivative it spans the HRF regressor (R² 0.92-0.98 of it on the 24 motion columns in
 // trials), so no confound regression could separate the two; the settling jerks leave R²
-// near 0.45.
+// near 0.5.
 #include <algorithm>
 #include <cmath>
 #include <vector>
