@@ -263,9 +263,11 @@ StepMotion stepMotion(const BcvFile& file, int64_t step) {
         if (!fd->isArray()) throw FormatError(file.path(), "metadata motion.framewise_displacement", fd->dump(), "must be an array (mm, one a step)");
         if (step >= 0 && static_cast<size_t>(step) < fd->size()) {
             const Json& v = (*fd)[static_cast<size_t>(step)];
-            if (!v.isNumber() || !(v.asNumber() >= 0))
-                throw FormatError(file.path(), "metadata motion.framewise_displacement[" + toString(step) + "]", v.dump(), "must be a number of mm >= 0");
-            m.framewiseDisplacement = v.asNumber();
+            // null is n/a (fMRIPrep's first volume): the step is labelled without a displacement.
+            if (!v.isNull() && (!v.isNumber() || !(v.asNumber() >= 0)))
+                throw FormatError(file.path(), "metadata motion.framewise_displacement[" + toString(step) + "]", v.dump(),
+                                  "must be a number of mm >= 0, or null for n/a");
+            if (v.isNumber()) m.framewiseDisplacement = v.asNumber();
         }
     }
     return m;

@@ -1063,7 +1063,8 @@ Json summaryOf(const PrepContext& c, Clock::time_point tStart) {
     summary.set("sizes", sizes);
     summary.set("confound_columns", Json::arrayOf(c.confoundNames));
     summary.set("censored_volumes", censoredJson(c));
-    summary.set("censored_fraction", static_cast<double>(c.censoredSteps.size()) / static_cast<double>(c.T));
+    // null without --fd-censor: nothing was considered for censoring (a report shows n/a, not 0).
+    summary.set("censored_fraction", o.fdCensor > 0 ? Json(static_cast<double>(c.censoredSteps.size()) / static_cast<double>(c.T)) : Json());
     summary.set("framewise_displacement", Json::arrayOf(c.fdKept));
     summary.set("warnings", c.warnings);
     return summary;

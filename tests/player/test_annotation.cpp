@@ -316,6 +316,13 @@ TEST_CASE("annotation: a step prep censored says so, with its framewise displace
     CHECK_THROWS_WITH(stepMotion(*bad, 1), Catch::Contains("activity.censored[0]") && Catch::Contains("1.5"));
     const auto badFd = write("badfd.bcv", Json::array(), Json::arrayOf(std::vector<std::string>{"x"}));
     CHECK_THROWS_WITH(stepMotion(*badFd, 0), Catch::Contains("motion.framewise_displacement[0]"));
+    // null is fMRIPrep's n/a (the first volume): censored, no displacement to show.
+    Json na = Json::array();
+    na.push(Json());
+    const auto naFd = write("nafd.bcv", Json::arrayOf(std::vector<int>{0}), na);
+    CHECK(stepMotion(*naFd, 0).censored);
+    CHECK(stepMotion(*naFd, 0).framewiseDisplacement == -1);
+    CHECK(at(naFd, 0).time.lines.back() == "censored");
 }
 
 TEST_CASE("annotation: orientation letters follow the world, whichever way the file's voxels run", "[annotation]") {

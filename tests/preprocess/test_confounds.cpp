@@ -494,7 +494,7 @@ TEST_CASE("prep --confounds: bad options, lengths and columns are errors naming 
     const Json s = runPrep(o);
     CHECK(s["timesteps"].asInt() == 17);
     CHECK(s["framewise_displacement"].size() == 17);
-    CHECK(s["censored_fraction"].asNumber() == 0.0);
+    CHECK(s["censored_fraction"].isNull());  // no --fd-censor: n/a, not 0
     fs::remove(o.output);
     // Censoring that leaves too few volumes for the model.
     o = base;
