@@ -46,4 +46,34 @@ check() {  # name, simulate flags...
 check one-session --subjects 2
 check two-sessions --subjects 2 --sessions 2
 check fmriprep --subjects 2 --fmriprep --motion-mm 2 --motion-deg 2
+
+# boldcast bids's output where BIDS Apps put it, BIDS_DIR/derivatives/boldcast, the app
+# running this validator on its input first. The raw dataset with it in place still passes.
+# The output alone: 1.15 (npm's only bids-validator) has no derivatives rules, so it reports
+# the derivative-only names (desc-, space-) as NOT_INCLUDED and the subjects as holding
+# no raw data; anything else it finds is ours to fix.
+ds=$scratch/one-session
+if ! BOLDCAST_BIDS_VALIDATOR=$validator "$exe" bids "$ds" "$ds/derivatives/boldcast" participant --no-vdb \
+     > "$scratch/app.log" 2>&1; then
+  cat "$scratch/app.log"; failed=1
+fi
+"$validator" "$ds" --json > "$scratch/with-output.json" 2> /dev/null || true
+"$validator" "$ds/derivatives/boldcast" --json > "$scratch/output-alone.json" 2> /dev/null || true
+if ! node -e '
+  const fs = require("fs");
+  const [withOutput, alone] = process.argv.slice(1).map(f => JSON.parse(fs.readFileSync(f, "utf8")).issues);
+  let bad = 0;
+  for (const i of withOutput.errors) { console.log("raw + derivatives: error " + i.key + ": " + i.reason); bad++; }
+  const known = new Set(["NOT_INCLUDED", "NO_VALID_DATA_FOUND_FOR_SUBJECT"]);
+  for (const i of alone.errors) {
+    const files = i.files.map(f => f.file ? f.file.relativePath : "");
+    const derivativeOnly = files.every(f => f === "" || /_desc-activity_bold\.(nii\.gz|json)$/.test(f) || /^\/sub-[^/]+$/.test(f));
+    if (!known.has(i.key) || !derivativeOnly) { console.log("output alone: error " + i.key + ": " + i.reason + " " + files.slice(0, 3).join(" ")); bad++; }
+  }
+  console.log("raw + derivatives/boldcast: " + withOutput.errors.length + " errors; output alone: " +
+              alone.errors.map(i => i.key).join(", ") + " on derivative-only names, nothing else");
+  process.exit(bad ? 1 : 0);
+' "$scratch/with-output.json" "$scratch/output-alone.json"; then
+  failed=1
+fi
 exit $failed
