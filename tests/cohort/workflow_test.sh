@@ -9,6 +9,9 @@
 # Usage: workflow_test.sh BOLDCAST SOURCE_DIR SCRATCH
 set -uo pipefail
 BOLDCAST=$1 SRC=$2 SCRATCH=$3
+# The script works in SCRATCH: relative paths are made absolute first.
+abs() { if [[ -e $1 || $1 == */* ]]; then realpath -m "$1"; else echo "$1"; fi; }
+BOLDCAST=$(abs "$BOLDCAST") SRC=$(abs "$SRC") SCRATCH=$(abs "$SCRATCH")
 skip() { echo "skipped: $*"; exit 77; }
 fail() { echo "FAIL: $*" >&2; exit 1; }
 command -v snakemake > /dev/null || skip "snakemake is not installed (Debian's snakemake; ./run installs it)"
