@@ -13,31 +13,11 @@
 #include <system_error>
 
 #include "boldcast/error.h"
+#include "boldcast/text.h"
 
 namespace boldcast {
 
 namespace {
-
-std::vector<std::string> splitTabs(const std::string& line) {
-    std::vector<std::string> fields;
-    size_t start = 0;
-    for (;;) {
-        const size_t tab = line.find('\t', start);
-        if (tab == std::string::npos) {
-            fields.push_back(line.substr(start));
-            return fields;
-        }
-        fields.push_back(line.substr(start, tab - start));
-        start = tab + 1;
-    }
-}
-
-std::string trimSpaces(const std::string& s) {
-    size_t b = 0, e = s.size();
-    while (b < e && (s[b] == ' ' || s[b] == '\r')) ++b;
-    while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\r')) --e;
-    return s.substr(b, e - b);
-}
 
 bool isBlank(const std::string& s) { return trimSpaces(s).empty(); }
 

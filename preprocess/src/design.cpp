@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "boldcast/error.h"
+#include "boldcast/text.h"
 
 namespace boldcast {
 
@@ -37,29 +38,8 @@ double gammaPdf(double x, double shape) {
 
 // ---- events.tsv ------------------------------------------------------------
 
-std::vector<std::string> splitTabs(const std::string& line) {
-    std::vector<std::string> fields;
-    size_t start = 0;
-    for (;;) {
-        const size_t tab = line.find('\t', start);
-        if (tab == std::string::npos) {
-            fields.push_back(line.substr(start));
-            return fields;
-        }
-        fields.push_back(line.substr(start, tab - start));
-        start = tab + 1;
-    }
-}
-
 bool isBlank(const std::string& s) {
     return std::all_of(s.begin(), s.end(), [](char c) { return c == ' ' || c == '\t' || c == '\r'; });
-}
-
-std::string trimSpaces(const std::string& s) {
-    size_t b = 0, e = s.size();
-    while (b < e && s[b] == ' ') ++b;
-    while (e > b && s[e - 1] == ' ') --e;
-    return s.substr(b, e - b);
 }
 
 std::string lineField(size_t line, const std::string& column) {

@@ -54,8 +54,9 @@ smk out > run3.log 2>&1 || { tail -40 run3.log; fail "the mended workflow failed
 # snakemake's Slurm code reads $USER, which a CI shell may not set.
 export USER=${USER:-$(id -un)}
 export PATH="$SRC/tests/cohort/slurm:$PATH" FAKE_SLURM_DIR="$SCRATCH/slurm-state"
-# CI=true is snakemake's own switch for tests: 1 s between its rounds over a cluster's jobs, not 10.
-CI=true smk out-slurm --profile "$SRC/workflow/profiles/slurm" --max-status-checks-per-second 10 \
+# CI=true is snakemake's own switch for tests (1 s between its rounds over a cluster's jobs, not 10); it takes a
+# status rate up to 1 a second as given (a higher one, as 0.03).
+CI=true smk out-slurm --profile "$SRC/workflow/profiles/slurm" --max-status-checks-per-second 1 \
   --default-resources slurm_account=test_account slurm_partition=local runtime=10 \
   --config bids="$SCRATCH/ds" output="$SCRATCH/out-slurm" boldcast="$BOLDCAST" participant_label="01 02" \
   > slurm.log 2>&1 || { tail -60 slurm.log; fail "the Slurm profile failed"; }

@@ -55,12 +55,6 @@ std::string readWhole(const std::string& path) {
     return bytes;
 }
 
-std::string formatSeconds(double v) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.10g", v);
-    return buf;
-}
-
 // `link` names the same file as `target`: a hard link (made under a temporary name, then
 // renamed into place) where the filesystem allows one, else a copy.
 void linkOrCopy(const std::string& target, const std::string& link) {
@@ -86,24 +80,6 @@ Json sliceTiming(int64_t slices, double tr) {
     return Json::arrayOf(times);
 }
 
-std::string eventsTsv(const std::vector<Event>& events) {
-    std::string tsv = "onset\tduration\ttrial_type\n";
-    for (const Event& e : events)
-        tsv += formatSeconds(e.onset) + "\t" + formatSeconds(e.duration) + "\t" + (e.trialType.empty() ? "n/a" : e.trialType) + "\n";
-    return tsv;
-}
-
-NiftiImage truthImage(const SimulatedRun& run) {
-    const Grid& grid = run.truth.grid;
-    NiftiHeader th = makeHeader({grid.dims[0], grid.dims[1], grid.dims[2]}, DataType::Float32);
-    const int code = run.functional.header.sformCode > 0 ? run.functional.header.sformCode : 2;
-    setAffine(th, grid.indexToWorld, code, code);
-    th.xyztUnits = 2;
-    th.description = "boldcast simulate truth: +1 positive, -1 negative";
-    std::vector<uint8_t> bytes(run.truth.voxels.size() * sizeof(float));
-    if (!bytes.empty()) std::memcpy(bytes.data(), run.truth.voxels.data(), bytes.size());
-    return NiftiImage(std::move(th), std::move(bytes));
-}
 
 // The structural's brain mask on the grid of the run's structural image (its own grid, or
 // the 0.7 mm one of the HCP size): the mask sampled trilinearly, kept where >= 0.5.
@@ -252,7 +228,7 @@ std::vector<std::string> writeBids(const SimulateBidsOptions& o) {
             if (subjectT1Path.empty()) subjectT1Path = t1Path;
             const std::string funcStem = root + rel + "func/" + stem + "_" + task;
             w.nifti(funcStem + "_bold.nii.gz", acquiredRun(run));
-            w.text(funcStem + "_events.tsv", eventsTsv(run.events));
+            w.text(funcStem + "_events.tsv", sim::eventsTsv(run.events));
             if (sub == 1) {
                 // Only adds to the top-level sidecar (a reader must merge the two).
                 Json added = Json::object();
@@ -264,7 +240,7 @@ std::vector<std::string> writeBids(const SimulateBidsOptions& o) {
             const std::string truthDir = truthRoot + rel + "func/";
             makeDirectories(truthDir);
             const std::string truthStem = truthDir + stem + "_" + task;
-            w.nifti(truthStem + "_desc-truth_statmap.nii.gz", truthImage(run));
+            w.nifti(truthStem + "_desc-truth_statmap.nii.gz", sim::truthImage(run));
             Json desc = run.description;
             Json entities = Json::object();
             entities.set("subject", subject);

@@ -403,12 +403,7 @@ std::string confoundsTsv(const ConfoundsTable& table) {
 }
 
 NiftiImage functionalBrainMask(const SimulatedRun& run) {
-    const Grid& g = run.truth.grid;
-    NiftiHeader h = makeHeader({g.dims[0], g.dims[1], g.dims[2]}, DataType::UInt8);
-    const int code = run.functional.header.sformCode > 0 ? run.functional.header.sformCode : 2;
-    setAffine(h, g.indexToWorld, code, code);
-    h.xyztUnits = 2;  // mm
-    h.description = "boldcast simulate: brain mask";
+    NiftiHeader h = sim::functionalVolumeHeader(run, DataType::UInt8, "boldcast simulate: brain mask");
     std::vector<uint8_t> bytes(run.tissue.size());
     for (size_t v = 0; v < bytes.size(); ++v) bytes[v] = run.tissue[v] != Tissue::Outside ? 1 : 0;
     return NiftiImage(std::move(h), std::move(bytes));

@@ -162,6 +162,13 @@ float t2StarOf(float t1, bool head, bool brain);
 // The structural as the run's image, and its facts for the description in `info`.
 NiftiImage structuralImage(const Structural& s, SimulateSize size, Json& info);
 
+// What `simulate -o` and `simulate --bids` both write (write.cpp): the events table as
+// BIDS has it, a header for a 3D volume on the run's functional grid (its sform code, mm),
+// and the truth map on that grid.
+std::string eventsTsv(const std::vector<Event>& events);
+NiftiHeader functionalVolumeHeader(const SimulatedRun& run, DataType type, const std::string& description);
+NiftiImage truthImage(const SimulatedRun& run);
+
 // ---------------------------------------------------------------------------
 // The functional grid and the anatomy on it (functional_grid.cpp).
 

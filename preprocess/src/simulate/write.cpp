@@ -21,6 +21,34 @@ std::string formatSeconds(double v) {
 
 }  // namespace
 
+namespace sim {
+
+std::string eventsTsv(const std::vector<Event>& events) {
+    std::string tsv = "onset\tduration\ttrial_type\n";
+    for (const Event& e : events)
+        tsv += formatSeconds(e.onset) + "\t" + formatSeconds(e.duration) + "\t" + (e.trialType.empty() ? "n/a" : e.trialType) + "\n";
+    return tsv;
+}
+
+NiftiHeader functionalVolumeHeader(const SimulatedRun& run, DataType type, const std::string& description) {
+    const Grid& grid = run.truth.grid;
+    NiftiHeader h = makeHeader({grid.dims[0], grid.dims[1], grid.dims[2]}, type);
+    const int code = run.functional.header.sformCode > 0 ? run.functional.header.sformCode : 2;
+    setAffine(h, grid.indexToWorld, code, code);
+    h.xyztUnits = 2;  // mm
+    h.description = description;
+    return h;
+}
+
+NiftiImage truthImage(const SimulatedRun& run) {
+    NiftiHeader h = functionalVolumeHeader(run, DataType::Float32, "boldcast simulate truth: +1 positive, -1 negative");
+    std::vector<uint8_t> bytes(run.truth.voxels.size() * sizeof(float));
+    if (!bytes.empty()) std::memcpy(bytes.data(), run.truth.voxels.data(), bytes.size());
+    return NiftiImage(std::move(h), std::move(bytes));
+}
+
+}  // namespace sim
+
 std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::string& directory) {
     namespace fs = std::filesystem;
     const std::string where = directory.empty() ? std::string(".") : directory;
@@ -38,22 +66,12 @@ std::vector<std::string> writeSimulatedRun(const SimulatedRun& run, const std::s
     writeNifti(funcPath, run.functional);
     paths.push_back(funcPath);
 
-    std::string tsv = "onset\tduration\ttrial_type\n";
-    for (const Event& e : run.events)
-        tsv += formatSeconds(e.onset) + "\t" + formatSeconds(e.duration) + "\t" + (e.trialType.empty() ? "n/a" : e.trialType) + "\n";
     const std::string eventsPath = dir + "events.tsv";
-    AtomicFile::writeWhole(eventsPath, tsv);
+    AtomicFile::writeWhole(eventsPath, sim::eventsTsv(run.events));
     paths.push_back(eventsPath);
 
-    const Grid& grid = run.truth.grid;
-    NiftiHeader th = makeHeader({grid.dims[0], grid.dims[1], grid.dims[2]}, DataType::Float32);
-    const int code = run.functional.header.sformCode > 0 ? run.functional.header.sformCode : 2;
-    setAffine(th, grid.indexToWorld, code, code);
-    th.description = "boldcast simulate truth: +1 positive, -1 negative";
-    std::vector<uint8_t> truthBytes(run.truth.voxels.size() * sizeof(float));
-    if (!truthBytes.empty()) std::memcpy(truthBytes.data(), run.truth.voxels.data(), truthBytes.size());
     const std::string truthPath = dir + "truth.nii.gz";
-    writeNifti(truthPath, NiftiImage(std::move(th), std::move(truthBytes)));
+    writeNifti(truthPath, sim::truthImage(run));
     paths.push_back(truthPath);
 
     if (run.raw.byteCount() > 0) {
