@@ -12,6 +12,7 @@
 #include <sstream>
 #include <system_error>
 
+#include "boldcast/design.h"
 #include "boldcast/error.h"
 #include "boldcast/text.h"
 
@@ -63,23 +64,7 @@ size_t ConfoundsTable::find(const std::string& name) const {
 }
 
 ConfoundsTable readConfoundsTsv(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw IoError(path, std::string("cannot open the confounds table: ") + std::strerror(errno));
-    std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) throw IoError(path, "read failed");
-    if (content.size() >= 3 && static_cast<unsigned char>(content[0]) == 0xEF &&
-        static_cast<unsigned char>(content[1]) == 0xBB && static_cast<unsigned char>(content[2]) == 0xBF)
-        content.erase(0, 3);  // UTF-8 byte order mark
-
-    std::vector<std::string> lines;
-    for (size_t start = 0; start < content.size();) {
-        size_t nl = content.find('\n', start);
-        if (nl == std::string::npos) nl = content.size();
-        std::string l = content.substr(start, nl - start);
-        if (!l.empty() && l.back() == '\r') l.pop_back();
-        lines.push_back(std::move(l));
-        start = nl + 1;
-    }
+    const std::vector<std::string> lines = readTableLines(path, "the confounds table");
     size_t h = 0;
     while (h < lines.size() && isBlank(lines[h])) ++h;
     if (h == lines.size()) throw FormatError(path, "", "", "the confounds table is empty: expected a tab-separated header row naming its columns");

@@ -190,29 +190,28 @@ inline void matvecCentred(const double* A, size_t rows, const float* y, double m
 
 }  // namespace
 
-std::vector<Event> readEventsTsv(const std::string& path) {
+std::vector<std::string> readTableLines(const std::string& path, const std::string& what) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw IoError(path, std::string("cannot open the events table: ") + std::strerror(errno));
+    if (!in) throw IoError(path, "cannot open " + what + ": " + std::strerror(errno));
     std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (in.bad()) throw IoError(path, "read failed");
     if (content.size() >= 3 && static_cast<unsigned char>(content[0]) == 0xEF &&
         static_cast<unsigned char>(content[1]) == 0xBB && static_cast<unsigned char>(content[2]) == 0xBF)
         content.erase(0, 3);  // UTF-8 byte order mark
-
-    // Split into lines, numbering from 1; drop one '\r' before each '\n' (CRLF).
     std::vector<std::string> lines;
-    {
-        size_t start = 0;
-        while (start < content.size()) {
-            size_t nl = content.find('\n', start);
-            if (nl == std::string::npos) nl = content.size();
-            std::string l = content.substr(start, nl - start);
-            if (!l.empty() && l.back() == '\r') l.pop_back();
-            lines.push_back(std::move(l));
-            start = nl + 1;
-        }
+    for (size_t start = 0; start < content.size();) {
+        size_t nl = content.find('\n', start);
+        if (nl == std::string::npos) nl = content.size();
+        std::string l = content.substr(start, nl - start);
+        if (!l.empty() && l.back() == '\r') l.pop_back();
+        lines.push_back(std::move(l));
+        start = nl + 1;
     }
+    return lines;
+}
 
+std::vector<Event> readEventsTsv(const std::string& path) {
+    const std::vector<std::string> lines = readTableLines(path, "the events table");
     size_t headerIndex = 0;
     while (headerIndex < lines.size() && isBlank(lines[headerIndex])) ++headerIndex;
     if (headerIndex == lines.size())

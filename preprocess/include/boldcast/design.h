@@ -13,6 +13,11 @@ struct Event {
     size_t line = 0;        // 1-based line in the file, for messages
 };
 
+// A BIDS table's lines (events, confounds), numbered from 1 by their index + 1: a UTF-8
+// byte order mark dropped, one '\r' before each '\n' (CRLF) dropped. `what` names the
+// table in the IoError when it cannot be read ("the events table").
+std::vector<std::string> readTableLines(const std::string& path, const std::string& what);
+
 // Reads a BIDS events.tsv: a header row naming at least onset and duration
 // (trial_type optional; other columns ignored), tab separated. Errors are
 // boldcast::FormatError naming the file, the line number, the column and the
