@@ -71,5 +71,10 @@ runs = json.loads(sys.argv[1])['runs']
 ok = any(r['threads'] == int(sys.argv[2]) and r['mem_mb'] == int(sys.argv[3]) for r in runs)
 sys.exit(0 if ok else 1)" "$plan" "$cpus" "$mem" || fail "job $req asked for $cpus cpus, $mem MB: not a planned run's"
 done
+# Each run's job ran that run alone, though the workflow was given two participants.
+for log in .snakemake/slurm_logs/rule_run/*.log; do
+  n=$(grep -cE '^sub-[^ ]+: (done in|up to date|failed)' "$log")
+  [ "$n" = 1 ] || { cat "$log"; fail "the job of $log ran $n runs, not 1"; }
+done
 [ -f out-slurm/index.html ] || fail "the Slurm run left no group report"
 echo "workflow: local (failure alone, resume, mend) and Slurm profile passed"
