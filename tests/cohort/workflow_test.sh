@@ -2,7 +2,8 @@
 # workflow/Snakefile end to end, on a simulated 4-participant BIDS dataset at --cores 2:
 #  1. one participant's input is broken: its run fails alone, the others' outputs and the
 #     group report exist, and the workflow's exit status says a run failed;
-#  2. a second invocation redoes nothing; mending the input redoes that run alone;
+#  2. a second invocation redoes nothing; mending the input redoes that run alone; a job
+#     killed outright fails alone too, and the group report is still written;
 #  3. the Slurm profile (snakemake's own --slurm path) against stand-ins for Slurm's
 #     commands: every run is a job of its own, submitted with the threads and memory
 #     `boldcast bids --plan` gave it.
@@ -49,6 +50,20 @@ cp events.good "$events"
 smk out > run3.log 2>&1 || { tail -40 run3.log; fail "the mended workflow failed"; }
 [ "$(grep -c 'rule run:' run3.log)" = 1 ] || { cat run3.log; fail "mending one input should redo exactly one run"; }
 [ "$(grep -c $'\tok\t' out/group.tsv)" = 4 ] || { cat out/group.tsv; fail "group.tsv should list 4 runs ok"; }
+
+# A job that dies without a record (here: killed) fails as a job; the others finish, and
+# the group report is still written from the records there are.
+cat > killer.sh <<EOS
+#!/usr/bin/env bash
+case " \$* " in *" --participant-label 02 "*" --no-reports "*) kill -9 \$\$ ;; esac
+exec "$BOLDCAST" "\$@"
+EOS
+chmod +x killer.sh
+smk out-killed --config bids="$SCRATCH/ds" output="$SCRATCH/out-killed" boldcast="$SCRATCH/killer.sh" > killed.log 2>&1 \
+  && fail "the workflow succeeded with a killed job"
+[ -f out-killed/index.html ] || { tail -30 killed.log; fail "no group report after a killed job"; }
+[ "$(grep -c $'\tok\t' out-killed/group.tsv)" = 3 ] || { cat out-killed/group.tsv; fail "the other 3 runs should be in the group report"; }
+[ -f out-killed/logs/sub-02_task-motor.json ] && fail "the killed run left a record"
 
 # 3. The Slurm profile, two participants.
 # snakemake's Slurm code reads $USER, which a CI shell may not set.
