@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "boldcast/error.h"
 #include "boldcast/render_shared.h"
@@ -243,33 +244,64 @@ std::vector<RunEvent> fileEvents(const BcvFile& file) {
     return out;
 }
 
-StepMotion stepMotion(const BcvFile& file, int64_t step) {
-    StepMotion m;
+FileMotion fileMotion(const BcvFile& file) {
+    FileMotion m;
+    const std::string& path = file.path();
     const Json& meta = file.metadata();
     const Json* act = meta.find("activity");
     const Json* censored = act && act->isObject() ? act->find("censored") : nullptr;
-    if (censored) {
-        if (!censored->isArray()) throw FormatError(file.path(), "metadata activity.censored", censored->dump(), "must be an array of step indices");
+    if (censored && !censored->isNull()) {
+        if (!censored->isArray()) throw FormatError(path, "metadata activity.censored", censored->dump(), "must be an array of step indices");
         for (size_t i = 0; i < censored->size(); ++i) {
             const Json& v = (*censored)[i];
+            const std::string field = "metadata activity.censored[" + toString(i) + "]";
             if (!v.isNumber() || v.asNumber() < 0 || v.asNumber() != std::floor(v.asNumber()))
-                throw FormatError(file.path(), "metadata activity.censored[" + toString(i) + "]", v.dump(), "must be a step index (a whole number >= 0)");
-            m.censored |= static_cast<int64_t>(v.asNumber()) == step;
+                throw FormatError(path, field, v.dump(), "must be a step index (a whole number >= 0)");
+            if (v.asNumber() >= static_cast<double>(file.timesteps()))
+                throw FormatError(path, field, v.dump(), "lies outside the run's steps 0.." + toString(file.timesteps() - 1));
+            m.censored.push_back(v.asInt());
         }
+        std::sort(m.censored.begin(), m.censored.end());
+        m.censored.erase(std::unique(m.censored.begin(), m.censored.end()), m.censored.end());
     }
     const Json* motion = meta.find("motion");
-    const Json* fd = motion && motion->isObject() ? motion->find("framewise_displacement") : nullptr;
-    if (fd) {
-        if (!fd->isArray()) throw FormatError(file.path(), "metadata motion.framewise_displacement", fd->dump(), "must be an array (mm, one a step)");
-        if (step >= 0 && static_cast<size_t>(step) < fd->size()) {
-            const Json& v = (*fd)[static_cast<size_t>(step)];
-            // null is n/a (fMRIPrep's first volume): the step is labelled without a displacement.
+    if (!motion || motion->isNull()) return m;
+    if (!motion->isObject()) throw FormatError(path, "metadata motion", motion->dump(), "must be an object");
+    m.hasMotion = true;
+    if (const Json* fd = motion->find("framewise_displacement"); fd && !fd->isNull()) {
+        if (!fd->isArray()) throw FormatError(path, "metadata motion.framewise_displacement", fd->dump(), "must be an array (mm, one a step)");
+        for (size_t i = 0; i < fd->size(); ++i) {
+            const Json& v = (*fd)[i];
+            // null is n/a (fMRIPrep's first volume).
             if (!v.isNull() && (!v.isNumber() || !(v.asNumber() >= 0)))
-                throw FormatError(file.path(), "metadata motion.framewise_displacement[" + toString(step) + "]", v.dump(),
+                throw FormatError(path, "metadata motion.framewise_displacement[" + toString(i) + "]", v.dump(),
                                   "must be a number of mm >= 0, or null for n/a");
-            if (v.isNumber()) m.framewiseDisplacement = v.asNumber();
+            m.framewiseDisplacement.push_back(v.isNumber() ? v.asNumber() : std::numeric_limits<double>::quiet_NaN());
         }
     }
+    if (const Json* c = motion->find("fd_censor_mm"); c && !c->isNull()) {
+        if (!c->isNumber() || !(c->asNumber() > 0))
+            throw FormatError(path, "metadata motion.fd_censor_mm", c->dump(), "must be a distance in mm (> 0) or null");
+        m.hasFdCensor = true;
+        m.fdCensorMm = c->asNumber();
+    }
+    if (const Json* cols = motion->find("confound_columns"); cols && !cols->isNull()) {
+        if (!cols->isArray()) throw FormatError(path, "metadata motion.confound_columns", cols->dump(), "must be an array of names");
+        for (const Json& n : cols->items()) {
+            if (!n.isString()) throw FormatError(path, "metadata motion.confound_columns", n.dump(), "must be a column name");
+            m.confoundColumns.push_back(n.asString());
+        }
+    }
+    return m;
+}
+
+StepMotion stepMotion(const BcvFile& file, int64_t step) {
+    const FileMotion f = fileMotion(file);
+    StepMotion m;
+    m.censored = std::binary_search(f.censored.begin(), f.censored.end(), step);
+    if (step >= 0 && static_cast<size_t>(step) < f.framewiseDisplacement.size() &&
+        std::isfinite(f.framewiseDisplacement[static_cast<size_t>(step)]))
+        m.framewiseDisplacement = f.framewiseDisplacement[static_cast<size_t>(step)];
     return m;
 }
 

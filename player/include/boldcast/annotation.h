@@ -146,9 +146,23 @@ struct RunEvent {
 // The events the file records, or none (a file from before prep recorded them, or a
 // run without an events table). A malformed entry is a FormatError naming it.
 std::vector<RunEvent> fileEvents(const BcvFile& file);
-// Whether prep censored `step` (activity.censored) and its framewise displacement in mm
-// (motion.framewise_displacement; -1 when the file has none). A malformed entry is a
-// FormatError naming it.
+// prep's censoring and motion records, as the file has them: activity.censored (step
+// indices, sorted, each once) and the `motion` object {framewise_displacement: [mm, null
+// for n/a], fd_censor_mm: mm | null, confound_columns: [names]}. A malformed entry, or a
+// censored index outside the run's steps, is a FormatError naming it. The one reader of
+// these records: the players' time stamps and the cohort reports.
+struct FileMotion {
+    std::vector<int64_t> censored;
+    bool hasMotion = false;                    // the file has a `motion` object
+    std::vector<double> framewiseDisplacement;  // as many as the file gives; NaN where n/a
+    bool hasFdCensor = false;
+    double fdCensorMm = 0.0;
+    std::vector<std::string> confoundColumns;
+};
+FileMotion fileMotion(const BcvFile& file);
+
+// Whether prep censored `step` and its framewise displacement in mm (-1 when the file
+// has none for it), from fileMotion.
 struct StepMotion {
     bool censored = false;
     double framewiseDisplacement = -1;

@@ -14,67 +14,13 @@ namespace boldcast::report {
 
 namespace {
 
-// activity.censored: the steps prep left out of its estimates (indices of the file's
-// steps), sorted and each once.
-std::vector<int64_t> censoredSteps(const BcvFile& file) {
-    std::vector<int64_t> out;
-    const Json* act = file.metadata().find("activity");
-    const Json* c = act && act->isObject() ? act->find("censored") : nullptr;
-    if (!c || c->isNull()) return out;
-    if (!c->isArray()) throw FormatError(file.path(), "metadata activity.censored", c->dump(), "must be an array of step indices");
-    for (size_t i = 0; i < c->size(); ++i) {
-        const Json& v = (*c)[i];
-        const std::string field = "metadata activity.censored[" + std::to_string(i) + "]";
-        if (!v.isNumber() || v.asNumber() != std::floor(v.asNumber()))
-            throw FormatError(file.path(), field, v.dump(), "must be a whole step index");
-        if (v.asNumber() < 0 || v.asNumber() >= static_cast<double>(file.timesteps()))
-            throw FormatError(file.path(), field, v.dump(),
-                              "lies outside the run's steps 0.." + std::to_string(file.timesteps() - 1));
-        out.push_back(v.asInt());
-    }
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
-    return out;
-}
-
-// metadata `motion`: {framewise_displacement: [one a step, null for n/a], fd_censor_mm:
-// number | null, confound_columns: [names]}.
-bool motionRecord(const BcvFile& file, RunMotion& m) {
-    const Json* mo = file.metadata().find("motion");
-    if (!mo || mo->isNull()) return false;
-    const std::string& path = file.path();
-    if (!mo->isObject()) throw FormatError(path, "metadata motion", mo->dump(), "must be an object");
-    const Json* fd = mo->find("framewise_displacement");
-    if (!fd || !fd->isArray())
-        throw FormatError(path, "metadata motion.framewise_displacement", fd ? fd->dump() : "", "must be an array, one value a step");
-    if (static_cast<int64_t>(fd->size()) != file.timesteps())
-        throw FormatError(path, "metadata motion.framewise_displacement", std::to_string(fd->size()) + " values",
+// prep's censoring and motion records; the motion plot needs one displacement a step.
+FileMotion motionRecords(const BcvFile& file) {
+    FileMotion m = fileMotion(file);
+    if (m.hasMotion && static_cast<int64_t>(m.framewiseDisplacement.size()) != file.timesteps())
+        throw FormatError(file.path(), "metadata motion.framewise_displacement", std::to_string(m.framewiseDisplacement.size()) + " values",
                           "must have one value per step (" + std::to_string(file.timesteps()) + ")");
-    for (size_t i = 0; i < fd->size(); ++i) {
-        const Json& v = (*fd)[i];
-        if (v.isNull()) {
-            m.fd.push_back(std::numeric_limits<double>::quiet_NaN());
-        } else if (v.isNumber() && v.asNumber() >= 0) {
-            m.fd.push_back(v.asNumber());
-        } else {
-            throw FormatError(path, "metadata motion.framewise_displacement[" + std::to_string(i) + "]", v.dump(),
-                              "must be a distance in mm (>= 0) or null");
-        }
-    }
-    if (const Json* c = mo->find("fd_censor_mm"); c && !c->isNull()) {
-        if (!c->isNumber() || !(c->asNumber() > 0))
-            throw FormatError(path, "metadata motion.fd_censor_mm", c->dump(), "must be a distance in mm (> 0) or null");
-        m.hasFdCensor = true;
-        m.fdCensorMm = c->asNumber();
-    }
-    if (const Json* cols = mo->find("confound_columns"); cols && !cols->isNull()) {
-        if (!cols->isArray()) throw FormatError(path, "metadata motion.confound_columns", cols->dump(), "must be an array of names");
-        for (const Json& n : cols->items()) {
-            if (!n.isString()) throw FormatError(path, "metadata motion.confound_columns", n.dump(), "must be a column name");
-            m.confoundColumns.push_back(n.asString());
-        }
-    }
-    return true;
+    return m;
 }
 
 // One step's share of the pass: its supra-threshold count and its largest |activity|.
@@ -101,8 +47,7 @@ RunAnalysis analyseRun(const BcvFile& file, bool timeCourse) {
     r.thresholdPos = resolved.thresholdPos;
     r.thresholdNeg = resolved.thresholdNeg;
     r.events = fileEvents(file);
-    r.censored = censoredSteps(file);
-    r.hasMotion = motionRecord(file, r.motion);
+    r.motion = motionRecords(file);
 
     const float thrPos = static_cast<float>(r.thresholdPos), thrNeg = static_cast<float>(r.thresholdNeg);
     std::vector<StepPeak> steps(static_cast<size_t>(r.timesteps));

@@ -152,13 +152,13 @@ std::string runFigures(const std::string& outputDir, const RunRecord& run, const
         s += "No voxel has activity at any step.";
     }
     if (!a.events.empty()) s += " Shaded: the task events.";
-    if (!a.censored.empty()) s += " Red lines: the " + std::to_string(a.censored.size()) + " censored steps.";
+    if (!a.motion.censored.empty()) s += " Red lines: the " + std::to_string(a.motion.censored.size()) + " censored steps.";
     s += "</figcaption></figure>\n";
 
-    if (a.hasMotion) {
-        const int64_t censored = f.hasCensoredVolumes ? f.censoredVolumes : static_cast<int64_t>(a.censored.size());
+    if (a.motion.hasMotion) {
+        const int64_t censored = f.hasCensoredVolumes ? f.censoredVolumes : static_cast<int64_t>(a.motion.censored.size());
         const double fraction = f.hasCensoredFraction ? f.censoredFraction
-                                                      : static_cast<double>(a.censored.size()) / static_cast<double>(a.timesteps);
+                                                      : static_cast<double>(a.motion.censored.size()) / static_cast<double>(a.timesteps);
         s += "<figure class=\"motion\">" + motionSvg(a) + "<figcaption>";
         s += "Framewise displacement. <span class=\"censoring\">" + std::to_string(censored) + " of " + std::to_string(a.timesteps) +
              " volumes censored (" + escapeHtml(shortNumber(100.0 * fraction)) + " %)</span>";

@@ -27,15 +27,6 @@ std::string exactNumber(double v);
 // A number for people: `digits` significant digits, no exponent for everyday sizes.
 std::string shortNumber(double v, int digits = 3);
 
-// The motion record prep writes into the .bcv when it was given confounds (metadata
-// `motion`).
-struct RunMotion {
-    std::vector<double> fd;  // framewise displacement (mm) per step; NaN where the table had n/a
-    bool hasFdCensor = false;
-    double fdCensorMm = 0.0;
-    std::vector<std::string> confoundColumns;
-};
-
 // What a run's .bcv says, for the pictures and the plots.
 struct RunAnalysis {
     int64_t timesteps = 0;
@@ -53,9 +44,9 @@ struct RunAnalysis {
     int64_t peakValueStep = 0;           // the step it is at
     std::vector<double> timeCourse;      // the peak voxel's activity at each step (empty without a peak or when not asked for)
     std::vector<RunEvent> events;        // the file's activity.events
-    std::vector<int64_t> censored;       // the file's activity.censored: steps left out of the estimates
-    bool hasMotion = false;              // the file has metadata `motion`
-    RunMotion motion;
+    // The file's censoring and motion records (annotation.h's fileMotion); with `motion`,
+    // one framewise displacement a step.
+    FileMotion motion;
 };
 // Reads every step of `file` (in parallel), and again for the peak voxel's time course
 // unless `timeCourse` is false (the group's table needs only the peak). Throws

@@ -83,7 +83,7 @@ void timeRange(Frame& f, const RunAnalysis& run) {
 // The censored steps as vertical lines across the plot.
 std::string censoredLines(const Frame& f, const RunAnalysis& run) {
     std::string s = "<g class=\"censoring\">\n";
-    for (const int64_t t : run.censored) {
+    for (const int64_t t : run.motion.censored) {
         const std::string x = px(f.x(stepSeconds(run, t)));
         s += "<line class=\"censored\" data-step=\"" + std::to_string(t) + "\" x1=\"" + x + "\" x2=\"" + x + "\" y1=\"" +
              px(f.plotTop()) + "\" y2=\"" + px(f.plotBottom()) + "\"><title>step " + std::to_string(t) +
@@ -149,16 +149,16 @@ std::string timeCourseSvg(const RunAnalysis& run) {
                                        : "+" + shortNumber(run.thresholdPos) + " / -" + shortNumber(run.thresholdNeg);
     s += legendText(f, lx, "threshold", "dashed: display threshold " + thresholds + " " + units);
     lx += 220;
-    if (!run.censored.empty()) s += legendText(f, lx, "censored", "red lines: censored steps");
+    if (!run.motion.censored.empty()) s += legendText(f, lx, "censored", "red lines: censored steps");
     return s + "</svg>";
 }
 
 std::string motionSvg(const RunAnalysis& run) {
-    const RunMotion& m = run.motion;
+    const FileMotion& m = run.motion;
     Frame f;
     timeRange(f, run);
     double hi = m.hasFdCensor ? m.fdCensorMm : 0.0;
-    for (const double v : m.fd)
+    for (const double v : m.framewiseDisplacement)
         if (std::isfinite(v)) hi = std::max(hi, v);
     f.y0 = 0.0;
     f.y1 = hi > 0 ? 1.08 * hi : 1.0;
@@ -173,13 +173,14 @@ std::string motionSvg(const RunAnalysis& run) {
     s += censoredLines(f, run);
     // The steps of n/a (the first volume's) have no point.
     std::string points;
-    for (size_t t = 0; t < m.fd.size(); ++t) {
-        if (!std::isfinite(m.fd[t])) continue;
-        points += (points.empty() ? "" : " ") + px(f.x(stepSeconds(run, static_cast<int64_t>(t)))) + "," + px(f.y(m.fd[t]));
+    for (size_t t = 0; t < m.framewiseDisplacement.size(); ++t) {
+        if (!std::isfinite(m.framewiseDisplacement[t])) continue;
+        points += (points.empty() ? "" : " ") + px(f.x(stepSeconds(run, static_cast<int64_t>(t)))) + "," + px(f.y(m.framewiseDisplacement[t]));
     }
     s += "<polyline class=\"fd\" points=\"" + points + "\"/>\n";
-    for (const int64_t t : run.censored) {
-        const double v = static_cast<size_t>(t) < m.fd.size() && std::isfinite(m.fd[static_cast<size_t>(t)]) ? m.fd[static_cast<size_t>(t)] : 0.0;
+    for (const int64_t t : run.motion.censored) {
+        const size_t i = static_cast<size_t>(t);
+        const double v = i < m.framewiseDisplacement.size() && std::isfinite(m.framewiseDisplacement[i]) ? m.framewiseDisplacement[i] : 0.0;
         s += "<circle class=\"censored\" data-step=\"" + std::to_string(t) + "\" cx=\"" + px(f.x(stepSeconds(run, t))) + "\" cy=\"" +
              px(f.y(v)) + "\" r=\"3\"/>\n";
     }
@@ -188,7 +189,7 @@ std::string motionSvg(const RunAnalysis& run) {
         s += legendText(f, lx, "threshold", "dashed: --fd-censor " + shortNumber(m.fdCensorMm) + " mm");
         lx += 170;
     }
-    if (!run.censored.empty()) s += legendText(f, lx, "censored", "red: censored volumes");
+    if (!run.motion.censored.empty()) s += legendText(f, lx, "censored", "red: censored volumes");
     return s + "</svg>";
 }
 
