@@ -22,19 +22,6 @@ std::string quoted(const std::string& s) {
     return q + "'";
 }
 
-// "a,b,c" -> {a, b, c}; an empty name is an error naming the flag.
-std::vector<std::string> columnList(const std::string& text) {
-    std::vector<std::string> names;
-    size_t start = 0;
-    while (true) {
-        const size_t comma = text.find(',', start);
-        const std::string name = trimmed(text.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
-        if (name.empty()) throw FormatError("--confound-columns", "", text, "an empty column name");
-        names.push_back(name);
-        if (comma == std::string::npos) return names;
-        start = comma + 1;
-    }
-}
 }  // namespace
 
 Action addBids(CLI::App& app, int argc, char** argv) {
@@ -53,20 +40,10 @@ Action addBids(CLI::App& app, int argc, char** argv) {
     sub->add_option("--space", o.space, "fMRIPrep space (MNI152NLin2009cAsym, T1w, ...; SPACE:res-N for one resolution)")->capture_default_str();
     sub->add_flag("--skip-bids-validation", o.skipValidation, "Do not run bids-validator on BIDS_DIR");
     sub->add_option("--mode", p.mode, "events | design-free (default: events when the run has an events.tsv)");
-    sub->add_option("--skip-volumes", p.skipVolumes, "Drop the first K volumes")->capture_default_str();
-    sub->add_option("--highpass", p.highpass, "FSL-style high-pass cutoff in seconds instead of polynomial detrending");
-    sub->add_option("--fwhm", p.fwhm, "Spatial Gaussian smoothing FWHM in mm (0: off)")->capture_default_str();
-    sub->add_option("--tsigma", p.tsigma, "Temporal Gaussian sigma in volumes (0: off; design-free mode)")->capture_default_str();
-    sub->add_option("--baseline", p.baseline, "median | mean | first:N | rest")->capture_default_str();
-    sub->add_option("--units", p.units, "z | psc | diff")->capture_default_str();
-    sub->add_option("--min-cluster", p.minCluster, "Smallest cluster kept, in functional voxels")->capture_default_str();
-    sub->add_option("--t-threshold", p.tThreshold, "Events mode: |t| threshold")->capture_default_str();
-    sub->add_option("--power-z", p.powerZ, "Design-free mode: robust z of a voxel's mean squared activity")->capture_default_str();
+    addPrepModelOptions(*sub, p);
     sub->add_option("--confound-strategy", p.confoundStrategy, "motion6 | motion24 | acompcor | wm-csf (needs --derivatives)");
     sub->add_option("--confound-columns", c->confoundColumns, "Confound columns a,b,... of fMRIPrep's table (needs --derivatives)");
     sub->add_option("--fd-censor", p.fdCensor, "Censor volumes whose framewise displacement exceeds MM (needs --derivatives)");
-    sub->add_option("--codec", p.codec, "Activity compression in the .bcv: none | lz4 | zstd")->capture_default_str();
-    sub->add_option("--brick-size", p.brickSize, "Brick edge in voxels for empty-space skipping")->capture_default_str();
     sub->add_option("--threads", o.threads, "Worker threads (0: all cores); outputs are identical at any count")->capture_default_str();
     sub->add_flag("--no-vdb", o.noVdb, "Write no .vdb");
     sub->add_flag("--no-reports", o.noReports, "Participant level: write no HTML (group writes the pages later)");
@@ -74,7 +51,7 @@ Action addBids(CLI::App& app, int argc, char** argv) {
     for (int i = 0; i < argc; ++i) o.commandLine += (i ? " " : "") + quoted(argv[i]);
     return [c]() {
         if (c->o.threads < 0) throw FormatError("--threads", "", toString(c->o.threads), "must be >= 0");
-        if (!c->confoundColumns.empty()) c->o.prep.confoundColumns = columnList(c->confoundColumns);
+        if (!c->confoundColumns.empty()) c->o.prep.confoundColumns = confoundColumnList(c->confoundColumns);
         try {
             return runBidsApp(c->o, std::cout, std::cerr);
         } catch (const BidsAppError& e) {

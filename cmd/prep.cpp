@@ -7,6 +7,7 @@
 #include "boldcast/error.h"
 #include "boldcast/prep.h"
 #include "boldcast/scene_text.h"
+#include "boldcast/text.h"
 #include "commands.h"
 
 namespace boldcast::cmd {
@@ -22,6 +23,35 @@ struct PrepCli {
 
 }  // namespace
 
+// "a,b,c" -> {a, b, c} for --confound-columns; an empty name is an error naming the flag.
+std::vector<std::string> confoundColumnList(const std::string& text) {
+    std::vector<std::string> names;
+    size_t start = 0;
+    while (true) {
+        const size_t comma = text.find(',', start);
+        const std::string name = trimmed(text.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+        if (name.empty()) throw FormatError("--confound-columns", "", text, "an empty column name");
+        names.push_back(name);
+        if (comma == std::string::npos) return names;
+        start = comma + 1;
+    }
+}
+
+// prep's model and output options, shared with `boldcast bids` (which passes them to every run).
+void addPrepModelOptions(CLI::App& sub, PrepOptions& o) {
+    sub.add_option("--skip-volumes", o.skipVolumes, "Drop the first K volumes")->capture_default_str();
+    sub.add_option("--highpass", o.highpass, "FSL-style high-pass cutoff in seconds instead of polynomial detrending");
+    sub.add_option("--fwhm", o.fwhm, "Spatial Gaussian smoothing FWHM in mm (0: off)")->capture_default_str();
+    sub.add_option("--tsigma", o.tsigma, "Temporal Gaussian sigma in volumes (0: off; design-free mode)")->capture_default_str();
+    sub.add_option("--baseline", o.baseline, "median | mean | first:N | rest")->capture_default_str();
+    sub.add_option("--units", o.units, "z | psc | diff")->capture_default_str();
+    sub.add_option("--min-cluster", o.minCluster, "Smallest cluster kept, in functional voxels (26-connected)")->capture_default_str();
+    sub.add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
+    sub.add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
+    sub.add_option("--brick-size", o.brickSize, "Brick edge in voxels for empty-space skipping")->capture_default_str();
+    sub.add_option("--codec", o.codec, "Activity compression in the .bcv: none | lz4 | zstd")->capture_default_str();
+}
+
 Action addPrep(CLI::App& app, int argc, char** argv) {
     auto c = std::make_shared<PrepCli>();
     PrepOptions& o = c->o;
@@ -35,25 +65,15 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
     sub->add_option("--vdb-sequence", o.vdbSequence, "Also write DIR/structural.vdb + DIR/activity_0001.vdb ... (animated volume)");
     sub->add_option("--activity-nifti", o.activityNifti, "Also write the displayed activity as float32 4D NIfTI");
     sub->add_option("--mode", o.mode, "events | design-free (default: events when --events is given)");
-    sub->add_option("--skip-volumes", o.skipVolumes, "Drop the first K volumes")->capture_default_str();
+    addPrepModelOptions(*sub, o);
     sub->add_option("--tr", o.tr, "TR in seconds (default: from the header)");
-    sub->add_option("--highpass", o.highpass, "FSL-style high-pass cutoff in seconds instead of polynomial detrending");
     sub->add_option("--polort", o.polort, "Detrending polynomial order (default: 1 + floor(run / 150 s), AFNI's rule)");
-    sub->add_option("--fwhm", o.fwhm, "Spatial Gaussian smoothing FWHM in mm (0: off)")->capture_default_str();
-    sub->add_option("--tsigma", o.tsigma, "Temporal Gaussian sigma in volumes (0: off; design-free mode)")->capture_default_str();
-    sub->add_option("--baseline", o.baseline, "median | mean | first:N | rest")->capture_default_str();
-    sub->add_option("--units", o.units, "z | psc | diff")->capture_default_str();
-    sub->add_option("--min-cluster", o.minCluster, "Smallest cluster kept, in functional voxels (26-connected)")->capture_default_str();
     sub->add_option("--floor", o.floorThreshold, "Per-step floor threshold (default: 1 noise sigma in the units; events mode 0)");
-    sub->add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
-    sub->add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
     sub->add_option("--confounds", o.confounds, "Confounds table (fMRIPrep's desc-confounds_timeseries.tsv, one row a volume)");
     sub->add_option("--confound-columns", c->confoundColumns, "Confounds to regress out, by column name: a,b,...");
     sub->add_option("--confound-strategy", o.confoundStrategy, "Confounds to regress out: motion6 | motion24 | acompcor | wm-csf");
     sub->add_option("--fd-censor", o.fdCensor, "Leave volumes with framewise displacement above MM out of the estimates (0: off)");
     sub->add_option("--struct-window", c->window, "Structural display window LO,HI (default: 0.5 / 99.5 percentiles)");
-    sub->add_option("--brick-size", o.brickSize, "Brick edge in voxels for empty-space skipping")->capture_default_str();
-    sub->add_option("--codec", o.codec, "Activity compression in the .bcv: none | lz4 | zstd")->capture_default_str();
     sub->add_option("--threads", c->threads, "Worker threads (0: all cores); outputs are identical at any count")->capture_default_str();
     sub->add_flag("--quiet", o.quiet, "No progress, no warnings on stderr");
     sub->add_flag("--json", c->json, "Print a JSON summary (stage times, peak memory, sizes)");
@@ -65,15 +85,7 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
             c->o.structWindowLo = w[0];
             c->o.structWindowHi = w[1];
         }
-        if (!c->confoundColumns.empty()) {
-            size_t start = 0;
-            for (;;) {
-                const size_t comma = c->confoundColumns.find(',', start);
-                c->o.confoundColumns.push_back(c->confoundColumns.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
-                if (comma == std::string::npos) break;
-                start = comma + 1;
-            }
-        }
+        if (!c->confoundColumns.empty()) c->o.confoundColumns = confoundColumnList(c->confoundColumns);
         std::unique_ptr<tbb::global_control> limit;
         if (c->threads > 0)
             limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(c->threads));
