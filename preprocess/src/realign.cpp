@@ -173,6 +173,10 @@ bool solveSpd(std::array<std::array<double, kParams>, kParams> a, std::array<dou
     return true;
 }
 
+MotionParameters scaled(const std::array<double, kParams>& d, double f) {
+    return {f * d[0], f * d[1], f * d[2], f * d[3], f * d[4], f * d[5]};
+}
+
 std::string volumeName(int64_t volume) { return "realign: volume " + toString(volume); }
 
 struct Levels {
@@ -220,6 +224,8 @@ RigidFit fit(const Levels& levels, const float* moving, const RealignGrid& g, co
     std::vector<float> mov;
     std::vector<double> residual, absResidual;
     std::vector<uint8_t> valid;
+    const double hi[3] = {static_cast<double>(g.dims[0] - 1), static_cast<double>(g.dims[1] - 1),
+                          static_cast<double>(g.dims[2] - 1)};
     for (size_t li = 0; li < levels.levels.size(); ++li) {
         const Level& L = levels.levels[li];
         const bool last = li + 1 == levels.levels.size();
@@ -239,13 +245,22 @@ RigidFit fit(const Levels& levels, const float* moving, const RealignGrid& g, co
                 const double qj = Q[1][0] * x[0] + Q[1][1] * x[1] + Q[1][2] * x[2] + Q[1][3];
                 const double qk = Q[2][0] * x[0] + Q[2][1] * x[1] + Q[2][2] * x[2] + Q[2][3];
                 double v;
-                valid[s] = sampleLinear(mov.data(), g.dims, qi, qj, qk, v);
-                if (!valid[s]) continue;
+                if (it == 0) {
+                    valid[s] = sampleLinear(mov.data(), g.dims, qi, qj, qk, v);
+                    if (!valid[s]) continue;
+                } else {
+                    // The points are those inside at the level's first iteration; one that leaves
+                    // later reads the nearest face, so the cost stays continuous and the fit settles
+                    // (a point set that changes under it can cycle).
+                    if (!valid[s]) continue;
+                    sampleLinear(mov.data(), g.dims, std::clamp(qi, 0.0, hi[0]), std::clamp(qj, 0.0, hi[1]),
+                                 std::clamp(qk, 0.0, hi[2]), v);
+                }
                 ++inside;
                 residual[s] = v - scale * static_cast<double>(L.ref[s]);
                 absResidual.push_back(std::fabs(residual[s]));
             }
-            if (inside * 2 < n)
+            if (it == 0 && inside * 2 < n)
                 throw Error(volumeName(volume) + ": only " + toString(inside) + " of the mask's " + toString(n) +
                             " sample points fall inside the grid after the motion (too little overlap to fit)");
             // The robust σ is set at each level's first iteration: re-estimating it every iteration
@@ -282,8 +297,7 @@ RigidFit fit(const Levels& levels, const float* moving, const RealignGrid& g, co
             if (!solveSpd(H, delta))
                 throw Error(volumeName(volume) + ": the fit is singular at iteration " + toString(out.iterations + 1) +
                             " (the mask holds no contrast to align)");
-            MotionParameters step{delta[0], delta[1], delta[2], delta[3], delta[4], delta[5]};
-            M = multiply(M, rigidTransform(step, levels.centre));
+            M = multiply(M, rigidTransform(scaled(delta, 1.0), levels.centre));
             scale += delta[6];
             ++out.iterations;
             const double rot = std::sqrt(delta[3] * delta[3] + delta[4] * delta[4] + delta[5] * delta[5]);

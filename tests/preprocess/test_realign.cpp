@@ -121,7 +121,7 @@ TEST_CASE("registerRigid: the identity, a sub-voxel translation and a rotation, 
     CHECK(std::fabs(still.scale - 1.0) < 1e-9);
 
     // What remains is trilinear interpolation's bias at the head's edge (about 3 mm wide on 3-4 mm
-    // voxels): measured 0.014 mm / 0.030° for the shift, 0.021 mm / 0.045° for the rotation (the
+    // voxels): measured 0.014 mm / 0.031° for the shift, 0.021 mm / 0.046° for the rotation (the
     // identity is exact). A convention or sign error would be off by the motion itself (0.5-3 mm / °).
     // Under half a voxel on every axis (voxels 3 and 4 mm).
     const MotionParameters shift{0.7, -1.1, 0.45, 0, 0, 0};
@@ -213,7 +213,7 @@ TEST_CASE("realignRun recovers the simulator's motion, identically at 1 and 2 th
     }
     const double n = 3.0 * static_cast<double>(run.motion.size());
     const double rmsMm = std::sqrt(sumT / n), rmsDeg = std::sqrt(sumR / n) / kDeg;
-    // The issue's goal; measured 0.052 mm / 0.040° over Colin27, 0.088 mm / 0.052° over the analytic head
+    // The issue's goal; measured 0.052 mm / 0.040° over Colin27, 0.085 mm / 0.049° over the analytic head
     // (nipy's Realign4d: 0.074 mm / 0.069° over Colin27).
     INFO("RMS error " << rmsMm << " mm, " << rmsDeg << " degrees");
     CHECK(rmsMm < 0.1);

@@ -4,9 +4,10 @@
 // through the grid's affine), so estimates compare directly with SimulatedRun::motion.
 // The fit: Gauss–Newton on the sum of squared differences inside a mask, the Jacobian the
 // reference's world gradient times the rigid transform's (compositional updates, so it is
-// computed once per level), a global intensity scale as a seventh parameter, Geman–McClure
-// weights (iteratively reweighted) so that activation does not pull the fit, and two levels:
-// smoothed to coarseFwhmMm and subsampled to about coarseMm, then native.
+// computed once per level, as SPM), a global intensity scale as a seventh parameter, Geman–McClure
+// weights (iteratively reweighted, the scale fixed at each level's start) so that activation does
+// not pull the fit, and two levels: smoothed to coarseFwhmMm and subsampled to about coarseMm, then
+// every mask voxel, smoothed to nativeFwhmMm. Trilinear interpolation. docs/prep.md has the figures.
 // Bad input, a fit that does not converge, leaves the grid or moves more than the bounds
 // throws boldcast::Error naming the volume; no estimate is ever NaN.
 #pragma once
@@ -36,15 +37,15 @@ struct RealignOptions {
     int64_t referenceVolume = 0;
     double coarseMm = 4.0;       // the coarse level's sample spacing (each axis steps round(coarseMm / voxel), at least 1)
     double coarseFwhmMm = 6.0;   // the coarse level's smoothing (both images)
-    double nativeFwhmMm = 4.0;   // the native level's smoothing (0: none); it halves the trilinear interpolation's bias
+    double nativeFwhmMm = 4.0;   // the native level's smoothing (0: none); it lowers trilinear interpolation's bias
     int maxIterations = 100;     // per level
-    double toleranceMm = 1e-3;   // converged when no mask point moves more than this in one step
+    double toleranceMm = 1e-2;   // converged when no mask point moves more than this in one step
     double robustScale = 2.5;    // Geman–McClure scale in robust σ (1.4826·median |residual|); 0: plain least squares
     double maxTranslationMm = 20.0;
     double maxRotationDegrees = 20.0;
 };
 
-// Why an iteration stopped, and how it ended.
+// One volume's fit.
 struct RigidFit {
     MotionParameters motion;
     double scale = 1.0;  // the volume's intensity over the reference's
