@@ -202,21 +202,38 @@ TEST_CASE("realignRun recovers the simulator's motion, identically at 1 and 2 th
     g.affine = run.raw.header.bestAffine();
     const Vec3 c = realignCentre(g);
     const Mat4 M0inv = inverseAffine(rigidTransform(run.motion[0], c));
-    double sumT = 0.0, sumR = 0.0;
-    for (size_t t = 0; t < run.motion.size(); ++t) {
-        const MotionParameters truth = rigidParameters(multiply(rigidTransform(run.motion[t], c), M0inv), c);
-        const MotionParameters& e = one.motion[t];
-        sumT += (e.transX - truth.transX) * (e.transX - truth.transX) + (e.transY - truth.transY) * (e.transY - truth.transY) +
-                (e.transZ - truth.transZ) * (e.transZ - truth.transZ);
-        sumR += (e.rotX - truth.rotX) * (e.rotX - truth.rotX) + (e.rotY - truth.rotY) * (e.rotY - truth.rotY) +
-                (e.rotZ - truth.rotZ) * (e.rotZ - truth.rotZ);
-    }
-    const double n = 3.0 * static_cast<double>(run.motion.size());
-    const double rmsMm = std::sqrt(sumT / n), rmsDeg = std::sqrt(sumR / n) / kDeg;
+    // RMS over the three translations (mm) and the three rotations (degrees).
+    auto rmsError = [&](const std::vector<MotionParameters>& estimate) {
+        double sumT = 0.0, sumR = 0.0;
+        for (size_t t = 0; t < run.motion.size(); ++t) {
+            const MotionParameters truth = rigidParameters(multiply(rigidTransform(run.motion[t], c), M0inv), c);
+            const MotionParameters& e = estimate[t];
+            sumT += (e.transX - truth.transX) * (e.transX - truth.transX) + (e.transY - truth.transY) * (e.transY - truth.transY) +
+                    (e.transZ - truth.transZ) * (e.transZ - truth.transZ);
+            sumR += (e.rotX - truth.rotX) * (e.rotX - truth.rotX) + (e.rotY - truth.rotY) * (e.rotY - truth.rotY) +
+                    (e.rotZ - truth.rotZ) * (e.rotZ - truth.rotZ);
+        }
+        const double n = 3.0 * static_cast<double>(run.motion.size());
+        return std::array<double, 2>{std::sqrt(sumT / n), std::sqrt(sumR / n) / kDeg};
+    };
+    const auto rms = rmsError(one.motion);
     // The issue's goal; measured 0.052 mm / 0.040° over Colin27, 0.085 mm / 0.049° over the analytic head
     // (nipy's Realign4d: 0.074 mm / 0.069° over Colin27).
-    INFO("RMS error " << rmsMm << " mm, " << rmsDeg << " degrees");
-    CHECK(rmsMm < 0.1);
-    CHECK(rmsDeg < 0.1);
-    for (double fd : one.framewiseDisplacement) CHECK(std::isfinite(fd));
+    INFO("RMS error " << rms[0] << " mm, " << rms[1] << " degrees");
+    CHECK(rms[0] < 0.1);
+    CHECK(rms[1] < 0.1);
+    CHECK(std::all_of(one.framewiseDisplacement.begin(), one.framewiseDisplacement.end(), [](double fd) { return std::isfinite(fd); }));
+
+    // The robust weight is what keeps activation (and the face of the slab) from pulling the fit:
+    // to volume 0, measured 0.032 mm / 0.038° with it, 0.083 mm / 0.069° without (Colin27).
+    RealignOptions first;
+    first.reference = RealignReference::First;
+    RealignOptions plain = first;
+    plain.robustScale = 0.0;
+    const auto robust = rmsError(realignRun(run.raw, mask.bytes(), first).motion);
+    const auto leastSquares = rmsError(realignRun(run.raw, mask.bytes(), plain).motion);
+    INFO("to volume 0: robust " << robust[0] << " mm, " << robust[1] << " degrees; least squares " << leastSquares[0] << " mm, "
+                                << leastSquares[1] << " degrees");
+    CHECK(robust[0] < 0.8 * leastSquares[0]);
+    CHECK(robust[1] < 0.8 * leastSquares[1]);
 }
