@@ -91,6 +91,46 @@ bool sampleLinear(const float* v, const Dims& d, double x, double y, double z, d
     return true;
 }
 
+// Keys' cubic convolution weights (a = -0.5, Catmull-Rom) for taps at -1, 0, 1, 2 from the base.
+void keysWeights(double f, double w[4]) {
+    const double f2 = f * f, f3 = f2 * f;
+    w[0] = -0.5 * f3 + f2 - 0.5 * f;
+    w[1] = 1.5 * f3 - 2.5 * f2 + 1.0;
+    w[2] = -1.5 * f3 + 2.0 * f2 + 0.5 * f;
+    w[3] = 0.5 * f3 - 0.5 * f2;
+}
+
+// Cubic convolution at index (x, y, z), the taps past a face repeating it; false outside [0, dim - 1].
+bool sampleCubic(const float* v, const Dims& d, double x, double y, double z, double& out) {
+    const double q[3] = {x, y, z};
+    int64_t at[3][4];
+    double w[3][4];
+    for (int a = 0; a < 3; ++a) {
+        const double hi = static_cast<double>(d[a] - 1);
+        if (!(q[a] >= 0.0 && q[a] <= hi)) return false;
+        const int64_t base = d[a] == 1 ? 0 : std::min(static_cast<int64_t>(q[a]), d[a] - 2);
+        keysWeights(q[a] - static_cast<double>(base), w[a]);
+        for (int k = 0; k < 4; ++k) at[a][k] = std::clamp<int64_t>(base - 1 + k, 0, d[a] - 1);
+    }
+    double sum = 0.0;
+    for (int kz = 0; kz < 4; ++kz) {
+        double plane = 0.0;
+        for (int ky = 0; ky < 4; ++ky) {
+            const float* row = v + d[0] * (at[1][ky] + d[1] * at[2][kz]);
+            double line = 0.0;
+            for (int kx = 0; kx < 4; ++kx) line += w[0][kx] * row[at[0][kx]];
+            plane += w[1][ky] * line;
+        }
+        sum += w[2][kz] * plane;
+    }
+    out = sum;
+    return true;
+}
+
+bool sample(RealignInterpolation interp, const float* v, const Dims& d, double x, double y, double z, double& out) {
+    return interp == RealignInterpolation::Cubic ? sampleCubic(v, d, x, y, z, out) : sampleLinear(v, d, x, y, z, out);
+}
+
 void smoothCopy(const float* in, const Dims& d, const Mat4& affine, double fwhmMm, std::vector<float>& out) {
     out.assign(in, in + voxelCount(d));
     if (fwhmMm > 0.0) smoothGaussian3D(out.data(), d, fwhmToSigmaVoxels(fwhmMm, voxelSizes(affine)));
@@ -246,15 +286,15 @@ RigidFit fit(const Levels& levels, const float* moving, const RealignGrid& g, co
                 const double qk = Q[2][0] * x[0] + Q[2][1] * x[1] + Q[2][2] * x[2] + Q[2][3];
                 double v;
                 if (it == 0) {
-                    valid[s] = sampleLinear(mov.data(), g.dims, qi, qj, qk, v);
+                    valid[s] = sample(o.interpolation, mov.data(), g.dims, qi, qj, qk, v);
                     if (!valid[s]) continue;
                 } else {
                     // The points are those inside at the level's first iteration; one that leaves
                     // later reads the nearest face, so the cost stays continuous and the fit settles
                     // (a point set that changes under it can cycle).
                     if (!valid[s]) continue;
-                    sampleLinear(mov.data(), g.dims, std::clamp(qi, 0.0, hi[0]), std::clamp(qj, 0.0, hi[1]),
-                                 std::clamp(qk, 0.0, hi[2]), v);
+                    sample(o.interpolation, mov.data(), g.dims, std::clamp(qi, 0.0, hi[0]), std::clamp(qj, 0.0, hi[1]),
+                           std::clamp(qk, 0.0, hi[2]), v);
                 }
                 ++inside;
                 residual[s] = v - scale * static_cast<double>(L.ref[s]);
@@ -356,7 +396,7 @@ std::vector<RigidFit> fitAll(const VolumeReader& read, int64_t T, const RealignG
 // The mean of the volumes resampled onto the reference by the fits (each voxel over the volumes
 // whose moved position falls inside the grid), summed in volume order.
 std::vector<float> resampledMean(const VolumeReader& read, int64_t T, const RealignGrid& g, const std::vector<RigidFit>& fits,
-                                 const Vec3& centre) {
+                                 const Vec3& centre, RealignInterpolation interp) {
     const size_t V = voxelCount(g.dims);
     const Dims& d = g.dims;
     std::vector<double> sum(V, 0.0);
@@ -376,9 +416,9 @@ std::vector<float> resampledMean(const VolumeReader& read, int64_t T, const Real
                     for (int64_t i = 0; i < d[0]; ++i) {
                         const double x = static_cast<double>(i), y = static_cast<double>(j), z = static_cast<double>(k);
                         double v;
-                        if (sampleLinear(vol.data(), d, Q[0][0] * x + Q[0][1] * y + Q[0][2] * z + Q[0][3],
-                                         Q[1][0] * x + Q[1][1] * y + Q[1][2] * z + Q[1][3],
-                                         Q[2][0] * x + Q[2][1] * y + Q[2][2] * z + Q[2][3], v))
+                        if (sample(interp, vol.data(), d, Q[0][0] * x + Q[0][1] * y + Q[0][2] * z + Q[0][3],
+                                   Q[1][0] * x + Q[1][1] * y + Q[1][2] * z + Q[1][3],
+                                   Q[2][0] * x + Q[2][1] * y + Q[2][2] * z + Q[2][3], v))
                             out[static_cast<size_t>(i + d[0] * (j + d[1] * k))] = static_cast<float>(v);
                     }
         });
@@ -479,7 +519,7 @@ RealignResult realignRun(const VolumeReader& read, int64_t T, const RealignGrid&
     Levels levels = buildLevels(out.reference.data(), g, mask, o);
     out.fits = fitAll(read, T, g, levels, o);
     if (o.reference == RealignReference::Mean) {
-        out.reference = resampledMean(read, T, g, out.fits, levels.centre);
+        out.reference = resampledMean(read, T, g, out.fits, levels.centre, o.interpolation);
         levels = buildLevels(out.reference.data(), g, mask, o);
         out.fits = fitAll(read, T, g, levels, o);
     }

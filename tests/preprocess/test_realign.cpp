@@ -139,6 +139,26 @@ TEST_CASE("registerRigid: the identity, a sub-voxel translation and a rotation, 
     CHECK(rotationErrorDeg(r.motion, turn) < 0.06);
 }
 
+TEST_CASE("registerRigid with cubic interpolation: the same cases, closer", "[realign]") {
+    const RealignGrid g = testGrid();
+    const std::vector<uint8_t> mask = headMask(g);
+    const std::vector<float> ref = movedHead(g, {});
+    RealignOptions o;
+    o.interpolation = RealignInterpolation::Cubic;
+    const RigidFit still = registerRigid(ref.data(), ref.data(), g, mask.data(), o);
+    CHECK(translationError(still.motion, {}) < 1e-6);
+    CHECK(rotationErrorDeg(still.motion, {}) < 1e-6);
+    // Measured 0.008 mm / 0.021° (shift) and 0.005 mm / 0.020° (rotation), under trilinear's.
+    for (const MotionParameters& m : {MotionParameters{0.7, -1.1, 0.45, 0, 0, 0},
+                                      MotionParameters{-0.8, 0.5, 1.2, 2.0 * kDeg, -1.5 * kDeg, 3.0 * kDeg}}) {
+        const std::vector<float> moved = movedHead(g, m);
+        const RigidFit f = registerRigid(ref.data(), moved.data(), g, mask.data(), o);
+        INFO("translation error " << translationError(f.motion, m) << " mm, rotation " << rotationErrorDeg(f.motion, m));
+        CHECK(translationError(f.motion, m) < 0.015);
+        CHECK(rotationErrorDeg(f.motion, m) < 0.03);
+    }
+}
+
 TEST_CASE("registerRigid: bounds, non-convergence and an empty mask name the volume", "[realign]") {
     const RealignGrid g = testGrid();
     const std::vector<uint8_t> mask = headMask(g);

@@ -7,7 +7,7 @@
 // computed once per level, as SPM), a global intensity scale as a seventh parameter, Geman–McClure
 // weights (iteratively reweighted, the scale fixed at each level's start) so that activation does
 // not pull the fit, and two levels: smoothed to coarseFwhmMm and subsampled to about coarseMm, then
-// every mask voxel, smoothed to nativeFwhmMm. Trilinear interpolation. docs/prep.md has the figures.
+// every mask voxel, smoothed to nativeFwhmMm. Trilinear (or cubic) interpolation. docs/prep.md has the figures.
 // Bad input, a fit that does not converge, leaves the grid or moves more than the bounds
 // throws boldcast::Error naming the volume; no estimate is ever NaN.
 #pragma once
@@ -29,12 +29,15 @@ struct RealignGrid {
 };
 
 enum class RealignReference { First, Volume, Mean };
+// Linear: trilinear. Cubic: Keys' cubic convolution (Catmull-Rom, 64 taps), about 4x the time.
+enum class RealignInterpolation { Linear, Cubic };
 
 struct RealignOptions {
     // First: volume 0; Volume: referenceVolume; Mean: a first pass to referenceVolume (0 unless
     // set), then every volume to the mean of the volumes resampled by that pass.
     RealignReference reference = RealignReference::Mean;
     int64_t referenceVolume = 0;
+    RealignInterpolation interpolation = RealignInterpolation::Linear;  // of each volume, in the fit and for the mean
     double coarseMm = 4.0;       // the coarse level's sample spacing (each axis steps round(coarseMm / voxel), at least 1)
     double coarseFwhmMm = 6.0;   // the coarse level's smoothing (both images)
     double nativeFwhmMm = 4.0;   // the native level's smoothing (0: none); it lowers trilinear interpolation's bias
