@@ -173,6 +173,16 @@ TEST_CASE("registerRigid: bounds, non-convergence and an empty mask name the vol
     once.toleranceMm = 1e-9;
     CHECK_THROWS_WITH(registerRigid(ref.data(), moved.data(), g, mask.data(), once, 3),
                       Catch::Contains("volume 3") && Catch::Contains("did not converge in 1 iterations"));
+    // The bottom two slices alone (the head is cut by the grid's lowest face), the head moved 10 mm
+    // down the slices, out of the grid: the fit runs away, and stops at the bound naming the volume.
+    std::vector<uint8_t> bottom(mask.size(), 0);
+    const size_t slice = static_cast<size_t>(g.dims[0] * g.dims[1]);
+    for (size_t v = 0; v < 2 * slice; ++v) bottom[v] = mask[v];
+    REQUIRE(std::count(bottom.begin(), bottom.end(), 1) > 100);
+    const double down[3] = {-g.affine[0][2] / 4.0 * 10.0, -g.affine[1][2] / 4.0 * 10.0, -g.affine[2][2] / 4.0 * 10.0};
+    const std::vector<float> lowered = movedHead(g, {down[0], down[1], down[2], 0, 0, 0});
+    CHECK_THROWS_WITH(registerRigid(ref.data(), lowered.data(), g, bottom.data(), RealignOptions{}, 9),
+                      Catch::Contains("volume 9") && Catch::Contains("beyond the bound of 20 mm / 20 degrees"));
     const std::vector<uint8_t> empty(mask.size(), 0);
     CHECK_THROWS_WITH(registerRigid(ref.data(), moved.data(), g, empty.data(), RealignOptions{}),
                       Catch::Contains("the mask is empty"));
