@@ -151,6 +151,10 @@ std::vector<RunEvent> fileEvents(const BcvFile& file);
 // for n/a], fd_censor_mm: mm | null, confound_columns: [names]}. A malformed entry, or a
 // censored index outside the run's steps, is a FormatError naming it. The one reader of
 // these records: the players' time stamps and the cohort reports.
+// With realignment (prep --realign) or a confounds table with the six motion columns, the
+// object also has `parameters` {trans_x, trans_y, trans_z: [mm], rot_x, rot_y, rot_z:
+// [radians]}, one a step, and `source`: "realignment" (prep's estimates) or "confounds" (the
+// table's columns).
 struct FileMotion {
     std::vector<int64_t> censored;
     bool hasMotion = false;                    // the file has a `motion` object
@@ -158,6 +162,9 @@ struct FileMotion {
     bool hasFdCensor = false;
     double fdCensorMm = 0.0;
     std::vector<std::string> confoundColumns;
+    bool hasParameters = false;
+    std::array<std::vector<double>, 6> parameters;  // trans_x, trans_y, trans_z, rot_x, rot_y, rot_z: one a step
+    std::string source;                              // "realignment", "confounds" or "" (not recorded)
 };
 FileMotion fileMotion(const BcvFile& file);
 
