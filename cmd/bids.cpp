@@ -43,13 +43,19 @@ Action addBids(CLI::App& app, int argc, char** argv) {
     addPrepModelOptions(*sub, p);
     sub->add_option("--confound-strategy", p.confoundStrategy, "motion6 | motion24 | acompcor | wm-csf (needs --derivatives)");
     sub->add_option("--confound-columns", c->confoundColumns, "Confound columns a,b,... of fMRIPrep's table (needs --derivatives)");
-    sub->add_option("--fd-censor", p.fdCensor, "Censor volumes whose framewise displacement exceeds MM (needs --derivatives)");
+    sub->add_option("--fd-censor", p.fdCensor, "Censor volumes whose framewise displacement exceeds MM (realignment's, or fMRIPrep's with --derivatives)");
     sub->add_option("--threads", o.threads, "Worker threads (0: all cores); outputs are identical at any count")->capture_default_str();
     sub->add_flag("--no-vdb", o.noVdb, "Write no .vdb");
     sub->add_flag("--no-reports", o.noReports, "Participant level: write no HTML (group writes the pages later)");
     sub->add_flag("--plan", o.plan, "Print the selected runs, their inputs and each job's threads and memory as JSON; write nothing");
     for (int i = 0; i < argc; ++i) o.commandLine += (i ? " " : "") + quoted(argv[i]);
-    return [c]() {
+    return [c, sub]() {
+        // fMRIPrep's runs are realigned and in the structural's space already: neither step
+        // runs on them unless asked for.
+        if (!c->o.derivatives.empty()) {
+            if (sub->get_option("--realign")->count() == 0) c->o.prep.realign = false;
+            if (sub->get_option("--coregister")->count() == 0) c->o.prep.coregister = false;
+        }
         if (c->o.threads < 0) throw FormatError("--threads", "", toString(c->o.threads), "must be >= 0");
         if (!c->confoundColumns.empty()) c->o.prep.confoundColumns = confoundColumnList(c->confoundColumns);
         try {

@@ -48,6 +48,14 @@ void addPrepModelOptions(CLI::App& sub, PrepOptions& o) {
     sub.add_option("--min-cluster", o.minCluster, "Smallest cluster kept, in functional voxels (26-connected)")->capture_default_str();
     sub.add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
     sub.add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
+    sub.add_flag("--realign,!--no-realign", o.realign,
+                 "Rigid realignment of the volumes (default on; --no-realign for runs already realigned, as fMRIPrep's)");
+    sub.add_option("--realign-ref", o.realignRef, "Realignment reference: first | mean | N (a kept volume)")->capture_default_str();
+    sub.add_option("--realign-interp", o.realignInterp, "Realignment interpolation: linear | cubic")->capture_default_str();
+    sub.add_option("--motion-regressors", o.motionRegressors,
+                   "Realignment's estimates as regressors: none | 6 | 24 (default: 6 in events mode, none design-free)");
+    sub.add_flag("--coregister,!--trust-headers", o.coregister,
+                 "Coregister the functional mean to --struct by mutual information (default on; --trust-headers: the headers align them)");
     sub.add_option("--brick-size", o.brickSize, "Brick edge in voxels for empty-space skipping")->capture_default_str();
     sub.add_option("--codec", o.codec, "Activity compression in the .bcv: none | lz4 | zstd")->capture_default_str();
 }
@@ -72,6 +80,7 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
     sub->add_option("--confounds", o.confounds, "Confounds table (fMRIPrep's desc-confounds_timeseries.tsv, one row a volume)");
     sub->add_option("--confound-columns", c->confoundColumns, "Confounds to regress out, by column name: a,b,...");
     sub->add_option("--confound-strategy", o.confoundStrategy, "Confounds to regress out: motion6 | motion24 | acompcor | wm-csf");
+    sub->add_option("--motion-out", o.motionOut, "Write realignment's estimates as a confounds TSV (trans_x .. rot_z, framewise_displacement)");
     sub->add_option("--fd-censor", o.fdCensor, "Leave volumes with framewise displacement above MM out of the estimates (0: off)");
     sub->add_option("--struct-window", c->window, "Structural display window LO,HI (default: 0.5 / 99.5 percentiles)");
     sub->add_option("--threads", c->threads, "Worker threads (0: all cores); outputs are identical at any count")->capture_default_str();

@@ -1,6 +1,8 @@
 // Voxel storage and value access (raw and scaled) for NiftiImage.
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <type_traits>
 #include <exception>
 #include <mutex>
 #include <thread>
@@ -173,6 +175,72 @@ double NiftiImage::value(uint64_t voxel) const {
 }
 
 void NiftiImage::valuesToFloat(float* out, uint64_t first, uint64_t count) const { convertValues(*this, out, first, count); }
+
+void NiftiImage::makeWritable() {
+    toNativeByteOrder();
+    if (!mapped_) return;
+    std::vector<uint8_t> copy;
+    resizeLarge(copy, size_);
+    std::memcpy(copy.data(), data_, size_);
+    setOwned(std::move(copy), true);
+}
+
+namespace {
+
+template <class T>
+uint64_t storeRun(const float* in, uint8_t* dst, uint64_t count, double slope, double inter) {
+    uint64_t clamped = 0;
+    for (uint64_t i = 0; i < count; ++i) {
+        const double raw = (static_cast<double>(in[i]) - inter) / slope;
+        T v;
+        if constexpr (std::is_integral_v<T>) {
+            constexpr double lo = static_cast<double>(std::numeric_limits<T>::lowest());
+            constexpr double hi = static_cast<double>(std::numeric_limits<T>::max());
+            if (!std::isfinite(raw)) {
+                v = 0;
+                ++clamped;
+            } else {
+                const double r = std::nearbyint(raw);
+                if (r < lo || r > hi) ++clamped;
+                // The 64-bit types' max is not a double: compare, then convert what fits.
+                v = r <= lo ? std::numeric_limits<T>::lowest() : r >= hi ? std::numeric_limits<T>::max() : static_cast<T>(r);
+            }
+        } else {
+            if (!std::isfinite(raw) && std::isfinite(in[i])) ++clamped;
+            v = static_cast<T>(raw);
+        }
+        std::memcpy(dst + i * sizeof(T), &v, sizeof(T));
+    }
+    return clamped;
+}
+
+}  // namespace
+
+uint64_t NiftiImage::storeValues(const float* in, uint64_t first, uint64_t count) {
+    const NiftiHeader& h = header;
+    if (first > voxelCount() || count > voxelCount() - first)
+        throw Error(dataPath + ": voxel range [" + toString(first) + ", +" + toString(count) + ") outside " +
+                    toString(voxelCount()) + " voxels");
+    if (isColour(h.datatype) || isComplex(h.datatype))
+        throw FormatError(dataPath, "datatype", dataTypeName(h.datatype), "only scalar voxels can be stored");
+    if (mapped_ || !native_) throw Error(dataPath + ": storeValues needs makeWritable() first");
+    const double s = h.slope(), b = h.inter();
+    uint8_t* dst = owned_.data() + first * static_cast<uint64_t>(bytesPerVoxel(h.datatype));
+    switch (h.datatype) {
+        case DataType::UInt8: return storeRun<uint8_t>(in, dst, count, s, b);
+        case DataType::Int8: return storeRun<int8_t>(in, dst, count, s, b);
+        case DataType::Int16: return storeRun<int16_t>(in, dst, count, s, b);
+        case DataType::UInt16: return storeRun<uint16_t>(in, dst, count, s, b);
+        case DataType::Int32: return storeRun<int32_t>(in, dst, count, s, b);
+        case DataType::UInt32: return storeRun<uint32_t>(in, dst, count, s, b);
+        case DataType::Int64: return storeRun<int64_t>(in, dst, count, s, b);
+        case DataType::UInt64: return storeRun<uint64_t>(in, dst, count, s, b);
+        case DataType::Float32: return storeRun<float>(in, dst, count, s, b);
+        case DataType::Float64: return storeRun<double>(in, dst, count, s, b);
+        default: break;
+    }
+    return 0;
+}
 
 void NiftiImage::valuesToDouble(double* out, uint64_t first, uint64_t count) const {
     convertValues(*this, out, first, count);

@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <atomic>
 #include <memory>
 
 #include "boldcast/atomic_file.h"
@@ -24,6 +25,7 @@
 #include "boldcast/filters.h"
 #include "boldcast/large_buffer.h"
 #include "boldcast/nifti.h"
+#include "boldcast/realign.h"
 #include "boldcast/version.h"
 #include "boldcast/vdb_io.h"
 #include "scratch.h"
@@ -186,6 +188,13 @@ uint64_t fileBytes(const std::string& p) {
 
 }  // namespace
 
+// --realign-ref N: a whole number >= 0 (the kept volume's index).
+static int64_t realignReferenceIndex(const std::string& text) {
+    const bool digits = !text.empty() && text.size() <= 9 && std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+    if (!digits) throw FormatError("--realign-ref", "", text, "expected first, mean or a kept volume's index N (0, 1, ...)");
+    return std::stoll(text);
+}
+
 void validatePrepOptions(const PrepOptions& o) {
     if (o.func.empty()) throw Error("--func is required");
     if (o.output.empty()) throw Error("-o/--output (the .bcv file) is required");
@@ -215,10 +224,22 @@ void validatePrepOptions(const PrepOptions& o) {
         if (col.empty()) throw FormatError("--confound-columns", "", "", "names an empty column (two commas in a row, or one at an end)");
     if (o.fdCensor < 0 || !std::isfinite(o.fdCensor))
         throw FormatError("--fd-censor", "", toString(o.fdCensor), "must be >= 0 mm (0 turns censoring off)");
+    if (o.realignRef != "first" && o.realignRef != "mean") realignReferenceIndex(o.realignRef);
+    if (o.realignInterp != "linear" && o.realignInterp != "cubic")
+        throw FormatError("--realign-interp", "", o.realignInterp, "expected linear or cubic");
+    if (!o.motionRegressors.empty() && o.motionRegressors != "none" && o.motionRegressors != "6" && o.motionRegressors != "24")
+        throw FormatError("--motion-regressors", "", o.motionRegressors, "expected none, 6 or 24");
+    if (!o.realign) {
+        if (!o.motionOut.empty()) throw Error("--motion-out needs realignment (it writes realignment's estimates): drop --no-realign");
+        if (o.motionRegressors == "6" || o.motionRegressors == "24")
+            throw Error("--motion-regressors " + o.motionRegressors + " needs realignment (its estimates are the regressors): drop --no-realign, "
+                        "or take the table's with --confound-strategy motion6|motion24");
+    }
     if (o.confounds.empty()) {
         if (!o.confoundColumns.empty()) throw Error("--confound-columns needs --confounds TSV (the table whose columns it names)");
         if (!o.confoundStrategy.empty()) throw Error("--confound-strategy needs --confounds TSV (the table whose columns it selects)");
-        if (o.fdCensor > 0) throw Error("--fd-censor needs --confounds TSV (the framewise displacement comes from the confounds table)");
+        if (o.fdCensor > 0 && !o.realign)
+            throw Error("--fd-censor with --no-realign needs --confounds TSV (the framewise displacement then comes from the confounds table)");
     } else if (o.confoundColumns.empty() && o.confoundStrategy.empty()) {
         throw Error("--confounds " + o.confounds +
                     " needs the regressors to remove: add --confound-strategy motion6|motion24|acompcor|wm-csf or --confound-columns a,b,...");
@@ -265,6 +286,16 @@ struct PrepContext {
     std::vector<size_t> censoredSteps;
     size_t uncensored = 0;
     bool censoring() const { return uncensored < T; }
+
+    // realign: the estimates over the kept volumes (empty without realignment), their FD, the
+    // voxels some volume's moved position left the grid at (out of the mask), and the record
+    std::vector<MotionParameters> motion;
+    std::vector<double> motionFd;
+    std::vector<uint8_t> realignOutside;
+    uint64_t realignOutsideCount = 0;
+    std::string motionRegressorSource;  // the regressors' origin in messages: the table or "--motion-regressors"
+    Json realignRecord;
+    Json coregisterRecord;
 
     // mask
     std::vector<uint8_t> mask;
@@ -324,17 +355,27 @@ void readConfounds(PrepContext& c) {
         for (double& v : x) v -= mean;
         c.confoundX.push_back(std::move(x));
     }
-    // Without --fd-censor a table that gives no displacement is fine: the record says null.
-    if (o.fdCensor > 0 || hasFramewiseDisplacement(table)) c.fdKept = dropSkipped(framewiseDisplacement(table));
-    if (o.fdCensor > 0)
-        for (size_t t = 0; t < c.T; ++t)
-            if (c.fdKept[t] > o.fdCensor) {
-                c.censored[t] = true;
-                c.censoredSteps.push_back(t);
-            }
-    c.uncensored = c.T - c.censoredSteps.size();
+    // Without --fd-censor a table that gives no displacement is fine: the record says null
+    // (or realignment's estimate fills it in).
+    if (hasFramewiseDisplacement(table)) c.fdKept = dropSkipped(framewiseDisplacement(table));
+    else if (o.fdCensor > 0 && !o.realign) framewiseDisplacement(table);  // its error names what is missing
     if (c.glm)
         for (const auto& x : c.confoundX) c.design.X.push_back(x);
+}
+
+// --fd-censor over the framewise displacement: the confounds table's, else realignment's.
+void censorByDisplacement(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    if (!(o.fdCensor > 0)) return;
+    if (c.fdKept.size() != c.T)
+        throw FormatError("--fd-censor", "", toString(o.fdCensor), "needs a framewise displacement: realignment (not --no-realign) or a "
+                                                                   "--confounds table with framewise_displacement or the six motion columns");
+    for (size_t t = 0; t < c.T; ++t)
+        if (c.fdKept[t] > o.fdCensor) {
+            c.censored[t] = true;
+            c.censoredSteps.push_back(t);
+        }
+    c.uncensored = c.T - c.censoredSteps.size();
 }
 
 void stageRead(PrepContext& c) {
@@ -390,6 +431,156 @@ void stageRead(PrepContext& c) {
         c.events = std::move(events);
     }
     readConfounds(c);
+    if (!o.realign) censorByDisplacement(c);  // else after realignment, which may give the displacement
+}
+
+RealignOptions realignOptionsOf(const PrepContext& c) {
+    const PrepOptions& o = c.o;
+    RealignOptions r;
+    r.interpolation = o.realignInterp == "cubic" ? RealignInterpolation::Cubic : RealignInterpolation::Linear;
+    if (o.realignRef == "first") {
+        r.reference = RealignReference::First;
+    } else if (o.realignRef == "mean") {
+        r.reference = RealignReference::Mean;
+    } else {
+        r.reference = RealignReference::Volume;
+        r.referenceVolume = realignReferenceIndex(o.realignRef);
+        if (static_cast<size_t>(r.referenceVolume) >= c.T)
+            throw FormatError("--realign-ref", "", o.realignRef, "is not one of the " + toString(c.T) + " kept volumes 0.." + toString(c.T - 1));
+    }
+    return r;
+}
+
+// The points the fit weighs: a given mask on the functional grid, else the head in the raw mean
+// (FEAT's 10 % of the 98th percentile), which keeps the edges the fit needs.
+std::vector<uint8_t> realignMask(PrepContext& c, const RealignGrid& g) {
+    const uint64_t V = c.V;
+    std::vector<uint8_t> m(V, 0);
+    if (!c.o.mask.empty()) {
+        const NiftiImage given = readNifti(c.o.mask);
+        if (gridOf(given.header).dims == c.fd) {
+            std::vector<float> v(V);
+            given.valuesToFloat(v.data(), 0, V);
+            for (uint64_t i = 0; i < V; ++i) m[i] = v[i] != 0.0f;
+            return m;
+        }
+    }
+    std::vector<double> acc(V, 0.0);
+    std::vector<float> vol(V);
+    for (size_t t = 0; t < c.T; ++t) {
+        c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
+        for (uint64_t i = 0; i < V; ++i)
+            if (std::isfinite(vol[i])) acc[i] += vol[i];
+    }
+    std::vector<float> mean(V);
+    for (uint64_t i = 0; i < V; ++i) mean[i] = static_cast<float>(acc[i] / static_cast<double>(c.T));
+    const float cut = static_cast<float>(0.1 * percentile(mean, 98.0));
+    for (uint64_t i = 0; i < V; ++i) m[i] = mean[i] > cut;
+    (void)g;
+    return m;
+}
+
+// Rigid realignment (docs/prep.md, "Realignment and coregistration"): the kept volumes'
+// motion estimated against the reference, then each volume resampled through its estimate once,
+// back into the run as it is stored (rounded for integer data: at int16 that is ±0.5 of a unit).
+// Every later stage reads the realigned run. Volumes are independent, so both steps run in
+// parallel and give the same bytes at any thread count.
+void stageRealign(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const uint64_t V = c.V;
+    if (c.T < 3)
+        throw FormatError(o.func, "dim[4]", toString(c.T + c.K) + (c.K ? " (" + toString(c.T) + " kept)" : std::string()),
+                          "realignment needs at least 3 volumes; give --no-realign for a run this short");
+    RealignGrid g;
+    g.dims = c.fd;
+    g.affine = c.fgrid.indexToWorld;
+    const RealignOptions ro = realignOptionsOf(c);
+    const std::vector<uint8_t> fitMask = realignMask(c, g);
+    const uint64_t fitVoxels = static_cast<uint64_t>(std::count(fitMask.begin(), fitMask.end(), uint8_t(1)));
+    if (fitVoxels == 0) throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels", "realignment has no voxels to fit");
+    const size_t K = c.K;
+    RealignResult r;
+    try {
+        r = realignRun([&](int64_t t, float* out) { c.func.valuesToFloat(out, (static_cast<uint64_t>(t) + K) * V, V); },
+                       static_cast<int64_t>(c.T), g, fitMask.data(), ro);
+    } catch (const std::exception& e) {
+        // The engine names the volume (0 = the first kept one); the file and the way out go with it.
+        throw Error(o.func + ": " + e.what() + (K ? " (volumes counted from the first kept one, after --skip-volumes " + toString(K) + ")" : std::string()) +
+                    "; if the run is already realigned, give --no-realign");
+    }
+    c.progress.total(c.T);
+    c.func.makeWritable();
+    tbb::enumerable_thread_specific<std::vector<uint8_t>> outsideLocal([&] { return std::vector<uint8_t>(V, 0); });
+    std::atomic<uint64_t> clamped{0};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, c.T, 1), [&](const tbb::blocked_range<size_t>& range) {
+        std::vector<float> in(V), out(V);
+        std::vector<uint8_t>& outside = outsideLocal.local();
+        for (size_t t = range.begin(); t != range.end(); ++t) {
+            const uint64_t first = (t + K) * V;
+            c.func.valuesToFloat(in.data(), first, V);
+            resampleRigid(in.data(), g, r.motion[t], ro.interpolation, out.data(), outside.data());
+            clamped += c.func.storeValues(out.data(), first, V);
+        }
+    });
+    c.realignOutside.assign(V, 0);
+    for (const std::vector<uint8_t>& part : outsideLocal)
+        for (uint64_t i = 0; i < V; ++i) c.realignOutside[i] |= part[i];
+    c.realignOutsideCount = static_cast<uint64_t>(std::count(c.realignOutside.begin(), c.realignOutside.end(), uint8_t(1)));
+    if (clamped > 0)
+        c.warn(o.func + ": realignment's interpolation put " + toString(clamped.load()) + " values outside the range of the stored type " +
+               dataTypeName(c.func.header.datatype) + "; they hold its nearest limit");
+    c.motion = r.motion;
+    c.motionFd = r.framewiseDisplacement;
+    // The table's FD, when it has one, is what the user gave; else the estimates'.
+    if (c.fdKept.empty()) c.fdKept = c.motionFd;
+
+    double maxT = 0.0, maxR = 0.0, sumIt = 0.0;
+    int maxIt = 0;
+    for (size_t t = 0; t < c.T; ++t) {
+        const MotionParameters& m = r.motion[t];
+        maxT = std::max({maxT, std::fabs(m.transX), std::fabs(m.transY), std::fabs(m.transZ)});
+        maxR = std::max({maxR, std::fabs(m.rotX), std::fabs(m.rotY), std::fabs(m.rotZ)});
+        sumIt += r.fits[t].iterations;
+        maxIt = std::max(maxIt, r.fits[t].iterations);
+    }
+    Json rec = Json::object();
+    rec.set("reference", o.realignRef);
+    rec.set("interpolation", o.realignInterp);
+    rec.set("fit_voxels", static_cast<unsigned long long>(fitVoxels));
+    rec.set("fit_mask", o.mask.empty() ? "head in the raw mean (> 10% of its 98th percentile)" : "--mask");
+    rec.set("max_translation_mm", maxT);
+    rec.set("max_rotation_degrees", maxR * 180.0 / 3.14159265358979323846);
+    rec.set("mean_iterations", sumIt / static_cast<double>(c.T));
+    rec.set("max_iterations", maxIt);
+    rec.set("outside_voxels", static_cast<unsigned long long>(c.realignOutsideCount));
+    c.realignRecord = rec;
+
+    // The estimates as GLM (or nuisance) regressors, centred as the table's columns are.
+    const std::string& mr = o.motionRegressors;
+    const int count = mr == "6" ? 6 : mr == "24" ? 24 : mr == "none" ? 0 : (c.glm ? 6 : 0);
+    if (count > 0) {
+        MotionRegressors reg = motionRegressors(c.motion, count);
+        std::vector<float> col(c.T), work;
+        for (size_t k = 0; k < reg.names.size(); ++k) {
+            if (std::find(c.confoundNames.begin(), c.confoundNames.end(), reg.names[k]) != c.confoundNames.end())
+                throw FormatError(o.confounds, reg.names[k], "", "is chosen from the table and also comes from realignment (--motion-regressors " +
+                                                                  std::to_string(count) + "): give one, e.g. --motion-regressors none");
+            std::vector<double> x = std::move(reg.columns[k]);
+            if (o.highpass > 0) {
+                for (size_t t = 0; t < c.T; ++t) col[t] = static_cast<float>(x[t]);
+                highpassFsl(col.data(), c.T, o.highpass, c.tr, work);
+                for (size_t t = 0; t < c.T; ++t) x[t] = col[t];
+            }
+            double mean = 0.0;
+            for (double v : x) mean += v;
+            mean /= static_cast<double>(c.T);
+            for (double& v : x) v -= mean;
+            if (c.glm) c.design.X.push_back(x);
+            c.confoundNames.push_back("realign:" + reg.names[k]);
+            c.confoundX.push_back(std::move(x));
+        }
+    }
+    censorByDisplacement(c);
 }
 
 // The structural display window: given, or the robust 0.5 % / 99.5 % percentiles of its nonzero voxels.
@@ -492,8 +683,20 @@ void stageMask(PrepContext& c) {
     else automaticMask(c, meanVol);
     for (uint64_t i = 0; i < V; ++i)
         if (nonFinite[i]) c.mask[i] = 0;
+    // A voxel some volume's moved position left the grid at has no data there (SPM's rule).
+    uint64_t uncovered = 0;
+    for (uint64_t i = 0; i < c.realignOutside.size(); ++i)
+        if (c.realignOutside[i] && c.mask[i]) {
+            c.mask[i] = 0;
+            ++uncovered;
+        }
     c.maskCount = static_cast<uint64_t>(std::count(c.mask.begin(), c.mask.end(), uint8_t(1)));
-    if (c.maskCount == 0) throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels", "the brain mask is empty");
+    if (c.maskCount == 0)
+        throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels",
+                          uncovered ? "the brain mask is empty after realignment: its " + toString(uncovered) +
+                                          " voxels left the grid in some volume (the motion is larger than the field of view allows)"
+                                    : std::string("the brain mask is empty"));
+    if (uncovered) c.warn(o.func + ": " + toString(uncovered) + " mask voxels left the grid in some volume's motion; they are masked out");
 }
 
 // What both models need: the smoothing σ, the scratch store and maps for the
@@ -872,10 +1075,26 @@ Json provenanceOf(const PrepContext& c) {
     params.set("confound_columns", Json::arrayOf(c.confoundNames));
     params.set("fd_censor_mm", o.fdCensor > 0 ? Json(o.fdCensor) : Json());
     params.set("censored_volumes", censoredJson(c));
-    if (!o.confounds.empty()) params.set("framewise_displacement", c.fdKept.empty() ? Json() : Json::arrayOf(c.fdKept));
+    if (!o.confounds.empty() || o.realign) params.set("framewise_displacement", c.fdKept.empty() ? Json() : Json::arrayOf(c.fdKept));
+    params.set("realign", o.realign ? c.realignRecord : Json());
+    params.set("motion_regressors", o.motionRegressors.empty() ? Json() : Json(o.motionRegressors));
+    params.set("coregister", c.coregisterRecord.isNull() ? Json() : c.coregisterRecord);
     provenance.set("parameters", params);
     if (!o.commandLine.empty()) provenance.set("command_line", Json::arrayOf(o.commandLine));
     return provenance;
+}
+
+// The six series as the motion record has them (annotation.h's FileMotion): mm and radians.
+Json motionParametersJson(const std::vector<MotionParameters>& motion) {
+    std::vector<double> p[6];
+    for (const MotionParameters& m : motion) {
+        const double v[6] = {m.transX, m.transY, m.transZ, m.rotX, m.rotY, m.rotZ};
+        for (int k = 0; k < 6; ++k) p[k].push_back(v[k]);
+    }
+    static const char* const kNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+    Json out = Json::object();
+    for (int k = 0; k < 6; ++k) out.set(kNames[k], Json::arrayOf(p[k]));
+    return out;
 }
 
 // The .bcv's metadata beside its grids: the activity's meaning, the display window, names, provenance.
@@ -906,11 +1125,15 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
     // The steps --fd-censor left out of the estimates (the players mark them).
     act.set("censored", censoredJson(c));
     extra.set("activity", act);
-    if (!o.confounds.empty()) {
+    if (!o.confounds.empty() || o.realign) {
         Json motion = Json::object();
         motion.set("framewise_displacement", c.fdKept.empty() ? Json() : Json::arrayOf(c.fdKept));
         motion.set("fd_censor_mm", o.fdCensor > 0 ? Json(o.fdCensor) : Json());
         motion.set("confound_columns", Json::arrayOf(c.confoundNames));
+        if (!c.motion.empty()) {
+            motion.set("parameters", motionParametersJson(c.motion));
+            motion.set("source", "realignment");
+        }
         extra.set("motion", motion);
     }
     Json display = Json::object();
@@ -1009,6 +1232,7 @@ void stageWrite(PrepContext& c) {
     if (vdb) vdb->write();
     if (actNifti) actNifti->commit();
     if (seqFolder) seqFolder->commit();
+    if (!o.motionOut.empty()) writeMotionTsv(o.motionOut, c.motion, c.motionFd, c.K);
     bcv.finish(extra);
 }
 
@@ -1022,6 +1246,7 @@ struct PrepStage {
 bool always(const PrepContext&) { return true; }
 bool eventsMode(const PrepContext& c) { return c.glm; }
 bool designFree(const PrepContext& c) { return !c.glm; }
+bool realigning(const PrepContext& c) { return c.o.realign; }
 
 // The pipeline, in order. A new stage is a function over PrepContext and one
 // row here: the loop in runPrep times it and reports its progress. A per-voxel
@@ -1029,6 +1254,7 @@ bool designFree(const PrepContext& c) { return !c.glm; }
 // stageTemporalModel / stageGlm instead.
 const PrepStage kStages[] = {
     {"read", "reading", stageRead, always},
+    {"realign", "realignment", stageRealign, realigning},
     {"mask", "mask", stageMask, always},
     {"smoothing_temporal_model", "smoothing + temporal model", stageTemporalModel, designFree},
     {"smoothing_glm", "smoothing + GLM", stageGlm, eventsMode},
@@ -1066,6 +1292,8 @@ Json summaryOf(const PrepContext& c, Clock::time_point tStart) {
     // null without --fd-censor: nothing was considered for censoring (a report shows n/a, not 0).
     summary.set("censored_fraction", o.fdCensor > 0 ? Json(static_cast<double>(c.censoredSteps.size()) / static_cast<double>(c.T)) : Json());
     summary.set("framewise_displacement", Json::arrayOf(c.fdKept));
+    summary.set("realign", o.realign ? c.realignRecord : Json());
+    summary.set("coregister", c.coregisterRecord.isNull() ? Json() : c.coregisterRecord);
     summary.set("warnings", c.warnings);
     return summary;
 }
@@ -1081,6 +1309,7 @@ Json runPrep(const PrepOptions& o) {
     checkWritableTarget(o.output, "-o");
     checkWritableTarget(o.vdb, "--vdb");
     checkWritableTarget(o.activityNifti, "--activity-nifti");
+    checkWritableTarget(o.motionOut, "--motion-out");
     if (!o.vdbSequence.empty()) checkWritableTarget(fs::path(o.vdbSequence).lexically_normal().string(), "--vdb-sequence");
 
     for (const PrepStage& stage : kStages) {

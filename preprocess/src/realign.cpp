@@ -9,8 +9,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
+#include "boldcast/atomic_file.h"
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
 
@@ -492,6 +494,87 @@ RigidFit registerRigid(const float* reference, const float* moving, const Realig
     checkOptions(options);
     const Levels levels = buildLevels(reference, grid, mask, options);
     return fit(levels, moving, grid, options, volume);
+}
+
+void resampleRigid(const float* volume, const RealignGrid& g, const MotionParameters& motion, RealignInterpolation interp,
+                   float* out, uint8_t* outside) {
+    checkGrid(g);
+    const Dims& d = g.dims;
+    const Mat4 Q = multiply(inverseAffine(g.affine), multiply(rigidTransform(motion, realignCentre(g)), g.affine));
+    const auto held = [](double x, int64_t n, bool& past) {
+        const double hi = static_cast<double>(n - 1);
+        if (x < -0.5 || x > hi + 0.5) past = true;
+        return std::clamp(x, 0.0, hi);
+    };
+    for (int64_t k = 0; k < d[2]; ++k)
+        for (int64_t j = 0; j < d[1]; ++j)
+            for (int64_t i = 0; i < d[0]; ++i) {
+                const double x = static_cast<double>(i), y = static_cast<double>(j), z = static_cast<double>(k);
+                bool past = false;
+                const double sx = held(Q[0][0] * x + Q[0][1] * y + Q[0][2] * z + Q[0][3], d[0], past);
+                const double sy = held(Q[1][0] * x + Q[1][1] * y + Q[1][2] * z + Q[1][3], d[1], past);
+                const double sz = held(Q[2][0] * x + Q[2][1] * y + Q[2][2] * z + Q[2][3], d[2], past);
+                double v = 0.0;
+                sample(interp, volume, d, sx, sy, sz, v);
+                const size_t n = static_cast<size_t>(i + d[0] * (j + d[1] * k));
+                out[n] = static_cast<float>(v);
+                if (past && outside) outside[n] = 1;
+            }
+}
+
+MotionRegressors motionRegressors(const std::vector<MotionParameters>& motion, int count) {
+    if (count != 6 && count != 24) throw Error("motion regressors: " + toString(count) + " columns; expected 6 or 24");
+    static const char* const kNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+    const size_t T = motion.size();
+    MotionRegressors out;
+    std::vector<std::vector<double>> base(6, std::vector<double>(T));
+    for (size_t t = 0; t < T; ++t) {
+        const MotionParameters& m = motion[t];
+        const double v[6] = {m.transX, m.transY, m.transZ, m.rotX, m.rotY, m.rotZ};
+        for (int p = 0; p < 6; ++p) base[static_cast<size_t>(p)][t] = v[p];
+    }
+    for (int p = 0; p < 6; ++p) {
+        out.names.emplace_back(kNames[p]);
+        out.columns.push_back(base[static_cast<size_t>(p)]);
+    }
+    if (count == 6) return out;
+    for (int p = 0; p < 6; ++p) {
+        const std::vector<double>& x = base[static_cast<size_t>(p)];
+        std::vector<double> d(T, 0.0), x2(T), d2(T);
+        for (size_t t = 1; t < T; ++t) d[t] = x[t] - x[t - 1];
+        for (size_t t = 0; t < T; ++t) {
+            x2[t] = x[t] * x[t];
+            d2[t] = d[t] * d[t];
+        }
+        const std::string n = kNames[p];
+        out.names.insert(out.names.end(), {n + "_derivative1", n + "_power2", n + "_derivative1_power2"});
+        out.columns.push_back(std::move(d));
+        out.columns.push_back(std::move(x2));
+        out.columns.push_back(std::move(d2));
+    }
+    return out;
+}
+
+void writeMotionTsv(const std::string& path, const std::vector<MotionParameters>& motion, const std::vector<double>& fd,
+                    size_t skipped) {
+    if (fd.size() != motion.size())
+        throw Error(path + ": " + toString(fd.size()) + " framewise displacements for " + toString(motion.size()) + " volumes");
+    std::string text = "trans_x\ttrans_y\ttrans_z\trot_x\trot_y\trot_z\tframewise_displacement\n";
+    for (size_t t = 0; t < skipped; ++t) text += "n/a\tn/a\tn/a\tn/a\tn/a\tn/a\tn/a\n";
+    char line[320];
+    for (size_t t = 0; t < motion.size(); ++t) {
+        const MotionParameters& m = motion[t];
+        // %.9g: a round trip of the mm to a nanometre and the radians to 1e-9.
+        const int n = std::snprintf(line, sizeof line, "%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t%.9g\t", m.transX, m.transY, m.transZ,
+                                    m.rotX, m.rotY, m.rotZ);
+        text.append(line, static_cast<size_t>(n));
+        if (t == 0) text += "n/a\n";
+        else {
+            const int k = std::snprintf(line, sizeof line, "%.9g\n", fd[t]);
+            text.append(line, static_cast<size_t>(k));
+        }
+    }
+    AtomicFile::writeWhole(path, text);
 }
 
 std::vector<double> powerFramewiseDisplacement(const std::vector<MotionParameters>& m) {

@@ -24,7 +24,7 @@
 
 #include "test_paths.h"
 
-using boldcast::ConfoundsTable;
+using boldcast::SimulatedConfounds;
 using boldcast::Json;
 using boldcast::MotionParameters;
 using boldcast::NiftiImage;
@@ -85,7 +85,7 @@ std::vector<double> parameter(const std::vector<MotionParameters>& m, int p) {
     return x;
 }
 
-size_t column(const ConfoundsTable& table, const std::string& name) {
+size_t column(const SimulatedConfounds& table, const std::string& name) {
     const auto it = std::find(table.columns.begin(), table.columns.end(), name);
     REQUIRE(it != table.columns.end());
     return static_cast<size_t>(it - table.columns.begin());
@@ -217,7 +217,7 @@ TEST_CASE("simulate motion: the raw run is the head moved rigidly by the paramet
 
 TEST_CASE("simulate confounds: fMRIPrep's columns, in closed form of the parameters where they are", "[simulate][motion]") {
     const SimulatedRun& run = movingRun();
-    const ConfoundsTable table = boldcast::simulatedConfounds(run);
+    const SimulatedConfounds table = boldcast::simulatedConfounds(run);
     REQUIRE(table.rows.size() == 126);
     const char* names[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
     for (int p = 0; p < 6; ++p) {

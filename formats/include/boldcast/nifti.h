@@ -174,6 +174,15 @@ public:
     void valuesToFloat(float* out, uint64_t first, uint64_t count) const;
     void valuesToDouble(double* out, uint64_t first, uint64_t count) const;
     FloatBuffer toFloat32() const;
+    // Makes the voxels an owned buffer in native order (copying a mapped view once), so that
+    // storeValues can write them.
+    void makeWritable();
+    // Stores scaled values into voxels [first, first + count) of a scalar image: the inverse of
+    // valuesToFloat, raw = (v - inter) / slope, rounded to nearest for integer types and held to
+    // the type's range. Needs makeWritable() first; calls on disjoint ranges may run at once.
+    // Returns how many values lay outside the type's range (a non-finite value counts too and
+    // stores 0 for an integer type).
+    uint64_t storeValues(const float* in, uint64_t first, uint64_t count);
 
     // Internal: used by the reader.
     void setMapped(std::shared_ptr<const void> owner, const uint8_t* data, size_t size);

@@ -164,10 +164,15 @@ struct Job {
     int threads = 1;
 
     std::string out(const std::string& ext) const { return relFolder + "/" + outName.stem() + "_desc-activity_bold" + ext; }
+    // Realignment's estimates, fMRIPrep's name and columns (written when prep realigns).
+    std::string motionTable() const { return relFolder + "/" + outName.stem() + "_desc-confounds_timeseries.tsv"; }
     std::string record() const { return "logs/" + id + ".json"; }
 };
 
-bool usesConfounds(const PrepOptions& p) { return !p.confoundStrategy.empty() || !p.confoundColumns.empty() || p.fdCensor > 0; }
+// Realignment gives raw runs a framewise displacement of their own; the rest needs fMRIPrep's tables.
+bool usesConfounds(const PrepOptions& p) {
+    return !p.confoundStrategy.empty() || !p.confoundColumns.empty() || (p.fdCensor > 0 && !p.realign);
+}
 
 // The RepetitionTime, TaskName and SliceTiming of the merged sidecars, checked against the
 // headers: the TR against prep's input `h`, the slices against the acquisition's `raw` (fMRIPrep
@@ -242,7 +247,7 @@ struct App {
                                ", a participant's folder of the dataset");
         if (!o.derivatives.empty() && !fs::is_directory(o.derivatives, ec)) throw BidsAppError(o.derivatives + ": --derivatives is not a folder");
         if (usesConfounds(o.prep) && o.derivatives.empty())
-            throw BidsAppError("--confound-strategy, --confound-columns and --fd-censor need --derivatives (fMRIPrep's confounds tables)");
+            throw BidsAppError("--confound-strategy, --confound-columns and --fd-censor with --no-realign need --derivatives (fMRIPrep's confounds tables)");
         if (!o.derivatives.empty()) {
             const size_t colon = o.space.find(':');
             const std::string name = o.space.substr(0, colon), res = colon == std::string::npos ? "" : o.space.substr(colon + 1);
@@ -430,6 +435,11 @@ struct App {
         j.set("confound_strategy", p.confoundStrategy.empty() ? Json() : Json(p.confoundStrategy));
         j.set("confound_columns", Json::arrayOf(p.confoundColumns));
         j.set("fd_censor_mm", p.fdCensor > 0 ? Json(p.fdCensor) : Json());
+        j.set("realign", p.realign);
+        j.set("realign_ref", p.realign ? Json(p.realignRef) : Json());
+        j.set("realign_interp", p.realign ? Json(p.realignInterp) : Json());
+        j.set("motion_regressors", p.motionRegressors.empty() ? Json() : Json(p.motionRegressors));
+        j.set("coregister", p.coregister);
         j.set("brick_size", p.brickSize);
         j.set("codec", p.codec);
         j.set("vdb", !o.noVdb);
@@ -485,6 +495,14 @@ struct App {
         if (p.floorThreshold >= 0) add("--floor", num(p.floorThreshold));
         add("--t-threshold", num(p.tThreshold));
         add("--power-z", num(p.powerZ));
+        if (!p.realign) c.push_back("--no-realign");
+        else {
+            add("--realign-ref", p.realignRef);
+            add("--realign-interp", p.realignInterp);
+            add("--motion-regressors", p.motionRegressors);
+            add("--motion-out", p.motionOut);
+        }
+        if (!p.coregister) c.push_back("--trust-headers");
         add("--brick-size", toString(p.brickSize));
         add("--codec", p.codec);
         add("-o", p.output);
@@ -571,6 +589,7 @@ struct App {
     void removeOutputs(const Job& job) const {
         std::error_code ec;
         for (const char* ext : {".bcv", ".vdb", ".nii.gz", ".json"}) fs::remove(fs::path(outputDir) / job.out(ext), ec);
+        fs::remove(fs::path(outputDir) / job.motionTable(), ec);
     }
 
     // The run's saved record when it is up to date: ok, made from these inputs and options
@@ -645,6 +664,7 @@ struct App {
             p.output = (fs::path(outputDir) / job.out(".bcv")).string();
             p.vdb = o.noVdb ? "" : (fs::path(outputDir) / job.out(".vdb")).string();
             p.activityNifti = (fs::path(outputDir) / job.out(".nii.gz")).string();
+            p.motionOut = p.realign ? (fs::path(outputDir) / job.motionTable()).string() : "";
             p.quiet = true;
             p.progress = false;
             p.commandLine = prepCommandLine(p);
@@ -741,6 +761,7 @@ struct App {
             outs.set("vdb", o.noVdb ? Json() : Json(job.out(".vdb")));
             outs.set("activity_nifti", job.out(".nii.gz"));
             outs.set("sidecar", job.out(".json"));
+            outs.set("motion", o.prep.realign ? Json(job.motionTable()) : Json());
             outs.set("record", job.record());
             j.set("outputs", outs);
             j.set("up_to_date", upToDate(job, inputsHashOf(job)).has_value());

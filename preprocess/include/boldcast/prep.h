@@ -2,6 +2,8 @@
 //
 // The pipeline (docs/prep.md has the why of every default):
 //   1. drop the first K volumes                       --skip-volumes
+//   1a. rigid realignment, the data resampled once     --realign-ref, --realign-interp, --motion-out
+//   1b. coregistration to the structural (NMI)         --trust-headers turns it off
 //   2. brain mask: given, or from the functional mean (and the structural)
 //   3. detrend: Legendre polynomial of order 1 + floor(run / 150 s) (AFNI), or --highpass S (FSL)
 //   4. spatial Gaussian smoothing                     --fwhm MM (5)
@@ -62,6 +64,16 @@ struct PrepOptions {
     std::string confoundStrategy;              // --confound-strategy motion6 | motion24 | acompcor | wm-csf
     double fdCensor = 0.0;                     // --fd-censor MM (> 0): volumes whose framewise displacement
                                                // exceeds it are left out of the baseline, noise and GLM estimates
+    // Motion (docs/prep.md, "Realignment and coregistration").
+    bool realign = true;                   // rigid realignment of the kept volumes (--no-realign: the run is
+                                           // already realigned, as fMRIPrep's derivatives are)
+    std::string realignRef = "mean";       // first | mean | N (a kept volume's index); mean: after a first pass to 0
+    std::string realignInterp = "linear";  // linear | cubic (Keys), in the fit and the one resampling
+    std::string motionOut;                 // --motion-out TSV: the estimates in fMRIPrep's columns, with FD
+    std::string motionRegressors;          // none | 6 | 24 (Friston); "": 6 in events mode when realigning, else none
+    // With a structural: rigid coregistration of the functional mean to it by normalized mutual
+    // information, composed with the functional header's affine. false: --trust-headers.
+    bool coregister = true;
     int brickSize = 16;
     std::string codec = "zstd";
     bool quiet = false;

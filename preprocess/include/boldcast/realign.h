@@ -15,6 +15,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "boldcast/affine.h"
@@ -86,6 +87,30 @@ RealignResult realignRun(const VolumeReader& read, int64_t timepoints, const Rea
                          const RealignOptions& options);
 // A 4D NIfTI run on its best affine.
 RealignResult realignRun(const NiftiImage& run, const uint8_t* mask, const RealignOptions& options);
+
+// Resamples `volume` (grid voxels) onto the reference through `motion` (a RealignResult's):
+// out(x) = volume(affine⁻¹ · rigidTransform(motion, realignCentre(grid)) · affine · x). A point
+// up to half a voxel past a face reads the face (it lies inside the face voxel's extent); one
+// further out reads the nearest face too and is marked in `outside` (when not null: set to 1,
+// never cleared), so the caller can leave the voxels some volume did not cover out of its mask.
+void resampleRigid(const float* volume, const RealignGrid& grid, const MotionParameters& motion,
+                   RealignInterpolation interpolation, float* out, uint8_t* outside = nullptr);
+
+// The motion regressors of a run: count 6 = trans_x .. rot_z; 24 = those, their backward
+// differences (_derivative1, 0 at the first volume) and the squares of both (_power2,
+// _derivative1_power2): Friston's 24, in fMRIPrep's names and order. Columns are not centred.
+struct MotionRegressors {
+    std::vector<std::string> names;
+    std::vector<std::vector<double>> columns;
+};
+MotionRegressors motionRegressors(const std::vector<MotionParameters>& motion, int count);
+
+// Writes the estimates as a BIDS confounds-style table (fMRIPrep's columns trans_x .. rot_z in mm
+// and radians, then framewise_displacement) through an atomic rename: `skipped` leading rows of
+// n/a for the volumes not realigned (--skip-volumes), then one row a volume, FD n/a in the first
+// realigned row, as fMRIPrep writes it. The table reads back as prep's --confounds.
+void writeMotionTsv(const std::string& path, const std::vector<MotionParameters>& motion,
+                    const std::vector<double>& framewiseDisplacement, size_t skipped);
 
 // Power's framewise displacement of a parameter series (50 mm head radius); 0 for volume 0.
 std::vector<double> powerFramewiseDisplacement(const std::vector<MotionParameters>& motion);

@@ -90,14 +90,14 @@ const NiftiImage& acquiredRun(const SimulatedRun& run);
 // a_comp_cor_00..05 (the leading left singular vectors of the WM and CSF voxels' series,
 // each detrended by a quadratic, unit norm); dvars and std_dvars. NaN is n/a (first rows of
 // the derivative columns, FD and DVARS).
-struct ConfoundsTable {
+struct SimulatedConfounds {
     std::vector<std::string> columns;
     std::vector<std::vector<double>> rows;  // rows[t][column]
     Json description;                       // the sidecar (.json) fMRIPrep writes beside it
 };
-ConfoundsTable simulatedConfounds(const SimulatedRun& run);
+SimulatedConfounds simulatedConfounds(const SimulatedRun& run);
 // Tab separated, a header row, "n/a" for NaN, numbers as %.10g.
-std::string confoundsTsv(const ConfoundsTable& table);
+std::string confoundsTsv(const SimulatedConfounds& table);
 // The brain mask on the functional grid (the tissue classes other than Outside), 0/1 uint8.
 NiftiImage functionalBrainMask(const SimulatedRun& run);
 

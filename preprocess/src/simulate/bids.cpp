@@ -299,7 +299,7 @@ std::vector<std::string> writeBids(const SimulateBidsOptions& o) {
                 maskJson.set("Type", "Brain");
                 w.json(spaced + "_desc-brain_mask.json", maskJson);
             }
-            const ConfoundsTable confounds = simulatedConfounds(run);
+            const SimulatedConfounds confounds = simulatedConfounds(run);
             w.text(prepStem + "_desc-confounds_timeseries.tsv", confoundsTsv(confounds));
             w.json(prepStem + "_desc-confounds_timeseries.json", confounds.description);
         }

@@ -235,7 +235,7 @@ std::string formatNumber(double v) {
 
 }  // namespace
 
-ConfoundsTable simulatedConfounds(const SimulatedRun& run) {
+SimulatedConfounds simulatedConfounds(const SimulatedRun& run) {
     const NiftiImage& f = run.functional;
     const size_t V = f.header.voxelsPerVolume();
     const size_t T = static_cast<size_t>(f.header.timepoints());
@@ -314,7 +314,7 @@ ConfoundsTable simulatedConfounds(const SimulatedRun& run) {
 
     const CompCor cc = aCompCor(run, V, T);
 
-    ConfoundsTable table;
+    SimulatedConfounds table;
     std::vector<std::vector<double>> cols;
     auto add = [&](const std::string& name, std::vector<double> values) {
         table.columns.push_back(name);
@@ -391,7 +391,7 @@ ConfoundsTable simulatedConfounds(const SimulatedRun& run) {
     return table;
 }
 
-std::string confoundsTsv(const ConfoundsTable& table) {
+std::string confoundsTsv(const SimulatedConfounds& table) {
     std::string out;
     for (size_t c = 0; c < table.columns.size(); ++c) out += (c ? "\t" : "") + table.columns[c];
     out += "\n";
