@@ -292,6 +292,8 @@ struct PrepContext {
     std::vector<MotionParameters> motion;
     std::vector<double> motionFd;
     std::vector<uint8_t> realignOutside;
+    std::vector<uint8_t> rawNonFinite;  // NaN/Inf in some raw volume (realignment reads the voxel's mean there)
+    std::vector<float> rawMean;
     uint64_t realignOutsideCount = 0;
     std::string motionRegressorSource;  // the regressors' origin in messages: the table or "--motion-regressors"
     Json realignRecord;
@@ -453,30 +455,42 @@ RealignOptions realignOptionsOf(const PrepContext& c) {
 
 // The points the fit weighs: a given mask on the functional grid, else the head in the raw mean
 // (FEAT's 10 % of the 98th percentile), which keeps the edges the fit needs.
-std::vector<uint8_t> realignMask(PrepContext& c, const RealignGrid& g) {
+// Also finds the voxels with NaN/Inf in some volume (out of the fit; read as their mean).
+std::vector<uint8_t> realignMask(PrepContext& c) {
     const uint64_t V = c.V;
-    std::vector<uint8_t> m(V, 0);
-    if (!c.o.mask.empty()) {
-        const NiftiImage given = readNifti(c.o.mask);
-        if (gridOf(given.header).dims == c.fd) {
-            std::vector<float> v(V);
-            given.valuesToFloat(v.data(), 0, V);
-            for (uint64_t i = 0; i < V; ++i) m[i] = v[i] != 0.0f;
-            return m;
-        }
-    }
     std::vector<double> acc(V, 0.0);
+    std::vector<uint32_t> finite(V, 0);
     std::vector<float> vol(V);
     for (size_t t = 0; t < c.T; ++t) {
         c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
         for (uint64_t i = 0; i < V; ++i)
-            if (std::isfinite(vol[i])) acc[i] += vol[i];
+            if (std::isfinite(vol[i])) {
+                acc[i] += vol[i];
+                ++finite[i];
+            }
     }
-    std::vector<float> mean(V);
-    for (uint64_t i = 0; i < V; ++i) mean[i] = static_cast<float>(acc[i] / static_cast<double>(c.T));
-    const float cut = static_cast<float>(0.1 * percentile(mean, 98.0));
-    for (uint64_t i = 0; i < V; ++i) m[i] = mean[i] > cut;
-    (void)g;
+    c.rawMean.assign(V, 0.0f);
+    c.rawNonFinite.assign(V, 0);
+    for (uint64_t i = 0; i < V; ++i) {
+        if (finite[i]) c.rawMean[i] = static_cast<float>(acc[i] / finite[i]);
+        c.rawNonFinite[i] = finite[i] < c.T;
+    }
+    std::vector<uint8_t> m(V, 0);
+    bool given = false;
+    if (!c.o.mask.empty()) {
+        const NiftiImage g = readNifti(c.o.mask);
+        if (gridOf(g.header).dims == c.fd) {
+            g.valuesToFloat(vol.data(), 0, V);
+            for (uint64_t i = 0; i < V; ++i) m[i] = vol[i] != 0.0f;
+            given = true;
+        }
+    }
+    if (!given) {
+        const float cut = static_cast<float>(0.1 * percentile(c.rawMean, 98.0));
+        for (uint64_t i = 0; i < V; ++i) m[i] = c.rawMean[i] > cut;
+    }
+    for (uint64_t i = 0; i < V; ++i)
+        if (c.rawNonFinite[i]) m[i] = 0;
     return m;
 }
 
@@ -495,14 +509,22 @@ void stageRealign(PrepContext& c) {
     g.dims = c.fd;
     g.affine = c.fgrid.indexToWorld;
     const RealignOptions ro = realignOptionsOf(c);
-    const std::vector<uint8_t> fitMask = realignMask(c, g);
+    const std::vector<uint8_t> fitMask = realignMask(c);
     const uint64_t fitVoxels = static_cast<uint64_t>(std::count(fitMask.begin(), fitMask.end(), uint8_t(1)));
     if (fitVoxels == 0) throw FormatError(o.mask.empty() ? o.func : o.mask, "mask", "0 voxels", "realignment has no voxels to fit");
     const size_t K = c.K;
+    const bool anyNonFinite = std::find(c.rawNonFinite.begin(), c.rawNonFinite.end(), uint8_t(1)) != c.rawNonFinite.end();
+    // A NaN would spread through every interpolation that touches it; the mask leaves the voxel out later.
+    const auto readVolume = [&](size_t t, float* out) {
+        c.func.valuesToFloat(out, (t + K) * V, V);
+        if (anyNonFinite)
+            for (uint64_t i = 0; i < V; ++i)
+                if (!std::isfinite(out[i])) out[i] = c.rawMean[i];
+    };
     RealignResult r;
     try {
-        r = realignRun([&](int64_t t, float* out) { c.func.valuesToFloat(out, (static_cast<uint64_t>(t) + K) * V, V); },
-                       static_cast<int64_t>(c.T), g, fitMask.data(), ro);
+        r = realignRun([&](int64_t t, float* out) { readVolume(static_cast<size_t>(t), out); }, static_cast<int64_t>(c.T), g,
+                       fitMask.data(), ro);
     } catch (const std::exception& e) {
         // The engine names the volume (0 = the first kept one); the file and the way out go with it.
         throw Error(o.func + ": " + e.what() + (K ? " (volumes counted from the first kept one, after --skip-volumes " + toString(K) + ")" : std::string()) +
@@ -517,7 +539,7 @@ void stageRealign(PrepContext& c) {
         std::vector<uint8_t>& outside = outsideLocal.local();
         for (size_t t = range.begin(); t != range.end(); ++t) {
             const uint64_t first = (t + K) * V;
-            c.func.valuesToFloat(in.data(), first, V);
+            readVolume(t, in.data());
             resampleRigid(in.data(), g, r.motion[t], ro.interpolation, out.data(), outside.data());
             clamped += c.func.storeValues(out.data(), first, V);
         }
@@ -671,6 +693,7 @@ void stageMask(PrepContext& c) {
             c.progress.update(t);
         }
     }
+    for (uint64_t i = 0; i < c.rawNonFinite.size(); ++i) nonFinite[i] |= c.rawNonFinite[i];
     FloatVolume meanVol(c.fgrid);
     for (uint64_t i = 0; i < V; ++i) meanVol.voxels[i] = static_cast<float>(meanAcc[i] / static_cast<double>(c.T));
     meanAcc = {};
