@@ -1,4 +1,4 @@
-// The annotation layout: colour bar, time stamp and orientation letters as plain data.
+// The annotation layout: colour bar, time stamp, orientation letters and motion strip as plain data.
 #include "boldcast/annotation.h"
 
 #include <algorithm>
@@ -18,6 +18,31 @@ constexpr Rgba8 kNeutral{64, 64, 64, 255};   // the band between the thresholds:
 constexpr Rgba8 kFrame{200, 200, 200, 255};  // the bar's frame and its ticks
 // An axis within this angle of the view direction points nowhere on screen to speak of.
 constexpr double kAlongViewDegrees = 20.0;
+// The motion strip: a dark veil under the chart so that it reads on any background.
+constexpr Rgba8 kMotionBack{0, 0, 0, 110};
+constexpr Rgba8 kMotionBar{150, 175, 210, 255};
+constexpr Rgba8 kMotionCensored{235, 64, 52, 255};
+constexpr Rgba8 kMotionCursor{255, 255, 255, 90};
+constexpr Rgba8 kMotionCensorLine{255, 170, 60, 255};
+
+constexpr std::array<const char*, 6> kMotionParameterNames = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+
+// The displacement of each step for the motion strip: the file's, or from the parameters when
+// it records none; NaN where n/a (and past the end of a shorter record).
+std::vector<double> stepDisplacements(const BcvFile& file, const FileMotion& m) {
+    std::vector<double> fd = m.framewiseDisplacement;
+    if (fd.empty() && m.hasParameters) {
+        // Power et al. (2012), as prep computes it: rotations as arcs on a 50 mm sphere, 0 for the first volume.
+        fd.assign(static_cast<size_t>(file.timesteps()), 0.0);
+        for (size_t t = 1; t < fd.size(); ++t) {
+            double sum = 0.0;
+            for (size_t p = 0; p < 6; ++p) sum += (p < 3 ? 1.0 : 50.0) * std::fabs(m.parameters[p][t] - m.parameters[p][t - 1]);
+            fd[t] = sum;
+        }
+    }
+    fd.resize(static_cast<size_t>(std::max<int64_t>(0, file.timesteps())), std::numeric_limits<double>::quiet_NaN());
+    return fd;
+}
 
 Rgba8 lutColour(const ColourLut& lut, float level) {
     const auto& c = lut.rgb[static_cast<size_t>(shared::tableIndex(level))];
@@ -107,6 +132,61 @@ TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
     }
     return t;
 }
+
+// The chart from the left margin to `right`, standing on the bottom margin.
+MotionStripLayout motionStrip(const BcvFile& file, const RenderSettings& s, const AnnotationMetrics& m, float right) {
+    MotionStripLayout ms;
+    const int64_t n = file.timesteps();
+    if (n <= 0) return ms;
+    const FileMotion f = fileMotion(file);
+    if (!f.hasMotion || (f.framewiseDisplacement.empty() && !f.hasParameters)) return ms;
+    const float width = std::floor(right - m.margin);
+    if (width < 1) return ms;
+    const std::vector<double> fd = stepDisplacements(file, f);
+    ms.shown = true;
+    ms.scaleMm = f.hasFdCensor ? f.fdCensorMm : 0.0;
+    for (const double v : fd)
+        if (std::isfinite(v)) ms.scaleMm = std::max(ms.scaleMm, v);
+    // Whole pixels a step; a run longer than the chart is wide takes a column for several steps.
+    const float slot = std::floor(width / static_cast<float>(n));
+    const int64_t columns = slot >= 1 ? n : static_cast<int64_t>(width);
+    const float columnWidth = slot >= 1 ? slot : 1.0f;
+    const float barWidth = columnWidth >= 3 ? columnWidth - 1 : columnWidth;
+    const float bottom = static_cast<float>(s.height) - m.margin;
+    ms.rect = {m.margin, bottom - m.motionHeight, columnWidth * static_cast<float>(columns), m.motionHeight};
+    ms.step = s.time;
+    for (int64_t c = 0; c < columns; ++c) {
+        MotionBar b;
+        b.firstStep = c * n / columns;
+        b.lastStep = (c + 1) * n / columns - 1;
+        b.framewiseDisplacement = std::numeric_limits<double>::quiet_NaN();
+        for (int64_t t = b.firstStep; t <= b.lastStep; ++t) {
+            const double v = fd[static_cast<size_t>(t)];
+            if (std::isfinite(v) && (std::isnan(b.framewiseDisplacement) || v > b.framewiseDisplacement)) b.framewiseDisplacement = v;
+            b.censored |= std::binary_search(f.censored.begin(), f.censored.end(), t);
+        }
+        const float x = ms.rect.x + columnWidth * static_cast<float>(c);
+        const float h = std::isfinite(b.framewiseDisplacement) && ms.scaleMm > 0
+                            ? m.motionHeight * static_cast<float>(b.framewiseDisplacement / ms.scaleMm)
+                            : 0.0f;
+        b.rect = {x, bottom - h, barWidth, h};
+        if (ms.step >= b.firstStep && ms.step <= b.lastStep) ms.cursor = {x, ms.rect.y, columnWidth, ms.rect.h};
+        ms.bars.push_back(b);
+    }
+    ms.hasCensorLine = f.hasFdCensor && ms.scaleMm > 0;
+    if (ms.hasCensorLine)
+        ms.censorY = std::max(ms.rect.y, std::floor(bottom - m.motionHeight * static_cast<float>(f.fdCensorMm / ms.scaleMm)));
+    const bool known = ms.step >= 0 && ms.step < n && std::isfinite(fd[static_cast<size_t>(ms.step)]);
+    ms.framewiseDisplacement = known ? fd[static_cast<size_t>(ms.step)] : -1;
+    char label[48];
+    std::snprintf(label, sizeof label, "FD %.2f mm", ms.framewiseDisplacement);
+    ms.label = known ? label : "FD n/a";
+    ms.scaleLabel = number(ms.scaleMm) + " mm";
+    return ms;
+}
+
+// The top of the strip's labels: what the letters keep clear of.
+float motionStripTop(const MotionStripLayout& ms, const AnnotationMetrics& m) { return ms.rect.y - 1.5f * m.fontSize; }
 
 std::vector<OrientationLetter> letters(const BcvFile& file, const RenderSettings& s, float left, float top, float right,
                                        float bottom, float letterSize) {
@@ -202,6 +282,25 @@ void addPrimitives(AnnotationLayout& l, const AnnotationMetrics& m) {
         letter.colour = {255, 255, 96, 255};
         l.texts.push_back(letter);
     }
+    const MotionStripLayout& ms = l.motion;
+    if (ms.shown) {
+        const PixelRect& r = ms.rect;
+        l.fills.push_back({{r.x - 1, r.y - 1, r.w + 2, r.h + 2}, kMotionBack});
+        if (ms.cursor.w > 0) l.fills.push_back({ms.cursor, kMotionCursor});
+        for (const MotionBar& mb : ms.bars)
+            if (mb.rect.h > 0) l.fills.push_back({mb.rect, mb.censored ? kMotionCensored : kMotionBar});
+        if (ms.hasCensorLine) l.fills.push_back({{r.x, ms.censorY, r.w, 1}, kMotionCensorLine});
+        for (const bool left : {true, false}) {
+            AnnotationText t;
+            t.text = left ? ms.label : ms.scaleLabel;
+            t.x = left ? r.x : r.x + r.w;
+            t.y = r.y - 1 - 0.25f * m.fontSize;
+            t.size = m.fontSize;
+            t.alignX = left ? AlignX::Left : AlignX::Right;
+            t.alignY = AlignY::Bottom;
+            l.texts.push_back(t);
+        }
+    }
 }
 
 }  // namespace
@@ -214,6 +313,7 @@ AnnotationMetrics annotationMetrics(int width, int height) {
     m.barWidth = std::max(6.0f, std::round(side * 0.03f));
     m.barHeight = std::max(12.0f, std::round(static_cast<float>(height) * 0.45f));
     m.tickLength = std::max(3.0f, std::round(m.barWidth * 0.4f));
+    m.motionHeight = std::max(8.0f, std::round(static_cast<float>(height) * 0.08f));
     return m;
 }
 
@@ -292,6 +392,32 @@ FileMotion fileMotion(const BcvFile& file) {
             m.confoundColumns.push_back(n.asString());
         }
     }
+    if (const Json* params = motion->find("parameters"); params && !params->isNull()) {
+        if (!params->isObject())
+            throw FormatError(path, "metadata motion.parameters", params->dump(), "must be an object of the six motion parameters");
+        for (size_t p = 0; p < kMotionParameterNames.size(); ++p) {
+            const std::string field = std::string("metadata motion.parameters.") + kMotionParameterNames[p];
+            const char* unit = p < 3 ? "mm" : "radians";
+            const Json* values = params->find(kMotionParameterNames[p]);
+            if (!values || !values->isArray())
+                throw FormatError(path, field, values ? values->dump() : "missing", std::string("must be an array (") + unit + ", one a step)");
+            if (static_cast<int64_t>(values->size()) != file.timesteps())
+                throw FormatError(path, field, toString(values->size()) + " values",
+                                  "must have one value per step (" + toString(file.timesteps()) + ")");
+            for (size_t i = 0; i < values->size(); ++i) {
+                const Json& v = (*values)[i];
+                if (!v.isNumber() || !std::isfinite(v.asNumber()))
+                    throw FormatError(path, field + "[" + toString(i) + "]", v.dump(), std::string("must be a finite number of ") + unit);
+                m.parameters[p].push_back(v.asNumber());
+            }
+        }
+        m.hasParameters = true;
+    }
+    if (const Json* source = motion->find("source"); source && !source->isNull()) {
+        if (!source->isString())
+            throw FormatError(path, "metadata motion.source", source->dump(), "must be a string (\"realignment\" or \"confounds\")");
+        m.source = source->asString();
+    }
     return m;
 }
 
@@ -338,11 +464,13 @@ AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& s, 
     const AnnotationMetrics m = annotationMetrics(s.width, s.height);
     if (parts.colourBar) l.bar = colourBar(file, s, m);
     if (parts.timeStamp) l.time = timeStamp(file, s);
+    const float right = static_cast<float>(s.width) - (l.bar.shown ? barStripWidth(l.bar, m) : m.margin);
+    if (parts.motion) l.motion = motionStrip(file, s, m, right);
     if (parts.orientation) {
-        // The letters keep clear of the time stamp above and the bar's strip on the right.
+        // The letters keep clear of the time stamp above, the bar's strip on the right and the motion strip below.
         const float top = m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize;
-        const float right = static_cast<float>(s.width) - (l.bar.shown ? barStripWidth(l.bar, m) : m.margin);
-        l.letters = letters(file, s, m.margin, top, right, static_cast<float>(s.height) - m.margin, std::round(1.3f * m.fontSize));
+        const float bottom = l.motion.shown ? motionStripTop(l.motion, m) : static_cast<float>(s.height) - m.margin;
+        l.letters = letters(file, s, m.margin, top, right, bottom, std::round(1.3f * m.fontSize));
     }
     addPrimitives(l, m);
     return l;
@@ -374,7 +502,7 @@ SheetLayout contactSheetLayout(const BcvFile& file, const std::vector<RenderSett
         l.letters = letters(file, whole, 0, 0, static_cast<float>(2 * pad + gridW), static_cast<float>(sheet.height), letterSize);
     addPrimitives(l, m);
     for (size_t i = 0; i < tiles.size(); ++i) {
-        AnnotationLayout tile = annotationLayout(file, tiles[i], {false, true, lettersPerTile});
+        AnnotationLayout tile = annotationLayout(file, tiles[i], {false, true, lettersPerTile, false});
         const int c = static_cast<int>(i) % cols, r = static_cast<int>(i) / cols;
         offsetLayout(tile, static_cast<float>(pad + c * tw), static_cast<float>(pad + r * th));
         appendLayout(l, tile);
@@ -390,6 +518,14 @@ void offsetLayout(AnnotationLayout& l, float dx, float dy) {
         o.x += dx;
         o.y += dy;
     }
+    const auto move = [&](PixelRect& r) {
+        r.x += dx;
+        r.y += dy;
+    };
+    move(l.motion.rect);
+    move(l.motion.cursor);
+    for (MotionBar& b : l.motion.bars) move(b.rect);
+    l.motion.censorY += dy;
     for (AnnotationFill& f : l.fills) {
         f.rect.x += dx;
         f.rect.y += dy;
@@ -403,6 +539,7 @@ void offsetLayout(AnnotationLayout& l, float dx, float dy) {
 void appendLayout(AnnotationLayout& into, const AnnotationLayout& from) {
     if (from.bar.shown) into.bar = from.bar;
     if (from.time.shown) into.time = from.time;
+    if (from.motion.shown) into.motion = from.motion;
     into.letters.insert(into.letters.end(), from.letters.begin(), from.letters.end());
     into.fills.insert(into.fills.end(), from.fills.begin(), from.fills.end());
     into.texts.insert(into.texts.end(), from.texts.begin(), from.texts.end());

@@ -325,6 +325,310 @@ TEST_CASE("annotation: a step prep censored says so, with its framewise displace
     CHECK(at(naFd, 0).time.lines.back() == "censored");
 }
 
+namespace {
+
+// writeRun's grid with `steps` steps, activity.censored and the motion record `motion` (none when null).
+std::shared_ptr<const BcvFile> writeMotionRun(const std::string& path, int steps, const std::vector<int64_t>& censored,
+                                              const Json& motion) {
+    Grid g;
+    g.dims = {12, 10, 8};
+    BcvWriter w(path, {});
+    w.setStructural(FloatVolume(g, 100.0f));
+    w.beginActivity(g, steps, 2.0);
+    std::vector<float> a(g.voxelCount(), 0.0f);
+    a[g.index(5, 5, 4)] = 6.0f;
+    for (int t = 0; t < steps; ++t) w.addStep(a.data(), 2.0 * t);
+    Json act = Json::object();
+    act.set("units", "z");
+    act.set("censored", Json::arrayOf(censored));
+    Json extra = Json::object();
+    extra.set("activity", act);
+    if (!motion.isNull()) extra.set("motion", motion);
+    w.finish(extra);
+    return BcvFile::open(path);
+}
+
+const AnnotationFill* findFill(const AnnotationLayout& l, const PixelRect& r, size_t* index = nullptr) {
+    for (size_t i = 0; i < l.fills.size(); ++i) {
+        const PixelRect& f = l.fills[i].rect;
+        if (f.x == r.x && f.y == r.y && f.w == r.w && f.h == r.h) {
+            if (index) *index = i;
+            return &l.fills[i];
+        }
+    }
+    return nullptr;
+}
+
+const AnnotationText* findText(const AnnotationLayout& l, const std::string& text) {
+    for (const AnnotationText& t : l.texts)
+        if (t.text == text) return &t;
+    return nullptr;
+}
+
+Json sixParameters(const std::vector<double>& transX, const std::vector<double>& rotZ) {
+    Json p = Json::object();
+    const std::vector<double> zero(transX.size(), 0.0);
+    p.set("trans_x", Json::arrayOf(transX));
+    p.set("trans_y", Json::arrayOf(zero));
+    p.set("trans_z", Json::arrayOf(zero));
+    p.set("rot_x", Json::arrayOf(zero));
+    p.set("rot_y", Json::arrayOf(zero));
+    p.set("rot_z", Json::arrayOf(rotZ));
+    return p;
+}
+
+}  // namespace
+
+TEST_CASE("annotation: the motion record's parameters and source are read, and a malformed one names its field", "[annotation]") {
+    const std::string dir = test::scratchDir("annotation-parameters");
+    const std::vector<double> tx = {0, 0.5, 0.25, -0.5}, rz = {0, 0.01, 0.0, 0.02};
+    Json motion = Json::object();
+    motion.set("framewise_displacement", Json::arrayOf(std::vector<double>{0, 1.0, 0.75, 1.75}));
+    motion.set("parameters", sixParameters(tx, rz));
+    motion.set("source", "realignment");
+    const FileMotion f = fileMotion(*writeMotionRun(dir + "/run.bcv", 4, {}, motion));
+    CHECK(f.hasParameters);
+    CHECK(f.source == "realignment");
+    CHECK(f.parameters[0] == tx);
+    CHECK(f.parameters[5] == rz);
+    CHECK(f.parameters[2] == std::vector<double>(4, 0.0));
+    // Without them: none.
+    Json bare = Json::object();
+    bare.set("framewise_displacement", Json::arrayOf(std::vector<double>{0, 1, 1, 1}));
+    const FileMotion none = fileMotion(*writeMotionRun(dir + "/bare.bcv", 4, {}, bare));
+    CHECK_FALSE(none.hasParameters);
+    CHECK(none.source.empty());
+
+    const auto fails = [&](const std::string& name, const Json& m) {
+        const auto file = writeMotionRun(dir + "/" + name, 4, {}, m);
+        try {
+            fileMotion(*file);
+        } catch (const FormatError& e) {
+            CHECK(e.file() == file->path());
+            return std::string(e.what());
+        }
+        FAIL("no error for " << name);
+        return std::string();
+    };
+    Json missing = motion;
+    Json p = sixParameters(tx, rz);
+    Json five = Json::object();
+    for (const auto& [k, v] : p.members())
+        if (k != "rot_y") five.set(k, v);
+    missing.set("parameters", five);
+    const std::string noRotY = fails("missing.bcv", missing);
+    CHECK_THAT(noRotY, Catch::Contains("metadata motion.parameters.rot_y") && Catch::Contains("missing"));
+
+    Json shortRun = motion;
+    shortRun.set("parameters", sixParameters({0, 0.5, 0.25}, {0, 0.01, 0.0}));
+    CHECK_THAT(fails("short.bcv", shortRun),
+               Catch::Contains("metadata motion.parameters.trans_x = 3 values") && Catch::Contains("one value per step (4)"));
+
+    Json badEntry = motion;
+    Json bp = sixParameters(tx, rz);
+    Json rotY = Json::arrayOf(std::vector<double>{0, 0, 0});
+    rotY.push("wobbly");
+    bp.set("rot_y", rotY);
+    badEntry.set("parameters", bp);
+    CHECK_THAT(fails("entry.bcv", badEntry), Catch::Contains("metadata motion.parameters.rot_y[3]") && Catch::Contains("wobbly"));
+
+    Json nullEntry = motion;
+    Json np = sixParameters(tx, rz);
+    Json transZ = Json::arrayOf(std::vector<double>{0});
+    transZ.push(Json());
+    transZ.push(0.0);
+    transZ.push(0.0);
+    np.set("trans_z", transZ);
+    nullEntry.set("parameters", np);
+    CHECK_THAT(fails("null.bcv", nullEntry), Catch::Contains("metadata motion.parameters.trans_z[1] = null") && Catch::Contains("finite number of mm"));
+
+    Json notObject = motion;
+    notObject.set("parameters", Json::arrayOf(tx));
+    CHECK_THAT(fails("array.bcv", notObject), Catch::Contains("metadata motion.parameters ="));
+
+    Json badSource = motion;
+    badSource.set("source", 3.0);
+    CHECK_THAT(fails("source.bcv", badSource), Catch::Contains("metadata motion.source = 3") && Catch::Contains("must be a string"));
+}
+
+TEST_CASE("annotation: the motion strip has a bar a step to the scale, censored steps in red, the cursor at the step and the FD label",
+          "[annotation]") {
+    const std::string dir = test::scratchDir("annotation-motion");
+    const int W = 240, H = 200, T = 10;
+    Json fd = Json::array();
+    fd.push(Json());  // the first volume's n/a
+    const std::vector<double> values = {0.1, 1.2, 0.2, 0.1, 0.8, 0.1, 0.1, 0.3, 0.1};  // steps 1..9
+    for (const double v : values) fd.push(v);
+    Json motion = Json::object();
+    motion.set("framewise_displacement", fd);
+    motion.set("fd_censor_mm", 0.5);
+    const std::vector<int64_t> censored = {2, 5};
+    const auto file = writeMotionRun(dir + "/run.bcv", T, censored, motion);
+    RenderSettings s;
+    s.width = W;
+    s.height = H;
+    const auto at = [&](const std::shared_ptr<const BcvFile>& f, int64_t t, const AnnotationParts& parts = {}) {
+        s.time = t;
+        return annotationLayout(*f, resolveSettings(*f, s), parts);
+    };
+    const AnnotationMetrics m = annotationMetrics(W, H);
+    const AnnotationLayout l = at(file, 3);
+    const MotionStripLayout& ms = l.motion;
+    REQUIRE(ms.shown);
+    REQUIRE(l.bar.shown);
+    // Along the bottom edge, a margin in, left of the colour bar and its tick labels.
+    CHECK(ms.rect.x == m.margin);
+    CHECK(ms.rect.y + ms.rect.h == H - m.margin);
+    CHECK(ms.rect.h == m.motionHeight);
+    const float slot = ms.rect.w / T;
+    CHECK(slot == std::floor(slot));
+    REQUIRE(slot >= 3);
+    CHECK(ms.rect.x + ms.rect.w <= l.bar.rect.x - 1 - m.tickLength - m.fontSize);
+    // The scale: the largest FD (above the censor level).
+    CHECK(ms.scaleMm == 1.2);
+    CHECK(ms.scaleLabel == "1.2 mm");
+    REQUIRE(ms.bars.size() == static_cast<size_t>(T));
+    const float bottom = H - m.margin;
+    for (int t = 0; t < T; ++t) {
+        INFO("step " << t);
+        const MotionBar& b = ms.bars[static_cast<size_t>(t)];
+        CHECK(b.firstStep == t);
+        CHECK(b.lastStep == t);
+        CHECK(b.rect.x == m.margin + slot * static_cast<float>(t));
+        CHECK(b.rect.w == slot - 1);
+        const bool isCensored = t == 2 || t == 5;
+        CHECK(b.censored == isCensored);
+        if (t == 0) {
+            // n/a: no bar.
+            CHECK(std::isnan(b.framewiseDisplacement));
+            CHECK(b.rect.h == 0);
+            CHECK(findFill(l, b.rect) == nullptr);
+            continue;
+        }
+        const double v = values[static_cast<size_t>(t - 1)];
+        CHECK(b.framewiseDisplacement == v);
+        CHECK(b.rect.h == Approx(m.motionHeight * v / 1.2));
+        CHECK(b.rect.y + b.rect.h == Approx(bottom));
+        const AnnotationFill* fill = findFill(l, b.rect);
+        REQUIRE(fill);
+        const AnnotationFill* other = findFill(l, ms.bars[isCensored ? 1 : 2].rect);
+        REQUIRE(other);
+        CHECK(fill->colour != other->colour);
+        // Red for censored: red well above green and blue.
+        const Rgba8& red = isCensored ? fill->colour : other->colour;
+        CHECK(red[0] > red[1] + 100);
+        CHECK(red[0] > red[2] + 100);
+    }
+    // The tallest bar reaches the top: the scale is its FD.
+    CHECK(ms.bars[2].rect.y == Approx(ms.rect.y));
+    // The cursor: step 3's column, the chart's height, drawn before (under) its bar.
+    CHECK(ms.step == 3);
+    CHECK(ms.cursor.x == m.margin + 3 * slot);
+    CHECK(ms.cursor.w == slot);
+    CHECK(ms.cursor.y == ms.rect.y);
+    CHECK(ms.cursor.h == ms.rect.h);
+    size_t cursorAt = 0, barAt = 0;
+    REQUIRE(findFill(l, ms.cursor, &cursorAt));
+    REQUIRE(findFill(l, ms.bars[3].rect, &barAt));
+    CHECK(cursorAt < barAt);
+    // The censor level: 0.5 mm of 1.2, one row.
+    REQUIRE(ms.hasCensorLine);
+    CHECK(ms.censorY == std::floor(bottom - m.motionHeight * static_cast<float>(0.5 / 1.2)));
+    CHECK(findFill(l, {ms.rect.x, ms.censorY, ms.rect.w, 1}) != nullptr);
+    // The labels above the chart: the step's FD at its left, the scale's top at its right.
+    CHECK(ms.framewiseDisplacement == 0.2);
+    CHECK(ms.label == "FD 0.20 mm");
+    const AnnotationText* label = findText(l, "FD 0.20 mm");
+    REQUIRE(label);
+    CHECK(label->x == ms.rect.x);
+    CHECK(label->y < ms.rect.y);
+    CHECK(label->alignY == AlignY::Bottom);
+    const AnnotationText* scale = findText(l, "1.2 mm");
+    REQUIRE(scale);
+    CHECK(scale->x == ms.rect.x + ms.rect.w);
+    CHECK(scale->alignX == AlignX::Right);
+    // The letters keep clear of the strip and its labels.
+    REQUIRE_FALSE(l.letters.empty());
+    const float letterSize = std::round(1.3f * m.fontSize);
+    for (const OrientationLetter& o : l.letters) CHECK(o.y + letterSize / 2 <= label->y - m.fontSize);
+
+    // Step 0: n/a; step 2: censored, its bar under the cursor.
+    CHECK(at(file, 0).motion.label == "FD n/a");
+    CHECK(at(file, 0).motion.framewiseDisplacement == -1);
+    const AnnotationLayout l2 = at(file, 2);
+    CHECK(l2.motion.label == "FD 1.20 mm");
+    CHECK(l2.motion.cursor.x == m.margin + 2 * slot);
+
+    SECTION("the part flag turns it off, and a file without a motion record has none") {
+        const AnnotationLayout off = at(file, 3, {true, true, true, false});
+        CHECK_FALSE(off.motion.shown);
+        // The same picture as the file without its motion record (step 3 is not censored).
+        const auto plain = writeMotionRun(dir + "/plain.bcv", T, censored, Json());
+        const AnnotationLayout p = at(plain, 3);
+        CHECK_FALSE(p.motion.shown);
+        REQUIRE(off.fills.size() == p.fills.size());
+        for (size_t i = 0; i < p.fills.size(); ++i) {
+            CHECK(off.fills[i].rect.x == p.fills[i].rect.x);
+            CHECK(off.fills[i].rect.y == p.fills[i].rect.y);
+            CHECK(off.fills[i].colour == p.fills[i].colour);
+        }
+        REQUIRE(off.texts.size() == p.texts.size());
+        for (size_t i = 0; i < p.texts.size(); ++i) {
+            CHECK(off.texts[i].text == p.texts[i].text);
+            CHECK(off.texts[i].x == p.texts[i].x);
+            CHECK(off.texts[i].y == p.texts[i].y);
+        }
+        CHECK(l.fills.size() > p.fills.size());
+        CHECK(findText(p, "1.2 mm") == nullptr);
+    }
+    SECTION("without displacements, Power's from the parameters") {
+        Json pm = Json::object();
+        // trans_x steps 0.3 mm at 1; rot_z 0.004 rad at 2: 50 mm x 0.004 = 0.2 mm.
+        std::vector<double> tx(T, 0.3), rz(T, 0.004);
+        tx[0] = 0.0;
+        rz[0] = rz[1] = 0.0;
+        pm.set("parameters", sixParameters(tx, rz));
+        pm.set("source", "confounds");
+        const auto fromParams = writeMotionRun(dir + "/params.bcv", T, {}, pm);
+        const MotionStripLayout pms = at(fromParams, 1).motion;
+        REQUIRE(pms.shown);
+        CHECK(pms.scaleMm == Approx(0.3));
+        CHECK(pms.bars[0].framewiseDisplacement == 0.0);
+        CHECK(pms.bars[1].framewiseDisplacement == Approx(0.3));
+        CHECK(pms.bars[2].framewiseDisplacement == Approx(0.2));
+        CHECK(pms.bars[3].framewiseDisplacement == 0.0);
+        CHECK(pms.bars[2].rect.h == Approx(m.motionHeight * 0.2 / 0.3));
+        CHECK(pms.label == "FD 0.30 mm");
+        CHECK_FALSE(pms.hasCensorLine);
+    }
+    SECTION("a run longer than the chart is wide: a column of several steps, their largest FD, red when any is censored") {
+        const int N = 600;
+        Json longFd = Json::array();
+        for (int t = 0; t < N; ++t) longFd.push(t == 301 ? 2.0 : 0.01 * (t % 7));
+        Json lm = Json::object();
+        lm.set("framewise_displacement", longFd);
+        const auto longRun = writeMotionRun(dir + "/long.bcv", N, {301}, lm);
+        const MotionStripLayout lms = at(longRun, 450).motion;
+        REQUIRE(lms.shown);
+        REQUIRE(lms.bars.size() < static_cast<size_t>(N));
+        CHECK(lms.rect.w == static_cast<float>(lms.bars.size()));
+        int64_t next = 0;
+        for (const MotionBar& b : lms.bars) {
+            CHECK(b.firstStep == next);
+            CHECK(b.rect.w == 1);
+            double most = 0;
+            for (int64_t t = b.firstStep; t <= b.lastStep; ++t) most = std::max(most, t == 301 ? 2.0 : 0.01 * static_cast<double>(t % 7));
+            CHECK(b.framewiseDisplacement == most);
+            CHECK(b.censored == (b.firstStep <= 301 && 301 <= b.lastStep));
+            next = b.lastStep + 1;
+        }
+        CHECK(next == N);
+        const auto cursor = std::find_if(lms.bars.begin(), lms.bars.end(), [](const MotionBar& b) { return b.firstStep <= 450 && 450 <= b.lastStep; });
+        REQUIRE(cursor != lms.bars.end());
+        CHECK(lms.cursor.x == cursor->rect.x);
+    }
+}
+
 TEST_CASE("annotation: orientation letters follow the world, whichever way the file's voxels run", "[annotation]") {
     const std::string dir = test::scratchDir("annotation-letters");
     // The same world (a cube about the origin) in voxel orders and flips, and obliquely;

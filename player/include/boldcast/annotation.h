@@ -28,6 +28,16 @@
 // the volume's framewise displacement from the file's motion record: its activity is not
 // an estimate (design-free: 0; events: the model's prediction).
 //
+// The motion strip, when the file has a motion record with framewise displacements (or
+// the six parameters, from which Power's displacement is taken): a chart along the bottom
+// edge, left of the colour bar's strip, one bar a step standing on the chart's floor, its
+// height FD / scale of the chart's height, the scale max(largest FD, fd_censor_mm). Bars of
+// censored steps are red, the others grey-blue; the current step's column is lit behind
+// its bar; the censor level is a thin line across. Above the chart, at its left, "FD 0.31
+// mm" (the current step's) and at its right the scale's top ("1.26 mm"). Where the run has
+// more steps than the chart has pixel columns, a column is a run of steps and shows the
+// largest FD among them (red when any is censored). The letters keep clear of it.
+//
 // The orientation letters: each world axis (R = +x, A = +y, S = +z, RAS+ mm) is taken
 // through the renderer's own rays (viewRays in brick index space, mapped back to the
 // world by the brick space's indexToWorld) to the direction it points on screen, and its
@@ -105,6 +115,29 @@ struct TimeStampLayout {
     std::vector<std::string> lines;     // what is drawn, top line first
 };
 
+// A bar of the motion strip: the steps [firstStep, lastStep] (one step unless the run has more
+// steps than the chart has pixel columns).
+struct MotionBar {
+    PixelRect rect;                     // stands on the chart's floor; h 0 where FD is n/a
+    int64_t firstStep = 0, lastStep = 0;
+    double framewiseDisplacement = 0;   // mm, the largest of its steps' (NaN: n/a for all)
+    bool censored = false;              // any of its steps
+};
+
+struct MotionStripLayout {
+    bool shown = false;
+    PixelRect rect;          // the chart: bars from its bottom edge up to its top (the scale)
+    double scaleMm = 0;      // the FD at the chart's top: max(largest FD, fd_censor_mm)
+    std::vector<MotionBar> bars;  // left to right
+    int64_t step = 0;        // the current step
+    PixelRect cursor;        // its column, the chart's height
+    double framewiseDisplacement = -1;  // mm, at the current step (-1: n/a)
+    bool hasCensorLine = false;
+    float censorY = 0;       // the censor level's row (the line is one pixel, from censorY)
+    std::string label;       // "FD 0.31 mm" or "FD n/a", above the chart at its left
+    std::string scaleLabel;  // "1.26 mm", above the chart at its right
+};
+
 // One label at the edge: usually one letter; where two axes point the same way on screen
 // (an azimuth between the cardinal ones seen level, say), their letters together, the
 // axis that points more nearly along the screen first ("RP": mostly right, also posterior).
@@ -118,6 +151,7 @@ struct AnnotationLayout {
     ColourBarLayout bar;
     TimeStampLayout time;
     std::vector<OrientationLetter> letters;
+    MotionStripLayout motion;
     // Everything above as primitives, in drawing order: fills, then texts.
     std::vector<AnnotationFill> fills;
     std::vector<AnnotationText> texts;
@@ -126,12 +160,13 @@ struct AnnotationLayout {
 // Which parts to lay out.
 struct AnnotationParts {
     bool colourBar = true, timeStamp = true, orientation = true;
+    bool motion = true;  // the motion strip (drawn only for a file with a motion record)
 };
 
 // The sizes everything scales by: from the smaller side of the image, the bar's height
-// from its height.
+// and the motion chart's from its height.
 struct AnnotationMetrics {
-    float fontSize, margin, barWidth, barHeight, tickLength;
+    float fontSize, margin, barWidth, barHeight, tickLength, motionHeight;
 };
 AnnotationMetrics annotationMetrics(int width, int height);
 
@@ -193,7 +228,8 @@ AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& res
 // in `cols` columns, set in a frame: one colour bar in a strip on the right and, when
 // the tiles share one camera (`lettersPerTile` false), one set of letters in a band
 // around the tiles, where no tile's content or time stamp lies; each tile gets its time
-// stamp (and with `lettersPerTile` its own letters) inside it. Tile i's top-left pixel
+// stamp (and with `lettersPerTile` its own letters) inside it, but no motion strip (a
+// tile is too small for one; its time stamp says when it is censored). Tile i's top-left pixel
 // is at (tilesX + (i % cols)·tile width, tilesY + (i / cols)·tile height).
 struct SheetLayout {
     int width = 0, height = 0;  // of the whole sheet, frame included

@@ -67,7 +67,7 @@ Picture cutawayThumbnail(CpuRenderer& renderer, const RunAnalysis& run, const st
                 out[(y * static_cast<size_t>(small) + x) * 4 + c] = static_cast<uint8_t>((sum + n / 2) / n);
             }
     AnnotationParts parts;
-    parts.timeStamp = parts.orientation = false;
+    parts.timeStamp = parts.orientation = parts.motion = false;
     const RenderSettings s = renderer.resolved(cutawayScene(renderer.file(), run, small));
     drawAnnotations(annotationLayout(renderer.file(), s, parts), out.data(), small, small);
     return encode(out, small, small, renderer.file().path() + " thumbnail");
