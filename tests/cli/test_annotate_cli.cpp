@@ -1,5 +1,6 @@
 // boldcast render --annotate: the bar, ticks and letters where the layout puts them, the
-// bar's ends the tables' end colours; prep's record of the events it was given.
+// bar's ends the tables' end colours, the motion strip's bars, cursor and censor line;
+// prep's record of the events it was given.
 
 #include <OpenImageIO/imageio.h>
 
@@ -25,8 +26,9 @@ test::CommandResult run(const std::vector<std::string>& args, const std::string&
     return test::runCommand(BOLDCAST_EXE, args, scratch);
 }
 
-// A head-sized scene: a structural ball with activity of both signs, 4 steps of TR 2.5 s.
-void writeScene(const std::string& path) {
+// A head-sized scene: a structural ball with activity of both signs, 4 steps of TR 2.5 s;
+// with `motion`, prep's motion record and the steps it censored.
+void writeScene(const std::string& path, const Json& motion = Json(), const std::vector<int64_t>& censored = {}) {
     Grid g;
     g.dims = {24, 24, 20};
     g.indexToWorld = {{{-2, 0, 0, 23}, {0, 2, 0, -23}, {0, 0, 2, -19}, {0, 0, 0, 1}}};  // LAS: x runs right to left
@@ -52,7 +54,9 @@ void writeScene(const std::string& path) {
     Json act = Json::object();
     act.set("units", "z");
     act.set("default_threshold", 2.0);
+    if (!censored.empty()) act.set("censored", Json::arrayOf(censored));
     extra.set("activity", act);
+    if (!motion.isNull()) extra.set("motion", motion);
     Json display = Json::object();
     display.set("window", Json::arrayOf(std::vector<double>{0, 400}));
     extra.set("display", display);
@@ -193,6 +197,61 @@ TEST_CASE("cli: render --annotate puts the bar, its ticks and the letters where 
             }
         CHECK(stamps == 4);
     }
+}
+
+TEST_CASE("cli: render --annotate draws the motion strip's bars, cursor and censor line where the layout says",
+          "[cli][render][annotation]") {
+    const std::string dir = test::scratchDir("cli-annotate-motion");
+    const std::string bcvPath = dir + "/scene.bcv";
+    Json motion = Json::object();
+    motion.set("framewise_displacement", Json::arrayOf(std::vector<double>{0.0, 0.4, 1.5, 0.2}));
+    motion.set("fd_censor_mm", 0.5);
+    writeScene(bcvPath, motion, {2});
+    const auto file = BcvFile::open(bcvPath);
+    const auto render = [&](int step) {
+        const std::string out = dir + "/step" + std::to_string(step) + ".png";
+        const test::CommandResult res = run({"render", bcvPath, "-o", out, "--size", "240x200", "--time", std::to_string(step), "--annotate"}, dir);
+        INFO(res.err);
+        REQUIRE(res.code == 0);
+        return readImage(out);
+    };
+    RenderSettings s;
+    s.width = 240;
+    s.height = 200;
+    s.time = 1;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+    const MotionStripLayout& ms = l.motion;
+    REQUIRE(ms.shown);
+    REQUIRE(ms.bars.size() == 4);
+    const Image at1 = render(1), at3 = render(3);
+    // Each bar's inside is its fill's colour, opaque: step 2's (censored) differs from step 1's.
+    const auto colourOf = [&](const PixelRect& r) {
+        for (const AnnotationFill& f : l.fills)
+            if (f.rect.x == r.x && f.rect.y == r.y && f.rect.w == r.w && f.rect.h == r.h) return f.colour;
+        FAIL("no fill for the bar at x " << r.x);
+        return Rgba8{};
+    };
+    for (const size_t step : {size_t(1), size_t(2)}) {
+        const PixelRect& r = ms.bars[step].rect;
+        const Rgba8 c = colourOf(r);
+        const int x = static_cast<int>(r.x + r.w / 2), y = static_cast<int>(std::lround(r.y + r.h)) - 2;
+        INFO("step " << step << " at (" << x << ", " << y << ")");
+        for (size_t k = 0; k < 3; ++k) CHECK(at1.at(x, y)[k] == Approx(c[k] / 255.0).margin(1e-6));
+        CHECK(at1.at(x, y)[3] == Approx(1.0));
+    }
+    CHECK(colourOf(ms.bars[1].rect) != colourOf(ms.bars[2].rect));
+    // The censor line across the chart, over step 0's empty column too.
+    REQUIRE(ms.hasCensorLine);
+    const Rgba8 line = colourOf({ms.rect.x, ms.censorY, ms.rect.w, 1});
+    const int lineX = static_cast<int>(ms.bars[0].rect.x + ms.bars[0].rect.w / 2);
+    for (size_t k = 0; k < 3; ++k) CHECK(at1.at(lineX, static_cast<int>(ms.censorY))[k] == Approx(line[k] / 255.0).margin(1e-6));
+    // The cursor lights step 1's column above its bar at step 1, not at step 3.
+    const int cx = static_cast<int>(ms.cursor.x + ms.cursor.w / 2), cy = static_cast<int>(ms.rect.y) + 1;
+    REQUIRE(cy < static_cast<int>(std::lround(ms.bars[1].rect.y)));
+    REQUIRE(cy != static_cast<int>(ms.censorY));
+    CHECK(at1.at(cx, cy)[0] > at3.at(cx, cy)[0] + 0.1f);
+    const int cx3 = static_cast<int>(ms.bars[3].rect.x + ms.bars[3].rect.w / 2);
+    CHECK(at3.at(cx3, cy)[0] > at1.at(cx3, cy)[0] + 0.1f);
 }
 
 TEST_CASE("cli: prep records the events in the .bcv, onsets from the first kept volume", "[cli][prep][annotation]") {

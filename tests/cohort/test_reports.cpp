@@ -1,10 +1,11 @@
 // The cohort reports over a simulated, prepped run: the participant page's structure
 // (its run named, its pictures decodable PNG, its options, warnings and plots with the
-// file's values), the motion plot exactly when the .bcv records motion, a failed run's
-// error, the group table's values, and escaping.
+// file's values), the motion plots exactly when the .bcv records motion (and its
+// parameters), a failed run's error, the group table's values, and escaping.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -325,7 +326,7 @@ TEST_CASE("reports: a participant's page names its run, embeds its pictures, lis
     CHECK(warnings.find("&lt;script&gt;alert(&#39;x&#39;)&lt;/script&gt; &amp; &quot;quoted&quot;") != std::string::npos);
 }
 
-TEST_CASE("reports: the motion plot appears exactly when the .bcv records motion, and a failed run shows its error and no picture") {
+TEST_CASE("reports: the motion plots appear exactly when the .bcv records motion (the parameters' panels when it has them), and a failed run shows its error and no picture") {
     const std::string root = test::scratchDir("report_motion");
     const PreppedRun p = prepRun(root, "02");
     const RunRecord plain = record(p, "02", "1");
@@ -350,12 +351,32 @@ TEST_CASE("reports: the motion plot appears exactly when the .bcv records motion
     Json shortMotion = motion;
     shortMotion.set("framewise_displacement", Json::arrayOf(std::vector<double>{0.1, 0.2}));
     withMotion(p.output + "/" + p.bcvRelative, p.output + "/" + broken.bcv, shortMotion, censored);
+    // With realignment's parameters: trans_x a ramp, rot_z a sine (radians), the others small steps.
+    RunRecord realigned = record(p, "02", "5");
+    realigned.bcv = "sub-02/func/sub-02_task-motor_run-5_desc-activity.bcv";
+    std::array<std::vector<double>, 6> params;
+    for (int64_t t = 0; t < T; ++t) {
+        const double x = static_cast<double>(t);
+        params[0].push_back(0.01 * x);
+        params[1].push_back(-0.2 + 0.001 * static_cast<double>(t % 3));
+        params[2].push_back(0.5);
+        params[3].push_back(0.002 * static_cast<double>(t % 2));
+        params[4].push_back(-0.001 * x / static_cast<double>(T));
+        params[5].push_back(0.02 * std::sin(0.1 * x));
+    }
+    const char* const names[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+    Json withParams = motion;
+    Json pj = Json::object();
+    for (size_t k = 0; k < 6; ++k) pj.set(names[k], Json::arrayOf(params[k]));
+    withParams.set("parameters", pj);
+    withParams.set("source", "realignment");
+    withMotion(p.output + "/" + p.bcvRelative, p.output + "/" + realigned.bcv, withParams, censored);
     RunRecord failed = record(p, "02", "3");
     failed.ok = false;
     failed.bcv.clear();
     failed.prepSummary = Json();
     failed.error = "sub-02/func/sub-02_task-motor_run-3_bold.json: RepetitionTime: missing (run sub-02_task-motor_run-3)";
-    writeParticipantReport(p.output, "02", {plain, moved, failed, broken});
+    writeParticipantReport(p.output, "02", {plain, moved, failed, broken, realigned});
     const std::string html = readText(p.output + "/sub-02.html");
 
     CHECK(section(html, plain.id).find("class=\"motion\"") == std::string::npos);
@@ -374,6 +395,69 @@ TEST_CASE("reports: the motion plot appears exactly when the .bcv records motion
     const std::string tc = between(s, "<figure class=\"timecourse\"", "</figure>");
     CHECK(countOf(tc, "<line class=\"censored\"") == censored.size());
     CHECK(images(s).size() == 2);
+    // No parameters, no plot of them.
+    CHECK(s.find("motion-parameters") == std::string::npos);
+    CHECK(section(html, plain.id).find("motion-parameters") == std::string::npos);
+
+    // With them: a translations panel (mm) and a rotations panel (degrees), one line a parameter,
+    // one point a step, the file's values, the censored steps marked, the source named.
+    const std::string r = section(html, realigned.id);
+    REQUIRE(countOf(r, "<figure class=\"motion-parameters\"") == 1);
+    const std::string mp = between(r, "<figure class=\"motion-parameters\"", "</figure>");
+    CHECK(mp.find("data-source=\"realignment\"") != std::string::npos);
+    CHECK(mp.find("<code>realignment</code>") != std::string::npos);
+    CHECK(countOf(mp, "<svg class=\"motion-parameters translations\"") == 1);
+    CHECK(countOf(mp, "<svg class=\"motion-parameters rotations\"") == 1);
+    CHECK(mp.find("translation (mm)") != std::string::npos);
+    CHECK(mp.find("rotation (degrees)") != std::string::npos);
+    for (const std::string panel : {"translations", "rotations"}) {
+        const std::string svg = between(mp, "<svg class=\"motion-parameters " + panel + "\"", "</svg>");
+        CHECK(countOf(svg, "<polyline class=\"param ") == 3);
+        CHECK(countOf(svg, "<line class=\"censored\"") == censored.size());
+    }
+    for (size_t k = 0; k < 6; ++k) {
+        INFO(names[k]);
+        const std::string line = between(mp, std::string("data-parameter=\"") + names[k] + "\"", "/>");
+        const double scale = std::strtod(between(line, "data-scale=\"", "\"").c_str(), nullptr);
+        CHECK(scale == Approx(k < 3 ? 1.0 : 180.0 / 3.14159265358979323846));
+        const std::vector<std::string> values = words(between(line, "data-values=\"", "\""));
+        const std::vector<std::string> points = words(between(line, "points=\"", "\""));
+        REQUIRE(static_cast<int64_t>(values.size()) == T);
+        REQUIRE(points.size() == values.size());
+        // The points: x a step apart, y the value times the scale on one linear axis (down is less).
+        std::vector<double> xs, ys;
+        for (size_t t = 0; t < points.size(); ++t) {
+            CHECK(std::strtod(values[t].c_str(), nullptr) == params[k][t]);
+            const size_t comma = points[t].find(',');
+            REQUIRE(comma != std::string::npos);
+            xs.push_back(std::strtod(points[t].substr(0, comma).c_str(), nullptr));
+            ys.push_back(std::strtod(points[t].substr(comma + 1).c_str(), nullptr));
+        }
+        const double dx = (xs.back() - xs.front()) / static_cast<double>(T - 1);
+        size_t lo = 0, hi = 0;
+        for (size_t t = 0; t < ys.size(); ++t) {
+            CHECK(xs[t] == Approx(xs.front() + dx * static_cast<double>(t)).margin(0.01));
+            if (params[k][t] < params[k][lo]) lo = t;
+            if (params[k][t] > params[k][hi]) hi = t;
+        }
+        if (params[k][hi] == params[k][lo]) {
+            // A constant: one height.
+            for (const double y : ys) CHECK(y == ys.front());
+            continue;
+        }
+        const double perUnit = (ys[hi] - ys[lo]) / ((params[k][hi] - params[k][lo]) * scale);
+        CHECK(perUnit < 0);
+        for (size_t t = 0; t < ys.size(); ++t)
+            CHECK(ys[t] == Approx(ys[lo] + perUnit * (params[k][t] - params[k][lo]) * scale).margin(0.01));
+    }
+    // The rotations panel's axis is in degrees: rot_z reaches 0.02 rad = 1.15 degrees, so its top
+    // tick reads 1 (in radians it would read 0.02).
+    const std::string rotations = between(mp, "<svg class=\"motion-parameters rotations\"", "</svg>");
+    double topTick = -1e9;
+    const std::string tickOpen = "text-anchor=\"end\" dominant-baseline=\"middle\">";
+    for (size_t at = rotations.find(tickOpen); at != std::string::npos; at = rotations.find(tickOpen, at + 1))
+        topTick = std::max(topTick, std::strtod(rotations.c_str() + at + tickOpen.size(), nullptr));
+    CHECK(topTick == 1.0);
 
     const std::string bad = section(html, failed.id);
     CHECK(bad.find("class=\"run failed\"") != std::string::npos);

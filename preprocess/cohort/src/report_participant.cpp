@@ -172,6 +172,19 @@ std::string runFigures(const std::string& outputDir, const RunRecord& run, const
         }
         s += "</figcaption></figure>\n";
     }
+    if (a.motion.hasParameters) {
+        const std::string& source = a.motion.source;
+        s += "<figure class=\"motion-parameters\" data-source=\"" + escapeHtml(source) + "\">" + motionParametersSvg(a, false) +
+             motionParametersSvg(a, true) + "<figcaption>Head motion, ";
+        s += source == "realignment" ? "as prep's realignment estimated it"
+             : source == "confounds"  ? "from the confounds table's motion columns"
+             : source.empty()         ? "of a source the file does not name"
+                                      : "from " + escapeHtml(source);
+        s += " (source: <code>" + escapeHtml(source.empty() ? "not recorded" : source) +
+             "</code>): translations in mm, rotations in degrees (the file records radians).";
+        if (!a.motion.censored.empty()) s += " Red lines: the censored steps.";
+        s += "</figcaption></figure>\n";
+    }
     return s;
 }
 

@@ -68,7 +68,8 @@ constexpr int kCutawaySize = 480;
 constexpr int kThumbnailShrink = 3;
 // The scene at the peak step, size × size, unannotated: premultiplied RGBA.
 std::vector<uint8_t> renderCutaway(CpuRenderer& renderer, const RunAnalysis& run, int size);
-// That image with every annotation drawn (colour bar, time stamp, orientation letters).
+// That image with every annotation drawn (colour bar, time stamp, orientation letters, and
+// the motion strip when the file records motion).
 Picture annotatedCutaway(CpuRenderer& renderer, const RunAnalysis& run, std::vector<uint8_t> rgba, int size);
 // That image shrunk `shrink` times (each pixel the mean of a shrink² block) with the colour
 // bar of the smaller size.
@@ -104,6 +105,11 @@ std::string timeCourseSvg(const RunAnalysis& run);
 // Inline SVG: the framewise displacement over time, the --fd-censor line and the censored
 // steps marked (run.hasMotion only).
 std::string motionSvg(const RunAnalysis& run);
+// Inline SVG: three of the six motion parameters over time, one polyline each with its
+// column's name in the legend (`data-values`: the file's numbers; the line plots them
+// times `data-scale`), the censored steps marked: the translations in mm, or the rotations
+// in degrees (the file's radians × 180/π). run.motion.hasParameters only.
+std::string motionParametersSvg(const RunAnalysis& run, bool rotations);
 
 // Prep's figures from its summary, when present.
 struct PrepFigures {

@@ -1,5 +1,5 @@
-// The reports' plots as inline SVG: the activity time course at the peak voxel and the
-// motion (framewise displacement) with its censoring.
+// The reports' plots as inline SVG: the activity time course at the peak voxel, the
+// motion (framewise displacement) with its censoring, and the six motion parameters.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -190,6 +190,51 @@ std::string motionSvg(const RunAnalysis& run) {
         lx += 170;
     }
     if (!run.motion.censored.empty()) s += legendText(f, lx, "censored", "red: censored volumes");
+    return s + "</svg>";
+}
+
+std::string motionParametersSvg(const RunAnalysis& run, bool rotations) {
+    const FileMotion& m = run.motion;
+    static const char* const kNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+    static const char* const kAxis[3] = {"x", "y", "z"};
+    // The file records radians; people read degrees.
+    const double scale = rotations ? 180.0 / 3.14159265358979323846 : 1.0;
+    const size_t first = rotations ? 3 : 0;
+    Frame f;
+    timeRange(f, run);
+    double lo = 0.0, hi = 0.0;
+    for (size_t p = first; p < first + 3; ++p)
+        for (const double v : m.parameters[p]) {
+            lo = std::min(lo, v * scale);
+            hi = std::max(hi, v * scale);
+        }
+    const double pad = hi > lo ? 0.06 * (hi - lo) : 1.0;
+    f.y0 = lo - pad;
+    f.y1 = hi + pad;
+    const std::string unit = rotations ? "degrees" : "mm";
+    std::string s = svgOpen(f, std::string("motion-parameters ") + (rotations ? "rotations" : "translations"),
+                            std::string(rotations ? "rotations" : "translations") + " of the head over time (" + unit + ")");
+    s += axes(f, "time (s)", std::string(rotations ? "rotation" : "translation") + " (" + unit + ")");
+    s += censoredLines(f, run);
+    for (size_t p = first; p < first + 3; ++p) {
+        std::string points, values;
+        for (size_t t = 0; t < m.parameters[p].size(); ++t) {
+            points += (t ? " " : "") + px(f.x(stepSeconds(run, static_cast<int64_t>(t)))) + "," + px(f.y(m.parameters[p][t] * scale));
+            values += (t ? " " : "") + exactNumber(m.parameters[p][t]);
+        }
+        s += "<polyline class=\"param " + std::string(kAxis[p - first]) + "\" data-parameter=\"" + kNames[p] + "\" data-scale=\"" +
+             exactNumber(scale) + "\" data-values=\"" + values + "\" points=\"" + points + "\"/>\n";
+    }
+    // The legend: a stroke of each line's colour and its column's name.
+    double lx = f.left + 8;
+    const std::string ly = px(f.plotTop() - 14);
+    for (size_t p = first; p < first + 3; ++p) {
+        s += "<line class=\"param " + std::string(kAxis[p - first]) + "\" x1=\"" + px(lx) + "\" x2=\"" + px(lx + 16) + "\" y1=\"" + ly +
+             "\" y2=\"" + ly + "\"/>";
+        s += legendText(f, lx + 20, std::string("param ") + kAxis[p - first], kNames[p]);
+        lx += 90;
+    }
+    if (!m.censored.empty()) s += legendText(f, lx + 10, "censored", "red lines: censored steps");
     return s + "</svg>";
 }
 

@@ -129,6 +129,13 @@ svg .fd { fill: none; stroke: #2c3e50; stroke-width: 1.5; }
 svg .threshold { stroke: #7f8c8d; stroke-width: 1; stroke-dasharray: 5 3; }
 svg .censored { stroke: #b00020; stroke-width: 1; opacity: 0.55; }
 svg circle.censored { fill: #b00020; opacity: 1; }
+svg .param { fill: none; stroke-width: 1.5; }
+svg .param.x { stroke: #1f77b4; }
+svg .param.y { stroke: #2ca02c; }
+svg .param.z { stroke: #9467bd; }
+svg text.param.x { fill: #1f77b4; stroke: none; }
+svg text.param.y { fill: #2ca02c; stroke: none; }
+svg text.param.z { fill: #9467bd; stroke: none; }
 table.group img { display: block; background: #000; }
 tr.failed td { background: #fdf0f1; }
 details summary { cursor: pointer; }
