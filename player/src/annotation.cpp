@@ -133,26 +133,30 @@ TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
     return t;
 }
 
-// The chart from the left margin to `right`, standing on the bottom margin.
-MotionStripLayout motionStrip(const BcvFile& file, const RenderSettings& s, const AnnotationMetrics& m, float right) {
+// The chart from the left margin to `right`, standing on the bottom margin; none where its
+// labels would not fit side by side or it would reach up to `top` (the time stamp's bottom).
+MotionStripLayout motionStrip(const BcvFile& file, const RenderSettings& s, const AnnotationMetrics& m, float right, float top) {
     MotionStripLayout ms;
     const int64_t n = file.timesteps();
     if (n <= 0) return ms;
     const FileMotion f = fileMotion(file);
     if (!f.hasMotion || (f.framewiseDisplacement.empty() && !f.hasParameters)) return ms;
-    const float width = std::floor(right - m.margin);
-    if (width < 1) return ms;
     const std::vector<double> fd = stepDisplacements(file, f);
-    ms.shown = true;
     ms.scaleMm = f.hasFdCensor ? f.fdCensorMm : 0.0;
     for (const double v : fd)
         if (std::isfinite(v)) ms.scaleMm = std::max(ms.scaleMm, v);
+    ms.scaleLabel = number(ms.scaleMm) + " mm";
+    const float width = std::floor(right - m.margin);
+    const float bottom = static_cast<float>(s.height) - m.margin;
+    if (width < textWidth("FD 0.00 mm", m.fontSize) + textWidth(ms.scaleLabel, m.fontSize) + m.fontSize ||
+        bottom - m.motionHeight - 1.5f * m.fontSize < top)
+        return {};
+    ms.shown = true;
     // Whole pixels a step; a run longer than the chart is wide takes a column for several steps.
     const float slot = std::floor(width / static_cast<float>(n));
     const int64_t columns = slot >= 1 ? n : static_cast<int64_t>(width);
     const float columnWidth = slot >= 1 ? slot : 1.0f;
     const float barWidth = columnWidth >= 3 ? columnWidth - 1 : columnWidth;
-    const float bottom = static_cast<float>(s.height) - m.margin;
     ms.rect = {m.margin, bottom - m.motionHeight, columnWidth * static_cast<float>(columns), m.motionHeight};
     ms.step = s.time;
     for (int64_t c = 0; c < columns; ++c) {
@@ -181,7 +185,6 @@ MotionStripLayout motionStrip(const BcvFile& file, const RenderSettings& s, cons
     char label[48];
     std::snprintf(label, sizeof label, "FD %.2f mm", ms.framewiseDisplacement);
     ms.label = known ? label : "FD n/a";
-    ms.scaleLabel = number(ms.scaleMm) + " mm";
     return ms;
 }
 
@@ -465,10 +468,11 @@ AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& s, 
     if (parts.colourBar) l.bar = colourBar(file, s, m);
     if (parts.timeStamp) l.time = timeStamp(file, s);
     const float right = static_cast<float>(s.width) - (l.bar.shown ? barStripWidth(l.bar, m) : m.margin);
-    if (parts.motion) l.motion = motionStrip(file, s, m, right);
+    // The time stamp's bottom: the letters and the motion strip keep below it.
+    const float top = m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize;
+    if (parts.motion) l.motion = motionStrip(file, s, m, right, top);
     if (parts.orientation) {
         // The letters keep clear of the time stamp above, the bar's strip on the right and the motion strip below.
-        const float top = m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize;
         const float bottom = l.motion.shown ? motionStripTop(l.motion, m) : static_cast<float>(s.height) - m.margin;
         l.letters = letters(file, s, m.margin, top, right, bottom, std::round(1.3f * m.fontSize));
     }

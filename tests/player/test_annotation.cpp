@@ -581,6 +581,15 @@ TEST_CASE("annotation: the motion strip has a bar a step to the scale, censored 
         CHECK(l.fills.size() > p.fills.size());
         CHECK(findText(p, "1.2 mm") == nullptr);
     }
+    SECTION("a picture too narrow for the labels side by side, or too short to clear the time stamp, gets none") {
+        s.width = s.height = 64;
+        CHECK_FALSE(at(file, 3).motion.shown);
+        s.width = 400;
+        s.height = 40;
+        CHECK_FALSE(at(file, 3).motion.shown);
+        s.height = 200;
+        CHECK(at(file, 3).motion.shown);
+    }
     SECTION("without displacements, Power's from the parameters") {
         Json pm = Json::object();
         // trans_x steps 0.3 mm at 1; rot_z 0.004 rad at 2: 50 mm x 0.004 = 0.2 mm.

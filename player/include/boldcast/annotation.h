@@ -36,7 +36,8 @@
 // its bar; the censor level is a thin line across. Above the chart, at its left, "FD 0.31
 // mm" (the current step's) and at its right the scale's top ("1.26 mm"). Where the run has
 // more steps than the chart has pixel columns, a column is a run of steps and shows the
-// largest FD among them (red when any is censored). The letters keep clear of it.
+// largest FD among them (red when any is censored). The letters keep clear of it. None in a
+// picture too narrow for the two labels side by side or too short to keep below the time stamp.
 //
 // The orientation letters: each world axis (R = +x, A = +y, S = +z, RAS+ mm) is taken
 // through the renderer's own rays (viewRays in brick index space, mapped back to the
