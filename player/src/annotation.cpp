@@ -22,7 +22,7 @@ constexpr double kAlongViewDegrees = 20.0;
 constexpr Rgba8 kMotionBack{0, 0, 0, 110};
 constexpr Rgba8 kMotionBar{150, 175, 210, 255};
 constexpr Rgba8 kMotionCensored{235, 64, 52, 255};
-constexpr Rgba8 kMotionCursor{255, 255, 255, 90};
+constexpr Rgba8 kMotionCursor{255, 255, 255, 170};
 constexpr Rgba8 kMotionCensorLine{255, 170, 60, 255};
 
 constexpr std::array<const char*, 6> kMotionParameterNames = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
