@@ -84,6 +84,7 @@ PrepOptions plainOptions(const std::string& func, const std::string& out) {
     o.fwhm = 0;
     o.tsigma = 0;
     o.minCluster = 0;
+    o.realign = false;  // closed-form series on a flat image: nothing to realign
     o.powerZ = 0;
     o.floorThreshold = 0;
     o.units = "diff";
@@ -462,7 +463,7 @@ TEST_CASE("prep --confounds: bad options, lengths and columns are errors naming 
     expectError(o, {"--confound-strategy needs --confounds"});
     o.confoundStrategy.clear();
     o.fdCensor = 0.5;
-    expectError(o, {"--fd-censor needs --confounds"});
+    expectError(o, {"--fd-censor with --no-realign needs --confounds"});
     o = base;
     o.confoundColumns.clear();
     expectError(o, {"--confounds", "add --confound-strategy", "--confound-columns"});
@@ -522,7 +523,7 @@ TEST_CASE("boldcast prep: the confound flags, --confound-columns split at commas
     const std::string table = writeTable(dir + "/c.tsv", {"csf", "white_matter", "framewise_displacement"}, {csf, wm, fd});
     const test::CommandResult r = test::runCommand(
         BOLDCAST_EXE, {"prep", "--func", func, "-o", dir + "/run.bcv", "--confounds", table, "--confound-columns", "white_matter,csf",
-                       "--fd-censor", "0.5", "--fwhm", "0", "--quiet", "--json"},
+                       "--fd-censor", "0.5", "--fwhm", "0", "--no-realign", "--quiet", "--json"},
         dir);
     REQUIRE(r.code == 0);
     const Json s = Json::parse(r.out);

@@ -107,8 +107,8 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
         }
         return names;
     };
-    CHECK(stageNames(s) == std::vector<std::string>{"read", "mask", "smoothing_temporal_model", "significance", "cleanup_write"});
-    CHECK(stageNames(se) == std::vector<std::string>{"read", "mask", "smoothing_glm", "significance", "cleanup_write"});
+    CHECK(stageNames(s) == std::vector<std::string>{"read", "realign", "mask", "smoothing_temporal_model", "significance", "cleanup_write"});
+    CHECK(stageNames(se) == std::vector<std::string>{"read", "realign", "mask", "smoothing_glm", "significance", "cleanup_write"});
 }
 
 TEST_CASE("prep: output verifies, carries provenance, and --activity-nifti matches the .bcv within quantization", "[prep]") {
@@ -235,6 +235,7 @@ TEST_CASE("prep: bad inputs are clear errors and leave no output", "[prep]") {
         PrepOptions o = baseOptions(dir + "/out.bcv");
         o.func = dir + "/notr.nii";
         o.structural.clear();
+        o.realign = false;  // a pattern that shifts by a voxel a volume: realignment chases it off the grid
         expectError(o, "--tr");
         o.tr = 2.0;
         o.output = dir + "/notr.bcv";
