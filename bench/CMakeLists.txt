@@ -25,6 +25,12 @@ if(TARGET boldcast_player_gl)
   boldcast_warnings(bench_gl)
 endif()
 
+if(TARGET boldcast_preprocess)
+  add_executable(bench_coregister coregister_bench.cpp)
+  target_link_libraries(bench_coregister PRIVATE boldcast_preprocess)
+  boldcast_warnings(bench_coregister)
+endif()
+
 # boldcast_bench: the suite and reports of `boldcast bench`.
 if(TARGET boldcast_player_core AND TARGET boldcast_preprocess)
   file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)

@@ -1,7 +1,9 @@
-// boldcast simulate -o DIR [--size seed|hcp] [--seed N] [...]
+// boldcast simulate -o DIR [--size seed|hcp] [--seed N] [--motion MM] [--coreg-offset MM,DEG] [...]
 // boldcast simulate --bids DIR --subjects N [--sessions K] [--fmriprep] [--task NAME] [...]
 #include <tbb/global_control.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 
@@ -19,7 +21,28 @@ struct SimulateCli {
     int subjects = 1, sessions = 1;
     bool fmriprep = false;
     int threads = 0;
+    double motion = -1.0;  // --motion: both peaks unless --motion-mm / --motion-deg give their own
+    std::string coregOffset;
 };
+
+// One number of a flag's value: all of the text, finite, 0..30.
+double offsetPart(const std::string& text, const std::string& value, const char* what) {
+    char* end = nullptr;
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v))
+        throw FormatError("--coreg-offset", "", value, std::string("the ") + what + " is not a number");
+    if (v < 0.0 || v > 30.0) throw FormatError("--coreg-offset", "", value, std::string("the ") + what + " must be 0 to 30");
+    return v;
+}
+
+// "MM,DEG" -> the translation (mm) and rotation (degrees) of the headers' misalignment.
+void parseCoregOffset(const std::string& value, SimulateOptions& o) {
+    const size_t comma = value.find(',');
+    if (comma == std::string::npos || value.find(',', comma + 1) != std::string::npos)
+        throw FormatError("--coreg-offset", "", value, "expected MM,DEG (two numbers, one comma)");
+    o.coregOffsetMm = offsetPart(value.substr(0, comma), value, "translation (mm)");
+    o.coregOffsetDeg = offsetPart(value.substr(comma + 1), value, "rotation (degrees)");
+}
 }  // namespace
 
 Action addSimulate(CLI::App& app) {
@@ -39,12 +62,24 @@ Action addSimulate(CLI::App& app) {
     sub->add_option("--coloured-noise", c->o.colouredPercent, "Spatially coloured noise, % of baseline")->capture_default_str();
     sub->add_option("--drift", c->o.driftPercent, "Slow drift, % of baseline")->capture_default_str();
     sub->add_option("--activation", c->o.activationPercent, "Peak activation, % signal change")->capture_default_str();
-    sub->add_option("--motion-mm", c->o.motionMm, "Peak head translation, mm (task-correlated; 0: still)")->capture_default_str();
-    sub->add_option("--motion-deg", c->o.motionDeg, "Peak head rotation, degrees")->capture_default_str();
+    CLI::Option* motion = sub->add_option("--motion", c->motion, "Head motion: peak translation MM mm and peak rotation MM degrees "
+                                                                 "(task-correlated); --motion-mm or --motion-deg, when given, sets its own part");
+    CLI::Option* motionMm = sub->add_option("--motion-mm", c->o.motionMm, "Peak head translation, mm (task-correlated; 0: still)")->capture_default_str();
+    CLI::Option* motionDeg = sub->add_option("--motion-deg", c->o.motionDeg, "Peak head rotation, degrees")->capture_default_str();
     sub->add_option("--motion-edge", c->o.motionEdgeFraction, "Realigned runs keep this fraction of the motion's first-order change at edges")->capture_default_str();
     sub->add_option("--motion-spin-history", c->o.motionSpinHistory, "... and this times |grad I|·|d|²/mm (spin-history-like)")->capture_default_str();
+    sub->add_option("--coreg-offset", c->coregOffset, "MM,DEG: write the functional headers (sform and qform) moved by a rigid "
+                                                      "misalignment of MM mm and DEG degrees (directions from the seed; each 0..30), "
+                                                      "the data unchanged; simulation.json's \"coregistration\" gives the correction");
     sub->add_option("--threads", c->threads, "Worker threads (0: all cores); outputs are identical at any count")->capture_default_str();
-    return [c]() {
+    return [c, motion, motionMm, motionDeg]() {
+        if (motion->count() > 0) {
+            if (!(c->motion >= 0.0) || !std::isfinite(c->motion))
+                throw FormatError("--motion", "", toString(c->motion), "must be finite and >= 0");
+            if (motionMm->count() == 0) c->o.motionMm = c->motion;
+            if (motionDeg->count() == 0) c->o.motionDeg = c->motion;
+        }
+        if (!c->coregOffset.empty()) parseCoregOffset(c->coregOffset, c->o);
         if (c->size == "seed") c->o.size = SimulateSize::Seed;
         else if (c->size == "hcp") c->o.size = SimulateSize::Hcp;
         else throw FormatError("--size", "", c->size, "expected seed or hcp");

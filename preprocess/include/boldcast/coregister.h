@@ -12,6 +12,8 @@
 // Bad input (an empty mask, no overlap) and a result beyond the bounds throw boldcast::Error.
 #pragma once
 
+#include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -25,7 +27,7 @@ struct CoregisterOptions {
     int bins = 32;              // joint histogram bins per image (intensities between robust percentiles)
     double coarseMm = 4.0;      // the coarse level's point spacing
     double coarseFwhmMm = 8.0;  // smoothing of both images at the coarse level
-    double nativeFwhmMm = 0.0;  // at the native level (0: none)
+    double nativeFwhmMm = 4.0;  // at the native level (0: none); it lowers the bias of sampling a fine structural at coarse points
     // The multi-start: rotations (degrees, about x, y, z) tried at the coarse level, each
     // with translations from the centres of mass; the best few are refined.
     std::vector<std::array<double, 3>> startRotationsDegrees = {
@@ -42,6 +44,9 @@ struct CoregisterResult {
     double nmi = 0.0;         // at the result (native level)
     double nmiHeaders = 0.0;  // at the headers' alignment (identity), same level
     int evaluations = 0;      // cost evaluations over both levels
+    // False when no start found an NMI above nmiHeaders: the correction is then the identity
+    // (never worse than the headers) and nmi is nmiHeaders.
+    bool improved = false;
 };
 
 // `functionalMean` on the functional grid, `mask` (functional grid, nonzero = in; empty = every
@@ -49,5 +54,10 @@ struct CoregisterResult {
 CoregisterResult coregisterRigid(const FloatVolume& functionalMean, const std::vector<uint8_t>& mask,
                                  const FloatVolume& structural, const CoregisterOptions& options,
                                  const std::string& what);
+
+// NMI of two series of n values, each binned into `bins` equal bins between its own minimum and
+// maximum (hard binning, the same entropies as the search uses): 2 when one series' bins are a
+// one-to-one map of the other's (an image with itself, or negated), about 1 for independent ones.
+double normalizedMutualInformation(const float* a, const float* b, size_t n, int bins);
 
 }  // namespace boldcast

@@ -46,6 +46,13 @@ struct SimulateOptions {
     // motionSpinHistory·|∇I|·|d|²/mm (a spin-history-like term).
     double motionEdgeFraction = 0.04;
     double motionSpinHistory = 0.01;
+    // A known func -> struct misalignment (docs/prep.md, "The simulator"): the functional runs'
+    // headers (sform and qform) are written moved by a rigid transform, a translation of
+    // coregOffsetMm mm and a rotation of coregOffsetDeg degrees about the true grid centre, their
+    // directions drawn from the seed; the data stay as they were, so the headers lie by that much.
+    // SimulatedRun::coregistration undoes it. Each at most 30; both 0: the headers tell the truth.
+    double coregOffsetMm = 0.0;
+    double coregOffsetDeg = 0.0;
     int threads = 0;  // 0 = all cores; the output is identical at any count
 };
 
@@ -70,10 +77,15 @@ struct SimulatedRun {
     // The moved head as acquired (each volume sampled at the rigidly moved positions), same grid
     // and type; empty (byteCount() 0) when there is no motion: then it is `functional`.
     NiftiImage raw;
-    std::vector<MotionParameters> motion;  // one per volume (all zero without motion)
+    // One per volume (all zero without motion), in the world of the functional header as written.
+    std::vector<MotionParameters> motion;
+    // The rigid correction (world -> world) from the functional header's world as written to the
+    // structural's: the true affine is coregistration · the written one. The identity without a
+    // coregistration offset. The description's "coregistration" gives it as MotionParameters.
+    Mat4 coregistration = identity4();
     std::vector<Tissue> tissue;            // functional grid
     std::vector<Event> events;  // block design, trial_type "task"
-    FloatVolume truth;          // functional grid: +1 positive region, -1 negative region, 0 elsewhere
+    FloatVolume truth;          // functional grid (the header's affine as written): +1 positive region, -1 negative, 0 elsewhere
     Json description;           // grids, TR, regions (world centres, radii), amplitudes, seed;
                                 // also the design's onsets and the noise and drift parameters
 };

@@ -103,6 +103,14 @@ NiftiImage structuralBrainMask(const sim::Structural& s, const NiftiHeader& t1) 
     return NiftiImage(std::move(h), std::move(bytes));
 }
 
+// fMRIPrep's outputs are coregistered: with a coregistration offset they carry the true affine
+// (the correction times the header's), where the raw run's header lies.
+NiftiImage coregistered(const NiftiImage& image, const Mat4& correction) {
+    NiftiHeader h = image.header;
+    setAffine(h, multiply(correction, h.bestAffine()), h.sformCode, h.qformCode);
+    return NiftiImage(std::move(h), std::vector<uint8_t>(image.bytes(), image.bytes() + image.byteCount()));
+}
+
 Json generatedBy(const std::string& name, const SimulateBidsOptions& o, const std::string& description) {
     Json g = Json::object();
     g.set("Name", name);
@@ -275,14 +283,18 @@ std::vector<std::string> writeBids(const SimulateBidsOptions& o) {
                 w.json(mni + "_desc-preproc_T1w.json", t1Json);
             }
             const std::string prepStem = prepFunc + stem + "_" + task;
-            const NiftiImage mask = functionalBrainMask(run);
+            const bool lying = run.coregistration != identity4();
+            const NiftiImage mask = lying ? coregistered(functionalBrainMask(run), run.coregistration) : functionalBrainMask(run);
             std::string firstBold, firstMask;
             for (const char* space : {"T1w", kMniSpace}) {
                 const std::string spaced = prepStem + "_space-" + space;
                 if (firstBold.empty()) {
                     firstBold = spaced + "_desc-preproc_bold.nii.gz";
                     firstMask = spaced + "_desc-brain_mask.nii.gz";
-                    w.nifti(firstBold, run.functional);
+                    if (lying)
+                        w.nifti(firstBold, coregistered(run.functional, run.coregistration));
+                    else
+                        w.nifti(firstBold, run.functional);
                     w.nifti(firstMask, mask);
                 } else {
                     w.link(firstBold, spaced + "_desc-preproc_bold.nii.gz");

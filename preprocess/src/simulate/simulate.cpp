@@ -44,7 +44,8 @@ using namespace sim;
 // What the run is made of, per voxel and per volume.
 struct RunParts {
     FunctionalGeometry g;
-    Mat4 A{};
+    Mat4 A{};                         // the true affine (where each voxel lies on the structural)
+    Mat4 written{};                   // the headers' (A, or A moved by the coregistration offset)
     std::vector<double> response;     // per volume: the BOLD response, peak 1
     std::vector<float> baseline;      // per voxel
     std::vector<float> activation;    // per voxel: peak fractional change
@@ -95,7 +96,7 @@ struct Affine3x4 {
 NiftiHeader runHeader(const SimulateOptions& o, const RunParts& p) {
     const Dims fd = p.g.dims;
     NiftiHeader h = makeHeader({fd[0], fd[1], fd[2], p.g.timepoints}, DataType::Int16);
-    setAffine(h, p.A, 1, 1);
+    setAffine(h, p.written, 1, 1);
     h.pixdim[4] = p.g.tr;
     h.xyztUnits = 2 | 8;  // mm, s
     h.sclSlope = 1.0;
@@ -221,8 +222,11 @@ Json functionalJson(const FunctionalGeometry& g, const Mat4& A) {
 }
 
 // simulation.json: the sources, both grids, the design, the regions, the noise.
+// Everything about the functional run is in its header's world as written; the regions' centres
+// are the structural's, and "coregistration" takes the one to the other.
 Json describe(const SimulateOptions& o, const Structural& s, const Json& structInfo, const RunParts& p,
-              const std::vector<Event>& events) {
+              const std::vector<Event>& events, const CoregOffset& offset, const MotionModel& headerMotion) {
+    const Vec3 writtenCentre = gridCentre(p.written, p.g.dims);
     Json d = Json::object();
     d.set("generator", "boldcast simulate");
     d.set("size", o.size == SimulateSize::Hcp ? "hcp" : "seed");
@@ -235,7 +239,7 @@ Json describe(const SimulateOptions& o, const Structural& s, const Json& structI
     if (!s.path.empty()) src.set("path", s.path);
     d.set("structuralSource", src);
     d.set("structural", structInfo);
-    d.set("functional", functionalJson(p.g, p.A));
+    d.set("functional", functionalJson(p.g, p.written));
     d.set("trSeconds", p.g.tr);
     d.set("timepoints", p.g.timepoints);
     d.set("design", designJson(p.g, events));
@@ -244,13 +248,14 @@ Json describe(const SimulateOptions& o, const Structural& s, const Json& structI
     d.set("noise", noiseJson(o, p.drift));
     d.set("activationPercent", o.activationPercent);
     if (p.motion.on) {
-        d.set("motion", motionJson(o, p.motion, p.centre));
+        d.set("motion", motionJson(o, headerMotion, writtenCentre));
     } else {
         Json still = Json::object();
         still.set("peakTranslationMm", 0.0);
         still.set("peakRotationDegrees", 0.0);
         d.set("motion", still);
     }
+    if (offset.on) d.set("coregistration", coregistrationJson(o, offset, p.A, writtenCentre));
     d.set("rng", "SplitMix64 counter hash of (seed, stream, voxel, t); Box-Muller normals");
     return d;
 }
@@ -277,6 +282,8 @@ SimulatedRun sim::simulateWithStructural(const SimulateOptions& o, const Structu
     RunParts p;
     p.g = functionalGeometry(o.size);
     p.A = functionalAffine(s, p.g);
+    const CoregOffset offset = coregOffset(o, gridCentre(p.A, p.g.dims));
+    p.written = offset.on ? multiply(offset.error, p.A) : p.A;
     run.events = blockEvents(p.g);
     p.response = blockResponse(run.events, p.g.timepoints, p.g.tr);
     p.baseline = functionalBaseline(s, p.g, p.A, o.seed);
@@ -289,9 +296,12 @@ SimulatedRun sim::simulateWithStructural(const SimulateOptions& o, const Structu
     if (p.motion.on) p.gradient = worldGradient(p.baseline, p.g.dims, p.A);
 
     synthesizeRun(o, p, run.functional, run.raw);
-    run.motion = p.motion.parameters;
+    const MotionModel headerMotion = motionInHeaderWorld(p.motion, offset, gridCentre(p.written, p.g.dims));
+    run.motion = headerMotion.parameters;
+    run.truth.grid.indexToWorld = p.written;  // the truth lies on the functional grid as its header says
+    if (offset.on) run.coregistration = inverseAffine(offset.error);
     run.tissue = functionalTissue(s, p.g.dims, p.A);
-    run.description = describe(o, s, structInfo, p, run.events);
+    run.description = describe(o, s, structInfo, p, run.events, offset, headerMotion);
     return run;
 }
 

@@ -74,6 +74,7 @@ enum Stream : uint64_t {
     kStreamTexture = 6,    // (voxel): analytic head texture
     kStreamMotion = 7,     // (parameter, t): the motion's random walk
     kStreamMotionMix = 8,  // (parameter, k): each parameter's mix of terms and its weight
+    kStreamCoregOffset = 9,  // (0 translation / 1 rotation axis, k): the headers' misalignment
 };
 
 // ---------------------------------------------------------------------------
@@ -220,6 +221,23 @@ Vec3 gridCentre(const Mat4& A, const Dims& d);
 Mat4 motionTransform(const MotionParameters& m, const Vec3& centre);
 // The description's "motion".
 Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& centre);
+
+// ---------------------------------------------------------------------------
+// The headers' known misalignment (coreg_offset.cpp).
+
+struct CoregOffset {
+    bool on = false;
+    Mat4 error = identity4();  // true world -> the written header's world (the written affine is error · A)
+    Vec3 translationDirection{}, rotationAxis{};
+    Vec3 centre{};  // the true grid centre (the rotation's)
+};
+// From the options and the seed: a translation of coregOffsetMm along one direction and a
+// rotation of coregOffsetDeg about an axis through the true grid centre.
+CoregOffset coregOffset(const SimulateOptions& o, const Vec3& centre);
+// The motion as seen in the written header's world: error · M · error⁻¹ about the written centre.
+MotionModel motionInHeaderWorld(const MotionModel& m, const CoregOffset& offset, const Vec3& writtenCentre);
+// The description's "coregistration": the correction error⁻¹ as MotionParameters about the written centre.
+Json coregistrationJson(const SimulateOptions& o, const CoregOffset& offset, const Mat4& trueAffine, const Vec3& writtenCentre);
 
 // ---------------------------------------------------------------------------
 // The block design and the BOLD response (hemodynamics.cpp).
