@@ -1,7 +1,8 @@
 // Rigid coregistration by NMI: the closed-form values of the NMI itself, the identity when the
 // headers are right, the simulator's known misalignment recovered (analytic head; Colin27 when
 // installed), identical results at 1 and 2 threads, bad input, and the simulator's
-// --coreg-offset changing the headers by exactly the truth it records and nothing else.
+// --coreg-offset changing the headers by exactly the truth it records and nothing else (and in
+// a BIDS dataset, fMRIPrep's outputs coregistered where the raw run's header lies).
 #include <catch2/catch.hpp>
 
 #include <tbb/global_control.h>
@@ -16,6 +17,7 @@
 #include "boldcast/error.h"
 #include "boldcast/realign.h"
 #include "boldcast/simulate.h"
+#include "test_paths.h"
 
 namespace {
 
@@ -270,4 +272,28 @@ TEST_CASE("simulate --coreg-offset: the data are unchanged, the headers move by 
     CHECK_THROWS_WITH(simulateRun(bad), Catch::Contains("coregOffsetDeg = 31"));
     bad.coregOffsetDeg = std::nan("");
     CHECK_THROWS_WITH(simulateRun(bad), Catch::Contains("coregOffsetDeg = nan"));
+}
+
+TEST_CASE("simulate --bids --coreg-offset: the raw run's header lies, fMRIPrep's outputs are coregistered", "[coregister][simulate][bids]") {
+    const std::string dir = test::scratchDir("simulate-bids-coreg") + "/ds";
+    SimulateBidsOptions o;
+    o.run = offsetOptions("analytic");
+    o.directory = dir;
+    o.fmriprep = true;
+    writeSimulatedBids(o);
+    const SimulatedRun& run = analyticOffsetRun();  // the same seed: sub-01's run
+    const Mat4 written = run.functional.header.sformAffine();
+    const Mat4 coregistered = multiply(run.coregistration, run.functional.header.bestAffine());
+    const std::string func = dir + "/sub-01/func/sub-01_task-motor_bold.nii.gz";
+    const std::string prep = dir + "/derivatives/fmriprep/sub-01/func/sub-01_task-motor_space-T1w_";
+    const std::string truth = dir + "/derivatives/truth/sub-01/func/sub-01_task-motor_desc-truth_statmap.nii.gz";
+    CHECK(maxAbsDifference(readNiftiHeader(func).sformAffine(), written) < 1e-4);  // float32 on disk
+    CHECK(maxAbsDifference(readNiftiHeader(truth).sformAffine(), written) < 1e-4);
+    CHECK(maxAbsDifference(readNiftiHeader(prep + "desc-preproc_bold.nii.gz").sformAffine(), coregistered) < 1e-4);
+    CHECK(maxAbsDifference(readNiftiHeader(prep + "desc-preproc_bold.nii.gz").qformAffine(), coregistered) < 1e-4);
+    CHECK(maxAbsDifference(readNiftiHeader(prep + "desc-brain_mask.nii.gz").sformAffine(), coregistered) < 1e-4);
+    // The true affine is the simulator's own, recorded in the description.
+    const Json& t = run.description["coregistration"]["trueAffine"];
+    for (size_t r = 0; r < 3; ++r)
+        for (size_t c = 0; c < 4; ++c) CHECK(coregistered[r][c] == Approx(t[r][c].asNumber()).margin(1e-9));
 }
