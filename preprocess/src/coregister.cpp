@@ -99,9 +99,12 @@ bool sampleLinear(const float* v, const Dims& d, double x, double y, double z, d
     return true;
 }
 
-// One level: the structural (smoothed) and the functional's mask points on the level's lattice.
+// One level: the structural (block-averaged to the level's scale, smoothed) and the functional's
+// mask points on the level's lattice.
 struct Level {
     std::vector<float> structural;
+    Dims structDims{};
+    Mat4 structInverse = identity4();  // structural world -> the level's structural index
     std::vector<std::array<double, 3>> index;  // functional voxel index of each point
     std::vector<int> funcBin;                  // each point's functional bin
 };
@@ -124,13 +127,13 @@ MotionParameters toMotion(const Params& x, double radius) {
 double levelNmi(const Problem& P, const Level& L, const Params& x, std::vector<double>& joint) {
     const int bins = P.bins;
     joint.assign(static_cast<size_t>(bins * bins), 0.0);
-    const Mat4 Q = multiply(P.structInverse, multiply(rigidTransform(toMotion(x, P.radiusMm), P.centre), P.funcAffine));
+    const Mat4 Q = multiply(L.structInverse, multiply(rigidTransform(toMotion(x, P.radiusMm), P.centre), P.funcAffine));
     const float* s = L.structural.data();
     for (size_t n = 0; n < L.index.size(); ++n) {
         const auto& p = L.index[n];
         double v;
         double u = 0.0;  // outside the structural: its lowest bin
-        if (sampleLinear(s, P.structDims, Q[0][0] * p[0] + Q[0][1] * p[1] + Q[0][2] * p[2] + Q[0][3],
+        if (sampleLinear(s, L.structDims, Q[0][0] * p[0] + Q[0][1] * p[1] + Q[0][2] * p[2] + Q[0][3],
                          Q[1][0] * p[0] + Q[1][1] * p[1] + Q[1][2] * p[2] + Q[1][3],
                          Q[2][0] * p[0] + Q[2][1] * p[1] + Q[2][2] * p[2] + Q[2][3], v))
             u = P.structBinning(v);
@@ -347,12 +350,51 @@ std::vector<float> smoothed(const FloatVolume& v, double fwhmMm) {
     return out;
 }
 
+// The mean of each block of f[0] x f[1] x f[2] voxels, f the most voxels of an axis that fit in
+// spacingMm (at least 1), on the grid of the blocks' centres (a partial block at the far faces
+// is left out). A level smoothed to several mm loses nothing by it, and its samples then come
+// from a volume a few MB in size instead of the 1 mm structural's 28.
+FloatVolume blockMean(const FloatVolume& v, double spacingMm) {
+    const auto size = voxelSizes(v.grid.indexToWorld);
+    std::array<int64_t, 3> f{};
+    Dims d{};
+    for (int a = 0; a < 3; ++a) {
+        f[a] = std::max<int64_t>(1, static_cast<int64_t>(std::floor(spacingMm / size[a] + 1e-9)));
+        d[a] = std::max<int64_t>(1, v.grid.dims[a] / f[a]);
+        if (d[a] * f[a] > v.grid.dims[a]) f[a] = 1, d[a] = v.grid.dims[a];
+    }
+    if (f[0] == 1 && f[1] == 1 && f[2] == 1) return v;
+    Mat4 toFine = identity4();  // block index -> fine index of the block's centre
+    for (int a = 0; a < 3; ++a) {
+        toFine[a][a] = static_cast<double>(f[a]);
+        toFine[a][3] = 0.5 * static_cast<double>(f[a] - 1);
+    }
+    FloatVolume out(Grid{d, multiply(v.grid.indexToWorld, toFine)});
+    const double inv = 1.0 / static_cast<double>(f[0] * f[1] * f[2]);
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, d[2]), [&](const tbb::blocked_range<int64_t>& range) {
+        for (int64_t k = range.begin(); k != range.end(); ++k)
+            for (int64_t j = 0; j < d[1]; ++j)
+                for (int64_t i = 0; i < d[0]; ++i) {
+                    double sum = 0.0;
+                    for (int64_t c = 0; c < f[2]; ++c)
+                        for (int64_t b = 0; b < f[1]; ++b)
+                            for (int64_t a = 0; a < f[0]; ++a) sum += v.at(i * f[0] + a, j * f[1] + b, k * f[2] + c);
+                    out.at(i, j, k) = static_cast<float>(sum * inv);
+                }
+    });
+    return out;
+}
+
 // The level's points: mask voxels every `step` voxels along each axis, binned from the
-// (smoothed) functional between the robust range of the unsmoothed mask values.
+// (smoothed) functional between the robust range of the unsmoothed mask values; the structural
+// block-averaged to about half the level's FWHM, then smoothed to it.
 Level buildLevel(const FloatVolume& func, const std::vector<uint8_t>& mask, const FloatVolume& structural, const Problem& P,
                  const Binning& funcBinning, const std::array<int64_t, 3>& step, double fwhmMm) {
     Level L;
-    L.structural = smoothed(structural, fwhmMm);
+    const FloatVolume coarser = blockMean(structural, 0.5 * fwhmMm);
+    L.structural = smoothed(coarser, fwhmMm);
+    L.structDims = coarser.grid.dims;
+    L.structInverse = inverseAffine(coarser.grid.indexToWorld);
     const std::vector<float> f = smoothed(func, fwhmMm);
     const Dims& d = func.grid.dims;
     for (int64_t k = 0; k < d[2]; k += step[2])
@@ -467,8 +509,8 @@ CoregisterResult coregisterRigid(const FloatVolume& functionalMean, const std::v
     const Level nativeLevel = buildLevel(functionalMean, mask, structural, P, funcBinning, native, o.nativeFwhmMm);
 
     // Starts: each rotation with the headers' translation and with the one that brings the
-    // functional's centre of mass (in the mask) onto the structural head's.
-    // The head: above a tenth of the structural's robust range.
+    // functional's centre of mass (in the mask) onto the structural head's (the voxels above a
+    // tenth of its robust range).
     const Vec3 comFunc = centreOfMass(functionalMean, mask, 0.0);
     const Vec3 comStruct = centreOfMass(structural, {}, structLo + 0.1 * (structHi - structLo));
     std::vector<Params> starts;
@@ -482,7 +524,8 @@ CoregisterResult coregisterRigid(const FloatVolume& functionalMean, const std::v
     }
 
     // Coarse searches in parallel over the starts (each serial: the result does not depend on the schedule).
-    const double coarseTol = std::max(o.toleranceMm, 0.5 * o.coarseMm / 4.0);
+    // The coarse level only has to hand the native one a start in its basin: an eighth of its spacing.
+    const double coarseTol = std::max(o.toleranceMm, o.coarseMm / 8.0);
     std::vector<Search> coarseSearch(starts.size());
     std::vector<int> coarseEvals(starts.size(), 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, starts.size(), 1), [&](const tbb::blocked_range<size_t>& range) {

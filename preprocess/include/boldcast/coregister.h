@@ -33,7 +33,7 @@ struct CoregisterOptions {
     std::vector<std::array<double, 3>> startRotationsDegrees = {
         {0, 0, 0}, {10, 0, 0}, {-10, 0, 0}, {0, 10, 0}, {0, -10, 0}, {0, 0, 10}, {0, 0, -10}};
     double toleranceMm = 0.01;  // Powell stops when no point of the mask moves more than this
-    int maxEvaluations = 4000;
+    int maxEvaluations = 4000;  // per search (each start's, each refinement); a refinement that reaches it is an error
     double maxTranslationMm = 30.0;  // a result beyond either bound is an error
     double maxRotationDegrees = 30.0;
 };
