@@ -20,6 +20,7 @@
 #include "boldcast/atomic_file.h"
 #include "boldcast/bcv.h"
 #include "boldcast/confounds.h"
+#include "boldcast/coregister.h"
 #include "boldcast/design.h"
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
@@ -603,6 +604,51 @@ void stageRealign(PrepContext& c) {
         }
     }
     censorByDisplacement(c);
+}
+
+// Coregistration (docs/prep.md, "Coregistration"): the functional mean (realigned) to the
+// structural by normalized mutual information. The correction composes with the functional
+// affine, which every later stage and writer reads; the data are not resampled. Never worse
+// than the headers: without a gain in NMI the headers stand.
+void stageCoregister(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const uint64_t V = c.V;
+    std::vector<double> acc(V, 0.0);
+    std::vector<float> vol(V);
+    for (size_t t = 0; t < c.T; ++t) {
+        c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
+        for (uint64_t i = 0; i < V; ++i)
+            if (std::isfinite(vol[i])) acc[i] += vol[i];
+    }
+    FloatVolume mean(c.fgrid);
+    for (uint64_t i = 0; i < V; ++i) mean.voxels[i] = static_cast<float>(acc[i] / static_cast<double>(c.T));
+    const float cut = static_cast<float>(0.1 * percentile(mean.voxels, 98.0));
+    std::vector<uint8_t> mask(V, 0);
+    for (uint64_t i = 0; i < V; ++i) mask[i] = mean.voxels[i] > cut && !(i < c.rawNonFinite.size() && c.rawNonFinite[i]);
+    const CoregisterResult r = coregisterRigid(mean, mask, c.structural, CoregisterOptions{}, o.func);
+    const Mat4 before = c.fgrid.indexToWorld;
+    c.fgrid.indexToWorld = multiply(r.worldCorrection, before);
+    const MotionParameters& m = r.correction;
+    Json corr = Json::object();
+    for (const auto& [name, v] : std::initializer_list<std::pair<const char*, double>>{
+             {"trans_x", m.transX}, {"trans_y", m.transY}, {"trans_z", m.transZ}, {"rot_x", m.rotX}, {"rot_y", m.rotY}, {"rot_z", m.rotZ}})
+        corr.set(name, v);
+    const auto rows = [](const Mat4& a) {
+        Json out = Json::array();
+        for (int row = 0; row < 4; ++row) out.push(Json::arrayOf(std::vector<double>(a[row].begin(), a[row].end())));
+        return out;
+    };
+    Json rec = Json::object();
+    rec.set("method", "normalized mutual information, functional mean -> structural, rigid");
+    rec.set("improved", r.improved);
+    rec.set("correction", corr);
+    rec.set("nmi", r.nmi);
+    rec.set("nmi_headers", r.nmiHeaders);
+    rec.set("evaluations", r.evaluations);
+    rec.set("affine_headers", rows(before));
+    rec.set("affine", rows(c.fgrid.indexToWorld));
+    c.coregisterRecord = rec;
+    if (!r.improved) c.warn(o.func + ": coregistration to " + o.structural + " found no better alignment than the headers'; they stand");
 }
 
 // The structural display window: given, or the robust 0.5 % / 99.5 % percentiles of its nonzero voxels.
@@ -1270,6 +1316,7 @@ bool always(const PrepContext&) { return true; }
 bool eventsMode(const PrepContext& c) { return c.glm; }
 bool designFree(const PrepContext& c) { return !c.glm; }
 bool realigning(const PrepContext& c) { return c.o.realign; }
+bool coregistering(const PrepContext& c) { return c.o.coregister && c.hasStruct; }
 
 // The pipeline, in order. A new stage is a function over PrepContext and one
 // row here: the loop in runPrep times it and reports its progress. A per-voxel
@@ -1278,6 +1325,7 @@ bool realigning(const PrepContext& c) { return c.o.realign; }
 const PrepStage kStages[] = {
     {"read", "reading", stageRead, always},
     {"realign", "realignment", stageRealign, realigning},
+    {"coregister", "coregistration", stageCoregister, coregistering},
     {"mask", "mask", stageMask, always},
     {"smoothing_temporal_model", "smoothing + temporal model", stageTemporalModel, designFree},
     {"smoothing_glm", "smoothing + GLM", stageGlm, eventsMode},
