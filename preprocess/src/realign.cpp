@@ -600,7 +600,16 @@ RealignResult realignRun(const VolumeReader& read, int64_t T, const RealignGrid&
     out.reference.resize(voxelCount(g.dims));
     read(refIndex, out.reference.data());
     Levels levels = buildLevels(out.reference.data(), g, mask, o);
-    out.fits = fitAll(read, T, g, levels, o);
+    if (o.reference == RealignReference::Mean) {
+        // The first pass only places the volumes for the mean, which the coarse level does to a
+        // fraction of a voxel (the mean's blur from that is far below the smoothing the levels
+        // apply); the native level's work is spent once, on the pass that counts.
+        Levels coarse = levels;
+        coarse.levels.resize(1);
+        out.fits = fitAll(read, T, g, coarse, o);
+    } else {
+        out.fits = fitAll(read, T, g, levels, o);
+    }
     if (o.reference == RealignReference::Mean) {
         out.reference = resampledMean(read, T, g, out.fits, levels.centre, o.interpolation);
         levels = buildLevels(out.reference.data(), g, mask, o);

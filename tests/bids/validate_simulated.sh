@@ -67,7 +67,7 @@ if ! node -e '
   const known = new Set(["NOT_INCLUDED", "NO_VALID_DATA_FOUND_FOR_SUBJECT"]);
   for (const i of alone.errors) {
     const files = i.files.map(f => f.file ? f.file.relativePath : "");
-    const derivativeOnly = files.every(f => f === "" || /_desc-activity_bold\.(nii\.gz|json)$/.test(f) || /^\/sub-[^/]+$/.test(f));
+    const derivativeOnly = files.every(f => f === "" || /_desc-(activity_bold\.(nii\.gz|json)|confounds_timeseries\.tsv)$/.test(f) || /^\/sub-[^/]+$/.test(f));
     if (!known.has(i.key) || !derivativeOnly) { console.log("output alone: error " + i.key + ": " + i.reason + " " + files.slice(0, 3).join(" ")); bad++; }
   }
   console.log("raw + derivatives/boldcast: " + withOutput.errors.length + " errors; output alone: " +

@@ -155,6 +155,7 @@ PreppedRun prepRun(const std::string& root, const std::string& sub) {
     po.structural = sim + "/struct.nii";
     po.events = sim + "/events.tsv";
     po.output = p.output + "/" + p.bcvRelative;
+    po.realign = false;  // a still run with no motion record: the tests add the records they need
     po.quiet = true;
     po.progress = false;
     p.summary = runPrep(po);

@@ -51,6 +51,10 @@ TEST_CASE("golden images: ch2 with simulated activity at three views", "[render]
     po.vdb = dir + "/run.vdb";
     po.quiet = true;
     po.progress = false;
+    // The renderer is what these pictures pin: the simulator's still run and true headers go in
+    // as they are (realignment and coregistration have tests of their own).
+    po.realign = false;
+    po.coregister = false;
     runPrep(po);
     test::verifyOutput(po.output, po.vdb);
     CpuRenderer r(BcvFile::open(po.output));

@@ -21,6 +21,7 @@ double dice(const std::string& dir, const std::string& name, const std::string& 
     o.output = dir + "/" + name + ".bcv";
     o.quiet = true;
     o.progress = false;
+    o.realign = false;  // func.nii.gz is the realigned run (as fMRIPrep's): its confounds table describes the motion
     if (!strategy.empty()) {
         o.confounds = dir + "/confounds.tsv";
         o.confoundStrategy = strategy;

@@ -107,8 +107,8 @@ TEST_CASE("prep: design-free default, events mode and the seed's raw difference 
         }
         return names;
     };
-    CHECK(stageNames(s) == std::vector<std::string>{"read", "realign", "mask", "smoothing_temporal_model", "significance", "cleanup_write"});
-    CHECK(stageNames(se) == std::vector<std::string>{"read", "realign", "mask", "smoothing_glm", "significance", "cleanup_write"});
+    CHECK(stageNames(s) == std::vector<std::string>{"read", "realign", "coregister", "mask", "smoothing_temporal_model", "significance", "cleanup_write"});
+    CHECK(stageNames(se) == std::vector<std::string>{"read", "realign", "coregister", "mask", "smoothing_glm", "significance", "cleanup_write"});
 }
 
 TEST_CASE("prep: output verifies, carries provenance, and --activity-nifti matches the .bcv within quantization", "[prep]") {
@@ -131,13 +131,15 @@ TEST_CASE("prep: output verifies, carries provenance, and --activity-nifti match
     CHECK(m["provenance"]["parameters"]["baseline"].asString() == "median");
     CHECK(m["display"]["window"].size() == 2);
 
-    // The activity NIfTI: float32 4D on the functional grid with its affine, same values.
+    // The activity NIfTI: float32 4D on the functional grid with its (coregistered) affine, same values.
     const NiftiImage a = readNifti(o.activityNifti);
     const NiftiImage func = readNifti(o.func);
     REQUIRE(a.header.datatype == DataType::Float32);
     REQUIRE(a.header.ndim == 4);
     CHECK(a.header.dims[3] == 126);
-    CHECK(maxAbsDifference(a.header.bestAffine(), func.header.bestAffine()) < 1e-4);
+    CHECK(maxAbsDifference(a.header.bestAffine(), f->functionalGrid().indexToWorld) < 1e-4);
+    // Coregistration moved the simulator's right headers by a fraction of a millimetre at most.
+    CHECK(maxAbsDifference(a.header.bestAffine(), func.header.bestAffine()) < 0.5);
     const uint64_t V = f->functionalGrid().voxelCount();
     uint64_t nonzero = 0;
     for (int64_t t = 0; t < f->timesteps(); t += 5) {
@@ -319,6 +321,7 @@ TEST_CASE("prep: NaN voxels are masked, counted and reported", "[prep]") {
     PrepOptions o;
     o.func = dir + "/nan.nii";
     o.output = dir + "/nan.bcv";
+    o.realign = false;  // noise has nothing to align to (test_prep_realign has a NaN in a realigned run)
     o.quiet = true;
     o.progress = false;
     o.fwhm = 0;

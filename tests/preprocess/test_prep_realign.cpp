@@ -312,6 +312,34 @@ TEST_CASE("prep --realign: bad input is a clear error and leaves no output", "[p
     }
 }
 
+TEST_CASE("prep --realign: a NaN in one volume of a moving run is masked out and spreads nowhere", "[prep][realign]") {
+    const std::string dir = test::scratchDir("prep-realign-nan");
+    NiftiImage run = readNifti(runs().moved + "/func_raw.nii.gz");
+    NiftiHeader h = run.header;
+    h.datatype = DataType::Float32;
+    h.bitpix = 32;
+    const uint64_t V = h.voxelsPerVolume(), N = run.voxelCount();
+    std::vector<float> v(N);
+    run.valuesToFloat(v.data(), 0, N);
+    const uint64_t at = 32 + 64 * (32 + 64 * 12);  // a voxel inside the brain
+    v[5 * V + at] = std::nanf("");
+    std::vector<uint8_t> bytes(N * 4);
+    std::memcpy(bytes.data(), v.data(), bytes.size());
+    writeNifti(dir + "/nan.nii", NiftiImage(h, bytes));
+    PrepOptions o = optionsFor(runs().moved, "func_raw.nii.gz", dir + "/nan.bcv");
+    o.func = dir + "/nan.nii";
+    o.activityNifti = dir + "/nan_activity.nii";
+    const Json s = runPrep(o);
+    CHECK(s["nonfinite_voxels"].asInt() == 1);
+    const NiftiImage act = readNifti(o.activityNifti);
+    std::vector<float> a(act.voxelCount());
+    act.valuesToFloat(a.data(), 0, a.size());
+    size_t nonFinite = 0;
+    for (float x : a) nonFinite += !std::isfinite(x);
+    CHECK(nonFinite == 0);
+    for (int64_t t = 0; t < h.dims[3]; ++t) CHECK(a[static_cast<size_t>(t) * V + at] == 0.0f);
+}
+
 TEST_CASE("NiftiImage::storeValues is valuesToFloat's inverse, rounding and holding integers to their range", "[nifti][realign]") {
     NiftiHeader h = makeHeader({4, 1, 1, 1}, DataType::Int16);
     h.sclSlope = 2.0;

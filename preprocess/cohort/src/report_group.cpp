@@ -47,7 +47,7 @@ GroupRow groupRow(const std::string& outputDir, const RunRecord& run) {
         row.hasPeak = true;  // an all-zero run's peak is 0: measured, not missing
         row.peakValue = f.peakValue;
         row.units = f.units;
-        if (!row.hasCensoredFraction && f.hasMotion) {
+        if (!row.hasCensoredFraction && f.censoring) {
             row.hasCensoredFraction = true;
             row.censoredFraction = static_cast<double>(f.censoredSteps) / static_cast<double>(f.timesteps);
         }

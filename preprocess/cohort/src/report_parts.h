@@ -84,7 +84,7 @@ Picture renderContactSheet(CpuRenderer& renderer, const RunAnalysis& run, const 
 struct RowFigures {
     double peakValue = 0.0;  // RunAnalysis::peakValue (0 for a run without activity)
     std::string units;
-    bool hasMotion = false;
+    bool censoring = false;  // prep censored by FD (fd_censor_mm): the fraction is measured, else n/a
     int64_t censoredSteps = 0, timesteps = 0;
     Picture thumbnail;
 };

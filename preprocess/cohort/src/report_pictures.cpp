@@ -77,7 +77,7 @@ RowFigures rowFigures(CpuRenderer& renderer, const RunAnalysis& run, const std::
     RowFigures f;
     f.peakValue = run.peakValue;
     f.units = run.units;
-    f.hasMotion = run.motion.hasMotion;
+    f.censoring = run.motion.hasFdCensor;
     f.censoredSteps = static_cast<int64_t>(run.motion.censored.size());
     f.timesteps = run.timesteps;
     f.thumbnail = cutawayThumbnail(renderer, run, cutaway, kCutawaySize, kThumbnailShrink);

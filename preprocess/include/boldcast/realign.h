@@ -34,7 +34,7 @@ enum class RealignReference { First, Volume, Mean };
 enum class RealignInterpolation { Linear, Cubic };
 
 struct RealignOptions {
-    // First: volume 0; Volume: referenceVolume; Mean: a first pass to referenceVolume (0 unless
+    // First: volume 0; Volume: referenceVolume; Mean: a first pass (the coarse level only) to referenceVolume (0 unless
     // set), then every volume to the mean of the volumes resampled by that pass.
     RealignReference reference = RealignReference::Mean;
     int64_t referenceVolume = 0;
