@@ -160,7 +160,7 @@ TEST_CASE("confounds table: every malformed table is an error naming file, line,
     CHECK(t.columns[1] == std::vector<double>{2, 4});
 }
 
-TEST_CASE("confounds: the strategies select fMRIPrep's columns; a missing one lists close names", "[confounds]") {
+TEST_CASE("confounds: the strategies select fMRIPrep's columns, and a missing one lists close names", "[confounds]") {
     const std::string dir = test::scratchDir("confounds-strategy");
     std::vector<std::string> names = {"global_signal", "csf", "white_matter", "framewise_displacement"};
     for (const char* m : {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"})

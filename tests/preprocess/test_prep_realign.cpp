@@ -203,7 +203,7 @@ TEST_CASE("prep --realign: a still run stays still, and --fd-censor takes realig
     CHECK(s["censored_fraction"].asNumber() == Approx(static_cast<double>(expected.size()) / static_cast<double>(m.rows)));
 }
 
-TEST_CASE("prep --realign: --skip-volumes leaves n/a rows; --realign-ref N and cubic run", "[prep][realign]") {
+TEST_CASE("prep --realign: --skip-volumes leaves n/a rows, and --realign-ref N with cubic interpolation runs", "[prep][realign]") {
     const std::string dir = test::scratchDir("prep-realign-skip");
     PrepOptions o = optionsFor(runs().moved, "func_raw.nii.gz", dir + "/skip.bcv");
     o.skipVolumes = 2;

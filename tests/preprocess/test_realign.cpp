@@ -76,7 +76,7 @@ double rotationErrorDeg(const MotionParameters& a, const MotionParameters& b) {
 
 }  // namespace
 
-TEST_CASE("rigidTransform and rigidParameters invert each other; the Jacobian matches finite differences", "[realign]") {
+TEST_CASE("rigidTransform and rigidParameters invert each other, and the Jacobian matches finite differences", "[realign]") {
     const Vec3 c{2.0, -5.0, 7.0};
     const MotionParameters m{1.2, -0.7, 2.5, 3 * kDeg, -4 * kDeg, 6 * kDeg};
     const MotionParameters back = rigidParameters(rigidTransform(m, c), c);

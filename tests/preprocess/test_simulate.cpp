@@ -152,7 +152,7 @@ TEST_CASE("simulate: the same options give byte-identical runs, at 1 and 2 threa
     }
 }
 
-TEST_CASE("simulate: options.threads gives the same run; another seed a different one", "[simulate]") {
+TEST_CASE("simulate: options.threads gives the same run, and another seed a different one", "[simulate]") {
     SimulateOptions o;
     o.structural = "analytic";
     const SimulatedRun base = boldcast::simulateRun(o);

@@ -147,7 +147,7 @@ TEST_CASE("simulate motion: the parameters reach their peaks and follow the task
     CHECK(m["parameters"]["trans_z"].size() == 126);
 }
 
-TEST_CASE("simulate motion: none leaves the run as it was; the realigned run is the still one plus the residual terms", "[simulate][motion]") {
+TEST_CASE("simulate motion: none leaves the run as it was, and the realigned run is the still one plus the residual terms", "[simulate][motion]") {
     SimulateOptions zero;
     zero.motionMm = 0.0;
     zero.motionDeg = 0.0;
