@@ -39,7 +39,7 @@ struct RealignOptions {
     RealignReference reference = RealignReference::Mean;
     int64_t referenceVolume = 0;
     RealignInterpolation interpolation = RealignInterpolation::Linear;  // of each volume, in the fit and for the mean
-    double coarseMm = 4.0;       // the coarse level's sample spacing (each axis steps round(coarseMm / voxel), at least 1)
+    double coarseMm = 8.0;       // the coarse level's sample spacing (each axis steps round(coarseMm / voxel), at least 1)
     double coarseFwhmMm = 6.0;   // the coarse level's smoothing (both images)
     double nativeFwhmMm = 4.0;   // the native level's smoothing (0: none); it lowers trilinear interpolation's bias
     int maxIterations = 100;     // per level
