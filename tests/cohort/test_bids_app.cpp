@@ -8,6 +8,7 @@
 
 #include "bids_fixture.h"
 #include "boldcast/cohort.h"
+#include "boldcast/confounds.h"
 #include "boldcast/json.h"
 #include "boldcast/report.h"
 #include "boldcast/simulate.h"
@@ -67,6 +68,10 @@ TEST_CASE("bids app: outputs, their names and dataset_description.json", "[bids-
 
     const std::string stem = out + "/sub-03/ses-1/func/sub-03_ses-1_task-motor_run-1_desc-activity_bold";
     for (const char* ext : {".nii.gz", ".json", ".bcv", ".vdb"}) CHECK(fs::is_regular_file(stem + ext));
+    // Raw runs are realigned, their estimates written as fMRIPrep names its table, one row a volume.
+    const ConfoundsTable motion = readConfoundsTsv(out + "/sub-03/ses-1/func/sub-03_ses-1_task-motor_run-1_desc-confounds_timeseries.tsv");
+    CHECK(motion.rows == 40);
+    CHECK(motion.find("framewise_displacement") != ConfoundsTable::npos);
     for (const char* s : {"01", "02"})
         CHECK(fs::is_regular_file(out + "/sub-" + s + "/func/sub-" + s + "_task-motor_desc-activity_bold.bcv"));
     const Json side = jsonFile(stem + ".json");
@@ -78,6 +83,8 @@ TEST_CASE("bids app: outputs, their names and dataset_description.json", "[bids-
     CHECK(side["ThresholdRule"].asString().find("|t| > 3.1") != std::string::npos);
     CHECK(side["PrepOptions"]["fwhm_mm"].asNumber() == 4.0);
     CHECK(side["PrepOptions"]["vdb"].asBool());
+    CHECK(side["PrepOptions"]["realign"].asBool());
+    CHECK(side["PrepOptions"]["coregister"].asBool());
     CHECK(side["SliceTiming"].size() == 8);
     CHECK_FALSE(side["SliceTimingCorrected"].asBool());
     CHECK(side["Sources"][0].asString() == "bids:raw:sub-03/ses-1/func/sub-03_ses-1_task-motor_run-1_bold.nii.gz");
@@ -327,6 +334,11 @@ TEST_CASE("bids app: fMRIPrep derivatives in a space, and a space that does not 
     // The raw run's SliceTiming, corrected by fMRIPrep as its own sidecar says.
     CHECK(side["SliceTiming"].size() == 8);
     CHECK(side["SliceTimingCorrected"].asBool());
+    // fMRIPrep's runs are realigned and in the structural's space already: neither step runs by default.
+    CHECK_FALSE(side["PrepOptions"]["realign"].asBool());
+    CHECK_FALSE(side["PrepOptions"]["coregister"].asBool());
+    CHECK_FALSE(fs::exists(out + "/sub-01/func/" + id + "_desc-confounds_timeseries.tsv"));
+    CHECK(rec.prepSummary["realign"].isNull());
     CHECK(rec.inputs["sidecars"].size() == 3);  // raw top level, raw run, the derivative's
     const Json d = jsonFile(out + "/dataset_description.json");
     CHECK(d["SourceDatasets"].size() == 2);
