@@ -16,6 +16,7 @@
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
 #include "boldcast/realign.h"
+#include "trilinear.h"
 
 namespace boldcast {
 
@@ -76,27 +77,6 @@ double nmiOfHistogram(const std::vector<double>& joint, int bins) {
         if (pb[static_cast<size_t>(k)] > 0.0) hb -= pb[static_cast<size_t>(k)] * std::log(pb[static_cast<size_t>(k)]);
     }
     return hab > 0.0 ? (ha + hb) / hab : 1.0;
-}
-
-// Trilinear sample at index (x, y, z) of a volume; false beyond the outer voxel centres.
-bool sampleLinear(const float* v, const Dims& d, double x, double y, double z, double& out) {
-    const double q[3] = {x, y, z};
-    int64_t base[3];
-    double f[3];
-    for (int a = 0; a < 3; ++a) {
-        if (!(q[a] >= 0.0 && q[a] <= static_cast<double>(d[a] - 1))) return false;
-        base[a] = d[a] == 1 ? 0 : std::min(static_cast<int64_t>(q[a]), d[a] - 2);
-        f[a] = d[a] == 1 ? 0.0 : q[a] - static_cast<double>(base[a]);
-    }
-    const int64_t si = d[0] > 1 ? 1 : 0, sj = d[1] > 1 ? d[0] : 0, sk = d[2] > 1 ? d[0] * d[1] : 0;
-    const float* p = v + base[0] + d[0] * (base[1] + d[1] * base[2]);
-    const double c00 = p[0] + f[0] * (p[si] - p[0]);
-    const double c10 = p[sj] + f[0] * (p[sj + si] - p[sj]);
-    const double c01 = p[sk] + f[0] * (p[sk + si] - p[sk]);
-    const double c11 = p[sk + sj] + f[0] * (p[sk + sj + si] - p[sk + sj]);
-    const double c0 = c00 + f[1] * (c10 - c00), c1 = c01 + f[1] * (c11 - c01);
-    out = c0 + f[2] * (c1 - c0);
-    return true;
 }
 
 // One level: the structural (block-averaged to the level's scale, smoothed) and the functional's

@@ -328,6 +328,20 @@ struct PrepContext {
     uint64_t keptTotal = 0;
 };
 
+// A regressor over the kept volumes made ready for the model: high-pass filtered as the data
+// are with --highpass (FSL practice: it then models what is left of them), then centred.
+void asNuisanceColumn(const PrepContext& c, std::vector<double>& x, std::vector<float>& col, std::vector<float>& work) {
+    if (c.o.highpass > 0) {
+        for (size_t t = 0; t < c.T; ++t) col[t] = static_cast<float>(x[t]);
+        highpassFsl(col.data(), c.T, c.o.highpass, c.tr, work);
+        for (size_t t = 0; t < c.T; ++t) x[t] = col[t];
+    }
+    double mean = 0.0;
+    for (double v : x) mean += v;
+    mean /= static_cast<double>(c.T);
+    for (double& v : x) v -= mean;
+}
+
 // The confounds table's chosen columns over the kept volumes, the framewise displacement
 // and the censored volumes; in events mode the regressors join the design's nuisance columns.
 void readConfounds(PrepContext& c) {
@@ -346,16 +360,7 @@ void readConfounds(PrepContext& c) {
     std::vector<float> col(c.T), work;
     for (const std::string& name : c.confoundNames) {
         std::vector<double> x = dropSkipped(table.columns[table.find(name)]);
-        if (o.highpass > 0) {
-            // FSL practice: the regressors are filtered as the data is, so they model what is left of it.
-            for (size_t t = 0; t < c.T; ++t) col[t] = static_cast<float>(x[t]);
-            highpassFsl(col.data(), c.T, o.highpass, c.tr, work);
-            for (size_t t = 0; t < c.T; ++t) x[t] = col[t];
-        }
-        double mean = 0.0;
-        for (double v : x) mean += v;
-        mean /= static_cast<double>(c.T);
-        for (double& v : x) v -= mean;
+        asNuisanceColumn(c, x, col, work);
         c.confoundX.push_back(std::move(x));
     }
     // Without --fd-censor a table that gives no displacement is fine: the record says null
@@ -531,7 +536,6 @@ void stageRealign(PrepContext& c) {
         throw Error(o.func + ": " + e.what() + (K ? " (volumes counted from the first kept one, after --skip-volumes " + toString(K) + ")" : std::string()) +
                     "; if the run is already realigned, give --no-realign");
     }
-    c.progress.total(c.T);
     c.func.makeWritable();
     tbb::enumerable_thread_specific<std::vector<uint8_t>> outsideLocal([&] { return std::vector<uint8_t>(V, 0); });
     std::atomic<uint64_t> clamped{0};
@@ -589,15 +593,7 @@ void stageRealign(PrepContext& c) {
                 throw FormatError(o.confounds, reg.names[k], "", "is chosen from the table and also comes from realignment (--motion-regressors " +
                                                                   std::to_string(count) + "): give one, e.g. --motion-regressors none");
             std::vector<double> x = std::move(reg.columns[k]);
-            if (o.highpass > 0) {
-                for (size_t t = 0; t < c.T; ++t) col[t] = static_cast<float>(x[t]);
-                highpassFsl(col.data(), c.T, o.highpass, c.tr, work);
-                for (size_t t = 0; t < c.T; ++t) x[t] = col[t];
-            }
-            double mean = 0.0;
-            for (double v : x) mean += v;
-            mean /= static_cast<double>(c.T);
-            for (double& v : x) v -= mean;
+            asNuisanceColumn(c, x, col, work);
             if (c.glm) c.design.X.push_back(x);
             c.confoundNames.push_back("realign:" + reg.names[k]);
             c.confoundX.push_back(std::move(x));

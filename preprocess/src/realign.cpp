@@ -15,6 +15,7 @@
 #include "boldcast/atomic_file.h"
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
+#include "trilinear.h"
 
 namespace boldcast {
 
@@ -64,33 +65,6 @@ std::array<double, 3> voxelSizes(const Mat4& a) {
     std::array<double, 3> s{};
     for (int c = 0; c < 3; ++c) s[c] = std::sqrt(a[0][c] * a[0][c] + a[1][c] * a[1][c] + a[2][c] * a[2][c]);
     return s;
-}
-
-// Trilinear sample at index (x, y, z); false outside [0, dim - 1] on any axis.
-bool sampleLinear(const float* v, const Dims& d, double x, double y, double z, double& out) {
-    const double q[3] = {x, y, z};
-    int64_t base[3];
-    double f[3];
-    for (int a = 0; a < 3; ++a) {
-        const double hi = static_cast<double>(d[a] - 1);
-        if (!(q[a] >= 0.0 && q[a] <= hi)) return false;
-        if (d[a] == 1) {
-            base[a] = 0;
-            f[a] = 0.0;
-            continue;
-        }
-        base[a] = std::min(static_cast<int64_t>(q[a]), d[a] - 2);
-        f[a] = q[a] - static_cast<double>(base[a]);
-    }
-    const int64_t si = d[0] > 1 ? 1 : 0, sj = d[1] > 1 ? d[0] : 0, sk = d[2] > 1 ? d[0] * d[1] : 0;
-    const float* p = v + base[0] + d[0] * (base[1] + d[1] * base[2]);
-    const double c00 = p[0] + f[0] * (p[si] - p[0]);
-    const double c10 = p[sj] + f[0] * (p[sj + si] - p[sj]);
-    const double c01 = p[sk] + f[0] * (p[sk + si] - p[sk]);
-    const double c11 = p[sk + sj] + f[0] * (p[sk + sj + si] - p[sk + sj]);
-    const double c0 = c00 + f[1] * (c10 - c00), c1 = c01 + f[1] * (c11 - c01);
-    out = c0 + f[2] * (c1 - c0);
-    return true;
 }
 
 // Keys' cubic convolution weights (a = -0.5, Catmull-Rom) for taps at -1, 0, 1, 2 from the base.
@@ -286,7 +260,7 @@ RigidFit fit(const Levels& levels, const float* moving, const RealignGrid& g, co
                 const double qi = Q[0][0] * x[0] + Q[0][1] * x[1] + Q[0][2] * x[2] + Q[0][3];
                 const double qj = Q[1][0] * x[0] + Q[1][1] * x[1] + Q[1][2] * x[2] + Q[1][3];
                 const double qk = Q[2][0] * x[0] + Q[2][1] * x[1] + Q[2][2] * x[2] + Q[2][3];
-                double v;
+                double v = 0.0;
                 if (it == 0) {
                     valid[s] = sample(o.interpolation, mov.data(), g.dims, qi, qj, qk, v);
                     if (!valid[s]) continue;
