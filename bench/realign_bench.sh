@@ -134,7 +134,8 @@ for ((s = 1; s <= seeds; s++)); do
   d=$tmp/c$s
   "$exe" simulate -o "$d" --seed "$s" --coreg-offset 6,4 > /dev/null
   "$coreg" "$d" 3 > "$d/ours.json"
-  /usr/bin/python3 "$peers/nipy_coregister.py" "$d" > "$d/nipy.json"
+  # scipy's Powell reports each run on stderr: kept out of the tables unless the peer fails
+  /usr/bin/python3 "$peers/nipy_coregister.py" "$d" > "$d/nipy.json" 2> "$d/nipy.log" || { cat "$d/nipy.log" >&2; exit 1; }
   "$exe" prep --func "$d/func.nii.gz" --struct "$d/struct.nii.gz" --coregister --no-realign -o "$d/out.bcv" --quiet --json > "$d/prep.json"
   printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$s" "$(rd field "$d/ours.json" seconds)" "$(rd field "$d/ours.json" error_mm)" \
     "$(rd field "$d/ours.json" error_deg)" "$(rd field "$d/nipy.json" seconds)" "$(rd field "$d/nipy.json" error_mm)" \
