@@ -12,8 +12,8 @@
 # 2. Dice with and without motion (--trust-headers), design-free and events mode: the still run
 #    (--no-realign), the moved raw run without and with realignment, design-free with
 #    --motion-regressors 24, and the ceiling: the simulator's realigned func.nii.gz (goal >= 0.9x).
-# 3. Coregistration: `simulate --coreg-offset 6,4` for SEEDS seeds; bench_coregister (the engine)
-#    and prep --coregister's stage when prep records one, vs bench/peers/nipy_coregister.py
+# 3. Coregistration: `simulate --coreg-offset 6,4` for SEEDS seeds; prep --coregister's stage
+#    (when prep has one) and bench_coregister (the engine) vs bench/peers/nipy_coregister.py
 #    (goal: within 0.5 mm at the grid centre and 0.5 deg).
 # 4. With `hcp`: one 104x104x72 x 1200 run with 2 mm / 2 deg, prep with and without realignment
 #    (seconds, the realign stage, peak RSS / decompressed functional; goal <= 1.6). No nipy.
@@ -73,10 +73,26 @@ elif cmd == "field":    # JSON KEY: a top-level number
 elif cmd == "memory":   # SUMMARY.json: seconds, realign stage, peak RSS GiB, its ratio to the functional's bytes
     s = json.load(open(sys.argv[2]))
     print(s["seconds"], stage(s, "realign"), s["peak_rss_bytes"] / 2**30, s["peak_rss_bytes"] / s["functional_bytes"])
-elif cmd == "coreg":    # SUMMARY.json: prep's coregister stage and record, or that prep has none
-    s = json.load(open(sys.argv[2]))
-    t = stage(s, "coregister")
-    print(f"{t:.3f} s, record {json.dumps(s['coregister'])}" if not math.isnan(t) else "no coregister stage")
+elif cmd == "coreg":    # SUMMARY.json SIMULATION.json: prep's coregister stage seconds and error (mm, deg), nan without the stage
+    import numpy as np
+    s, truth = json.load(open(sys.argv[2])), json.load(open(sys.argv[3]))["coregistration"]
+    t, rec = stage(s, "coregister"), s.get("coregister")
+    if math.isnan(t) or not rec:
+        print("nan nan nan")
+        sys.exit()
+    C_est = np.array(rec["affine"]) @ np.linalg.inv(np.array(rec["affine_headers"]))  # the corrected affine is C * the header's
+    c = np.array(truth["centre_mm"])
+    a = [truth[k] for k in ("rot_x", "rot_y", "rot_z")]
+    R = np.eye(3)
+    for axis in (0, 1, 2):  # R = Rz Ry Rx
+        i, j = (axis + 1) % 3, (axis + 2) % 3
+        A = np.eye(3)
+        A[i, i], A[i, j], A[j, i], A[j, j] = math.cos(a[axis]), -math.sin(a[axis]), math.sin(a[axis]), math.cos(a[axis])
+        R = A @ R
+    C_true = np.eye(4)
+    C_true[:3, :3], C_true[:3, 3] = R, c + np.array([truth[k] for k in ("trans_x", "trans_y", "trans_z")]) - R @ c
+    D = np.linalg.inv(C_est) @ C_true
+    print(t, np.linalg.norm(D[:3, :3] @ c + D[:3, 3] - c), math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(D[:3, :3]) - 1) / 2)))))
 PY
 rd() { /usr/bin/python3 "$tmp/read.py" "$@"; }
 
@@ -139,7 +155,7 @@ for ((s = 1; s <= seeds; s++)); do
   "$exe" prep --func "$d/func.nii.gz" --struct "$d/struct.nii.gz" --coregister --no-realign -o "$d/out.bcv" --quiet --json > "$d/prep.json"
   printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$s" "$(rd field "$d/ours.json" seconds)" "$(rd field "$d/ours.json" error_mm)" \
     "$(rd field "$d/ours.json" error_deg)" "$(rd field "$d/nipy.json" seconds)" "$(rd field "$d/nipy.json" error_mm)" \
-    "$(rd field "$d/nipy.json" error_deg)" "$(rd coreg "$d/prep.json")" >> "$tmp/coreg.tsv"
+    "$(rd field "$d/nipy.json" error_deg)" "$(rd coreg "$d/prep.json" "$d/simulation.json")" >> "$tmp/coreg.tsv"
   rm -rf "$d"
 done
 echo "load after row 3: $(uptime)"
@@ -202,11 +218,14 @@ for mode in ("design-free", "events"):
           f"ceiling / still {m['ceiling'] / m['still']:.3f}" + (f", m24 / still {m['m24'] / m['still']:.3f}" if "m24" in m else ""))
 
 print("\n3. Coregistration of a 6 mm / 4 deg func -> struct offset (error: the grid centre's displacement, mm, and the"
-      "\n   rotation angle of C_est^-1 C_true, deg); ours = bench_coregister (coregisterRigid, median of 3)")
-print("| seed | ours | ours error | nipy | nipy error | prep --coregister |\n|---:|---:|---:|---:|---:|---|")
-for r in coreg:
-    print(f"| {r[0]} | {num(r[1]):.2f} s | {num(r[2]):.3f} mm / {num(r[3]):.3f} deg | {num(r[4]):.2f} s "
-          f"| {num(r[5]):.3f} mm / {num(r[6]):.3f} deg | {r[7]} |")
+      "\n   rotation angle of C_est^-1 C_true, deg); engine = bench_coregister (coregisterRigid, median of 3);"
+      "\n   prep = prep --coregister --no-realign, its coregister stage and the record's affines ('-': prep has no such stage)")
+print("| seed | prep | prep error | engine | engine error | nipy | nipy error |\n|---:|---:|---:|---:|---:|---:|---:|")
+prep = [list(map(num, r[7].split())) for r in coreg]
+for r, p in zip(coreg, prep):
+    ps = "- | -" if math.isnan(p[0]) else f"{p[0]:.2f} s | {p[1]:.3f} mm / {p[2]:.3f} deg"
+    print(f"| {r[0]} | {ps} | {num(r[1]):.2f} s | {num(r[2]):.3f} mm / {num(r[3]):.3f} deg | {num(r[4]):.2f} s "
+          f"| {num(r[5]):.3f} mm / {num(r[6]):.3f} deg |")
 
 if hcp:
     print("\n4. HCP-scale run (104x104x72 x 1200, 2 mm / 2 deg), prep --trust-headers (nipy not run)")
@@ -226,8 +245,10 @@ print(f"| RMS <= 0.1 mm and 0.1 deg up to 3 mm / 3 deg | worst {worst[0]:.3f} mm
       f"{met(worst[0] <= 0.1 and worst[1] <= 0.1)} |")
 better = [list(map(num, r[5].split()))[2] <= num(r[9]) and list(map(num, r[5].split()))[3] <= num(r[10]) for r in realign]
 print(f"| RMS <= nipy's on the same runs (both rel. v0) | {sum(better)} of {len(better)} runs | {met(all(better))} |")
-ce = [max(num(r[2]) for r in coreg), max(num(r[3]) for r in coreg)]
-print(f"| coregistration within 0.5 mm / 0.5 deg (engine) | worst {ce[0]:.3f} mm / {ce[1]:.3f} deg | {met(ce[0] <= 0.5 and ce[1] <= 0.5)} |")
+viaPrep = not any(math.isnan(p[0]) for p in prep)
+ce = [max(p[1] for p in prep), max(p[2] for p in prep)] if viaPrep else [max(num(r[2]) for r in coreg), max(num(r[3]) for r in coreg)]
+print(f"| coregistration within 0.5 mm / 0.5 deg ({'prep --coregister' if viaPrep else 'the engine: prep has no coregister stage'}) "
+      f"| worst {ce[0]:.3f} mm / {ce[1]:.3f} deg | {met(ce[0] <= 0.5 and ce[1] <= 0.5)} |")
 for mode in ("design-free", "events"):
     print(f"| Dice with motion >= 0.9x without, {mode} | {ratios[mode]:.3f}x | {met(ratios[mode] >= 0.9)} |")
 if hcp:
