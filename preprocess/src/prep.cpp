@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <iterator>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -292,6 +293,7 @@ struct PrepContext {
     // voxels some volume's moved position left the grid at (out of the mask), and the record
     std::vector<MotionParameters> motion;
     std::vector<double> motionFd;
+    std::vector<MotionParameters> tableMotion;  // the confounds table's six motion columns, when it has them
     std::vector<uint8_t> realignOutside;
     std::vector<uint8_t> rawNonFinite;  // NaN/Inf in some raw volume (realignment reads the voxel's mean there)
     std::vector<float> rawMean;
@@ -362,6 +364,12 @@ void readConfounds(PrepContext& c) {
         std::vector<double> x = dropSkipped(table.columns[table.find(name)]);
         asNuisanceColumn(c, x, col, work);
         c.confoundX.push_back(std::move(x));
+    }
+    static const char* const kMotionColumns[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+    if (std::all_of(std::begin(kMotionColumns), std::end(kMotionColumns), [&](const char* n) { return table.find(n) != ConfoundsTable::npos; })) {
+        std::vector<double> motionCol[6];
+        for (int k = 0; k < 6; ++k) motionCol[k] = dropSkipped(table.columns[table.find(kMotionColumns[k])]);
+        for (size_t t = 0; t < c.T; ++t) c.tableMotion.push_back({motionCol[0][t], motionCol[1][t], motionCol[2][t], motionCol[3][t], motionCol[4][t], motionCol[5][t]});
     }
     // Without --fd-censor a table that gives no displacement is fine: the record says null
     // (or realignment's estimate fills it in).
@@ -1195,9 +1203,13 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
         motion.set("framewise_displacement", c.fdKept.empty() ? Json() : Json::arrayOf(c.fdKept));
         motion.set("fd_censor_mm", o.fdCensor > 0 ? Json(o.fdCensor) : Json());
         motion.set("confound_columns", Json::arrayOf(c.confoundNames));
+        // What the players and reports plot: realignment's estimates, else the table's own.
         if (!c.motion.empty()) {
             motion.set("parameters", motionParametersJson(c.motion));
             motion.set("source", "realignment");
+        } else if (!c.tableMotion.empty()) {
+            motion.set("parameters", motionParametersJson(c.tableMotion));
+            motion.set("source", "confounds");
         }
         extra.set("motion", motion);
     }

@@ -341,6 +341,22 @@ TEST_CASE("prep --realign: a NaN in one volume of a moving run is masked out and
     for (int64_t t = 0; t < h.dims[3]; ++t) CHECK(a[static_cast<size_t>(t) * V + at] == 0.0f);
 }
 
+TEST_CASE("prep --no-realign with a confounds table: the table's motion columns are the record's parameters", "[prep][realign]") {
+    const std::string dir = test::scratchDir("prep-realign-table");
+    PrepOptions o = optionsFor(runs().moved, "func.nii.gz", dir + "/table.bcv");
+    o.realign = false;
+    o.confounds = runs().moved + "/confounds.tsv";
+    o.confoundStrategy = "motion6";
+    runPrep(o);
+    const ConfoundsTable table = readConfoundsTsv(o.confounds);
+    const auto f = BcvFile::open(o.output);
+    const Json& rec = f->metadata()["motion"];
+    CHECK(rec["source"].asString() == "confounds");
+    REQUIRE(rec["parameters"]["rot_z"].size() == table.rows);
+    for (size_t t : {size_t(0), size_t(40), table.rows - 1})
+        CHECK(rec["parameters"]["rot_z"][t].asNumber() == Approx(table.columns[table.find("rot_z")][t]).margin(1e-12));
+}
+
 TEST_CASE("NiftiImage::storeValues is valuesToFloat's inverse, rounding and holding integers to their range", "[nifti][realign]") {
     NiftiHeader h = makeHeader({4, 1, 1, 1}, DataType::Int16);
     h.sclSlope = 2.0;
