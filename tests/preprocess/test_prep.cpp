@@ -144,10 +144,12 @@ TEST_CASE("prep: output verifies, carries provenance, and --activity-nifti match
     uint64_t nonzero = 0;
     for (int64_t t = 0; t < f->timesteps(); t += 5) {
         const FloatVolume b = f->stepActivity(t);
-        const double tol = f->stepInfo(t).scale * 0.5 * 1.001;
+        const double halfStep = f->stepInfo(t).scale * 0.5 * 1.001;
         for (uint64_t i = 0; i < V; ++i) {
             const double v = a.value(static_cast<uint64_t>(t) * V + i);
-            REQUIRE(std::fabs(v - b.voxels[i]) <= tol);
+            // Half a quantization step, plus float32's rounding of a value near the step's top
+            // (|v| up to 32767 steps: 2^-23 of that is 0.4 % of a step).
+            REQUIRE(std::fabs(v - b.voxels[i]) <= halfStep + std::fabs(v) * 2.4e-7);
             nonzero += v != 0;
         }
     }
