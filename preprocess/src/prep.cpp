@@ -302,6 +302,12 @@ struct PrepContext {
     Json realignRecord;
     Json coregisterRecord;
 
+    // the run's mean over the kept volumes (finite values) and the voxels with NaN/Inf in some
+    // volume, as the stages after realignment see the run: computed once, for coregistration
+    // and the mask
+    FloatVolume runMean;
+    std::vector<uint8_t> runNonFinite;
+
     // mask
     std::vector<uint8_t> mask;
     std::string maskSource;
@@ -365,10 +371,9 @@ void readConfounds(PrepContext& c) {
         asNuisanceColumn(c, x, col, work);
         c.confoundX.push_back(std::move(x));
     }
-    static const char* const kMotionColumns[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
-    if (std::all_of(std::begin(kMotionColumns), std::end(kMotionColumns), [&](const char* n) { return table.find(n) != ConfoundsTable::npos; })) {
+    if (std::all_of(kMotionParameterNames.begin(), kMotionParameterNames.end(), [&](const char* n) { return table.find(n) != ConfoundsTable::npos; })) {
         std::vector<double> motionCol[6];
-        for (int k = 0; k < 6; ++k) motionCol[k] = dropSkipped(table.columns[table.find(kMotionColumns[k])]);
+        for (size_t k = 0; k < 6; ++k) motionCol[k] = dropSkipped(table.columns[table.find(kMotionParameterNames[k])]);
         for (size_t t = 0; t < c.T; ++t) c.tableMotion.push_back({motionCol[0][t], motionCol[1][t], motionCol[2][t], motionCol[3][t], motionCol[4][t], motionCol[5][t]});
     }
     // Without --fd-censor a table that gives no displacement is fine: the record says null
@@ -450,6 +455,30 @@ void stageRead(PrepContext& c) {
     if (!o.realign) censorByDisplacement(c);  // else after realignment, which may give the displacement
 }
 
+// FSL FEAT's head rule: a mean above 10 % of its robust (98th percentile) maximum.
+float headCut(const std::vector<float>& mean) { return static_cast<float>(0.1 * percentile(mean, 98.0)); }
+
+// The (realigned) run's mean and its non-finite voxels, read once.
+void computeRunMean(PrepContext& c) {
+    if (!c.runMean.voxels.empty()) return;
+    const uint64_t V = c.V;
+    c.progress.total(c.T);
+    std::vector<double> acc(V, 0.0);
+    c.runNonFinite.assign(V, 0);
+    std::vector<float> vol(V);
+    for (size_t t = 0; t < c.T; ++t) {
+        c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
+        for (uint64_t i = 0; i < V; ++i) {
+            if (!std::isfinite(vol[i])) c.runNonFinite[i] = 1;
+            else acc[i] += vol[i];
+        }
+        c.progress.update(t);
+    }
+    for (uint64_t i = 0; i < c.rawNonFinite.size(); ++i) c.runNonFinite[i] |= c.rawNonFinite[i];
+    c.runMean = FloatVolume(c.fgrid);
+    for (uint64_t i = 0; i < V; ++i) c.runMean.voxels[i] = static_cast<float>(acc[i] / static_cast<double>(c.T));
+}
+
 RealignOptions realignOptionsOf(const PrepContext& c) {
     const PrepOptions& o = c.o;
     RealignOptions r;
@@ -500,7 +529,7 @@ std::vector<uint8_t> realignMask(PrepContext& c) {
         }
     }
     if (!given) {
-        const float cut = static_cast<float>(0.1 * percentile(c.rawMean, 98.0));
+        const float cut = headCut(c.rawMean);
         for (uint64_t i = 0; i < V; ++i) m[i] = c.rawMean[i] > cut;
     }
     for (uint64_t i = 0; i < V; ++i)
@@ -617,26 +646,17 @@ void stageRealign(PrepContext& c) {
 void stageCoregister(PrepContext& c) {
     const PrepOptions& o = c.o;
     const uint64_t V = c.V;
-    std::vector<double> acc(V, 0.0);
-    std::vector<float> vol(V);
-    for (size_t t = 0; t < c.T; ++t) {
-        c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
-        for (uint64_t i = 0; i < V; ++i)
-            if (std::isfinite(vol[i])) acc[i] += vol[i];
-    }
-    FloatVolume mean(c.fgrid);
-    for (uint64_t i = 0; i < V; ++i) mean.voxels[i] = static_cast<float>(acc[i] / static_cast<double>(c.T));
-    const float cut = static_cast<float>(0.1 * percentile(mean.voxels, 98.0));
+    computeRunMean(c);
+    const FloatVolume& mean = c.runMean;
+    const float cut = headCut(mean.voxels);
     std::vector<uint8_t> mask(V, 0);
-    for (uint64_t i = 0; i < V; ++i) mask[i] = mean.voxels[i] > cut && !(i < c.rawNonFinite.size() && c.rawNonFinite[i]);
+    for (uint64_t i = 0; i < V; ++i) mask[i] = mean.voxels[i] > cut && !c.runNonFinite[i];
     const CoregisterResult r = coregisterRigid(mean, mask, c.structural, CoregisterOptions{}, o.func);
     const Mat4 before = c.fgrid.indexToWorld;
     c.fgrid.indexToWorld = multiply(r.worldCorrection, before);
-    const MotionParameters& m = r.correction;
     Json corr = Json::object();
-    for (const auto& [name, v] : std::initializer_list<std::pair<const char*, double>>{
-             {"trans_x", m.transX}, {"trans_y", m.transY}, {"trans_z", m.transZ}, {"rot_x", m.rotX}, {"rot_y", m.rotY}, {"rot_z", m.rotZ}})
-        corr.set(name, v);
+    const std::array<double, 6> v = motionValues(r.correction);
+    for (size_t k = 0; k < 6; ++k) corr.set(kMotionParameterNames[k], v[k]);
     const auto rows = [](const Mat4& a) {
         Json out = Json::array();
         for (int row = 0; row < 4; ++row) out.push(Json::arrayOf(std::vector<double>(a[row].begin(), a[row].end())));
@@ -706,8 +726,7 @@ void givenMask(PrepContext& c) {
 // structural, the voxel must also lie inside the head there.
 void automaticMask(PrepContext& c, const FloatVolume& meanVol) {
     const std::array<int64_t, 3>& fd = c.fd;
-    const double p98 = percentile(meanVol.voxels, 98.0);
-    const float cut = static_cast<float>(0.1 * p98);
+    const float cut = headCut(meanVol.voxels);
     const Mat4 s2i = c.hasStruct ? inverseAffine(c.structural.grid.indexToWorld) : identity4();
     const float structCut = static_cast<float>(c.structLo + 0.1 * (c.structHi - c.structLo));
     for (int64_t k = 0; k < fd[2]; ++k)
@@ -729,24 +748,9 @@ void automaticMask(PrepContext& c, const FloatVolume& meanVol) {
 void stageMask(PrepContext& c) {
     const PrepOptions& o = c.o;
     const uint64_t V = c.V;
-    c.progress.total(c.T);
-    std::vector<double> meanAcc(V, 0.0);
-    std::vector<uint8_t> nonFinite(V, 0);
-    {
-        std::vector<float> vol(V);
-        for (size_t t = 0; t < c.T; ++t) {
-            c.func.valuesToFloat(vol.data(), (t + c.K) * V, V);
-            for (uint64_t i = 0; i < V; ++i) {
-                if (!std::isfinite(vol[i])) nonFinite[i] = 1;
-                else meanAcc[i] += vol[i];
-            }
-            c.progress.update(t);
-        }
-    }
-    for (uint64_t i = 0; i < c.rawNonFinite.size(); ++i) nonFinite[i] |= c.rawNonFinite[i];
-    FloatVolume meanVol(c.fgrid);
-    for (uint64_t i = 0; i < V; ++i) meanVol.voxels[i] = static_cast<float>(meanAcc[i] / static_cast<double>(c.T));
-    meanAcc = {};
+    computeRunMean(c);
+    const FloatVolume& meanVol = c.runMean;
+    const std::vector<uint8_t>& nonFinite = c.runNonFinite;
     c.nonFiniteCount = static_cast<uint64_t>(std::count(nonFinite.begin(), nonFinite.end(), uint8_t(1)));
     if (c.nonFiniteCount) c.warn(o.func + ": " + toString(c.nonFiniteCount) + " voxels have NaN/Inf values in some volume; they are masked out");
 
@@ -1161,12 +1165,11 @@ Json provenanceOf(const PrepContext& c) {
 Json motionParametersJson(const std::vector<MotionParameters>& motion) {
     std::vector<double> p[6];
     for (const MotionParameters& m : motion) {
-        const double v[6] = {m.transX, m.transY, m.transZ, m.rotX, m.rotY, m.rotZ};
-        for (int k = 0; k < 6; ++k) p[k].push_back(v[k]);
+        const std::array<double, 6> v = motionValues(m);
+        for (size_t k = 0; k < 6; ++k) p[k].push_back(v[k]);
     }
-    static const char* const kNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
     Json out = Json::object();
-    for (int k = 0; k < 6; ++k) out.set(kNames[k], Json::arrayOf(p[k]));
+    for (size_t k = 0; k < 6; ++k) out.set(kMotionParameterNames[k], Json::arrayOf(p[k]));
     return out;
 }
 

@@ -498,17 +498,15 @@ void resampleRigid(const float* volume, const RealignGrid& g, const MotionParame
 
 MotionRegressors motionRegressors(const std::vector<MotionParameters>& motion, int count) {
     if (count != 6 && count != 24) throw Error("motion regressors: " + toString(count) + " columns; expected 6 or 24");
-    static const char* const kNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
     const size_t T = motion.size();
     MotionRegressors out;
     std::vector<std::vector<double>> base(6, std::vector<double>(T));
     for (size_t t = 0; t < T; ++t) {
-        const MotionParameters& m = motion[t];
-        const double v[6] = {m.transX, m.transY, m.transZ, m.rotX, m.rotY, m.rotZ};
-        for (int p = 0; p < 6; ++p) base[static_cast<size_t>(p)][t] = v[p];
+        const std::array<double, 6> v = motionValues(motion[t]);
+        for (size_t p = 0; p < 6; ++p) base[p][t] = v[p];
     }
     for (int p = 0; p < 6; ++p) {
-        out.names.emplace_back(kNames[p]);
+        out.names.emplace_back(kMotionParameterNames[static_cast<size_t>(p)]);
         out.columns.push_back(base[static_cast<size_t>(p)]);
     }
     if (count == 6) return out;
@@ -520,7 +518,7 @@ MotionRegressors motionRegressors(const std::vector<MotionParameters>& motion, i
             x2[t] = x[t] * x[t];
             d2[t] = d[t] * d[t];
         }
-        const std::string n = kNames[p];
+        const std::string n = kMotionParameterNames[static_cast<size_t>(p)];
         out.names.insert(out.names.end(), {n + "_derivative1", n + "_power2", n + "_derivative1_power2"});
         out.columns.push_back(std::move(d));
         out.columns.push_back(std::move(x2));

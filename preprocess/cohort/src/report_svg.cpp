@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "boldcast/simulate.h"
 #include "report_parts.h"
 
 namespace boldcast::report {
@@ -195,7 +196,6 @@ std::string motionSvg(const RunAnalysis& run) {
 
 std::string motionParametersSvg(const RunAnalysis& run, bool rotations) {
     const FileMotion& m = run.motion;
-    static const char* const kNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
     static const char* const kAxis[3] = {"x", "y", "z"};
     // The file records radians; people read degrees.
     const double scale = rotations ? 180.0 / 3.14159265358979323846 : 1.0;
@@ -222,7 +222,7 @@ std::string motionParametersSvg(const RunAnalysis& run, bool rotations) {
             points += (t ? " " : "") + px(f.x(stepSeconds(run, static_cast<int64_t>(t)))) + "," + px(f.y(m.parameters[p][t] * scale));
             values += (t ? " " : "") + exactNumber(m.parameters[p][t]);
         }
-        s += "<polyline class=\"param " + std::string(kAxis[p - first]) + "\" data-parameter=\"" + kNames[p] + "\" data-scale=\"" +
+        s += "<polyline class=\"param " + std::string(kAxis[p - first]) + "\" data-parameter=\"" + kMotionParameterNames[p] + "\" data-scale=\"" +
              exactNumber(scale) + "\" data-values=\"" + values + "\" points=\"" + points + "\"/>\n";
     }
     // The legend: a stroke of each line's colour and its column's name.
@@ -231,7 +231,7 @@ std::string motionParametersSvg(const RunAnalysis& run, bool rotations) {
     for (size_t p = first; p < first + 3; ++p) {
         s += "<line class=\"param " + std::string(kAxis[p - first]) + "\" x1=\"" + px(lx) + "\" x2=\"" + px(lx + 16) + "\" y1=\"" + ly +
              "\" y2=\"" + ly + "\"/>";
-        s += legendText(f, lx + 20, std::string("param ") + kAxis[p - first], kNames[p]);
+        s += legendText(f, lx + 20, std::string("param ") + kAxis[p - first], kMotionParameterNames[p]);
         lx += 90;
     }
     if (!m.censored.empty()) s += legendText(f, lx + 10, "censored", "red lines: censored steps");

@@ -64,6 +64,9 @@ struct MotionParameters {
     double transX = 0, transY = 0, transZ = 0;  // mm
     double rotX = 0, rotY = 0, rotZ = 0;        // radians
 };
+// The six in that order, under the names fMRIPrep's confounds tables and boldcast's records use.
+inline constexpr std::array<const char*, 6> kMotionParameterNames = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
+inline std::array<double, 6> motionValues(const MotionParameters& m) { return {m.transX, m.transY, m.transZ, m.rotX, m.rotY, m.rotZ}; }
 
 // The simulator's tissue classes on the functional grid (the structural at each voxel's centre).
 enum class Tissue : uint8_t { Outside = 0, Csf = 1, Grey = 2, White = 3 };

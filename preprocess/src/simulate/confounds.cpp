@@ -338,20 +338,18 @@ SimulatedConfounds simulatedConfounds(const SimulatedRun& run) {
         std::snprintf(name, sizeof name, "a_comp_cor_%02zu", c);
         add(name, cc.components[c]);
     }
-    const char* motionNames[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
     for (int p = 0; p < 6; ++p) {
         std::vector<double> x(T), d(T, kNa), x2(T), d2(T, kNa);
         for (size_t t = 0; t < T; ++t) {
-            const MotionParameters& m = run.motion[t];
-            const double v[6] = {m.transX, m.transY, m.transZ, m.rotX, m.rotY, m.rotZ};
-            x[t] = v[p];
-            x2[t] = v[p] * v[p];
+            const std::array<double, 6> v = motionValues(run.motion[t]);
+            x[t] = v[static_cast<size_t>(p)];
+            x2[t] = v[static_cast<size_t>(p)] * v[static_cast<size_t>(p)];
         }
         for (size_t t = 1; t < T; ++t) {
             d[t] = x[t] - x[t - 1];
             d2[t] = d[t] * d[t];
         }
-        const std::string base = motionNames[p];
+        const std::string base = kMotionParameterNames[static_cast<size_t>(p)];
         add(base, x);
         add(base + "_derivative1", d);
         add(base + "_power2", x2);

@@ -57,7 +57,7 @@ MotionModel motionInHeaderWorld(const MotionModel& m, const CoregOffset& offset,
     const Mat4 inv = inverseAffine(offset.error);
     for (size_t t = 0; t < out.parameters.size(); ++t)
         out.parameters[t] =
-            rigidParameters(multiply(offset.error, multiply(motionTransform(m.parameters[t], offset.centre), inv)), written);
+            rigidParameters(multiply(offset.error, multiply(rigidTransform(m.parameters[t], offset.centre), inv)), written);
     return out;
 }
 

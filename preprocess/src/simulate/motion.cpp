@@ -132,28 +132,6 @@ Vec3 gridCentre(const Mat4& A, const Dims& d) {
                               0.5 * static_cast<double>(d[2] - 1)});
 }
 
-Mat4 motionTransform(const MotionParameters& m, const Vec3& c) {
-    auto rot = [](int axis, double radians) {
-        Mat4 r = identity4();
-        const double cs = std::cos(radians), sn = std::sin(radians);
-        const int a = (axis + 1) % 3, b = (axis + 2) % 3;  // x: y->z, y: z->x, z: x->y
-        r[a][a] = cs;
-        r[a][b] = -sn;
-        r[b][a] = sn;
-        r[b][b] = cs;
-        return r;
-    };
-    const Mat4 R = multiply(rot(2, m.rotZ), multiply(rot(1, m.rotY), rot(0, m.rotX)));
-    Mat4 out = R;
-    const double t[3] = {m.transX, m.transY, m.transZ};
-    for (int r = 0; r < 3; ++r) {
-        double off = c[r] + t[r];
-        for (int k = 0; k < 3; ++k) off -= R[r][k] * c[k];
-        out[r][3] = off;
-    }
-    return out;
-}
-
 Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& centre) {
     Json j = Json::object();
     j.set("peakTranslationMm", o.motionMm);
@@ -170,7 +148,6 @@ Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& cent
     j.set("spinHistory", o.motionSpinHistory);
     j.set("realignedResidual", "realigned run = still head + edgeFraction * (-grad I . d) + spinHistory * |grad I| * |d|^2 / mm, "
                                "d the voxel's displacement (mm), grad I the baseline's world gradient");
-    const char* names[6] = {"trans_x", "trans_y", "trans_z", "rot_x", "rot_y", "rot_z"};
     Json mixes = Json::object();
     for (int p = 0; p < 6; ++p) {
         Json x = Json::object();
@@ -178,7 +155,7 @@ Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& cent
         x.set("offset", m.mix[p].offset);
         x.set("walk", m.mix[p].walk);
         x.set("weight", m.mix[p].weight);
-        mixes.set(names[p], x);
+        mixes.set(kMotionParameterNames[static_cast<size_t>(p)], x);
     }
     j.set("mix", mixes);
     Json params = Json::object();
@@ -189,7 +166,7 @@ Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& cent
             const double v[6] = {q.transX, q.transY, q.transZ, q.rotX, q.rotY, q.rotZ};
             col[t] = v[p];
         }
-        params.set(names[p], Json::arrayOf(col));
+        params.set(kMotionParameterNames[static_cast<size_t>(p)], Json::arrayOf(col));
     }
     j.set("parameters", params);
     return j;

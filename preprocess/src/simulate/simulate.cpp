@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "boldcast/error.h"
+#include "boldcast/realign.h"
 #include "simulate_internal.h"
 
 namespace boldcast {
@@ -154,7 +155,7 @@ void synthesizeRun(const SimulateOptions& o, const RunParts& p, NiftiImage& real
             // (M the volume's rigid transform), and the still head's point seen there is at index Q·(i, j, k, 1).
             Mat4 D{}, Q{};
             if (moving) {
-                const Mat4 M = motionTransform(p.motion.parameters[ts], p.centre);
+                const Mat4 M = rigidTransform(p.motion.parameters[ts], p.centre);
                 const Mat4 MA = multiply(M, p.A);
                 D = MA;
                 for (int r = 0; r < 3; ++r)

@@ -217,8 +217,7 @@ struct MotionModel {
 MotionModel motionModel(const SimulateOptions& o, const std::vector<Event>& events, const FunctionalGeometry& g);
 // The functional grid's centre in world mm (the rotations' centre).
 Vec3 gridCentre(const Mat4& A, const Dims& d);
-// World (still) -> world (moved): p -> R(p - c) + c + t.
-Mat4 motionTransform(const MotionParameters& m, const Vec3& centre);
+// World (still) -> world (moved) of a volume's motion is realign.h's rigidTransform.
 // The description's "motion".
 Json motionJson(const SimulateOptions& o, const MotionModel& m, const Vec3& centre);
 
