@@ -47,7 +47,19 @@ void addPrepModelOptions(CLI::App& sub, PrepOptions& o) {
     sub.add_option("--units", o.units, "z | psc | diff")->capture_default_str();
     sub.add_option("--min-cluster", o.minCluster, "Smallest cluster kept, in functional voxels (26-connected)")->capture_default_str();
     sub.add_option("--t-threshold", o.tThreshold, "Events mode: |t| threshold")->capture_default_str();
-    sub.add_option("--power-z", o.powerZ, "Design-free mode: robust z a voxel's mean squared activity must exceed (0: no test)")->capture_default_str();
+    sub.add_option("--power-z", o.powerZ, "Design-free mode: the power test's cut as a z (one-sided p of that z; 0: no test)")->capture_default_str();
+    sub.add_option("--ar-order", o.arOrder, "Noise autocorrelation model AR(N): events mode prewhitens (GLS), design-free takes "
+                                            "its noise scale and effective samples from it (0: white noise)")->capture_default_str();
+    sub.add_option("--ar-fwhm", o.arFwhm, "Events mode: smoothing of the autocorrelation estimates within tissue, FWHM mm (0: per voxel)")->capture_default_str();
+    sub.add_option("--p-threshold", o.pThreshold, "Voxelwise p threshold (two-sided t in events mode; the power test design-free) "
+                                                  "instead of --t-threshold / --power-z");
+    sub.add_option("--fdr", o.fdr, "Benjamini-Hochberg false discovery rate Q over the mask, instead of a voxelwise threshold");
+    sub.add_option("--cluster-p", o.clusterP, "Events mode: keep clusters (at the voxelwise threshold) with family-wise p below P, "
+                                              "by sign-flip permutation of the whitened residuals");
+    sub.add_option("--permutations", o.permutations, "--cluster-p: the number of sign flips (the first is the data as they are)")->capture_default_str();
+    sub.add_option("--seed", o.seed, "--cluster-p: the sign flips' seed (results are identical at any thread count)")->capture_default_str();
+    sub.add_option("--stat-out", o.statOut, "Also write the statistic map as float32 NIfTI: t (events), the power test's z (design-free)");
+    sub.add_option("--design-out", o.designOut, "Events mode: also write the design as fitted, a column a regressor (TSV)");
     sub.add_flag("--realign,!--no-realign", o.realign,
                  "Rigid realignment of the volumes (default on; --no-realign for runs already realigned, as fMRIPrep's)");
     sub.add_option("--realign-ref", o.realignRef, "Realignment reference: first | mean | N (a kept volume)")->capture_default_str();

@@ -14,6 +14,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <limits>
 #include <filesystem>
 #include <atomic>
 #include <memory>
@@ -25,6 +27,7 @@
 #include "boldcast/design.h"
 #include "boldcast/error.h"
 #include "boldcast/filters.h"
+#include "boldcast/inference.h"
 #include "boldcast/large_buffer.h"
 #include "boldcast/nifti.h"
 #include "boldcast/realign.h"
@@ -216,6 +219,23 @@ void validatePrepOptions(const PrepOptions& o) {
     if (o.minCluster < 0) throw FormatError("--min-cluster", "", toString(o.minCluster), "must be >= 0");
     if (o.powerZ < 0 || !std::isfinite(o.powerZ)) throw FormatError("--power-z", "", toString(o.powerZ), "must be >= 0 (0 turns the test off)");
     if (!(o.tThreshold > 0) || !std::isfinite(o.tThreshold)) throw FormatError("--t-threshold", "", toString(o.tThreshold), "must be > 0");
+    if (o.arOrder < 0 || o.arOrder > 8) throw FormatError("--ar-order", "", toString(o.arOrder), "must be 0..8 (0: white noise)");
+    if (o.arFwhm < 0 || o.arFwhm > 50 || !std::isfinite(o.arFwhm)) throw FormatError("--ar-fwhm", "", toString(o.arFwhm), "must be 0..50 mm");
+    const auto probability = [](double v, const char* flag) {
+        if (v != 0.0 && !(v > 0.0 && v < 1.0)) throw FormatError(flag, "", toString(v), "must lie in (0, 1)");
+    };
+    probability(o.pThreshold, "--p-threshold");
+    probability(o.fdr, "--fdr");
+    probability(o.clusterP, "--cluster-p");
+    if (o.pThreshold > 0 && o.fdr > 0) throw Error("--p-threshold and --fdr are alternatives: give one");
+    if (o.clusterP > 0 && o.fdr > 0)
+        throw Error("--cluster-p and --fdr are alternatives: --cluster-p forms clusters at --t-threshold or --p-threshold");
+    const bool eventsModel = o.mode == "events" || (o.mode.empty() && !o.events.empty());
+    if (o.clusterP > 0 && !eventsModel)
+        throw FormatError("--cluster-p", "", toString(o.clusterP), "needs events mode (the permutation flips the signs of a model's residuals)");
+    if (o.permutations < 100 || o.permutations > 100000)
+        throw FormatError("--permutations", "", toString(o.permutations), "must be 100..100000");
+    if (!o.designOut.empty() && !eventsModel) throw Error("--design-out needs events mode (--events): design-free mode fits no design");
     if ((o.structWindowLo != 0 || o.structWindowHi != 0) && !(o.structWindowHi > o.structWindowLo))
         throw FormatError("--struct-window", "", toString(o.structWindowLo) + "," + toString(o.structWindowHi), "needs LO < HI");
     if (o.brickSize < 2 || o.brickSize > 256) throw FormatError("--brick-size", "", toString(o.brickSize), "must be 2..256");
@@ -326,6 +346,24 @@ struct PrepContext {
     double kernelNorm = 0.0;  // sqrt(Σk²): how temporal smoothing scales white noise
     std::unique_ptr<OlsFit> ols;                  // events mode: fitted on the uncensored volumes
     std::unique_ptr<NuisanceRegressor> nuisance;  // design-free with confounds: drift + confounds
+
+    // inference (docs/prep.md, "Inference")
+    std::vector<std::vector<double>> fitX;  // events: the design over all kept volumes + an indicator a censored volume
+    std::unique_ptr<ResidualAutocorrelation> arFix;  // the residual autocorrelations' bias correction
+    std::vector<float> arRho;     // V × order: a voxel's noise autocorrelation ρ_1..ρ_p (events: smoothed within tissue)
+    std::vector<float> voxelMean; // events, two passes: each series' mean (for psc)
+    std::vector<double> arBrain;  // the brain's median ρ_1..ρ_p (the model itself in design-free mode)
+    double dof = 0.0;             // events: the t's degrees of freedom
+    double effectiveSamples = 0.0;  // design-free: of the power's mean of squares
+    double noiseFactor = 1.0;     // design-free: the noise σ under the AR model over the white-noise one
+    double activityScale = 1.0;   // design-free, z units: applied to the stored steps as they are written
+    uint64_t glsModels = 0;       // events: AR models fitted (bins for AR(1))
+    std::vector<int64_t> permutationMax;  // --cluster-p: each permutation's largest cluster (voxels)
+    std::vector<std::vector<int64_t>> permutationHits;  // per permutation: v + 1 (t > cut) or -(v + 1) (t < -cut)
+    double clusterCut = 0.0;      // --cluster-p: the cluster-forming |t|
+    std::vector<float> statMap;   // --stat-out
+    Json inference;               // the .bcv's activity.inference
+    uint64_t shownCount = 0;      // voxels nonzero at some step of the file
 
     // significance
     double noiseMedian = 0.0, floorThr = 0.0, defaultThr = 0.0, powerCut = 0.0;
@@ -776,6 +814,42 @@ void stageMask(PrepContext& c) {
     if (uncovered) c.warn(o.func + ": " + toString(uncovered) + " mask voxels left the grid in some volume's motion; they are masked out");
 }
 
+// The inference's fixed parts: the design as the GLS fits it (all kept volumes, an indicator
+// column per censored volume, which is GLS with those volumes left out), the degrees of
+// freedom, and the bias correction of the residual autocorrelations: against that design in
+// events mode, against the detrending (Legendre polynomial or none, plus the confounds) in
+// design-free mode.
+void prepareInference(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const size_t T = c.T;
+    if (c.glm) c.dof = static_cast<double>(c.uncensored) - static_cast<double>(c.design.X.size());
+    std::vector<std::vector<double>> X;
+    if (c.glm && (o.arOrder > 0 || o.clusterP > 0)) {
+        c.fitX = c.design.X;
+        for (size_t t = 0; t < T; ++t)
+            if (c.censored[t]) {
+                std::vector<double> e(T, 0.0);
+                e[t] = 1.0;
+                c.fitX.push_back(std::move(e));
+            }
+        X = c.fitX;
+    } else if (!c.glm && o.arOrder > 0) {
+        const int order = o.highpass > 0 ? 0 : c.polort;
+        for (int k = 0; k <= order; ++k) {
+            std::vector<double> col(T);
+            for (size_t t = 0; t < T; ++t) col[t] = std::pow(T > 1 ? 2.0 * static_cast<double>(t) / static_cast<double>(T - 1) - 1.0 : 0.0, k);
+            X.push_back(std::move(col));
+        }
+        for (const auto& x : c.confoundX) X.push_back(x);
+    }
+    if (o.arOrder == 0) return;
+    if (T <= X.size() + static_cast<size_t>(o.arOrder) + 2)
+        throw FormatError("--ar-order", "", toString(o.arOrder), "the " + toString(T) + " kept volumes are too few to estimate it beside the " +
+                                                                 toString(X.size()) + " regressors; use --ar-order 0");
+    c.arFix = std::make_unique<ResidualAutocorrelation>(X, o.arOrder);
+    c.arRho.assign(static_cast<size_t>(c.V) * static_cast<size_t>(o.arOrder), 0.0f);
+}
+
 // What both models need: the smoothing σ, the scratch store and maps for the
 // results, the baseline, the detrender and (events mode) the fit. Both modes
 // check the baseline, so a bad --baseline fails alike in either.
@@ -836,6 +910,7 @@ void prepareModel(PrepContext& c) {
     }
     if (!c.glm && !c.confoundX.empty())
         c.nuisance = std::make_unique<NuisanceRegressor>(T, o.highpass > 0 ? 0 : c.polort, c.confoundX, c.confoundNames, c.censored, o.confounds);
+    prepareInference(c);
 }
 
 // Runs `perVoxel(x, voxel, work)` on the series x[0..T) of every in-mask voxel
@@ -958,6 +1033,74 @@ const float* uncensoredOf(const PrepContext& c, const float* x, std::vector<floa
     return kept.data();
 }
 
+// The brain's median of each autocorrelation lag (the mask's voxels with a noise estimate).
+std::vector<double> brainMedianRho(const PrepContext& c) {
+    const int p = c.o.arOrder;
+    std::vector<double> out(static_cast<size_t>(p), 0.0);
+    for (int l = 0; l < p; ++l) {
+        std::vector<float> v;
+        for (uint64_t i = 0; i < c.V; ++i)
+            if (c.mask[i] && c.noiseUnits[i] > 0) v.push_back(c.arRho[i * p + l]);
+        out[l] = percentile(v, 50.0);
+    }
+    return out;
+}
+
+// Design-free, --ar-order p > 0: the detrended series' autocorrelation (bias corrected against
+// the detrending), for the brain's noise model.
+void recordAutocorrelation(PrepContext& c, const float* x, uint64_t gv) {
+    const int p = c.o.arOrder;
+    if (p == 0) return;
+    double a[16], rho[16];
+    lagSums(x, c.T, p, a);
+    c.arFix->correct(a, rho);
+    for (int l = 0; l < p; ++l) c.arRho[gv * p + l] = static_cast<float>(rho[l]);
+}
+
+// Design-free, --ar-order p > 0: one AR(p) model of the brain's noise, from the median of the
+// voxels' autocorrelations (activity is in the series: no model separates it, and a voxel's own
+// estimate would take a block's slow rise for noise; the median over the brain is the noise's).
+// It corrects the white-noise assumptions of the single pass, with factors the same for every
+// voxel: the robust σ from first differences measures σ·sqrt(1 - ρ_1), and temporal smoothing
+// by kernel k scales the noise by sqrt(Σ_ij k_i k_j ρ_|i-j|), not sqrt(Σ k²). The smoothed
+// noise's autocorrelation gives the power's effective number of samples (Bartlett).
+void designFreeNoiseModel(PrepContext& c) {
+    const PrepOptions& o = c.o;
+    const size_t T = c.T, n = c.uncensored;
+    const std::vector<float> kernel = o.tsigma > 0 ? gaussianKernel(o.tsigma) : std::vector<float>{1.0f};
+    std::vector<double> rho(T + kernel.size(), 0.0);
+    rho[0] = 1.0;
+    if (o.arOrder > 0) {
+        c.arBrain = brainMedianRho(c);
+        rho = arAutocorrelation(yuleWalker(c.arBrain), T + kernel.size());
+    }
+    const size_t K = kernel.size();
+    // ρ_s(m) ∝ Σ_ij k_i k_j ρ(|m + i - j|): the smoothed noise's autocovariance.
+    std::vector<double> smoothed(T, 0.0);
+    for (size_t m = 0; m < T; ++m) {
+        double s = 0.0;
+        for (size_t i = 0; i < K; ++i)
+            for (size_t j = 0; j < K; ++j) {
+                const int64_t lag = static_cast<int64_t>(m) + static_cast<int64_t>(i) - static_cast<int64_t>(j);
+                s += static_cast<double>(kernel[i]) * kernel[j] * rho[static_cast<size_t>(std::llabs(lag))];
+            }
+        smoothed[m] = s;
+    }
+    const double var0 = smoothed[0];
+    for (double& v : smoothed) v /= var0;
+    c.effectiveSamples = effectiveSamples(smoothed, n);
+    if (o.arOrder == 0) return;
+    const double whiteSmoothing = o.tsigma > 0 ? c.kernelNorm : 1.0;
+    c.noiseFactor = std::sqrt(var0) / whiteSmoothing / std::sqrt(std::max(1e-6, 1.0 - rho[1]));
+    const double g = c.noiseFactor;
+    // Activity in z units was divided by the white-noise σ; the power, a mean of its squares, too.
+    if (o.units == "z") c.activityScale = 1.0 / g;
+    for (uint64_t i = 0; i < c.V; ++i) {
+        if (o.units != "z") c.noiseUnits[i] = static_cast<float>(c.noiseUnits[i] * g);
+        c.powerMap[i] = static_cast<float>(c.powerMap[i] / (g * g));
+    }
+}
+
 // Design-free with confounds: as below, but the drift and the confounds are one least-squares
 // fit over the uncensored volumes, and the noise, baseline and power see those volumes only.
 // Censored samples are interpolated from their uncensored neighbours before the high-pass and
@@ -971,6 +1114,7 @@ void temporalModelWithConfounds(PrepContext& c, float* x, uint64_t gv, std::vect
     if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);  // the regression's constant removes the mean it restores
     c.nuisance->regress(x);
     if (c.censoring()) interpolateCensored(x, c.censored);
+    recordAutocorrelation(c, x, gv);
     const float* kept = uncensoredOf(c, x, keptBuf, n);
     const double noise = robustNoiseSigma(kept, n, noiseBuf) * (c.o.tsigma > 0 ? c.kernelNorm : 1.0);
     if (c.o.tsigma > 0) smoothGaussian1D(x, T, c.o.tsigma, w);
@@ -1015,11 +1159,13 @@ void stageTemporalModel(PrepContext& c) {
         modelSlabs(c, [&c, &keptBufs, &noiseBufs](float* x, uint64_t gv, std::vector<float>& w) {
             temporalModelWithConfounds(c, x, gv, w, keptBufs.local(), noiseBufs.local());
         });
+        designFreeNoiseModel(c);
         return;
     }
     modelSlabs(c, [&c, T](float* x, uint64_t gv, std::vector<float>& w) {
         const double mean = seriesMean(x, T);
         detrend(c, x, mean, w);
+        recordAutocorrelation(c, x, gv);
         const double noise = noiseSigma(c, x, w);
         if (c.o.tsigma > 0) smoothGaussian1D(x, T, c.o.tsigma, w);
         const double b = baselineOf(c, x, w);
@@ -1034,50 +1180,456 @@ void stageTemporalModel(PrepContext& c) {
         }
         c.powerMap[gv] = static_cast<float>(power / static_cast<double>(T));
     });
+    designFreeNoiseModel(c);
 }
 
-// Events mode: smooth, high-pass (the polynomial drift is in the design), the OLS fit;
-// the series becomes the fitted task signal in the units, and the largest |t| goes to the t map.
+// Runs `perVoxel(x, voxel, work)` again on the series modelSlabs stored (slab by slab, in
+// parallel) and stores what it leaves: a second pass over the model's own series.
+template <class PerVoxel>
+void refitSlabs(PrepContext& c, const PerVoxel& perVoxel) {
+    const size_t T = c.T;
+    const int64_t slice = c.fd[0] * c.fd[1];
+    const int64_t slabSlices = std::clamp<int64_t>(static_cast<int64_t>((256ull << 20) / (sizeof(float) * static_cast<uint64_t>(slice) * T)), 1, c.fd[2]);
+    for (int64_t z0 = 0; z0 < c.fd[2]; z0 += slabSlices) {
+        const int64_t z1 = std::min(c.fd[2], z0 + slabSlices);
+        const uint64_t keepVox = static_cast<uint64_t>(slice * (z1 - z0)), base = static_cast<uint64_t>(slice * z0);
+        FloatBuffer series;
+        resizeLarge(series, static_cast<size_t>(keepVox * T));
+        std::vector<float> column(keepVox);
+        for (size_t t = 0; t < T; ++t) {
+            c.scratch->readRange(t, base, column.data(), keepVox);
+            for (uint64_t v = 0; v < keepVox; ++v) series[v * T + t] = column[v];
+        }
+        tbb::enumerable_thread_specific<std::vector<float>> work;
+        tbb::parallel_for(tbb::blocked_range<uint64_t>(0, keepVox, 256), [&](const tbb::blocked_range<uint64_t>& r) {
+            std::vector<float>& w = work.local();
+            w.resize(2 * T + 16);
+            for (uint64_t v = r.begin(); v < r.end(); ++v)
+                if (c.mask[base + v]) perVoxel(series.data() + v * T, base + v, w);
+        });
+        for (size_t t = 0; t < T; ++t) {
+            for (uint64_t v = 0; v < keepVox; ++v) column[v] = series[v * T + t];
+            c.scratch->write(t, base, column.data(), keepVox);
+        }
+    }
+}
+
+// FSL FILM's regularization of the autocorrelation estimates, "smoothed within tissue": each
+// voxel's ρ_1..ρ_p become the mean of its neighbours' within the mask, weighted by a Gaussian of
+// the distance (FWHM --ar-fwhm) and, as SUSAN does, by exp(-(ΔI/b)²) of the difference of the
+// run's mean intensity (b: 10 % of its 98th percentile in the mask), so grey matter, white
+// matter and CSF, whose noise differs, do not mix. Deterministic: each voxel alone, in parallel.
+void smoothWithinTissue(PrepContext& c) {
+    const int p = c.o.arOrder;
+    if (!(c.o.arFwhm > 0) || p == 0) return;
+    const std::array<double, 3> sigma = fwhmToSigmaVoxels(c.o.arFwhm, voxelSizes(c.fgrid));
+    const std::array<int64_t, 3>& d = c.fd;
+    int64_t radius[3];
+    std::vector<double> wAxis[3];
+    for (int a = 0; a < 3; ++a) {
+        radius[a] = std::min<int64_t>(static_cast<int64_t>(std::ceil(2.0 * sigma[a])), d[a] - 1);
+        for (int64_t k = -radius[a]; k <= radius[a]; ++k)
+            wAxis[a].push_back(sigma[a] > 0 ? std::exp(-0.5 * static_cast<double>(k * k) / (sigma[a] * sigma[a])) : (k == 0 ? 1.0 : 0.0));
+    }
+    std::vector<float> inMask;
+    for (uint64_t i = 0; i < c.V; ++i)
+        if (c.mask[i]) inMask.push_back(c.runMean.voxels[i]);
+    const double b = std::max(1e-12, 0.1 * percentile(inMask, 98.0));
+    const std::vector<float> in = c.arRho;
+    const float* mean = c.runMean.voxels.data();
+    tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
+        std::vector<double> acc(static_cast<size_t>(p));
+        for (int64_t y = 0; y < d[1]; ++y)
+            for (int64_t x = 0; x < d[0]; ++x) {
+                const uint64_t v = static_cast<uint64_t>(x + d[0] * (y + d[1] * z));
+                if (!c.mask[v]) continue;
+                std::fill(acc.begin(), acc.end(), 0.0);
+                double wsum = 0.0;
+                for (int64_t k = std::max<int64_t>(0, z - radius[2]); k <= std::min(d[2] - 1, z + radius[2]); ++k)
+                    for (int64_t j = std::max<int64_t>(0, y - radius[1]); j <= std::min(d[1] - 1, y + radius[1]); ++j)
+                        for (int64_t i = std::max<int64_t>(0, x - radius[0]); i <= std::min(d[0] - 1, x + radius[0]); ++i) {
+                            const uint64_t u = static_cast<uint64_t>(i + d[0] * (j + d[1] * k));
+                            if (!c.mask[u]) continue;
+                            const double di = (mean[u] - mean[v]) / b;
+                            const double w = wAxis[0][i - x + radius[0]] * wAxis[1][j - y + radius[1]] * wAxis[2][k - z + radius[2]] * std::exp(-di * di);
+                            wsum += w;
+                            for (int l = 0; l < p; ++l) acc[l] += w * in[u * p + l];
+                        }
+                for (int l = 0; l < p; ++l) c.arRho[v * p + l] = static_cast<float>(acc[l] / wsum);
+            }
+    });
+}
+
+// An AR(1) coefficient's bin: 0.01 wide, within ±0.98 (nipy bins the same way; at 0.01 the
+// t values differ from an exact fit's by far less than their sampling error).
+int arBin(float rho) { return static_cast<int>(std::lround(std::clamp(static_cast<double>(rho), -0.98, 0.98) * 100.0)); }
+
+// Sign flips for the permutation test: row j, n signs ±1 (row 0 all +1: the data as they are),
+// from a counter hash of (seed, j, t), so any thread count draws the same.
+std::vector<int8_t> signFlips(uint64_t seed, int permutations, size_t n) {
+    std::vector<int8_t> s(static_cast<size_t>(permutations) * n, 1);
+    for (size_t j = 1; j < static_cast<size_t>(permutations); ++j)
+        for (size_t t = 0; t < n; ++t) {
+            uint64_t z = seed * 0x9E3779B97F4A7C15ull + j * 0xBF58476D1CE4E5B9ull + t * 0x94D049BB133111EBull + 0x2545F4914F6CDD1Dull;
+            z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+            z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+            z ^= z >> 31;
+            s[j * n + t] = (z >> 63) ? int8_t{-1} : int8_t{1};
+        }
+    return s;
+}
+
+// The sizes of the 26-connected clusters of same-sign voxels among `hits` (v + 1 positive,
+// -(v + 1) negative); `label` is a V-sized scratch of zeros, left zero.
+std::vector<int64_t> clusterSizes(const std::vector<int64_t>& hits, const std::array<int64_t, 3>& d, std::vector<int8_t>& label) {
+    for (int64_t h : hits) label[static_cast<size_t>(std::llabs(h) - 1)] = h > 0 ? 1 : -1;
+    std::vector<int64_t> sizes, stack;
+    for (int64_t h : hits) {
+        const int64_t v0 = std::llabs(h) - 1;
+        const int8_t sign = h > 0 ? 1 : -1;
+        if (label[static_cast<size_t>(v0)] != sign) continue;  // already counted (marked 2·sign)
+        label[static_cast<size_t>(v0)] = static_cast<int8_t>(2 * sign);
+        stack.assign(1, v0);
+        int64_t size = 0;
+        while (!stack.empty()) {
+            const int64_t v = stack.back();
+            stack.pop_back();
+            ++size;
+            const int64_t x = v % d[0], y = (v / d[0]) % d[1], z = v / (d[0] * d[1]);
+            for (int64_t dz = -1; dz <= 1; ++dz)
+                for (int64_t dy = -1; dy <= 1; ++dy)
+                    for (int64_t dx = -1; dx <= 1; ++dx) {
+                        const int64_t i = x + dx, j = y + dy, k = z + dz;
+                        if (i < 0 || j < 0 || k < 0 || i >= d[0] || j >= d[1] || k >= d[2]) continue;
+                        const int64_t u = i + d[0] * (j + d[1] * k);
+                        if (label[static_cast<size_t>(u)] != sign) continue;
+                        label[static_cast<size_t>(u)] = static_cast<int8_t>(2 * sign);
+                        stack.push_back(u);
+                    }
+        }
+        sizes.push_back(size);
+    }
+    for (int64_t h : hits) label[static_cast<size_t>(std::llabs(h) - 1)] = 0;
+    return sizes;
+}
+
+// The largest |t| among the task regressors, signed.
+double largestT(const std::vector<double>& t) {
+    double best = 0.0;
+    for (double tv : t)
+        if (std::fabs(tv) > std::fabs(best)) best = tv;
+    return best;
+}
+
+// The voxelwise |t| cut of --t-threshold or --p-threshold (two-sided, at the fit's dof).
+double voxelwiseTCut(const PrepContext& c) {
+    return c.o.pThreshold > 0 ? studentTwoSidedCut(c.o.pThreshold, c.dof) : c.o.tThreshold;
+}
+
+// Events mode: smooth, high-pass (the polynomial drift is in the design), the fit; the series
+// becomes the fitted task signal in the units, and the largest |t| goes to the t map.
+// --ar-order 0 without --cluster-p: OLS in one pass (white noise). Otherwise two passes: OLS,
+// whose residuals give each voxel's autocorrelation (bias corrected, then smoothed within
+// tissue), and GLS through that AR model's whitening, sharing one fit per AR(1) bin.
 void stageGlm(PrepContext& c) {
     prepareModel(c);
+    const PrepOptions& o = c.o;
     const size_t T = c.T;
     tbb::enumerable_thread_specific<OlsFit::Result> fits;
     tbb::enumerable_thread_specific<std::vector<float>> keptBufs;
-    modelSlabs(c, [&c, &fits, &keptBufs, T](float* x, uint64_t gv, std::vector<float>& w) {
+    const auto prepared = [&c, T, &keptBufs](float* x, std::vector<float>& w, double& mean) {
         std::vector<float>& keptBuf = keptBufs.local();
         size_t n = 0;
-        const double mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
-        OlsFit::Result& fit = fits.local();
+        mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
         if (c.o.highpass > 0) {
             // A censored spike would leak into its neighbours through the filter's running line.
             if (c.censoring()) interpolateCensored(x, c.censored);
             highpassFsl(x, T, c.o.highpass, c.tr, w);
         }
-        c.ols->fit(uncensoredOf(c, x, keptBuf, n), fit);
-        double tbest = 0.0;
-        for (double tv : fit.t)
-            if (std::fabs(tv) > std::fabs(tbest)) tbest = tv;
-        c.tmap[gv] = static_cast<float>(tbest);
-        const double sd = std::sqrt(std::max(fit.sigma2, 0.0));
+    };
+    const auto display = [&c, T](float* x, uint64_t gv, const std::vector<double>& beta, double sigma2, const std::vector<double>& t, double mean) {
+        c.tmap[gv] = static_cast<float>(largestT(t));
+        const double sd = std::sqrt(std::max(sigma2, 0.0));
         const double unit = unitScale(c.o.units, sd, mean);
         c.noiseUnits[gv] = static_cast<float>(sd * unit);
-        for (size_t t = 0; t < T; ++t) {
+        for (size_t s = 0; s < T; ++s) {
             double fitted = 0.0;
-            for (size_t k = 0; k < c.design.taskCount; ++k) fitted += fit.beta[k] * c.design.X[k][t];
-            x[t] = static_cast<float>(fitted * unit);
+            for (size_t k = 0; k < c.design.taskCount; ++k) fitted += beta[k] * c.design.X[k][s];
+            x[s] = static_cast<float>(fitted * unit);
         }
+    };
+    if (o.arOrder == 0 && !(o.clusterP > 0)) {
+        modelSlabs(c, [&](float* x, uint64_t gv, std::vector<float>& w) {
+            double mean = 0.0;
+            prepared(x, w, mean);
+            OlsFit::Result& fit = fits.local();
+            size_t n = 0;
+            c.ols->fit(uncensoredOf(c, x, keptBufs.local(), n), fit);
+            display(x, gv, fit.beta, fit.sigma2, fit.t, mean);
+        });
+        return;
+    }
+    // Pass 1: the series as the fit sees them (stored), their means, and the residuals' autocorrelation.
+    const int p = o.arOrder;
+    c.voxelMean.assign(c.V, 0.0f);
+    tbb::enumerable_thread_specific<std::vector<float>> residuals;
+    modelSlabs(c, [&](float* x, uint64_t gv, std::vector<float>& w) {
+        double mean = 0.0;
+        prepared(x, w, mean);
+        c.voxelMean[gv] = static_cast<float>(mean);
+        if (p == 0) return;
+        OlsFit::Result& fit = fits.local();
+        size_t n = 0;
+        c.ols->fit(uncensoredOf(c, x, keptBufs.local(), n), fit);
+        c.noiseUnits[gv] = static_cast<float>(fit.sigma2 > 0 ? 1.0 : 0.0);  // marks voxels with noise, for the brain's median
+        std::vector<float>& r = residuals.local();
+        r.assign(T, 0.0f);
+        for (size_t s = 0; s < T; ++s) {
+            if (c.censored[s]) continue;  // an indicator column fits it exactly
+            double v = x[s];
+            for (size_t k = 0; k < c.design.X.size(); ++k) v -= fit.beta[k] * c.design.X[k][s];
+            r[s] = static_cast<float>(v);
+        }
+        double a[16], rho[16];
+        lagSums(r.data(), T, p, a);
+        c.arFix->correct(a, rho);
+        for (int l = 0; l < p; ++l) c.arRho[gv * p + l] = static_cast<float>(rho[l]);
     });
+    if (p > 0) {
+        c.arBrain = brainMedianRho(c);
+        smoothWithinTissue(c);
+    }
+    // The shared GLS fits: one per AR(1) bin in use (AR(0): one, the identity).
+    std::vector<std::unique_ptr<GlsFit>> bins(p <= 1 ? 197 : 0);
+    if (p <= 1) {
+        std::vector<int> used;
+        std::vector<uint8_t> seen(197, 0);
+        for (uint64_t i = 0; i < c.V; ++i)
+            if (c.mask[i]) {
+                const int b = p == 0 ? 0 : arBin(c.arRho[i]);
+                if (!seen[b + 98]) used.push_back(b);
+                seen[b + 98] = 1;
+            }
+        tbb::parallel_for(size_t(0), used.size(), [&](size_t k) {
+            const int b = used[k];
+            bins[b + 98] = std::make_unique<GlsFit>(c.fitX, c.design.taskCount, yuleWalker(p == 0 ? std::vector<double>{} : std::vector<double>{b / 100.0}));
+        });
+        c.glsModels = used.size();
+    }
+    // --cluster-p: the sign flips and the cluster-forming threshold.
+    const bool permuting = o.clusterP > 0;
+    const std::vector<int8_t> flips = permuting ? signFlips(o.seed, o.permutations, T) : std::vector<int8_t>{};
+    c.clusterCut = permuting ? voxelwiseTCut(c) : 0.0;
+    tbb::enumerable_thread_specific<std::vector<std::pair<int, int64_t>>> hits;
+    tbb::enumerable_thread_specific<GlsFit::Result> glsFits, permFits;
+    tbb::enumerable_thread_specific<std::vector<double>> whitenedBufs, nullBufs, flippedBufs;
+    std::atomic<uint64_t> ownModels{0};
+    // Pass 2: GLS, the display, and each permutation's t beyond the cluster-forming cut.
+    refitSlabs(c, [&](float* x, uint64_t gv, std::vector<float>&) {
+        std::unique_ptr<GlsFit> own;
+        const GlsFit* g = nullptr;
+        if (p <= 1) {
+            g = bins[(p == 0 ? 0 : arBin(c.arRho[gv])) + 98].get();
+        } else {
+            std::vector<double> rho(c.arRho.begin() + static_cast<std::ptrdiff_t>(gv * p), c.arRho.begin() + static_cast<std::ptrdiff_t>((gv + 1) * p));
+            own = std::make_unique<GlsFit>(c.fitX, c.design.taskCount, yuleWalker(rho));
+            g = own.get();
+            ownModels.fetch_add(1, std::memory_order_relaxed);
+        }
+        GlsFit::Result& fit = glsFits.local();
+        std::vector<double>& wy = whitenedBufs.local();
+        g->fit(x, fit, wy);
+        if (permuting) {
+            std::vector<double>& e = nullBufs.local();
+            std::vector<double>& f = flippedBufs.local();
+            e.resize(T);
+            f.resize(T);
+            g->nullResidual(wy.data(), e.data());
+            double ee = 0.0;
+            for (size_t s = 0; s < T; ++s) ee += e[s] * e[s];
+            GlsFit::Result& pf = permFits.local();
+            auto& mine = hits.local();
+            for (int j = 0; j < o.permutations; ++j) {
+                const int8_t* sg = &flips[static_cast<size_t>(j) * T];
+                for (size_t s = 0; s < T; ++s) f[s] = sg[s] * e[s];
+                g->fitWhitened(f.data(), ee, pf);
+                const double tv = largestT(pf.t);
+                if (std::fabs(tv) > c.clusterCut) mine.emplace_back(j, tv > 0 ? static_cast<int64_t>(gv) + 1 : -static_cast<int64_t>(gv) - 1);
+            }
+        }
+        display(x, gv, fit.beta, fit.sigma2, fit.t, c.voxelMean[gv]);
+    });
+    if (p > 1) c.glsModels = ownModels.load();
+    if (permuting) {
+        c.permutationHits.assign(static_cast<size_t>(o.permutations), {});
+        for (const auto& mine : hits)
+            for (const auto& [j, h] : mine) c.permutationHits[static_cast<size_t>(j)].push_back(h);
+        c.permutationMax.assign(static_cast<size_t>(o.permutations), 0);
+        std::vector<int8_t> label(c.V, 0);
+        for (size_t j = 0; j < c.permutationHits.size(); ++j) {
+            std::vector<int64_t>& h = c.permutationHits[j];
+            std::sort(h.begin(), h.end(), [](int64_t a, int64_t b) { return std::llabs(a) < std::llabs(b); });  // thread order out
+            for (int64_t sz : clusterSizes(h, c.fd, label)) c.permutationMax[j] = std::max(c.permutationMax[j], sz);
+            h.clear();
+            h.shrink_to_fit();
+        }
+    }
 }
 
 // Keeps the voxels of `map` above `cut` (in |value| for the t map) inside the mask, in clusters of
-// at least --min-cluster voxels (same sign), as the significant set.
-void keepSignificant(PrepContext& c, const std::vector<float>& map, double cut, bool absolute) {
+// at least `minVoxels` voxels (same sign), as the significant set.
+void keepSignificant(PrepContext& c, const std::vector<float>& map, double cut, bool absolute, int64_t minVoxels) {
     FloatVolume sig(c.fgrid);
     for (uint64_t i = 0; i < c.V; ++i)
         sig.voxels[i] = c.mask[i] && (absolute ? std::fabs(map[i]) : map[i]) > cut ? map[i] : 0.0f;
-    c.significantCount = clusterCleanup(sig.voxels.data(), c.fd, static_cast<float>(cut), std::max<int64_t>(c.o.minCluster, 1));
+    c.significantCount = clusterCleanup(sig.voxels.data(), c.fd, static_cast<float>(cut), std::max<int64_t>(minVoxels, 1));
     c.significant.resize(c.V);
     for (uint64_t i = 0; i < c.V; ++i) c.significant[i] = sig.voxels[i] != 0.0f;
+}
+
+// Benjamini–Hochberg over the mask's voxels with a noise estimate; the p cut, or -1 when none passes.
+template <class PValue>
+double fdrCut(const PrepContext& c, const PValue& pOf) {
+    std::vector<double> p;
+    for (uint64_t i = 0; i < c.V; ++i)
+        if (c.mask[i] && c.noiseUnits[i] > 0) p.push_back(pOf(i));
+    return benjaminiHochbergCut(std::move(p), c.o.fdr);
+}
+
+std::string fixed(double v, int decimals) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+    return buf;
+}
+
+std::string pText(double p) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, p >= 0.001 ? "%.3g" : "%.2g", p);
+    return buf;
+}
+
+// Events mode: the voxelwise cut (--t-threshold, --p-threshold or --fdr), then with --cluster-p the
+// critical extent from the permutations' largest clusters.
+void eventsSignificance(PrepContext& c, Json& inf) {
+    const PrepOptions& o = c.o;
+    std::string method = "t", legend;
+    double cut = o.tThreshold, pCut = studentTwoSided(o.tThreshold, c.dof);
+    int64_t minVoxels = o.minCluster;
+    if (o.fdr > 0) {
+        method = "fdr";
+        const double pc = fdrCut(c, [&c](uint64_t i) { return studentTwoSided(c.tmap[i], c.dof); });
+        // No discovery: a cut above every |t|.
+        cut = pc > 0 ? studentTwoSidedCut(pc, c.dof) * (1.0 - 1e-12) : std::numeric_limits<double>::infinity();
+        pCut = pc > 0 ? pc : 0.0;
+        legend = "FDR q<" + pText(o.fdr) + (pc > 0 ? " (|t|>" + fixed(cut, 2) + ")" : " (none)");
+    } else if (o.pThreshold > 0) {
+        method = "p";
+        cut = voxelwiseTCut(c);
+        pCut = o.pThreshold;
+        legend = "p<" + pText(o.pThreshold) + " (|t|>" + fixed(cut, 2) + ")";
+    } else {
+        legend = "|t|>" + fixed(cut, 2) + " (p<" + pText(pCut) + ")";
+    }
+    legend += " df" + fixed(c.dof, 0);
+    if (o.clusterP > 0) {
+        method = "cluster";
+        // The critical extent: the smallest k with (1 + #{null permutations whose largest cluster >= k}) / N <= α.
+        std::vector<int64_t> nullMax(c.permutationMax.begin() + 1, c.permutationMax.end());
+        std::sort(nullMax.begin(), nullMax.end());
+        const double N = static_cast<double>(o.permutations);
+        int64_t k = 1;
+        for (;; ++k) {
+            const auto atLeast = static_cast<double>(nullMax.end() - std::lower_bound(nullMax.begin(), nullMax.end(), k));
+            if ((1.0 + atLeast) / N <= o.clusterP) break;
+        }
+        minVoxels = k;
+        inf.set("permutations", o.permutations);
+        inf.set("seed", static_cast<unsigned long long>(o.seed));
+        Json maxima = Json::array();
+        for (int64_t m : c.permutationMax) maxima.push(static_cast<long long>(m));
+        inf.set("permutation_maxima", maxima);
+        legend += ", cluster p<" + pText(o.clusterP) + " (>=" + toString(k) + " vox, " + toString(o.permutations) + " perm)";
+    } else if (o.minCluster > 1) {
+        legend += ", >=" + toString(o.minCluster) + " vox";
+    }
+    keepSignificant(c, c.tmap, cut, true, minVoxels);
+    inf.set("method", method);
+    inf.set("statistic", "t");
+    inf.set("df", c.dof);
+    inf.set("effective_samples", Json());
+    inf.set("cut", std::isfinite(cut) ? Json(cut) : Json());
+    inf.set("p", pCut > 0 ? Json(pCut) : Json());
+    inf.set("q", o.fdr > 0 ? Json(o.fdr) : Json());
+    inf.set("cluster_p", o.clusterP > 0 ? Json(o.clusterP) : Json());
+    inf.set("cluster_min_voxels", static_cast<long long>(std::max<int64_t>(minVoxels, 1)));
+    if (!inf.find("permutations")) inf.set("permutations", Json());
+    c.inference = inf;
+    c.inference.set("legend", legend);
+    c.statMap.assign(c.tmap.begin(), c.tmap.end());
+}
+
+// Design-free: a voxel's power (mean squared activity in noise σ) against χ²(n_eff)/n_eff, the
+// cut from --power-z (as a one-sided z), --p-threshold or --fdr. --ar-order 0 with neither of the
+// last two keeps the white-noise rule: robust z over the brain's voxels (median + z·MAD).
+void designFreeSignificance(PrepContext& c, Json& inf) {
+    const PrepOptions& o = c.o;
+    const double ne = c.effectiveSamples;
+    const auto pOf = [&c, ne](uint64_t i) { return chiSquareUpperTail(ne * c.powerMap[i], ne); };
+    std::string method = "power", legend;
+    double pCut = 0.0;
+    inf.set("statistic", "chi2");
+    inf.set("df", Json());
+    inf.set("effective_samples", ne);
+    inf.set("q", o.fdr > 0 ? Json(o.fdr) : Json());
+    inf.set("cluster_p", Json());
+    inf.set("permutations", Json());
+    inf.set("cluster_min_voxels", static_cast<long long>(std::max<int64_t>(o.minCluster, 1)));
+    const std::string extent = o.minCluster > 1 ? ", >=" + toString(o.minCluster) + " vox" : "";
+    if (o.arOrder == 0 && !(o.pThreshold > 0) && !(o.fdr > 0)) {
+        if (o.powerZ > 0) {
+            std::vector<float> p;
+            for (uint64_t i = 0; i < c.V; ++i)
+                if (c.mask[i] && c.noiseUnits[i] > 0) p.push_back(c.powerMap[i]);
+            const double med = percentile(p, 50.0);
+            for (float& v : p) v = static_cast<float>(std::fabs(v - med));
+            const double mad = 1.4826 * percentile(p, 50.0);
+            c.powerCut = med + o.powerZ * mad;
+            keepSignificant(c, c.powerMap, c.powerCut, false, o.minCluster);
+        }
+        inf.set("method", o.powerZ > 0 ? "power-robust-z" : "none");
+        inf.set("cut", o.powerZ > 0 ? Json(c.powerCut) : Json());
+        inf.set("p", Json());
+        legend = o.powerZ > 0 ? "power robust z>" + fixed(o.powerZ, 1) + " (white noise)" + extent : "no significance test";
+    } else {
+        if (o.fdr > 0) {
+            method = "fdr";
+            pCut = fdrCut(c, pOf);
+            legend = "FDR q<" + pText(o.fdr) + (pCut > 0 ? "" : " (none)");
+        } else if (o.pThreshold > 0) {
+            method = "p";
+            pCut = o.pThreshold;
+            legend = "p<" + pText(pCut);
+        } else if (o.powerZ > 0) {
+            pCut = normalUpperTail(o.powerZ);
+            legend = "power p<" + pText(pCut) + " (z>" + fixed(o.powerZ, 1) + ")";
+        } else {
+            method = "none";
+            legend = "no significance test";
+        }
+        c.powerCut = pCut > 0 ? chiSquareUpperCut(pCut, ne) / ne * (1.0 - 1e-12) : std::numeric_limits<double>::infinity();
+        if (method != "none") keepSignificant(c, c.powerMap, c.powerCut, false, o.minCluster);
+        inf.set("method", method);
+        inf.set("cut", std::isfinite(c.powerCut) ? Json(c.powerCut) : Json());
+        inf.set("p", pCut > 0 ? Json(pCut) : Json());
+        legend += " n_eff " + fixed(ne, 1) + extent;
+    }
+    legend += o.arOrder > 0 ? ", AR(" + toString(o.arOrder) + ") noise" : "";
+    c.inference = inf;
+    c.inference.set("legend", legend);
+    // The statistic map: the power test's p as a z (the mask's voxels with a noise estimate).
+    c.statMap.assign(c.V, 0.0f);
+    for (uint64_t i = 0; i < c.V; ++i)
+        if (c.mask[i] && c.noiseUnits[i] > 0) c.statMap[i] = static_cast<float>(normalUpperCut(std::clamp(pOf(i), 1e-300, 1.0 - 1e-15)));
 }
 
 // The floor and display thresholds, and the voxels that pass the significance test.
@@ -1089,22 +1641,18 @@ void stageSignificance(PrepContext& c) {
     c.noiseMedian = o.units == "z" ? 1.0 : percentile(maskedNoise, 50.0);
     c.floorThr = o.floorThreshold >= 0 ? o.floorThreshold : (c.glm ? 0.0 : o.floorSigmas * c.noiseMedian);
     c.defaultThr = std::max(c.floorThr, o.displaySigmas * c.noiseMedian);
-    if (c.glm) {
-        // |t| above the threshold, in clusters of the same sign.
-        keepSignificant(c, c.tmap, o.tThreshold, true);
-    } else if (o.powerZ > 0) {
-        // Design-free: a voxel whose activity carries more power over the run than
-        // the brain's noise voxels (robust z of the mean squared activity > 3.1, FSL's
-        // voxelwise default), in clusters of at least --min-cluster voxels.
-        std::vector<float> p;
-        for (uint64_t i = 0; i < c.V; ++i)
-            if (c.mask[i] && c.noiseUnits[i] > 0) p.push_back(c.powerMap[i]);
-        const double med = percentile(p, 50.0);
-        for (float& v : p) v = static_cast<float>(std::fabs(v - med));
-        const double mad = 1.4826 * percentile(p, 50.0);
-        c.powerCut = med + o.powerZ * mad;
-        keepSignificant(c, c.powerMap, c.powerCut, false);
-    }
+    Json inf = Json::object();
+    Json pw = Json::object();
+    pw.set("order", o.arOrder);
+    pw.set("fwhm_mm", c.glm && o.arOrder > 0 ? Json(o.arFwhm) : Json());
+    pw.set("brain_median_rho", c.arBrain.empty() ? Json() : Json::arrayOf(c.arBrain));
+    pw.set("models", c.glm && o.arOrder > 0 ? Json(static_cast<unsigned long long>(c.glsModels)) : Json());
+    pw.set("noise_factor", c.glm ? Json() : Json(c.noiseFactor));
+    inf.set("noise_model", pw);
+    inf.set("prewhitening", o.arOrder > 0 ? (c.glm ? "AR(" + toString(o.arOrder) + ")" : "none (brain AR(" + toString(o.arOrder) + ") noise model)") : "none");
+    if (c.glm) eventsSignificance(c, inf);
+    else designFreeSignificance(c, inf);
+    if (c.glm && o.arOrder > 0) c.inference.set("legend", c.inference["legend"].asString() + ", AR(" + toString(o.arOrder) + ")");
 }
 
 // The kept-step indices of the censored volumes.
@@ -1144,6 +1692,13 @@ Json provenanceOf(const PrepContext& c) {
     params.set("power_z", c.glm ? Json() : Json(o.powerZ));
     params.set("power_cut", c.glm || o.powerZ == 0 ? Json() : Json(c.powerCut));
     params.set("default_threshold", c.defaultThr);
+    params.set("ar_order", o.arOrder);
+    params.set("ar_fwhm_mm", c.glm && o.arOrder > 0 ? Json(o.arFwhm) : Json());
+    params.set("p_threshold", o.pThreshold > 0 ? Json(o.pThreshold) : Json());
+    params.set("fdr_q", o.fdr > 0 ? Json(o.fdr) : Json());
+    params.set("cluster_p", o.clusterP > 0 ? Json(o.clusterP) : Json());
+    params.set("permutations", o.clusterP > 0 ? Json(o.permutations) : Json());
+    params.set("permutation_seed", o.clusterP > 0 ? Json(static_cast<unsigned long long>(o.seed)) : Json());
     params.set("mask", c.maskSource);
     params.set("mask_voxels", static_cast<unsigned long long>(c.maskCount));
     params.set("brick_size", o.brickSize);
@@ -1200,6 +1755,8 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
     }
     // The steps --fd-censor left out of the estimates (the players mark them).
     act.set("censored", censoredJson(c));
+    // Which test made the map, for the players' colour bar legend (docs/prep.md, "Inference").
+    act.set("inference", c.inference);
     extra.set("activity", act);
     if (!o.confounds.empty() || o.realign) {
         Json motion = Json::object();
@@ -1225,6 +1782,50 @@ Json bcvMetadataOf(const PrepContext& c, const Json& provenance) {
     extra.set("datasets", names);
     extra.set("provenance", provenance);
     return extra;
+}
+
+// --stat-out: the statistic map, float32 on the functional grid (its affine as prep used it).
+void writeStatistic(const PrepContext& c) {
+    const NiftiHeader& fh = c.func.header;
+    NiftiHeader h = makeHeader({c.fd[0], c.fd[1], c.fd[2]}, DataType::Float32);
+    setAffine(h, c.fgrid.indexToWorld, fh.sformCode > 0 ? fh.sformCode : 1, fh.qformCode > 0 ? fh.qformCode : 1);
+    h.xyztUnits = 2;
+    if (c.glm) {
+        h.intentCode = 3;  // NIFTI_INTENT_TTEST, its dof in p1
+        h.intentP[0] = c.dof;
+        h.intentName = "t";
+        h.description = "boldcast prep t (largest |t| of the task regressors)";
+    } else {
+        h.intentCode = 5;  // NIFTI_INTENT_ZSCORE
+        h.intentName = "z";
+        h.description = "boldcast prep power test as z (chi2, n_eff " + fixed(c.effectiveSamples, 1) + ")";
+    }
+    std::vector<uint8_t> bytes(c.statMap.size() * sizeof(float));
+    std::memcpy(bytes.data(), c.statMap.data(), bytes.size());
+    writeNifti(c.o.statOut, NiftiImage(h, std::move(bytes)));
+}
+
+// --design-out: the events design as fitted, one column a regressor (task, drift, confounds,
+// motion), one row a kept volume; the censored volumes (left out of the fit) in a last 0/1 column.
+void writeDesign(const PrepContext& c) {
+    const Design& d = c.design;
+    std::vector<std::string> names;
+    for (size_t k = 0; k < d.taskCount; ++k) names.push_back(k < d.taskNames.size() ? d.taskNames[k] : "task_" + toString(k));
+    const size_t drift = d.X.size() - d.taskCount - c.confoundNames.size();
+    for (size_t k = 0; k < drift; ++k) names.push_back("drift_" + toString(k));
+    for (const std::string& n : c.confoundNames) names.push_back(n);
+    std::string text;
+    for (size_t k = 0; k < names.size(); ++k) text += (k ? "\t" : "") + names[k];
+    text += "\tcensored\n";
+    char buf[64];
+    for (size_t t = 0; t < c.T; ++t) {
+        for (size_t k = 0; k < d.X.size(); ++k) {
+            std::snprintf(buf, sizeof buf, "%s%.10g", k ? "\t" : "", d.X[k][t]);
+            text += buf;
+        }
+        text += c.censored[t] ? "\t1\n" : "\t0\n";
+    }
+    AtomicFile::writeWhole(c.o.designOut, text);
 }
 
 // clusters and write: each step is cleaned (significant voxels above the floor,
@@ -1269,6 +1870,7 @@ void stageWrite(PrepContext& c) {
         actNifti = std::make_unique<NiftiStreamWriter>(o.activityNifti, h);
     }
 
+    std::vector<uint8_t> shown(V, 0);  // voxels the file shows at some step
     c.progress.total(T);
     const size_t batch = 16;
     std::vector<FloatBuffer> vols(batch);
@@ -1281,6 +1883,8 @@ void stageWrite(PrepContext& c) {
             FloatBuffer& vol = vols[b];
             resizeLarge(vol, static_cast<size_t>(V));
             c.scratch->read(t0b + b, vol.data());
+            if (c.activityScale != 1.0)
+                for (float& f : vol) f = static_cast<float>(f * c.activityScale);
             if (c.glm) {
                 for (uint64_t i = 0; i < V; ++i)
                     if (!c.significant[i] || std::fabs(vol[i]) < c.floorThr) vol[i] = 0.0f;
@@ -1297,6 +1901,8 @@ void stageWrite(PrepContext& c) {
             const size_t t = t0b + b;
             const double seconds = static_cast<double>(t + c.K) * c.tr;
             c.keptTotal += kept[b];
+            if (kept[b])
+                for (uint64_t i = 0; i < V; ++i) shown[i] |= vols[b][i] != 0.0f;
             bcv.addEncodedStep(std::move(encoded[b]), seconds);
             if (vdb || seq) {
                 std::copy(vols[b].begin(), vols[b].end(), step.voxels.begin());
@@ -1308,7 +1914,10 @@ void stageWrite(PrepContext& c) {
         }
     }
 
+    c.shownCount = static_cast<uint64_t>(std::count(shown.begin(), shown.end(), uint8_t{1}));
     const Json extra = bcvMetadataOf(c, provenance);
+    if (!o.statOut.empty()) writeStatistic(c);
+    if (!o.designOut.empty()) writeDesign(c);
     if (vdb) vdb->write();
     if (actNifti) actNifti->commit();
     if (seqFolder) seqFolder->commit();
@@ -1355,6 +1964,8 @@ Json summaryOf(const PrepContext& c, Clock::time_point tStart) {
     summary.set("mask_voxels", static_cast<unsigned long long>(c.maskCount));
     summary.set("nonfinite_voxels", static_cast<unsigned long long>(c.nonFiniteCount));
     summary.set("significant_voxels", static_cast<unsigned long long>(c.significantCount));
+    summary.set("shown_voxels", static_cast<unsigned long long>(c.shownCount));
+    summary.set("inference", c.inference);
     if (!c.glm) summary.set("power_cut", c.powerCut);
     summary.set("active_voxel_steps", static_cast<unsigned long long>(c.keptTotal));
     summary.set("floor_threshold", c.floorThr);
@@ -1392,6 +2003,8 @@ Json runPrep(const PrepOptions& o) {
     checkWritableTarget(o.vdb, "--vdb");
     checkWritableTarget(o.activityNifti, "--activity-nifti");
     checkWritableTarget(o.motionOut, "--motion-out");
+    checkWritableTarget(o.statOut, "--stat-out");
+    checkWritableTarget(o.designOut, "--design-out");
     if (!o.vdbSequence.empty()) checkWritableTarget(fs::path(o.vdbSequence).lexically_normal().string(), "--vdb-sequence");
 
     for (const PrepStage& stage : kStages) {

@@ -53,6 +53,16 @@ public:
         io(true, const_cast<float*>(data), count * sizeof(float), at * sizeof(float));
     }
 
+    // Voxels [firstVoxel, firstVoxel + count) of one volume.
+    void readRange(uint64_t volume, uint64_t firstVoxel, float* out, uint64_t count) {
+        const uint64_t at = volume * voxels_ + firstVoxel;
+        if (fd_ < 0) {
+            std::memcpy(out, memory_.data() + at, count * sizeof(float));
+            return;
+        }
+        io(false, out, count * sizeof(float), at * sizeof(float));
+    }
+
     void read(uint64_t volume, float* out) {
         const uint64_t at = volume * voxels_;
         if (fd_ < 0) {

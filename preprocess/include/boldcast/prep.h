@@ -12,8 +12,9 @@
 //   7. units                                          --units z|psc|diff
 //   8. significance: a voxel's mean squared activity over the run, robust z > --power-z (3.1), in clusters
 //   9. cluster-extent cleanup at the floor threshold   --min-cluster N, per time step and sign
-// or, with --events, an OLS fit of HRF-convolved task regressors + drift, displaying the fitted
-// task signal where |t| > --t-threshold in clusters of at least --min-cluster voxels.
+// or, with --events, a GLS fit (AR(p) prewhitened; OLS with --ar-order 0) of HRF-convolved task
+// regressors + drift + confounds, displaying the fitted task signal where the t map passes the
+// chosen threshold (--t-threshold, --p-threshold, --fdr or --cluster-p) in clusters.
 //
 // Memory stays bounded: the functional run is held once (as stored, int16 for
 // most data), per-voxel processing works on slabs of slices, and the results
@@ -74,6 +75,21 @@ struct PrepOptions {
     // With a structural: rigid coregistration of the functional mean to it by normalized mutual
     // information, composed with the functional header's affine. false: --trust-headers.
     bool coregister = true;
+    // Inference (docs/prep.md, "Inference"). The noise's autocorrelation: AR(arOrder), in events
+    // mode per voxel from the OLS residuals (bias corrected, smoothed within tissue over arFwhm mm),
+    // the fit then GLS through its whitening; in design-free mode one brain-wide model, from which
+    // the noise scale and the effective number of samples come. 0: white noise (today's OLS and the
+    // robust-z power rule).
+    int arOrder = 1;
+    double arFwhm = 8.0;         // mm; 0: each voxel's own estimate
+    // The threshold that makes the map (at most one of pThreshold and fdr; clusterP in events mode):
+    double pThreshold = 0.0;     // > 0: voxelwise p (two-sided for t) instead of --t-threshold / --power-z
+    double fdr = 0.0;            // > 0: Benjamini–Hochberg's q over the mask
+    double clusterP = 0.0;       // > 0: cluster extent, family-wise p by sign-flip permutation of the whitened residuals
+    int permutations = 1000;     // --cluster-p's permutations (the first is the data unflipped)
+    uint64_t seed = 1;           // --cluster-p's sign flips
+    std::string statOut;         // --stat-out NIFTI: float32, t (events) or the power test's z (design-free); 0 outside the mask
+    std::string designOut;       // --design-out TSV: the events-mode design as fitted (a column a regressor, a row a kept volume)
     int brickSize = 16;
     std::string codec = "zstd";
     bool quiet = false;
