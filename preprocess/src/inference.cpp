@@ -391,14 +391,6 @@ void GlsFit::nullResidual(const double* wy, double* residual) const {
     }
 }
 
-double effectiveSamples(const std::vector<double>& rho, size_t n) {
-    if (n == 0) return 0.0;
-    double s = 1.0;
-    for (size_t m = 1; m < std::min(rho.size(), n); ++m)
-        s += 2.0 * (1.0 - static_cast<double>(m) / static_cast<double>(n)) * rho[m] * rho[m];
-    return static_cast<double>(n) / s;
-}
-
 double normalUpperTail(double z) { return 0.5 * std::erfc(z / std::sqrt(2.0)); }
 
 double studentTwoSided(double t, double dof) {

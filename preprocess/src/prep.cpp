@@ -354,7 +354,8 @@ struct PrepContext {
     std::vector<float> voxelMean; // events, two passes: each series' mean (for psc)
     std::vector<double> arBrain;  // the brain's median ρ_1..ρ_p (the model itself in design-free mode)
     double dof = 0.0;             // events: the t's degrees of freedom
-    double effectiveSamples = 0.0;  // design-free: of the power's mean of squares
+    double effectiveSamples = 0.0;  // design-free: ν of the power's null law, power ~ g·χ²(ν)
+    double powerScale = 1.0;        // design-free: its g
     double noiseFactor = 1.0;     // design-free: the noise σ under the AR model over the white-noise one
     double activityScale = 1.0;   // design-free, z units: applied to the stored steps as they are written
     uint64_t glsModels = 0;       // events: AR models fitted (bins for AR(1))
@@ -1057,48 +1058,98 @@ void recordAutocorrelation(PrepContext& c, const float* x, uint64_t gv) {
     for (int l = 0; l < p; ++l) c.arRho[gv * p + l] = static_cast<float>(rho[l]);
 }
 
-// Design-free, --ar-order p > 0: one AR(p) model of the brain's noise, from the median of the
-// voxels' autocorrelations (activity is in the series: no model separates it, and a voxel's own
-// estimate would take a block's slow rise for noise; the median over the brain is the noise's).
-// It corrects the white-noise assumptions of the single pass, with factors the same for every
-// voxel: the robust σ from first differences measures σ·sqrt(1 - ρ_1), and temporal smoothing
-// by kernel k scales the noise by sqrt(Σ_ij k_i k_j ρ_|i-j|), not sqrt(Σ k²). The smoothed
-// noise's autocorrelation gives the power's effective number of samples (Bartlett).
+// Design-free: the linear part of a voxel's pass (what acts on the noise before its squares are
+// summed), step for step as stageTemporalModel and temporalModelWithConfounds take them:
+// detrending (or censored-volume interpolation, high-pass and the confound regression), then
+// temporal smoothing. The baseline, a median, is left out: it is near 0 after detrending.
+void linearPipeline(const PrepContext& c, float* x, std::vector<float>& w) {
+    const size_t T = c.T;
+    if (c.nuisance) {
+        if (c.censoring()) interpolateCensored(x, c.censored);
+        if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);
+        c.nuisance->regress(x);
+        if (c.censoring()) interpolateCensored(x, c.censored);
+    } else {
+        detrend(c, x, seriesMean(x, T), w);
+    }
+    if (c.o.tsigma > 0) smoothGaussian1D(x, T, c.o.tsigma, w);
+}
+
+// Design-free: the power test's null distribution and the noise model behind it.
+//
+// With --ar-order p > 0, one AR(p) model of the brain's noise, from the median of the voxels'
+// autocorrelations (activity is in the series: no model separates it, and a voxel's own estimate
+// would take a block's slow rise for noise; the median over the brain is the noise's). It
+// corrects the single pass's white-noise assumptions with factors the same for every voxel: the
+// robust σ from first differences measures σ·sqrt(1 - ρ_1), and temporal smoothing by kernel k
+// scales the noise by sqrt(Σ_ij k_i k_j ρ_|i-j|), not sqrt(Σ k²).
+//
+// The power is the mean over the n counted volumes of z_t², z = L e / σ_s: L the pass's linear
+// part, e the noise (covariance σ² V, V the model's correlations; white with --ar-order 0), σ_s
+// its smoothed σ. Its null law is then a weighted sum of χ²₁ with weights the eigenvalues of
+// A = L V Lᵀ / (n σ_s²/σ²), which Satterthwaite's scaled χ² matches in mean and variance:
+// power ~ g·χ²(ν) with ν = tr(A)²/tr(A²) (the effective number of independent samples) and
+// g = tr(A²)/tr(A). The detrending's and the confounds' lost degrees of freedom are in it, and
+// so are the smoothing's and the noise's correlations.
 void designFreeNoiseModel(PrepContext& c) {
     const PrepOptions& o = c.o;
-    const size_t T = c.T, n = c.uncensored;
+    const size_t T = c.T;
     const std::vector<float> kernel = o.tsigma > 0 ? gaussianKernel(o.tsigma) : std::vector<float>{1.0f};
-    std::vector<double> rho(T + kernel.size(), 0.0);
+    const size_t K = kernel.size();
+    std::vector<double> rho(T + K + 1, 0.0);
     rho[0] = 1.0;
     if (o.arOrder > 0) {
         c.arBrain = brainMedianRho(c);
-        rho = arAutocorrelation(yuleWalker(c.arBrain), T + kernel.size());
+        rho = arAutocorrelation(yuleWalker(c.arBrain), T + K + 1);
     }
-    const size_t K = kernel.size();
-    // ρ_s(m) ∝ Σ_ij k_i k_j ρ(|m + i - j|): the smoothed noise's autocovariance.
-    std::vector<double> smoothed(T, 0.0);
-    for (size_t m = 0; m < T; ++m) {
-        double s = 0.0;
-        for (size_t i = 0; i < K; ++i)
-            for (size_t j = 0; j < K; ++j) {
-                const int64_t lag = static_cast<int64_t>(m) + static_cast<int64_t>(i) - static_cast<int64_t>(j);
-                s += static_cast<double>(kernel[i]) * kernel[j] * rho[static_cast<size_t>(std::llabs(lag))];
-            }
-        smoothed[m] = s;
+    double var0 = 0.0;  // Σ_ij k_i k_j ρ_|i-j|: the smoothed noise's variance over the innovations'
+    for (size_t i = 0; i < K; ++i)
+        for (size_t j = 0; j < K; ++j) var0 += static_cast<double>(kernel[i]) * kernel[j] * rho[i > j ? i - j : j - i];
+    if (o.arOrder > 0) {
+        const double whiteSmoothing = o.tsigma > 0 ? c.kernelNorm : 1.0;
+        c.noiseFactor = std::sqrt(var0) / whiteSmoothing / std::sqrt(std::max(1e-6, 1.0 - rho[1]));
+        const double g = c.noiseFactor;
+        // Activity in z units was divided by the white-noise σ; the power, a mean of its squares, too.
+        if (o.units == "z") c.activityScale = 1.0 / g;
+        for (uint64_t i = 0; i < c.V; ++i) {
+            if (o.units != "z") c.noiseUnits[i] = static_cast<float>(c.noiseUnits[i] * g);
+            c.powerMap[i] = static_cast<float>(c.powerMap[i] / (g * g));
+        }
     }
-    const double var0 = smoothed[0];
-    for (double& v : smoothed) v /= var0;
-    c.effectiveSamples = effectiveSamples(smoothed, n);
-    if (o.arOrder == 0) return;
-    const double whiteSmoothing = o.tsigma > 0 ? c.kernelNorm : 1.0;
-    c.noiseFactor = std::sqrt(var0) / whiteSmoothing / std::sqrt(std::max(1e-6, 1.0 - rho[1]));
-    const double g = c.noiseFactor;
-    // Activity in z units was divided by the white-noise σ; the power, a mean of its squares, too.
-    if (o.units == "z") c.activityScale = 1.0 / g;
-    for (uint64_t i = 0; i < c.V; ++i) {
-        if (o.units != "z") c.noiseUnits[i] = static_cast<float>(c.noiseUnits[i] * g);
-        c.powerMap[i] = static_cast<float>(c.powerMap[i] / (g * g));
-    }
+    // L, column by column (the pass applied to unit impulses), its counted rows only.
+    std::vector<size_t> rows;
+    for (size_t t = 0; t < T; ++t)
+        if (!c.nuisance || !c.censored[t]) rows.push_back(t);
+    const size_t n = rows.size();
+    std::vector<double> L(n * T);  // L[r·T + j]
+    tbb::parallel_for(size_t(0), T, [&](size_t j) {
+        std::vector<float> x(T, 0.0f), w(2 * T + 16);
+        x[j] = 1.0f;
+        linearPipeline(c, x.data(), w);
+        for (size_t r = 0; r < n; ++r) L[r * T + j] = x[rows[r]];
+    });
+    // B = L V (V Toeplitz), then A = B Lᵀ, scaled.
+    std::vector<double> B(n * T);
+    tbb::parallel_for(size_t(0), n, [&](size_t r) {
+        for (size_t j = 0; j < T; ++j) {
+            double s = 0.0;
+            for (size_t k = 0; k < T; ++k) s += L[r * T + k] * rho[k > j ? k - j : j - k];
+            B[r * T + j] = s;
+        }
+    });
+    std::vector<double> A(n * n);
+    tbb::parallel_for(size_t(0), n, [&](size_t r) {
+        for (size_t q = 0; q < n; ++q) {
+            double s = 0.0;
+            for (size_t k = 0; k < T; ++k) s += B[r * T + k] * L[q * T + k];
+            A[r * n + q] = s / (static_cast<double>(n) * var0);
+        }
+    });
+    double trA = 0.0, trA2 = 0.0;
+    for (size_t r = 0; r < n; ++r) trA += A[r * n + r];
+    for (double a : A) trA2 += a * a;
+    c.effectiveSamples = trA * trA / trA2;
+    c.powerScale = trA2 / trA;
 }
 
 // Design-free with confounds: as below, but the drift and the confounds are one least-squares
@@ -1217,7 +1268,7 @@ void refitSlabs(PrepContext& c, const PerVoxel& perVoxel) {
 // FSL FILM's regularization of the autocorrelation estimates, "smoothed within tissue": each
 // voxel's ρ_1..ρ_p become the mean of its neighbours' within the mask, weighted by a Gaussian of
 // the distance (FWHM --ar-fwhm) and, as SUSAN does, by exp(-(ΔI/b)²) of the difference of the
-// run's mean intensity (b: 10 % of its 98th percentile in the mask), so grey matter, white
+// voxel's mean intensity over the uncensored volumes (b: 10 % of its 98th percentile in the mask), so grey matter, white
 // matter and CSF, whose noise differs, do not mix. Deterministic: each voxel alone, in parallel.
 void smoothWithinTissue(PrepContext& c) {
     const int p = c.o.arOrder;
@@ -1233,10 +1284,10 @@ void smoothWithinTissue(PrepContext& c) {
     }
     std::vector<float> inMask;
     for (uint64_t i = 0; i < c.V; ++i)
-        if (c.mask[i]) inMask.push_back(c.runMean.voxels[i]);
+        if (c.mask[i]) inMask.push_back(c.voxelMean[i]);
     const double b = std::max(1e-12, 0.1 * percentile(inMask, 98.0));
     const std::vector<float> in = c.arRho;
-    const float* mean = c.runMean.voxels.data();
+    const float* mean = c.voxelMean.data();
     tbb::parallel_for(int64_t(0), d[2], [&](int64_t z) {
         std::vector<double> acc(static_cast<size_t>(p));
         for (int64_t y = 0; y < d[1]; ++y)
@@ -1341,11 +1392,10 @@ void stageGlm(PrepContext& c) {
         std::vector<float>& keptBuf = keptBufs.local();
         size_t n = 0;
         mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
-        if (c.o.highpass > 0) {
-            // A censored spike would leak into its neighbours through the filter's running line.
-            if (c.censoring()) interpolateCensored(x, c.censored);
-            highpassFsl(x, T, c.o.highpass, c.tr, w);
-        }
+        // A censored spike would leak into its neighbours through the high-pass filter's running
+        // line, and into the whitened fit's rounding (its indicator column fits any value exactly).
+        if (c.censoring()) interpolateCensored(x, c.censored);
+        if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);
     };
     const auto display = [&c, T](float* x, uint64_t gv, const std::vector<double>& beta, double sigma2, const std::vector<double>& t, double mean) {
         c.tmap[gv] = static_cast<float>(largestT(t));
@@ -1573,13 +1623,14 @@ void eventsSignificance(PrepContext& c, Json& inf) {
 // last two keeps the white-noise rule: robust z over the brain's voxels (median + z·MAD).
 void designFreeSignificance(PrepContext& c, Json& inf) {
     const PrepOptions& o = c.o;
-    const double ne = c.effectiveSamples;
-    const auto pOf = [&c, ne](uint64_t i) { return chiSquareUpperTail(ne * c.powerMap[i], ne); };
+    const double ne = c.effectiveSamples, g = c.powerScale;
+    const auto pOf = [&c, ne, g](uint64_t i) { return chiSquareUpperTail(c.powerMap[i] / g, ne); };
     std::string method = "power", legend;
     double pCut = 0.0;
     inf.set("statistic", "chi2");
     inf.set("df", Json());
     inf.set("effective_samples", ne);
+    inf.set("power_null_mean", g * ne);  // the power's mean under the null: below 1 by the degrees of freedom the detrending took
     inf.set("q", o.fdr > 0 ? Json(o.fdr) : Json());
     inf.set("cluster_p", Json());
     inf.set("permutations", Json());
@@ -1616,7 +1667,7 @@ void designFreeSignificance(PrepContext& c, Json& inf) {
             method = "none";
             legend = "no significance test";
         }
-        c.powerCut = pCut > 0 ? chiSquareUpperCut(pCut, ne) / ne * (1.0 - 1e-12) : std::numeric_limits<double>::infinity();
+        c.powerCut = pCut > 0 ? g * chiSquareUpperCut(pCut, ne) * (1.0 - 1e-12) : std::numeric_limits<double>::infinity();
         if (method != "none") keepSignificant(c, c.powerMap, c.powerCut, false, o.minCluster);
         inf.set("method", method);
         inf.set("cut", std::isfinite(c.powerCut) ? Json(c.powerCut) : Json());

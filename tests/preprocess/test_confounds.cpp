@@ -355,6 +355,7 @@ TEST_CASE("prep --fd-censor: a censored volume's value changes no estimate, and 
                 if (glm) {
                     o.events = events;
                     o.tThreshold = 1e-6;
+                    o.arOrder = 0;  // the closed form below is OLS's (test_prep_inference has GLS's censoring)
                 } else {
                     o.tsigma = 1.0;  // interpolation must keep the spike out of the smoothing
                     o.baseline = "median";

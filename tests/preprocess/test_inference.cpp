@@ -261,15 +261,7 @@ TEST_CASE("GLS through the whitening equals the closed form", "[inference]") {
     }
 }
 
-TEST_CASE("Effective samples and the distributions match their closed forms", "[inference]") {
-    CHECK(effectiveSamples({1.0}, 100) == Approx(100.0));
-    const double rho = 0.5;
-    std::vector<double> r(200);
-    double s = 1.0;
-    for (size_t m = 0; m < r.size(); ++m) r[m] = std::pow(rho, static_cast<double>(m));
-    for (int m = 1; m < 100; ++m) s += 2.0 * (1.0 - m / 100.0) * std::pow(rho, 2.0 * m);
-    CHECK(effectiveSamples(r, 100) == Approx(100.0 / s).epsilon(1e-12));
-
+TEST_CASE("The distributions match their closed forms", "[inference]") {
     CHECK(studentTwoSided(1.0, 1.0) == Approx(0.5).epsilon(1e-12));  // Cauchy: P(|T| > 1) = 1/2
     for (double t : {0.3, 1.5, 4.0})  // dof 2: P(|T| > t) = 1 - t / sqrt(2 + t²)
         CHECK(studentTwoSided(t, 2.0) == Approx(1.0 - t / std::sqrt(2.0 + t * t)).epsilon(1e-12));

@@ -92,11 +92,6 @@ private:
     std::vector<double> nullX_;      // (p - tasks) × n, the whitened nuisance columns
 };
 
-// Bartlett's effective number of independent samples for a variance (a mean of squares) over n
-// samples whose autocorrelation is rho[0..] (rho[0] = 1; lags past the vector's end are 0):
-// n / (1 + 2 Σ_{m=1}^{n-1} (1 - m/n) ρ_m²).
-double effectiveSamples(const std::vector<double>& rho, size_t n);
-
 // Distributions. Upper tails are P(X > x).
 double normalUpperTail(double z);
 double studentTwoSided(double t, double dof);      // P(|T| > |t|)
