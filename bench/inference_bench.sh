@@ -12,6 +12,7 @@
 # b. The same null runs, events mode with --fdr 0.05: voxels shown per run. Goal: at most a handful (5).
 # c. Activation (default --amp) with --ar1 0.5, events mode with --fdr 0.05: the false-discovery proportion,
 #    shown voxels where truth.nii.gz is 0 over shown voxels (0 when none is shown), mean over seeds. Goal <= 0.05.
+#    Also with --fwhm 0 beside it (not a goal): smoothing spreads true activation past the truth's edge.
 # d. The same runs: `boldcast score` Dice, events mode (default AR(1) prewhitening and --ar-order 0, the OLS
 #    of before) and design-free mode. Goals: mean events-mode Dice >= 0.88, design-free >= 0.72.
 # e. Seed 1 of those runs: prep events mode --fwhm 0 --no-realign --stat-out --design-out, then
@@ -113,7 +114,7 @@ shown_run() {
   if [[ ${1:-} == --truth ]]; then truth=("$d/truth.nii.gz"); shift; fi
   local args=(prep --func "$d/func.nii.gz" --events "$d/events.tsv" -o "$d/$name.bcv" --activity-nifti "$d/$name.nii"
               --quiet --json "$@")
-  if attempt "$label: boldcast ${args[*]}" "$d/$name.json" "$exe" "${args[@]}" &&
+  if attempt "$label: boldcast ${args[*]//"$tmp"/TMP}" "$d/$name.json" "$exe" "${args[@]}" &&
      attempt "$label: reading $name.json and $name.nii" "$d/$name.shown" rd shown "$d/$name.json" "$d/$name.nii" "${truth[@]}"; then
     cat "$d/$name.shown"
   else
@@ -154,7 +155,7 @@ dice() {  # LABEL DIR NAME PREP_ARGS...: the Dice of prep's .bcv against the tru
   local label=$1 d=$2 name=$3
   shift 3
   local args=(prep --func "$d/func.nii.gz" --events "$d/events.tsv" -o "$d/$name.bcv" --quiet "$@")
-  if attempt "$label: boldcast ${args[*]}" /dev/null "$exe" "${args[@]}" &&
+  if attempt "$label: boldcast ${args[*]//"$tmp"/TMP}" /dev/null "$exe" "${args[@]}" &&
      attempt "$label: boldcast score $name.bcv" "$d/$name.score" "$exe" score "$d/$name.bcv" --truth "$d/truth.nii.gz" --events "$d/events.tsv" --json; then
     rd dice "$d/$name.score"
   else
@@ -167,13 +168,14 @@ have_active=0
 for ((s = 1; s <= seeds; s++)); do
   d=$tmp/active-$s
   if simulated "$d" "activation, AR(1) 0.5, seed $s" --seed "$s" --ar1 0.5; then
-    printf '%s\t%s\n' "$s" "$(shown_run "c, seed $s" "$d" c --truth --mode events --fdr 0.05)" >> "$tmp/c.tsv"
+    printf '%s\t%s\t%s\n' "$s" "$(shown_run "c, seed $s" "$d" c --truth --mode events --fdr 0.05)" \
+      "$(shown_run "c, seed $s, --fwhm 0" "$d" c0 --truth --mode events --fdr 0.05 --fwhm 0)" >> "$tmp/c.tsv"
     printf '%s\t%s\t%s\t%s\n' "$s" "$(dice "d, seed $s, events" "$d" ev --mode events)" \
       "$(dice "d, seed $s, events --ar-order 0" "$d" ev0 --mode events --ar-order 0)" \
       "$(dice "d, seed $s, design-free" "$d" df --mode design-free)" >> "$tmp/d.tsv"
     ((s == 1)) && have_active=1
   else
-    printf '%s\tfail\n' "$s" >> "$tmp/c.tsv"
+    printf '%s\tfail\tfail\n' "$s" >> "$tmp/c.tsv"
     printf '%s\tfail\tfail\tfail\n' "$s" >> "$tmp/d.tsv"
   fi
   ((s == 1)) || rm -rf "$d"
@@ -271,21 +273,26 @@ goals.append((f"--fdr 0.05 on null runs: no run shows more than a handful ({hand
               f"most {max(got)}, {sum(x > handful for x in got)} of {len(got)} runs above" if got else "no run",
               verdict(shownb, bool(got) and max(got) <= handful)))
 
-print("\nc. Activation (default --amp), --ar1 0.5, events mode, --fdr 0.05: shown voxels where the truth is 0 / shown voxels")
-print("| seed | shown | outside the truth | false-discovery proportion |\n|---:|---:|---:|---:|")
-fdp = []
-for s, v in rows("c"):
+print("\nc. Activation (default --amp), --ar1 0.5, events mode, --fdr 0.05: shown voxels where the truth is 0 / shown voxels;"
+      "\n   beside it the same with --fwhm 0 (smoothing spreads true activation past the truth's edge, and that counts as false here)")
+print("| seed | shown | outside the truth | false-discovery proportion | --fwhm 0: shown | outside | proportion |")
+print("|---:|---:|---:|---:|---:|---:|---:|")
+fdp, fdp0 = [], []
+def proportion(v, into):
+    """The cells of one shown_run's line, appending its proportion (None when it failed) to `into`."""
     if v == "fail":
-        print(f"| {s} | failed | | |")
-        fdp.append(None)
-        continue
+        into.append(None)
+        return ["failed", "", ""]
     shown, mask, source, false, counted = v.split()
     p = int(false) / int(counted) if int(counted) else 0.0
-    fdp.append(p)
-    print(f"| {s} | {counted} | {false} | {p:.4f} |")
-got = [x for x in fdp if x is not None]
+    into.append(p)
+    return [counted, false, f"{p:.4f}"]
+for s, v, v0 in rows("c"):
+    print(f"| {s} | " + " | ".join(proportion(v, fdp) + proportion(v0, fdp0)) + " |")
+got, got0 = [x for x in fdp if x is not None], [x for x in fdp0 if x is not None]
+context = f"; --fwhm 0: mean {statistics.mean(got0):.4f}" if got0 else ""
 goals.append(("--fdr 0.05 with activation: false-discovery proportion among shown voxels <= 0.05, mean over seeds",
-              f"mean {statistics.mean(got):.4f} (worst {max(got):.4f})" if got else "no run",
+              (f"mean {statistics.mean(got):.4f} (worst {max(got):.4f})" if got else "no run") + context,
               verdict(fdp, bool(got) and statistics.mean(got) <= 0.05)))
 
 print("\nd. Sensitivity, --ar1 0.5 with activation: Dice against the truth (boldcast score)")
