@@ -19,12 +19,13 @@
 #    bench/peers/nipy_glm_ar1.py (nipy's GeneralLinearModel, model='ar1') on func.nii.gz with that design;
 #    Pearson correlation of the two t maps over the voxels where prep's is nonzero. Goal >= 0.98.
 # f. The same run: prep events mode, default against --ar-order 0, alternating, 3 each; the ratio of the
-#    median seconds (prep --json). Goal <= 1.5x. The load average is printed beside it.
+#    median seconds (prep --json), the model stages' beside it (all but read, realign, coregister, mask and
+#    writing). Goal <= 1.5x. The load average is printed beside it.
 # A failing simulate, prep, score or peer is reported on stderr, in its part's table and in a final list;
 # the script then exits 1. Prints a markdown table per part and a goals table.
 set -euo pipefail
 source "$(dirname "$0")/script_common.sh"
-bench_usage 24 "$@"
+bench_usage 25 "$@"
 bench_build_dir "$1"
 seeds=${2:-5} physio=${3:-}
 bench_positive seeds
@@ -69,9 +70,10 @@ if cmd == "shown":      # SUMMARY.json ACTIVITY.nii [TRUTH.nii.gz]: shown mask s
             sys.exit(f"{sys.argv[4]}: grid {truth.shape[:3]}, the activity's is {ever.shape}")
         out += [int((ever & (np.abs(truth.reshape(ever.shape)) < 0.5)).sum()), counted]
     print(*out)
-elif cmd == "seconds":  # SUMMARY.json STAGE: prep's seconds and the stage's (nan without it)
-    s = json.load(open(sys.argv[2]))
-    print(s["seconds"], next((x["seconds"] for x in s["stages"] if x["stage"] == sys.argv[3]), float("nan")))
+elif cmd == "seconds":  # SUMMARY.json: prep's seconds, the model's (every stage but reading, moving, masking and
+    s = json.load(open(sys.argv[2]))  # writing: the GLM, whitening and significance, whatever their names) and its stages
+    model = [x for x in s["stages"] if x["stage"] not in ("read", "realign", "coregister", "mask", "cleanup_write")]
+    print(s["seconds"], sum(x["seconds"] for x in model), ",".join(x["stage"] for x in model) or "-", sep="\t")
 elif cmd == "dice":     # SCORE.json
     print(json.load(open(sys.argv[2]))["dice"])
 elif cmd == "field":    # JSON KEY
@@ -183,7 +185,7 @@ done
 echo "load after parts c and d: $(uptime)"
 
 # Part e: the t maps of prep and nipy on the same run and design.
-e=fail
+: > "$tmp/e.tsv"
 if ((have_active)); then
   d=$active
   if attempt "e: boldcast prep --fwhm 0 --no-realign --stat-out --design-out" "$d/e.json" "$exe" prep --func "$d/func.nii.gz" \
@@ -193,8 +195,9 @@ if ((have_active)); then
      attempt "e: bench/peers/nipy_glm_ar1.py" "$d/nipy.json" /usr/bin/python3 "$peers/nipy_glm_ar1.py" "$d/func.nii.gz" \
        "$d/design.tsv" "$d/nipy_t.nii.gz" --mask "$d/tmask.nii.gz" &&
      attempt "e: correlating the t maps" "$d/corr" rd corr "$d/t.nii.gz" "$d/nipy_t.nii.gz"; then
-    e="$(cat "$d/corr") $(rd seconds "$d/e.json" smoothing_glm) $(rd field "$d/nipy.json" seconds) $(rd field "$d/nipy.json" volumes)"
-    e="$e $(head -n 1 "$d/design.tsv" | tr '\t' ',')"
+    # r, voxels, slope; prep's seconds, the model's, its stages; nipy's seconds, volumes; the design's columns
+    printf '%s\t%s\t%s\t%s\t%s\n' "$(tr ' ' '\t' < "$d/corr")" "$(rd seconds "$d/e.json")" "$(rd field "$d/nipy.json" seconds)" \
+      "$(rd field "$d/nipy.json" volumes)" "$(head -n 1 "$d/design.tsv" | sed 's/\t/, /g')" > "$tmp/e.tsv"
   fi
 else
   echo "FAILED: e: no run (seed 1's simulation failed)" >&2
@@ -212,7 +215,7 @@ if ((have_active)); then
       [[ $variant == ols ]] && extra=(--ar-order 0)
       if attempt "f: boldcast prep --mode events ${extra[*]} (repetition $r)" "$d/f.json" "$exe" prep --func "$d/func.nii.gz" \
            --events "$d/events.tsv" -o "$d/f.bcv" --quiet --json --mode events "${extra[@]}"; then
-        printf '%s\t%s\t%s\n' "$r" "$variant" "$(rd seconds "$d/f.json" smoothing_glm)" >> "$tmp/f.tsv"
+        printf '%s\t%s\t%s\n' "$r" "$variant" "$(rd seconds "$d/f.json")" >> "$tmp/f.tsv"
       else
         printf '%s\t%s\tfail\n' "$r" "$variant" >> "$tmp/f.tsv"
       fi
@@ -224,9 +227,9 @@ fi
 load_f="$load_f before, $(cut -d' ' -f1-3 /proc/loadavg) after"
 echo "load after parts e and f: $(uptime)"
 
-/usr/bin/python3 - "$tmp" "$handful" "$e" "$load_f" "${physio:-none}" <<'PY'
+/usr/bin/python3 - "$tmp" "$handful" "$load_f" "${physio:-none}" <<'PY'
 import math, statistics, sys
-tmp, handful, e, load_f, physio = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(), sys.argv[4], sys.argv[5]
+tmp, handful, load_f, physio = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 rows = lambda name: [l.rstrip("\n").split("\t") for l in open(f"{tmp}/{name}.tsv") if l.strip()]
 met = lambda ok: "met" if ok else "not met"
 goals = []
@@ -312,36 +315,38 @@ goals.append(("sensitivity with AR(1) = 0.5: design-free Dice >= 0.72", f"mean {
 
 print("\ne. prep's t map against nipy's AR(1) GLM (GeneralLinearModel(X).fit(Y, model='ar1', steps=100)) on seed 1's run"
       "\n   (--ar1 0.5), prep events mode --fwhm 0 --no-realign; the same design (prep's --design-out)")
-if e[0] == "fail":
+e = rows("e")
+if not e:
     print("failed: see the list of failures")
     goals.append(("agreement with nipy's AR(1) GLM t map in the mask: correlation >= 0.98", "failed", "not met (failed run)"))
 else:
-    r, n, slope, prep_s, glm_s, nipy_s, vols, cols = float(e[0]), int(e[1]), float(e[2]), float(e[3]), float(e[4]), float(e[5]), e[6], e[7]
-    print("| voxels (prep's t nonzero) | Pearson r | slope nipy / ours | prep | prep's GLM stage | nipy (fit + contrast) |")
+    r, n, slope, prep_s, model_s, stages, nipy_s, vols, cols = e[0]
+    r, n, slope, prep_s, model_s, nipy_s = float(r), int(n), float(slope), float(prep_s), float(model_s), float(nipy_s)
+    print("| voxels (prep's t nonzero) | Pearson r | slope nipy / ours | prep | prep's model stages | nipy (fit + contrast) |")
     print("|---:|---:|---:|---:|---:|---:|")
-    print(f"| {n} | {r:.4f} | {slope:.3f} | {prep_s:.2f} s | {glm_s:.2f} s | {nipy_s:.2f} s |")
-    print(f"design: {vols} volumes, columns {cols}")
+    print(f"| {n} | {r:.4f} | {slope:.3f} | {prep_s:.2f} s | {model_s:.2f} s | {nipy_s:.2f} s |")
+    print(f"design: {vols} volumes, columns {cols}; prep's model stages: {stages}")
     goals.append(("agreement with nipy's AR(1) GLM t map in the mask: correlation >= 0.98", f"r = {r:.4f} over {n} voxels", met(r >= 0.98)))
 
 print(f"\nf. Speed: prep events mode, AR(1) (default) against --ar-order 0 (OLS), alternating on seed 1's run; load average {load_f}")
-print("| repetition | variant | prep | GLM stage |\n|---:|---|---:|---:|")
+print("| repetition | variant | prep | model stages |\n|---:|---|---:|---:|")
 times = {"ar1": [], "ols": []}
 for rep, variant, *v in rows("f"):
     if v[0] == "fail":
         print(f"| {rep} | {variant} | failed | |")
         times[variant].append(None)
         continue
-    total, stage = map(float, v[0].split())
+    total, stage, stages = float(v[0]), float(v[1]), v[2]
     times[variant].append((total, stage))
     print(f"| {rep} | {variant} | {total:.2f} s | {stage:.2f} s |")
 ok = all(times[v] and all(x is not None for x in times[v]) for v in times)
 if ok:
     med = {k: (statistics.median(x[0] for x in times[k]), statistics.median(x[1] for x in times[k])) for k in times}
     ratio, stage_ratio = med["ar1"][0] / med["ols"][0], med["ar1"][1] / med["ols"][1]
-    print(f"medians: AR(1) {med['ar1'][0]:.2f} s (GLM stage {med['ar1'][1]:.2f} s), OLS {med['ols'][0]:.2f} s "
-          f"(GLM stage {med['ols'][1]:.2f} s): {ratio:.2f}x, the GLM stage {stage_ratio:.2f}x")
+    print(f"medians: AR(1) {med['ar1'][0]:.2f} s (model stages {med['ar1'][1]:.2f} s), OLS {med['ols'][0]:.2f} s "
+          f"(model stages {med['ols'][1]:.2f} s): {ratio:.2f}x, the model stages {stage_ratio:.2f}x; the model stages: {stages}")
     goals.append(("speed: prep in events mode with prewhitening <= 1.5x OLS, side by side in one run",
-                  f"{ratio:.2f}x (GLM stage {stage_ratio:.2f}x), load {load_f}", met(ratio <= 1.5)))
+                  f"{ratio:.2f}x (model stages {stage_ratio:.2f}x), load {load_f}", met(ratio <= 1.5)))
 else:
     goals.append(("speed: prep in events mode with prewhitening <= 1.5x OLS, side by side in one run", "failed", "not met (failed runs)"))
 
