@@ -1,4 +1,5 @@
-// boldcast simulate -o DIR [--size seed|hcp] [--seed N] [--motion MM] [--coreg-offset MM,DEG] [...]
+// boldcast simulate -o DIR [--size seed|hcp] [--seed N] [--motion MM] [--coreg-offset MM,DEG]
+//                   [--ar1 RHO] [--drift-1f A] [--physio A] [--amp A] [...]
 // boldcast simulate --bids DIR --subjects N [--sessions K] [--fmriprep] [--task NAME] [...]
 #include <tbb/global_control.h>
 
@@ -61,7 +62,14 @@ Action addSimulate(CLI::App& app) {
     sub->add_option("--noise", c->o.noisePercent, "White noise, % of baseline")->capture_default_str();
     sub->add_option("--coloured-noise", c->o.colouredPercent, "Spatially coloured noise, % of baseline")->capture_default_str();
     sub->add_option("--drift", c->o.driftPercent, "Slow drift, % of baseline")->capture_default_str();
-    sub->add_option("--activation", c->o.activationPercent, "Peak activation, % signal change")->capture_default_str();
+    sub->add_option("--activation,--amp", c->o.activationPercent, "Peak activation, % signal change (0: a null run, truth all 0)")->capture_default_str();
+    sub->add_option("--ar1", c->o.ar1, "AR(1) coefficient over time of the white and coloured noise (-1 < RHO < 1; their sigma stays)")
+        ->capture_default_str();
+    sub->add_option("--drift-1f", c->o.drift1fPercent, "1/f drift, sigma over the run in % of baseline (half brain-wide, half per voxel)")
+        ->capture_default_str();
+    sub->add_option("--physio", c->o.physioPercent, "Aliased cardiac and respiratory signal, % of baseline (x3 CSF, x2 near the "
+                                                    "superior sagittal sinus, x1 grey, x0.5 white)")
+        ->capture_default_str();
     CLI::Option* motion = sub->add_option("--motion", c->motion, "Head motion: peak translation MM mm and peak rotation MM degrees "
                                                                  "(task-correlated); --motion-mm or --motion-deg, when given, sets its own part");
     CLI::Option* motionMm = sub->add_option("--motion-mm", c->o.motionMm, "Peak head translation, mm (task-correlated; 0: still)")->capture_default_str();

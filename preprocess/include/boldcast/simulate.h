@@ -34,6 +34,22 @@ struct SimulateOptions {
     double colouredPercent = 0.8;  // spatially coloured noise σ (smoothed, FWHM 6 mm), %
     double driftPercent = 2.0;   // slow drift amplitude over the run, %
     double activationPercent = 2.0;  // peak BOLD change of the positive region, %; negative region -0.75 of it
+                                     // (0: a null run, and the truth map is all 0)
+    // Temporally correlated noise (docs/prep.md, "The simulator"); all three 0: the run is what it was
+    // without them, byte for byte.
+    // AR(1) coefficient over time of the white and the coloured noise alike, |ar1| < 1: each voxel's
+    // noise is e_t = ar1·e_{t-1} + sqrt(1 - ar1²)·w_t from e_0 = w_0, so its σ stays noisePercent
+    // (colouredPercent) and the series is stationary from the first volume.
+    double ar1 = 0.0;
+    // 1/f drift, σ over the run in % of the local baseline: sinusoids at the run's Fourier frequencies
+    // j/(T·TR), j = 1..T/2, amplitude ∝ j^-1/2, random phases; half its variance a brain-wide series,
+    // half a per-voxel mix (random unit-norm weights) of 16 more such series.
+    double drift1fPercent = 0.0;
+    // Aliased cardiac (1.0-1.2 Hz, drifting ±0.015 Hz over the run) and respiratory (0.25-0.3 Hz)
+    // signal, each a sinusoid plus half its first harmonic, at each volume's time t·TR; the fundamental's
+    // amplitude is physioPercent % of the baseline times a weight: CSF 3, within 8 mm of the superior
+    // sagittal sinus 2, grey 1, white 0.5, outside the brain 0.
+    double physioPercent = 0.0;
     // Rigid head motion, task-correlated (docs/prep.md, "The simulator"): each of the six
     // parameters mixes a jerk at every block onset that settles over a volume or two, a smaller
     // one back at every block end, and a slow random walk, in its own proportions.

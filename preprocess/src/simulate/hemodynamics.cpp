@@ -99,7 +99,8 @@ void activationMaps(const Mat4& A, const Dims& fd, double activationPercent, std
                         if (dist <= r.radiusMm) inside = static_cast<float>(r.sign);
                     }
                     activation[v] = static_cast<float>(act * activationPercent / 100.0);
-                    truth.voxels[v] = inside;
+                    // A null run (no activation) has nothing to find.
+                    truth.voxels[v] = activationPercent != 0.0 ? inside : 0.0f;
                 }
     });
 }
@@ -134,7 +135,7 @@ Json regionsJson(const Mat4& A, const Dims& fd, double activationPercent) {
                 for (int64_t i = 0; i < fd[0]; ++i) {
                     const Vec3 w = transformPoint(A, {static_cast<double>(i), static_cast<double>(jj), static_cast<double>(k)});
                     const double dx = w[0] - r.centre[0], dy = w[1] - r.centre[1], dz = w[2] - r.centre[2];
-                    if (std::sqrt(dx * dx + dy * dy + dz * dz) <= r.radiusMm) ++count;
+                    if (activationPercent != 0.0 && std::sqrt(dx * dx + dy * dy + dz * dz) <= r.radiusMm) ++count;
                 }
         j.set("truthVoxels", count);
         regions.push(j);

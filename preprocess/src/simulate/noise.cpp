@@ -1,5 +1,10 @@
 // The simulator's noise and drift: the smoothing that colours white noise and
-// its unit-variance rescaling, the run-wide drift shape and each voxel's drift.
+// its unit-variance rescaling, the run-wide drift shape and each voxel's drift,
+// the AR(1) filter's length and the 1/f drift.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -142,7 +147,75 @@ ColouredNoise colouredNoise(const Dims& fd, const Vec3& voxelMm) {
     return c;
 }
 
-Json noiseJson(const SimulateOptions& o, const DriftShape& drift) {
+int64_t ar1Taps(double rho) {
+    const double a = std::fabs(rho);
+    if (a == 0.0) return 1;
+    return std::max<int64_t>(1, static_cast<int64_t>(std::ceil(std::log(kAr1Tail) / std::log(a))));
+}
+
+// At least K volumes a chunk, so rebuilding a chunk's state costs at most as many draws as the
+// chunk itself (the run at most twice today's draws); at least 16, so small ρ does not pay K
+// draws for every few volumes.
+int64_t ar1ChunkVolumes(double rho) { return std::max<int64_t>(16, ar1Taps(rho)); }
+
+Drift1f drift1f(uint64_t seed, size_t voxels, int64_t timepoints, double percent) {
+    Drift1f d;
+    const int64_t T = timepoints, J = T / 2;
+    if (!(percent > 0.0) || J < 1) return d;
+    d.on = true;
+    constexpr int S = kDrift1fVoxelSeries + 1;
+    // The series in double: Σ_j j^-1/2 cos(2π (j·t mod T)/T + φ), then unit σ over the run.
+    std::vector<double> g(static_cast<size_t>(S * T), 0.0);
+    for (int m = 0; m < S; ++m) {
+        double* series = g.data() + static_cast<size_t>(m) * static_cast<size_t>(T);
+        for (int64_t j = 1; j <= J; ++j) {
+            const double a = 1.0 / std::sqrt(static_cast<double>(j));
+            const double phase = 2.0 * kPi * uniformOpen(counterHash(seed, kStreamDrift1fPhase, static_cast<uint64_t>(m), static_cast<uint64_t>(j)));
+            for (int64_t t = 0; t < T; ++t)
+                series[t] += a * std::cos(2.0 * kPi * static_cast<double>((j * t) % T) / static_cast<double>(T) + phase);
+        }
+        double mean = 0.0, var = 0.0;
+        for (int64_t t = 0; t < T; ++t) mean += series[t];
+        mean /= static_cast<double>(T);
+        for (int64_t t = 0; t < T; ++t) var += (series[t] - mean) * (series[t] - mean);
+        const double sd = std::sqrt(var / static_cast<double>(T));
+        for (int64_t t = 0; t < T; ++t) series[t] = sd > 0.0 ? (series[t] - mean) / sd : 0.0;
+    }
+    // Their covariance over the run: a voxel's mix has the variance uᵀCu, and is scaled to exactly σ.
+    double C[S][S];
+    for (int a = 0; a < S; ++a)
+        for (int b = 0; b < S; ++b) {
+            double c = 0.0;
+            for (int64_t t = 0; t < T; ++t) c += g[static_cast<size_t>(a * T + t)] * g[static_cast<size_t>(b * T + t)];
+            C[a][b] = c / static_cast<double>(T);
+        }
+    d.shape.resize(static_cast<size_t>(S * T));
+    for (int64_t t = 0; t < T; ++t)
+        for (int m = 0; m < S; ++m) d.shape[static_cast<size_t>(t * S + m)] = static_cast<float>(g[static_cast<size_t>(m * T + t)]);
+    d.coefficient.resize(voxels * S);
+    const double sigma = percent / 100.0;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, voxels, 4096), [&](const tbb::blocked_range<size_t>& range) {
+        for (size_t v = range.begin(); v != range.end(); ++v) {
+            double u[S];
+            double norm = 0.0;
+            for (int p = 0; p < kDrift1fVoxelSeries / 2; ++p) {
+                normalPair(counterHash(seed, kStreamDrift1fMix, v, static_cast<uint64_t>(p)), u[1 + 2 * p], u[2 + 2 * p]);
+                norm += u[1 + 2 * p] * u[1 + 2 * p] + u[2 + 2 * p] * u[2 + 2 * p];
+            }
+            // Half the variance brain-wide, half the voxel's own mix.
+            u[0] = std::sqrt(0.5);
+            for (int m = 1; m < S; ++m) u[m] *= std::sqrt(0.5 / norm);
+            double var = 0.0;
+            for (int a = 0; a < S; ++a)
+                for (int b = 0; b < S; ++b) var += u[a] * C[a][b] * u[b];
+            const double scale = var > 0.0 ? sigma / std::sqrt(var) : 0.0;
+            for (int m = 0; m < S; ++m) d.coefficient[v * S + static_cast<size_t>(m)] = static_cast<float>(scale * u[m]);
+        }
+    });
+    return d;
+}
+
+Json noiseJson(const SimulateOptions& o, const DriftShape& drift, const Physio& physio, const FunctionalGeometry& g) {
     Json noise = Json::object();
     noise.set("whitePercent", o.noisePercent);
     noise.set("colouredPercent", o.colouredPercent);
@@ -154,6 +227,49 @@ Json noiseJson(const SimulateOptions& o, const DriftShape& drift) {
     noise.set("driftPeriodSeconds", kDriftPeriodSeconds);
     noise.set("driftPerVoxelAmplitude", "uniform [0.5, 1]");
     noise.set("backgroundRayleighSigma", kAirRayleighSigma);
+    // Without the temporal-noise options the record (and the file) is what it was.
+    if (o.ar1 == 0.0 && o.drift1fPercent == 0.0 && o.physioPercent == 0.0) return noise;
+    noise.set("ar1", o.ar1);
+    noise.set("ar1Model", "e_t = ar1*e_(t-1) + sqrt(1 - ar1^2)*w_t from e_0 = w_0, per voxel, for the white noise and the "
+                          "coloured field alike (the coloured field is the smoothed filtered field)");
+    noise.set("drift1fPercent", o.drift1fPercent);
+    if (o.drift1fPercent > 0.0) {
+        Json f = Json::object();
+        f.set("spectrum", "sum of cosines at j/(T*TR), j = 1..T/2, amplitude j^-1/2 (power 1/f), random phases");
+        f.set("lowestHz", 1.0 / (static_cast<double>(g.timepoints) * g.tr));
+        f.set("highestHz", static_cast<double>(g.timepoints / 2) / (static_cast<double>(g.timepoints) * g.tr));
+        f.set("sigmaPercentOfBaseline", o.drift1fPercent);
+        f.set("brainWideVarianceFraction", 0.5);
+        f.set("perVoxelSeries", kDrift1fVoxelSeries);
+        f.set("perVoxel", "each voxel: a random unit-norm mix of the per-voxel series, the whole scaled to its sigma over the run");
+        noise.set("drift1f", f);
+    }
+    noise.set("physioPercent", o.physioPercent);
+    if (physio.on) {
+        Json p = Json::object();
+        p.set("cardiacHz", physio.cardiacHz);
+        p.set("cardiacDriftHz", kCardiacDriftHz);
+        p.set("cardiacDriftPeriodSeconds", static_cast<double>(g.timepoints) * g.tr);
+        p.set("respiratoryHz", physio.respiratoryHz);
+        p.set("cardiacAliasedHz", aliasedHz(physio.cardiacHz, g.tr));
+        p.set("respiratoryAliasedHz", aliasedHz(physio.respiratoryHz, g.tr));
+        p.set("harmonicAmplitude", kPhysioHarmonic);
+        p.set("sampledAt", "each volume's time t*TR");
+        p.set("model", "per component cos(phi) + harmonicAmplitude*cos(2*phi + psi); amplitude physioPercent % of the baseline "
+                       "times the voxel's weight; cardiac phi = 2*pi*integral of cardiacHz + cardiacDriftHz*sin(2*pi*t/period + psi_d)");
+        Json w = Json::object();
+        w.set("csf", static_cast<double>(kPhysioWeightCsf));
+        w.set("vessel", static_cast<double>(kPhysioWeightVessel));
+        w.set("grey", static_cast<double>(kPhysioWeightGrey));
+        w.set("white", static_cast<double>(kPhysioWeightWhite));
+        w.set("outside", 0.0);
+        p.set("weights", w);
+        p.set("vesselMm", kPhysioVesselMm);
+        p.set("vessel", "brain voxels within vesselMm of the superior sagittal sinus, modelled as the brain's dorsal edge on "
+                        "the mid-sagittal plane; a vessel voxel's weight is the larger of its tissue's and the vessel's");
+        p.set("vesselVoxels", physio.vesselVoxels);
+        noise.set("physio", p);
+    }
     return noise;
 }
 

@@ -5,9 +5,10 @@
 // i-flipped functional grid centred on the brain; per functional voxel a
 // baseline (the T2* map averaged over the voxel's footprint, plus Rayleigh
 // background outside the head), an activation weight and drift parameters;
-// then, volume by volume (in parallel over volumes), white and spatially
-// coloured Gaussian noise, drift and the block design's BOLD response, stored
-// straight into the int16 run.
+// then, volume by volume (in parallel over volumes, or over chunks of volumes
+// when the noise is AR(1)), white and spatially coloured Gaussian noise, drift,
+// 1/f drift, cardiac and respiratory signal and the block design's BOLD
+// response, stored straight into the int16 run.
 //
 // Every random number comes from a counter-based hash of (seed, stream, a, b),
 // so no value depends on which thread computes it or in what order: the
@@ -16,7 +17,8 @@
 // The parts, one file each: anatomy.cpp (the structural and its masks, with
 // morphology.cpp), functional_grid.cpp (the oblique grid and the baseline on
 // it), hemodynamics.cpp (the block design, the response, the regions),
-// noise.cpp (coloured noise and drift); this file puts them together, volume
+// noise.cpp (coloured noise, drift, 1/f drift), physio.cpp (cardiac and
+// respiratory signal); this file puts them together, volume
 // by volume, and write.cpp writes the run.
 #include "boldcast/simulate.h"
 
@@ -53,6 +55,8 @@ struct RunParts {
     VoxelDrift voxelDrift;
     DriftShape drift;
     ColouredNoise coloured;
+    Drift1f drift1f;
+    Physio physio;
     MotionModel motion;
     Vec3 centre{};                    // the rotations' centre (world mm)
     std::vector<float> gradient;      // with motion: the baseline's world gradient, 3 per voxel (per mm)
@@ -109,7 +113,19 @@ NiftiHeader runHeader(const SimulateOptions& o, const RunParts& p) {
 // Every volume: white and coloured noise, drift and the response on the baseline, rounded
 // into int16 (the still head). With motion, that plus what realignment leaves (the edge
 // and spin-history terms) is the realigned run, and the raw run samples the baseline and
-// the activation at the moved positions under the same noise and drift. Parallel over volumes.
+// the activation at the moved positions under the same noise and drift.
+//
+// Without AR(1) each volume draws its own noise, and the volumes run in parallel. With it each
+// voxel's noise is e_t = ρ·e_(t-1) + sqrt(1 - ρ²)·w_t from e_0 = w_0 (w the same i.i.d. draws),
+// for the white draws and the unsmoothed field alike: smoothing is linear and the same every
+// volume, so smoothing the filtered fields filters the smoothed ones, once a volume. The
+// recursion runs through chunks of ar1ChunkVolumes(ρ) volumes, the chunks in parallel; a chunk
+// from t0 > 0 first rebuilds e_(t0-1) from the last min(t0, K) draws (ρ^K < 1e-7, under a float's
+// resolution of the unit-variance state). Of the ways to run AR(1) beside the parallel volumes
+// this one is bounded both ways: at most twice the draws of a white run (chunks are at least K
+// long), and two volumes of state a thread, where a filtered T×V buffer would be 3.7 GB a field
+// at --size hcp and a truncated filter a volume would cost K draws a voxel a volume (24 at ρ 0.5).
+// The chunks depend on ρ and T alone, so the run is the same at any thread count.
 void synthesizeRun(const SimulateOptions& o, const RunParts& p, NiftiImage& realigned, NiftiImage& raw) {
     const Dims fd = p.g.dims;
     const size_t V = voxelCount(fd);
@@ -118,7 +134,7 @@ void synthesizeRun(const SimulateOptions& o, const RunParts& p, NiftiImage& real
     std::vector<uint8_t> bytes(V * static_cast<size_t>(T) * sizeof(int16_t));
     std::vector<uint8_t> rawBytes(moving ? bytes.size() : 0);
     struct Scratch {
-        std::vector<float> white, field, smooth, tmp;
+        std::vector<float> white, field, smooth, tmp, extra;
         std::vector<int16_t> out, outRaw;
     };
     tbb::enumerable_thread_specific<Scratch> scratch;
@@ -132,74 +148,140 @@ void synthesizeRun(const SimulateOptions& o, const RunParts& p, NiftiImage& real
     const std::vector<float>& driftCos = p.voxelDrift.cosPhase;
     const std::vector<float>& driftSin = p.voxelDrift.sinPhase;
     const std::vector<float>& fieldScale = p.coloured.fieldScale;
+    const bool extraOn = p.drift1f.on || p.physio.on;
     const Mat4 toWorldInv = inverseAffine(p.A);
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, T, 1), [&](const tbb::blocked_range<int64_t>& range) {
-        Scratch& sc = scratch.local();
+    auto prepare = [&](Scratch& sc) {
         if (sc.white.size() != V) {
             sc.white.resize(V);
             sc.field.resize(V);
             sc.smooth.resize(V);
             sc.tmp.resize(V);
             sc.out.resize(V);
+            if (extraOn) sc.extra.resize(V);
             if (moving) sc.outRaw.resize(V);
         }
-        for (int64_t t = range.begin(); t != range.end(); ++t) {
+    };
+    // Volume t from its noise (sc.white and sc.smooth, unit variance) into the runs.
+    auto volume = [&](int64_t t, Scratch& sc) {
+        const size_t ts = static_cast<size_t>(t);
+        const float bold = static_cast<float>(p.response[ts]);
+        const float poly = p.drift.poly[ts], st = p.drift.sinT[ts], ct = p.drift.cosT[ts];
+        // The 1/f drift and the physiological signal, added to the relative signal after the rest.
+        if (extraOn) {
+            constexpr size_t S = kDrift1fVoxelSeries + 1;
+            const float* shape = p.drift1f.on ? p.drift1f.shape.data() + ts * S : nullptr;
+            const float physio = p.physio.on ? p.physio.series[ts] : 0.0f;
             for (size_t v = 0; v < V; ++v) {
-                normalPairFloat(counterHash(o.seed, kStreamNoise, v, static_cast<uint64_t>(t)), sc.white[v], sc.field[v]);
+                float e = 0.0f;
+                if (shape) {
+                    const float* c = p.drift1f.coefficient.data() + v * S;
+                    for (size_t m = 0; m < S; ++m) e += c[m] * shape[m];
+                }
+                if (p.physio.on) e += p.physio.weight[v] * physio;
+                sc.extra[v] = e;
             }
-            smoothVolume(sc.field.data(), sc.smooth.data(), sc.tmp.data(), fd, p.coloured.kernels);
-            const size_t ts = static_cast<size_t>(t);
-            const float bold = static_cast<float>(p.response[ts]);
-            const float poly = p.drift.poly[ts], st = p.drift.sinT[ts], ct = p.drift.cosT[ts];
-            // With motion: the displacement of voxel index (i, j, k) is D·(i, j, k, 1), D = (M - I)·A
-            // (M the volume's rigid transform), and the still head's point seen there is at index Q·(i, j, k, 1).
-            Mat4 D{}, Q{};
-            if (moving) {
-                const Mat4 M = rigidTransform(p.motion.parameters[ts], p.centre);
-                const Mat4 MA = multiply(M, p.A);
-                D = MA;
-                for (int r = 0; r < 3; ++r)
-                    for (int c = 0; c < 4; ++c) D[r][c] -= p.A[r][c];
-                Q = multiply(toWorldInv, multiply(inverseAffine(M), p.A));
-            }
-            const Affine3x4 Df(D);
-            for (int64_t k = 0; k < fd[2]; ++k)
-                for (int64_t j = 0; j < fd[1]; ++j)
-                    for (int64_t i = 0; i < fd[0]; ++i) {
-                        const size_t v = static_cast<size_t>(i + fd[0] * (j + fd[1] * k));
-                        // The expression's order is the motion-free run's own (its bytes stay as they were).
-                        const float b = baseline[v];
-                        const float rel = 1.0f + activation[v] * bold + driftAmp[v] * poly + driftCos[v] * st +
-                                          driftSin[v] * ct + white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
-                        float y = b * rel;
-                        if (moving) {
-                            const float fi = static_cast<float>(i), fj = static_cast<float>(j), fk = static_cast<float>(k);
-                            float d[3];
-                            for (int r = 0; r < 3; ++r)
-                                d[r] = Df.m[r][0] * fi + Df.m[r][1] * fj + Df.m[r][2] * fk + Df.m[r][3];
-                            const float* g = p.gradient.data() + 3 * v;
-                            const float along = g[0] * d[0] + g[1] * d[1] + g[2] * d[2];
-                            const float gNorm = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-                            const float d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                            y += -edgeFraction * along + spinHistory * gNorm * d2;
-                            const double di = static_cast<double>(i), dj = static_cast<double>(j), dk = static_cast<double>(k);
-                            const double qi = Q[0][0] * di + Q[0][1] * dj + Q[0][2] * dk + Q[0][3];
-                            const double qj = Q[1][0] * di + Q[1][1] * dj + Q[1][2] * dk + Q[1][3];
-                            const double qk = Q[2][0] * di + Q[2][1] * dj + Q[2][2] * dk + Q[2][3];
-                            double bm, am;
-                            trilinear2(baseline.data(), activation.data(), fd, qi, qj, qk, bm, am);
-                            const float relMoved = 1.0f + static_cast<float>(am) * bold + driftAmp[v] * poly + driftCos[v] * st +
-                                                   driftSin[v] * ct + white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
-                            const float yr = std::round(static_cast<float>(bm) * relMoved);
-                            sc.outRaw[v] = static_cast<int16_t>(std::clamp(yr, -32768.0f, 32767.0f));
-                        }
-                        y = std::round(y);
-                        sc.out[v] = static_cast<int16_t>(std::clamp(y, -32768.0f, 32767.0f));
-                    }
-            std::memcpy(bytes.data() + ts * V * sizeof(int16_t), sc.out.data(), V * sizeof(int16_t));
-            if (moving) std::memcpy(rawBytes.data() + ts * V * sizeof(int16_t), sc.outRaw.data(), V * sizeof(int16_t));
         }
-    });
+        // With motion: the displacement of voxel index (i, j, k) is D·(i, j, k, 1), D = (M - I)·A
+        // (M the volume's rigid transform), and the still head's point seen there is at index Q·(i, j, k, 1).
+        Mat4 D{}, Q{};
+        if (moving) {
+            const Mat4 M = rigidTransform(p.motion.parameters[ts], p.centre);
+            const Mat4 MA = multiply(M, p.A);
+            D = MA;
+            for (int r = 0; r < 3; ++r)
+                for (int c = 0; c < 4; ++c) D[r][c] -= p.A[r][c];
+            Q = multiply(toWorldInv, multiply(inverseAffine(M), p.A));
+        }
+        const Affine3x4 Df(D);
+        for (int64_t k = 0; k < fd[2]; ++k)
+            for (int64_t j = 0; j < fd[1]; ++j)
+                for (int64_t i = 0; i < fd[0]; ++i) {
+                    const size_t v = static_cast<size_t>(i + fd[0] * (j + fd[1] * k));
+                    // The expression's order is the motion-free run's own (its bytes stay as they were).
+                    const float b = baseline[v];
+                    float rel = 1.0f + activation[v] * bold + driftAmp[v] * poly + driftCos[v] * st + driftSin[v] * ct +
+                                white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
+                    if (extraOn) rel += sc.extra[v];
+                    float y = b * rel;
+                    if (moving) {
+                        const float fi = static_cast<float>(i), fj = static_cast<float>(j), fk = static_cast<float>(k);
+                        float d[3];
+                        for (int r = 0; r < 3; ++r)
+                            d[r] = Df.m[r][0] * fi + Df.m[r][1] * fj + Df.m[r][2] * fk + Df.m[r][3];
+                        const float* g = p.gradient.data() + 3 * v;
+                        const float along = g[0] * d[0] + g[1] * d[1] + g[2] * d[2];
+                        const float gNorm = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+                        const float d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        y += -edgeFraction * along + spinHistory * gNorm * d2;
+                        const double di = static_cast<double>(i), dj = static_cast<double>(j), dk = static_cast<double>(k);
+                        const double qi = Q[0][0] * di + Q[0][1] * dj + Q[0][2] * dk + Q[0][3];
+                        const double qj = Q[1][0] * di + Q[1][1] * dj + Q[1][2] * dk + Q[1][3];
+                        const double qk = Q[2][0] * di + Q[2][1] * dj + Q[2][2] * dk + Q[2][3];
+                        double bm, am;
+                        trilinear2(baseline.data(), activation.data(), fd, qi, qj, qk, bm, am);
+                        float relMoved = 1.0f + static_cast<float>(am) * bold + driftAmp[v] * poly + driftCos[v] * st +
+                                         driftSin[v] * ct + white * sc.white[v] + coloured * fieldScale[v] * sc.smooth[v];
+                        if (extraOn) relMoved += sc.extra[v];
+                        const float yr = std::round(static_cast<float>(bm) * relMoved);
+                        sc.outRaw[v] = static_cast<int16_t>(std::clamp(yr, -32768.0f, 32767.0f));
+                    }
+                    y = std::round(y);
+                    sc.out[v] = static_cast<int16_t>(std::clamp(y, -32768.0f, 32767.0f));
+                }
+        std::memcpy(bytes.data() + ts * V * sizeof(int16_t), sc.out.data(), V * sizeof(int16_t));
+        if (moving) std::memcpy(rawBytes.data() + ts * V * sizeof(int16_t), sc.outRaw.data(), V * sizeof(int16_t));
+    };
+    auto draw = [&](int64_t t, size_t v, float& w, float& f) {
+        normalPairFloat(counterHash(o.seed, kStreamNoise, v, static_cast<uint64_t>(t)), w, f);
+    };
+    if (o.ar1 == 0.0) {
+        tbb::parallel_for(tbb::blocked_range<int64_t>(0, T, 1), [&](const tbb::blocked_range<int64_t>& range) {
+            Scratch& sc = scratch.local();
+            prepare(sc);
+            for (int64_t t = range.begin(); t != range.end(); ++t) {
+                for (size_t v = 0; v < V; ++v) draw(t, v, sc.white[v], sc.field[v]);
+                smoothVolume(sc.field.data(), sc.smooth.data(), sc.tmp.data(), fd, p.coloured.kernels);
+                volume(t, sc);
+            }
+        });
+    } else {
+        const float rho = static_cast<float>(o.ar1);
+        const float innovation = static_cast<float>(std::sqrt(1.0 - o.ar1 * o.ar1));
+        const int64_t K = ar1Taps(o.ar1), chunk = ar1ChunkVolumes(o.ar1);
+        const int64_t chunks = (T + chunk - 1) / chunk;
+        // One step of the recursion for voxel v at volume t (t = 0: the stationary start).
+        auto step = [&](int64_t t, size_t v, float& ew, float& ef) {
+            float w, f;
+            draw(t, v, w, f);
+            if (t == 0) {
+                ew = w;
+                ef = f;
+            } else {
+                ew = rho * ew + innovation * w;
+                ef = rho * ef + innovation * f;
+            }
+        };
+        tbb::parallel_for(tbb::blocked_range<int64_t>(0, chunks, 1), [&](const tbb::blocked_range<int64_t>& range) {
+            Scratch& sc = scratch.local();
+            prepare(sc);
+            for (int64_t c = range.begin(); c != range.end(); ++c) {
+                const int64_t t0 = c * chunk, t1 = std::min(T, t0 + chunk);
+                // The state e_(t0-1): exact from t = 0 when t0 <= K, else from zero K draws back.
+                const int64_t from = std::max<int64_t>(0, t0 - K);
+                for (size_t v = 0; v < V; ++v) {
+                    float ew = 0.0f, ef = 0.0f;
+                    for (int64_t t = from; t < t0; ++t) step(t, v, ew, ef);
+                    sc.white[v] = ew;
+                    sc.field[v] = ef;
+                }
+                for (int64_t t = t0; t < t1; ++t) {
+                    for (size_t v = 0; v < V; ++v) step(t, v, sc.white[v], sc.field[v]);
+                    smoothVolume(sc.field.data(), sc.smooth.data(), sc.tmp.data(), fd, p.coloured.kernels);
+                    volume(t, sc);
+                }
+            }
+        });
+    }
     realigned = NiftiImage(runHeader(o, p), std::move(bytes));
     if (moving) raw = NiftiImage(runHeader(o, p), std::move(rawBytes));
 }
@@ -246,7 +328,7 @@ Json describe(const SimulateOptions& o, const Structural& s, const Json& structI
     d.set("design", designJson(p.g, events));
     d.set("regions", regionsJson(p.A, p.g.dims, o.activationPercent));
     d.set("truth", "voxel centres within a region's radius: +1 positive, -1 negative; the signal tapers (cosine) over radius +/- edgeMm");
-    d.set("noise", noiseJson(o, p.drift));
+    d.set("noise", noiseJson(o, p.drift, p.physio, p.g));
     d.set("activationPercent", o.activationPercent);
     if (p.motion.on) {
         d.set("motion", motionJson(o, headerMotion, writtenCentre));
@@ -265,6 +347,13 @@ void checkOptions(const SimulateOptions& o) {
     if (!(o.noisePercent >= 0.0) || !(o.colouredPercent >= 0.0) || !(o.driftPercent >= 0.0) ||
         !std::isfinite(o.noisePercent + o.colouredPercent + o.driftPercent + o.activationPercent))
         throw Error("simulate: noise, coloured and drift percentages must be finite and >= 0, activation finite");
+    // Named by their flags, which set nothing else.
+    if (!(std::fabs(o.ar1) < 1.0))
+        throw FormatError("--ar1", "", toString(o.ar1), "the AR(1) coefficient must be finite with |RHO| < 1");
+    if (!(o.drift1fPercent >= 0.0) || !std::isfinite(o.drift1fPercent))
+        throw FormatError("--drift-1f", "", toString(o.drift1fPercent), "the 1/f drift (% of baseline) must be finite and >= 0");
+    if (!(o.physioPercent >= 0.0) || !std::isfinite(o.physioPercent))
+        throw FormatError("--physio", "", toString(o.physioPercent), "the physiological signal (% of baseline) must be finite and >= 0");
 }
 
 SimulatedRun simulate(const SimulateOptions& o) {
@@ -292,6 +381,9 @@ SimulatedRun sim::simulateWithStructural(const SimulateOptions& o, const Structu
     p.voxelDrift = voxelDrift(o.seed, voxelCount(p.g.dims));
     p.drift = driftShape(o.seed, p.g.timepoints, p.g.tr, o.driftPercent);
     p.coloured = colouredNoise(p.g.dims, p.g.voxelMm);
+    p.drift1f = drift1f(o.seed, voxelCount(p.g.dims), p.g.timepoints, o.drift1fPercent);
+    run.tissue = functionalTissue(s, p.g.dims, p.A);
+    p.physio = physio(o, s, run.tissue, p.g, p.A);
     p.motion = motionModel(o, run.events, p.g);
     p.centre = gridCentre(p.A, p.g.dims);
     if (p.motion.on) p.gradient = worldGradient(p.baseline, p.g.dims, p.A);
@@ -301,7 +393,6 @@ SimulatedRun sim::simulateWithStructural(const SimulateOptions& o, const Structu
     run.motion = headerMotion.parameters;
     run.truth.grid.indexToWorld = p.written;  // the truth lies on the functional grid as its header says
     if (offset.on) run.coregistration = inverseAffine(offset.error);
-    run.tissue = functionalTissue(s, p.g.dims, p.A);
     run.description = describe(o, s, structInfo, p, run.events, offset, headerMotion);
     return run;
 }

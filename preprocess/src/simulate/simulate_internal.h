@@ -75,6 +75,9 @@ enum Stream : uint64_t {
     kStreamMotion = 7,     // (parameter, t): the motion's random walk
     kStreamMotionMix = 8,  // (parameter, k): each parameter's mix of terms and its weight
     kStreamCoregOffset = 9,  // (0 translation / 1 rotation axis, k): the headers' misalignment
+    kStreamDrift1fPhase = 10,  // (series, frequency j): the 1/f drift's phases
+    kStreamDrift1fMix = 11,    // (voxel, pair of series): each voxel's mix of the per-voxel 1/f series
+    kStreamPhysio = 12,        // (k, 0): the cardiac and respiratory rates and phases
 };
 
 // ---------------------------------------------------------------------------
@@ -294,8 +297,51 @@ struct ColouredNoise {
 };
 ColouredNoise colouredNoise(const Dims& fd, const Vec3& voxelMm);
 
-// The description's "noise".
-Json noiseJson(const SimulateOptions& o, const DriftShape& drift);
+// AR(1) noise over time (simulate.cpp runs it): innovations are dropped once |ρ|^K < kAr1Tail,
+// below a float's resolution of the unit-variance state.
+constexpr double kAr1Tail = 1e-7;
+// K, the innovations a volume's AR(1) state depends on to within kAr1Tail (1 for ρ = 0).
+int64_t ar1Taps(double rho);
+// The volumes are made in chunks of this many (fixed by ρ and T alone, so the run does not depend
+// on the thread count); each chunk rebuilds its state from the K innovations before it.
+int64_t ar1ChunkVolumes(double rho);
+
+// 1/f drift: kDrift1fVoxelSeries + 1 series over the run, each Σ_j j^-1/2 cos(2πjt/T + φ_j),
+// j = 1..T/2 (power ∝ 1/f), unit σ over the run; series 0 is brain-wide, and each voxel mixes the
+// others with random unit-norm weights. A voxel's drift is Σ_m coefficient[v·S + m]·shape[t·S + m]
+// (S = kDrift1fVoxelSeries + 1): half its variance from series 0, σ exactly drift1fPercent %.
+constexpr int kDrift1fVoxelSeries = 16;
+struct Drift1f {
+    bool on = false;
+    std::vector<float> shape;        // T × S
+    std::vector<float> coefficient;  // V × S
+};
+Drift1f drift1f(uint64_t seed, size_t voxels, int64_t timepoints, double percent);
+
+// Cardiac and respiratory signal at each volume's time t·TR (physio.cpp).
+constexpr double kCardiacLowHz = 1.0, kCardiacHighHz = 1.2;
+constexpr double kCardiacDriftHz = 0.015;  // the rate's sinusoidal swing, one period over the run
+constexpr double kRespiratoryLowHz = 0.25, kRespiratoryHighHz = 0.3;
+constexpr double kPhysioHarmonic = 0.5;    // the first harmonic's amplitude, of the fundamental's
+constexpr double kPhysioVesselMm = 8.0;    // the superior sagittal sinus's reach
+constexpr float kPhysioWeightCsf = 3.0f, kPhysioWeightVessel = 2.0f, kPhysioWeightGrey = 1.0f, kPhysioWeightWhite = 0.5f;
+struct Physio {
+    bool on = false;
+    double cardiacHz = 0, cardiacPhase = 0, cardiacHarmonicPhase = 0, cardiacDriftPhase = 0;
+    double respiratoryHz = 0, respiratoryPhase = 0, respiratoryHarmonicPhase = 0;
+    std::vector<float> series;   // per volume: cardiac + respiratory, fundamentals of amplitude 1
+    std::vector<float> weight;   // per voxel: the weight map × physioPercent / 100
+    int64_t vesselVoxels = 0;    // brain voxels within kPhysioVesselMm of the sinus
+};
+// The cardiac phase at time t (s): 2π∫f, f(t) = cardiacHz + kCardiacDriftHz·sin(2πt/runSeconds + drift phase).
+double cardiacPhaseAt(const Physio& p, double t, double runSeconds);
+// |f - k/TR| for the nearest integer k: where a sampling at TR puts frequency f.
+double aliasedHz(double f, double tr);
+Physio physio(const SimulateOptions& o, const Structural& s, const std::vector<Tissue>& tissue, const FunctionalGeometry& g,
+              const Mat4& A);
+
+// The description's "noise" (the temporal-noise fields only when one of ar1, drift1f, physio is on).
+Json noiseJson(const SimulateOptions& o, const DriftShape& drift, const Physio& physio, const FunctionalGeometry& g);
 
 }  // namespace sim
 }  // namespace boldcast
