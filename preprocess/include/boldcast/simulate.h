@@ -105,6 +105,7 @@ struct SimulatedRun {
     std::vector<Tissue> tissue;            // functional grid
     std::vector<Event> events;  // block design, trial_type "task"
     FloatVolume truth;          // functional grid (the header's affine as written): +1 positive region, -1 negative, 0 elsewhere
+                                // (all 0 when activationPercent is 0)
     Json description;           // grids, TR, regions (world centres, radii), amplitudes, seed;
                                 // also the design's onsets and the noise and drift parameters
 };
