@@ -898,7 +898,7 @@ TEST_CASE("simulate --amp 0: a null run, its truth all 0, written, prepped and s
         CHECK(region["amplitudePercent"].asNumber() == 0.0);
     }
     const NiftiImage truth = boldcast::readNifti(dir + "/sim/truth.nii.gz");
-    const std::vector<float> values = truth.toFloat32();
+    const auto values = truth.toFloat32();
     REQUIRE(values.size() == 64u * 64u * 24u);
     CHECK(std::all_of(values.begin(), values.end(), [](float v) { return v == 0.0f; }));
     // --amp is --activation: the same run.
