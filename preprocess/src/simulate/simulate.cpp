@@ -166,7 +166,9 @@ void synthesizeRun(const SimulateOptions& o, const RunParts& p, NiftiImage& real
         const size_t ts = static_cast<size_t>(t);
         const float bold = static_cast<float>(p.response[ts]);
         const float poly = p.drift.poly[ts], st = p.drift.sinT[ts], ct = p.drift.cosT[ts];
-        // The 1/f drift and the physiological signal, added to the relative signal after the rest.
+        // The 1/f drift and the physiological signal, added to the relative signal last (without them
+        // the sum is the old one, bit for bit). Like the drift they stay on the grid in the raw run
+        // rather than moving with the head: at the simulator's motion, a voxel or two of the weights.
         if (extraOn) {
             constexpr size_t S = kDrift1fVoxelSeries + 1;
             const float* shape = p.drift1f.on ? p.drift1f.shape.data() + ts * S : nullptr;
