@@ -1160,7 +1160,8 @@ void temporalModelWithConfounds(PrepContext& c, float* x, uint64_t gv, std::vect
                                 std::vector<float>& noiseBuf) {
     const size_t T = c.T;
     size_t n = 0;
-    const double mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
+    const float* kept0 = uncensoredOf(c, x, keptBuf, n);  // sets n: a statement of its own (argument order is unspecified)
+    const double mean = seriesMean(kept0, n);
     if (c.censoring()) interpolateCensored(x, c.censored);
     if (c.o.highpass > 0) highpassFsl(x, T, c.o.highpass, c.tr, w);  // the regression's constant removes the mean it restores
     c.nuisance->regress(x);
@@ -1391,7 +1392,8 @@ void stageGlm(PrepContext& c) {
     const auto prepared = [&c, T, &keptBufs](float* x, std::vector<float>& w, double& mean) {
         std::vector<float>& keptBuf = keptBufs.local();
         size_t n = 0;
-        mean = seriesMean(uncensoredOf(c, x, keptBuf, n), n);
+        const float* kept = uncensoredOf(c, x, keptBuf, n);  // sets n: a statement of its own (argument order is unspecified)
+        mean = seriesMean(kept, n);
         // A censored spike would leak into its neighbours through the high-pass filter's running
         // line, and into the whitened fit's rounding (its indicator column fits any value exactly).
         if (c.censoring()) interpolateCensored(x, c.censored);
