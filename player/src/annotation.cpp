@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <limits>
+#include <utility>
 
 #include "boldcast/error.h"
 #include "boldcast/render_shared.h"
@@ -68,6 +70,40 @@ std::string seconds(double t, double tr) {
 // keeping parts apart; the drawing measures with its own font.
 float textWidth(const std::string& s, float size) { return 0.6f * size * static_cast<float>(s.size()); }
 
+// A count as a whole number, or with one decimal where it has a fraction (a df of 112.7).
+std::string count(double v) {
+    char buf[48];
+    std::snprintf(buf, sizeof buf, v == std::floor(v) ? "%.0f" : "%.1f", v);
+    return buf;
+}
+
+// `text` in lines no wider than `width` at `size`: broken at its spaces, a word wider than a
+// line cut into pieces that fit.
+std::vector<std::string> wrapWords(const std::string& text, float width, float size) {
+    const size_t perLine = std::max<size_t>(1, static_cast<size_t>(std::floor(width / textWidth("x", size) + 1e-4f)));
+    std::vector<std::string> lines;
+    std::string line;
+    size_t at = 0;
+    while (at < text.size()) {
+        if (text[at] == ' ') {
+            ++at;
+            continue;
+        }
+        const size_t end = std::min(text.find(' ', at), text.size());
+        std::string word = text.substr(at, end - at);
+        at = end;
+        if (!line.empty() && line.size() + 1 + word.size() <= perLine) {
+            line += " " + word;
+            continue;
+        }
+        if (!line.empty()) lines.push_back(line);
+        for (line.clear(); word.size() > perLine; word.erase(0, perLine)) lines.push_back(word.substr(0, perLine));
+        line = word;
+    }
+    if (!line.empty()) lines.push_back(line);
+    return lines;
+}
+
 ColourBarLayout colourBar(const BcvFile& file, const RenderSettings& s, const AnnotationMetrics& m) {
     ColourBarLayout b;
     b.shown = file.timesteps() > 0 && (s.mode == shared::kModeCombined || s.mode == shared::kModeActivity);
@@ -75,7 +111,8 @@ ColourBarLayout colourBar(const BcvFile& file, const RenderSettings& s, const An
     b.thrPos = s.thresholdPos;
     b.thrNeg = s.thresholdNeg;
     const Json& act = file.metadata()["activity"];
-    b.units = unitsLabel(act.find("units") && (*act.find("units")).isString() ? act["units"].asString() : "");
+    b.units = asciiText(unitsLabel(act.find("units") && (*act.find("units")).isString() ? act["units"].asString() : ""));
+    b.inferenceLegend = asciiText(inferenceLegend(fileInference(file)));
     const int rows = static_cast<int>(m.barHeight);
     b.neutralRows = std::max(2, static_cast<int>(std::lround(rows * 0.1)));
     b.positiveRows = std::max(2, (rows - b.neutralRows) / 2);
@@ -105,6 +142,35 @@ float barStripWidth(const ColourBarLayout& b, const AnnotationMetrics& m) {
     return m.margin + m.barWidth + m.tickLength + 0.3f * m.fontSize + label + m.margin;
 }
 
+// The inference legend's lines in the bottom-right corner of a picture `height` pixels high, below
+// the bar's lowest tick label and `top` (the time stamp's bottom): wrapped to the narrowest width
+// from `minWidth` (always tried) up to `maxWidth`, a character at a time, at which they fit.
+void placeInference(ColourBarLayout& b, const AnnotationMetrics& m, float height, float top, float minWidth, float maxWidth) {
+    b.inference.clear();
+    b.inferenceRect = {};
+    b.inferenceSize = m.inferenceSize;
+    if (!b.shown || b.inferenceLegend.empty()) return;
+    const float size = m.inferenceSize, lineStep = 1.25f * size;
+    // The lowest tick's label is centred on the bar's last row.
+    const float upper = std::max(b.rect.y + b.rect.h + 0.5f * m.fontSize, top) + 0.25f * size;
+    const float lower = height - m.margin;
+    if (lower - upper < size) return;
+    const size_t fit = 1 + static_cast<size_t>(std::floor((lower - upper - size) / lineStep));
+    const float right = b.rect.x + b.rect.w;
+    for (float w = minWidth;; w += textWidth("x", size)) {
+        std::vector<std::string> lines = wrapWords(b.inferenceLegend, w, size);
+        if (lines.size() <= fit) {
+            float widest = 0;
+            for (const std::string& line : lines) widest = std::max(widest, textWidth(line, size));
+            const float h = static_cast<float>(lines.size() - 1) * lineStep + size;
+            b.inferenceRect = {right - widest, lower - h, widest, h};
+            b.inference = std::move(lines);
+            return;
+        }
+        if (w >= maxWidth) return;
+    }
+}
+
 TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
     TimeStampLayout t;
     t.shown = file.timesteps() > 0;
@@ -120,7 +186,7 @@ TimeStampLayout timeStamp(const BcvFile& file, const RenderSettings& s) {
         t.conditions = activeConditions(fileEvents(file), t.seconds, tr);
         std::string line;
         for (const std::string& c : t.conditions) line += (line.empty() ? "" : " + ") + c;
-        t.lines.push_back(line.empty() ? "rest" : line);
+        t.lines.push_back(line.empty() ? "rest" : asciiText(line));
     }
     const StepMotion motion = stepMotion(file, t.step);
     t.censored = motion.censored;
@@ -265,6 +331,15 @@ void addPrimitives(AnnotationLayout& l, const AnnotationMetrics& m) {
         units.alignX = AlignX::Right;
         units.alignY = AlignY::Bottom;
         if (!units.text.empty()) l.texts.push_back(units);
+        for (size_t i = 0; i < b.inference.size(); ++i) {
+            AnnotationText line;
+            line.text = b.inference[i];
+            line.x = b.inferenceRect.x + b.inferenceRect.w;
+            line.y = b.inferenceRect.y + static_cast<float>(i) * 1.25f * b.inferenceSize;
+            line.size = b.inferenceSize;
+            line.alignX = AlignX::Right;
+            l.texts.push_back(line);
+        }
     }
     for (size_t i = 0; i < l.time.lines.size(); ++i) {
         AnnotationText line;
@@ -317,6 +392,7 @@ AnnotationMetrics annotationMetrics(int width, int height) {
     m.barHeight = std::max(12.0f, std::round(static_cast<float>(height) * 0.45f));
     m.tickLength = std::max(3.0f, std::round(m.barWidth * 0.4f));
     m.motionHeight = std::max(8.0f, std::round(static_cast<float>(height) * 0.08f));
+    m.inferenceSize = std::max(9.0f, std::round(0.8f * m.fontSize));
     return m;
 }
 
@@ -325,6 +401,118 @@ std::string unitsLabel(const std::string& units) {
     if (units == "psc") return "% signal change";
     if (units == "diff") return "difference";
     return units;
+}
+
+std::string asciiText(const std::string& utf8) {
+    // The signs a statistics legend or a unit is likely to use, spelt in ASCII.
+    static const std::pair<uint32_t, const char*> kSpelt[] = {
+        {0x00A0, " "},   {0x00B1, "+/-"}, {0x00B2, "2"},   {0x00B3, "3"},    {0x00B5, "u"},   {0x00B7, "."},
+        {0x00D7, "x"},   {0x00F7, "/"},   {0x03B1, "alpha"}, {0x03B2, "beta"}, {0x03C1, "rho"}, {0x03BC, "u"},
+        {0x03C3, "sigma"}, {0x03C7, "chi"}, {0x2010, "-"}, {0x2011, "-"},   {0x2012, "-"},   {0x2013, "-"},
+        {0x2014, "-"},   {0x2018, "'"},   {0x2019, "'"},   {0x201C, "\""},  {0x201D, "\""},  {0x2026, "..."},
+        {0x2212, "-"},   {0x2248, "~"},   {0x2260, "!="},  {0x2264, "<="},  {0x2265, ">="}};
+    std::string out;
+    for (size_t i = 0; i < utf8.size();) {
+        const auto c = static_cast<unsigned char>(utf8[i]);
+        if (c < 0x80) {
+            out += c < 0x20 || c == 0x7F ? ' ' : static_cast<char>(c);
+            ++i;
+            continue;
+        }
+        // A well-formed sequence of 2 to 4 bytes, or one stray byte.
+        const size_t n = c >= 0xF0 && c < 0xF5 ? 4 : c >= 0xE0 ? 3 : c >= 0xC2 && c < 0xE0 ? 2 : 1;
+        uint32_t cp = n == 4 ? c & 0x07u : n == 3 ? c & 0x0Fu : c & 0x1Fu;
+        bool ok = n > 1 && i + n <= utf8.size();
+        for (size_t k = 1; ok && k < n; ++k) {
+            const auto b = static_cast<unsigned char>(utf8[i + k]);
+            ok = (b & 0xC0) == 0x80;
+            cp = (cp << 6) | (b & 0x3Fu);
+        }
+        if (!ok) {
+            out += '?';
+            ++i;
+            continue;
+        }
+        const auto spelt = std::find_if(std::begin(kSpelt), std::end(kSpelt), [&](const auto& e) { return e.first == cp; });
+        out += spelt != std::end(kSpelt) ? spelt->second : "?";
+        i += n;
+    }
+    return out;
+}
+
+FileInference fileInference(const BcvFile& file) {
+    FileInference f;
+    const Json* act = file.metadata().find("activity");
+    const Json* inf = act && act->isObject() ? act->find("inference") : nullptr;
+    if (!inf || inf->isNull()) return f;
+    const std::string& path = file.path();
+    if (!inf->isObject()) throw FormatError(path, "metadata activity.inference", inf->dump(), "must be an object");
+    f.present = true;
+    const auto field = [](const char* key) { return std::string("metadata activity.inference.") + key; };
+    const auto text = [&](const char* key) {
+        const Json* v = inf->find(key);
+        if (!v || v->isNull()) return std::string();
+        if (!v->isString()) throw FormatError(path, field(key), v->dump(), "must be a string or null");
+        return v->asString();
+    };
+    // A number or null, within [lo, hi].
+    const auto value = [&](const char* key, double lo, double hi, const char* what) {
+        const Json* v = inf->find(key);
+        if (!v || v->isNull()) return FileInference::kNone;
+        if (!v->isNumber() || !(v->asNumber() >= lo && v->asNumber() <= hi))
+            throw FormatError(path, field(key), v->dump(), std::string("must be ") + what + " or null");
+        return v->asNumber();
+    };
+    const double kAny = std::numeric_limits<double>::infinity();
+    f.method = text("method");
+    f.statistic = text("statistic");
+    f.prewhitening = text("prewhitening");
+    f.legend = text("legend");
+    f.df = value("df", 0, kAny, "a number of degrees of freedom (>= 0)");
+    f.effectiveSamples = value("effective_samples", 0, kAny, "a number of samples (>= 0)");
+    f.cut = value("cut", 0, kAny, "the statistic's cut (>= 0)");
+    f.p = value("p", 0, 1, "a probability (0 to 1)");
+    f.q = value("q", 0, 1, "a false discovery rate (0 to 1)");
+    f.clusterP = value("cluster_p", 0, 1, "a probability (0 to 1)");
+    f.clusterMinVoxels = value("cluster_min_voxels", 0, kAny, "a number of voxels (>= 0)");
+    f.permutations = value("permutations", 0, kAny, "a number of permutations (>= 0)");
+    return f;
+}
+
+std::string inferenceLegend(const FileInference& f) {
+    if (!f.present) return "";
+    if (!f.legend.empty()) return f.legend;
+    std::vector<std::string> parts;
+    // The cut and its voxelwise p, then the map's correction, then the noise model.
+    std::string cut;
+    if (!std::isnan(f.cut)) {
+        char fixed[48];
+        std::snprintf(fixed, sizeof fixed, "%.2f", f.cut);
+        cut = f.statistic == "chi2" || f.method == "power" ? "power>" + number(f.cut) : std::string("|t|>") + fixed;
+    }
+    const auto add = [&](const std::string& piece) { cut += (cut.empty() ? "" : " ") + piece; };
+    if (!std::isnan(f.p)) add("p<" + number(f.p));
+    if (!std::isnan(f.df)) add("df" + count(f.df));
+    if (!std::isnan(f.effectiveSamples)) add("n_eff " + number(f.effectiveSamples));
+    if (!cut.empty()) parts.push_back(cut);
+    if (f.method == "fdr") {
+        parts.push_back(std::isnan(f.q) ? "FDR" : "FDR q<" + number(f.q));
+    } else if (f.method == "cluster") {
+        std::string c = "cluster";
+        if (!std::isnan(f.clusterP)) c += " p<" + number(f.clusterP);
+        std::string extent;
+        if (!std::isnan(f.clusterMinVoxels)) extent = ">=" + count(f.clusterMinVoxels) + " vox";
+        if (!std::isnan(f.permutations)) extent += (extent.empty() ? "" : ", ") + count(f.permutations) + " perm";
+        if (!extent.empty()) c += " (" + extent + ")";
+        parts.push_back(c);
+    } else if (!std::isnan(f.clusterMinVoxels) && f.clusterMinVoxels > 1) {
+        // --min-cluster's cleanup of the voxelwise map.
+        parts.push_back("clusters >=" + count(f.clusterMinVoxels) + " vox");
+    }
+    if (!f.prewhitening.empty() && f.prewhitening != "none") parts.push_back(f.prewhitening);
+    std::string out;
+    for (const std::string& part : parts) out += (out.empty() ? "" : ", ") + part;
+    return out;
 }
 
 std::vector<RunEvent> fileEvents(const BcvFile& file) {
@@ -470,11 +658,27 @@ AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& s, 
     const float right = static_cast<float>(s.width) - (l.bar.shown ? barStripWidth(l.bar, m) : m.margin);
     // The time stamp's bottom: the letters and the motion strip keep below it.
     const float top = m.margin + static_cast<float>(l.time.lines.size()) * 1.25f * m.fontSize;
-    if (parts.motion) l.motion = motionStrip(file, s, m, right, top);
+    // The inference legend: in the bar's strip (inside its margins) where it fits, else as wide as it needs.
+    if (l.bar.shown)
+        placeInference(l.bar, m, static_cast<float>(s.height), top, l.bar.rect.x + l.bar.rect.w - (right + m.margin),
+                       static_cast<float>(s.width) - 2 * m.margin);
+    const PixelRect& legend = l.bar.inferenceRect;
+    const bool hasLegend = !l.bar.inference.empty();
+    // The motion strip ends a margin left of the legend's lines.
+    if (parts.motion) l.motion = motionStrip(file, s, m, hasLegend ? std::min(right, legend.x - m.margin) : right, top);
     if (parts.orientation) {
         // The letters keep clear of the time stamp above, the bar's strip on the right and the motion strip below.
         const float bottom = l.motion.shown ? motionStripTop(l.motion, m) : static_cast<float>(s.height) - m.margin;
-        l.letters = letters(file, s, m.margin, top, right, bottom, std::round(1.3f * m.fontSize));
+        const float letterSize = std::round(1.3f * m.fontSize);
+        l.letters = letters(file, s, m.margin, top, right, bottom, letterSize);
+        // and above a legend wider than the strip, where one would land on its lines.
+        const auto onLegend = [&](const OrientationLetter& o) {
+            const float half = textWidth(o.text, letterSize) / 2;
+            return o.x + half > legend.x && o.x - half < legend.x + legend.w && o.y + letterSize / 2 > legend.y &&
+                   o.y - letterSize / 2 < legend.y + legend.h;
+        };
+        if (hasLegend && std::any_of(l.letters.begin(), l.letters.end(), onLegend))
+            l.letters = letters(file, s, m.margin, top, right, std::min(bottom, legend.y - 0.25f * m.fontSize), letterSize);
     }
     addPrimitives(l, m);
     return l;
@@ -491,9 +695,13 @@ SheetLayout contactSheetLayout(const BcvFile& file, const std::vector<RenderSett
     RenderSettings whole = tiles[0];
     whole.width = gridW;
     whole.height = gridH + 2 * pad;
-    const ColourBarLayout probe = colourBar(file, whole, m);
-    // The bar's strip beyond the letters' band on the right.
-    const int strip = probe.shown ? static_cast<int>(std::ceil(barStripWidth(probe, m))) : 0;
+    ColourBarLayout probe = colourBar(file, whole, m);
+    // The bar's strip beyond the letters' band on the right, wider where the inference legend needs it.
+    int strip = probe.shown ? static_cast<int>(std::ceil(barStripWidth(probe, m))) : 0;
+    const float legendMin = static_cast<float>(strip) - 2 * m.margin;
+    const float legendMax = std::max(legendMin, static_cast<float>(gridW) / 2);
+    placeInference(probe, m, static_cast<float>(whole.height), 0, legendMin, legendMax);
+    if (!probe.inference.empty()) strip = std::max(strip, static_cast<int>(std::ceil(probe.inferenceRect.w + 2 * m.margin)));
     SheetLayout sheet;
     sheet.tilesX = sheet.tilesY = pad;
     sheet.width = 2 * pad + gridW + strip;
@@ -502,6 +710,7 @@ SheetLayout contactSheetLayout(const BcvFile& file, const std::vector<RenderSett
     whole.height = sheet.height;
     AnnotationLayout& l = sheet.layout;
     l.bar = probe.shown ? colourBar(file, whole, m) : probe;
+    placeInference(l.bar, m, static_cast<float>(sheet.height), 0, legendMin, legendMax);
     if (!lettersPerTile)
         l.letters = letters(file, whole, 0, 0, static_cast<float>(2 * pad + gridW), static_cast<float>(sheet.height), letterSize);
     addPrimitives(l, m);
@@ -526,6 +735,7 @@ void offsetLayout(AnnotationLayout& l, float dx, float dy) {
         r.x += dx;
         r.y += dy;
     };
+    move(l.bar.inferenceRect);
     move(l.motion.rect);
     move(l.motion.cursor);
     for (MotionBar& b : l.motion.bars) move(b.rect);

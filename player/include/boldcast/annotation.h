@@ -19,6 +19,17 @@
 // entry the renderer takes for that level (tableIndex). Ticks mark the thresholds and
 // the two ends.
 //
+// The inference legend, when prep recorded which test made the map (activity.inference: its
+// "legend" line, or one composed from its fields, as inferenceLegend gives it, in plain ASCII):
+// under the colour bar in the bottom-right corner, in lines of a smaller font
+// (AnnotationMetrics::inferenceSize), right-aligned at the bar's right edge, the last line on
+// the bottom margin, the first below the bar's lowest tick label and the time stamp. The text is
+// wrapped at its spaces (a word wider than a line is cut) to the narrowest width, from the
+// bar strip's own (inside its margins) up to the picture's, at which the lines fit that height;
+// where that is wider than the strip, the motion strip ends a margin left of the lines and
+// letters that would land on them keep above them. None in a picture too small for it at any
+// width, and none for a file without the record (the picture is then exactly as before).
+//
 // The time stamp reads "t = 34.0 s   step 17/125": t = step × TR, the seconds from the
 // first kept volume (the volumes --skip-volumes dropped are not counted), and the step
 // index 0-based out of the last index, as the player's time slider shows it. When the
@@ -51,6 +62,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -103,6 +115,12 @@ struct ColourBarLayout {
     double thrPos = 0.0, thrNeg = 0.0;
     std::vector<BarTick> ticks;  // top end, thrPos, -thrNeg, bottom end
     std::string units;           // "z", "% signal change", "difference", or the file's word
+    // prep's inference legend in plain ASCII ("" for a file without the record) and its lines as
+    // drawn, top first (none where the picture has no room for them).
+    std::string inferenceLegend;
+    std::vector<std::string> inference;
+    PixelRect inferenceRect;  // the lines' box, by the layout's estimate of their widths
+    float inferenceSize = 0;  // their font's pixel height
 };
 
 struct TimeStampLayout {
@@ -168,11 +186,37 @@ struct AnnotationParts {
 // and the motion chart's from its height.
 struct AnnotationMetrics {
     float fontSize, margin, barWidth, barHeight, tickLength, motionHeight;
+    float inferenceSize;  // the inference legend's font
 };
 AnnotationMetrics annotationMetrics(int width, int height);
 
 // "z" -> "z", "psc" -> "% signal change", "diff" -> "difference"; another word as it is.
 std::string unitsLabel(const std::string& units);
+
+// A file's text as plain ASCII for the fonts that have no more: a few signs spelt out
+// ("\u03c7\u00b2" -> "chi2", "\u2265" -> ">=", "\u00d7" -> "x", "\u2212" and dashes -> "-"),
+// any other character outside ASCII (or a byte that is not UTF-8) "?", a control character a space.
+std::string asciiText(const std::string& utf8);
+
+// prep's inference record, activity.inference: which test made the activity map shown.
+// Numbers are NaN where the file gives null or leaves them out. A malformed entry is a
+// FormatError naming it.
+struct FileInference {
+    bool present = false;   // the file has the record (files from before it have none)
+    std::string method;     // "t" (|t| > --t-threshold), "p", "fdr", "cluster", "power" (design-free)
+    std::string statistic;  // "t" (events mode) or "chi2" (design-free: mean squared activity)
+    static constexpr double kNone = std::numeric_limits<double>::quiet_NaN();
+    double df = kNone, effectiveSamples = kNone, cut = kNone, p = kNone, q = kNone;
+    double clusterP = kNone, clusterMinVoxels = kNone, permutations = kNone;
+    std::string prewhitening;  // "AR(1)" ... or "none"
+    std::string legend;        // prep's line, as the file has it ("" when it gives none)
+};
+FileInference fileInference(const BcvFile& file);
+
+// The legend line: the record's own, else composed from its fields, e.g. "|t|>3.52 p<0.00043
+// df113, FDR q<0.05, AR(1)" or "power>1.52 p<0.001 n_eff 58.3"; "" without a record. As the
+// file spells it (asciiText for a font that has ASCII only).
+std::string inferenceLegend(const FileInference& inference);
 
 // A condition of the run (prep's activity.events: seconds from the first kept volume).
 struct RunEvent {
@@ -230,7 +274,8 @@ AnnotationLayout annotationLayout(const BcvFile& file, const RenderSettings& res
 // the tiles share one camera (`lettersPerTile` false), one set of letters in a band
 // around the tiles, where no tile's content or time stamp lies; each tile gets its time
 // stamp (and with `lettersPerTile` its own letters) inside it, but no motion strip (a
-// tile is too small for one; its time stamp says when it is censored). Tile i's top-left pixel
+// tile is too small for one; its time stamp says when it is censored). The bar's strip widens,
+// up to half the tiles' width, where the inference legend needs it to fit below the bar. Tile i's top-left pixel
 // is at (tilesX + (i % cols)·tile width, tilesY + (i / cols)·tile height).
 struct SheetLayout {
     int width = 0, height = 0;  // of the whole sheet, frame included
