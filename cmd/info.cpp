@@ -5,6 +5,7 @@
 #include <iostream>
 #include <memory>
 
+#include "boldcast/annotation.h"
 #include "boldcast/bcv.h"
 #include "boldcast/error.h"
 #include "boldcast/nifti.h"
@@ -54,6 +55,8 @@ std::string bcvText(const BcvFile& f) {
         if (!a["units"].isNull()) s += ", units " + a["units"].dump();
         if (!a["default_threshold"].isNull()) s += ", default threshold " + a["default_threshold"].dump();
         s += "\n";
+        // Which test made the map (prep's activity.inference), as the players' colour bar legend reads it.
+        if (const std::string legend = inferenceLegend(fileInference(f)); !legend.empty()) s += "  inference     " + legend + "\n";
     }
     return s;
 }

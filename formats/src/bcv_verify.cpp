@@ -114,7 +114,7 @@ Json bcvInfoJson(const BcvFile& f) {
         a.set("dtype", f.activityType() == BcvActivityType::Int16 ? "int16" : "int8");
         a.set("compressed", f.activityCodec() != bcv::Codec::None);
         a.set("codec", bcvCodecName(f.activityCodec()));
-        for (const char* k : {"range", "stored_bytes", "raw_bytes"})
+        for (const char* k : {"range", "stored_bytes", "raw_bytes", "inference"})
             if (const Json* v = ma.find(k)) a.set(k, *v);
         j.set("activity", a);
     }

@@ -179,6 +179,53 @@ TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
     CHECK(r.err.find(bcvPath) != std::string::npos);
 }
 
+TEST_CASE("cli: info prints prep's inference legend, and --json its record, only for a file that has one", "[cli][bcv]") {
+    const std::string dir = test::scratchDir("cli-info-inference");
+    const auto write = [&](const std::string& path, const Json& inference) {
+        Grid g;
+        g.dims = {6, 5, 4};
+        BcvWriter w(path, {});
+        w.setStructural(FloatVolume(g, 100.0f));
+        w.beginActivity(g, 2, 2.0);
+        std::vector<float> a(g.voxelCount(), 0.0f);
+        for (int t = 0; t < 2; ++t) w.addStep(a.data(), 2.0 * t);
+        Json act = Json::object();
+        act.set("units", "z");
+        if (!inference.isNull()) act.set("inference", inference);
+        Json extra = Json::object();
+        extra.set("activity", act);
+        w.finish(extra);
+    };
+    // No legend line: composed from the fields.
+    Json record = Json::object();
+    record.set("method", "fdr");
+    record.set("statistic", "t");
+    record.set("df", 113);
+    record.set("cut", 3.52);
+    record.set("p", 0.00043);
+    record.set("q", 0.05);
+    record.set("prewhitening", "AR(1)");
+    write(dir + "/fdr.bcv", record);
+    Result r = run({"info", dir + "/fdr.bcv"}, dir);
+    REQUIRE(r.code == 0);
+    CHECK(r.out.find("\n  inference     |t|>3.52 p<0.00043 df113, FDR q<0.05, AR(1)\n") != std::string::npos);
+    r = run({"info", "--json", dir + "/fdr.bcv"}, dir);
+    REQUIRE(r.code == 0);
+    CHECK(Json::parse(r.out)["activity"]["inference"] == record);
+    // prep's own line, as it is.
+    record.set("legend", "|t|>3.52 FDR q<0.05");
+    write(dir + "/line.bcv", record);
+    r = run({"info", dir + "/line.bcv"}, dir);
+    CHECK(r.out.find("\n  inference     |t|>3.52 FDR q<0.05\n") != std::string::npos);
+    // A file from before the record: no line, no key.
+    write(dir + "/old.bcv", Json());
+    r = run({"info", dir + "/old.bcv"}, dir);
+    REQUIRE(r.code == 0);
+    CHECK(r.out.find("inference") == std::string::npos);
+    r = run({"info", "--json", dir + "/old.bcv"}, dir);
+    CHECK_FALSE(Json::parse(r.out)["activity"].has("inference"));
+}
+
 TEST_CASE("cli: simulate, then prep in events mode writes a .bcv and a .vdb that verify against each other", "[cli][prep]") {
     const std::string dir = test::scratchDir("cli-prep");
     Result r = run({"simulate", "-o", dir + "/sim", "--structural", "analytic"}, dir);

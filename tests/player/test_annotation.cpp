@@ -782,3 +782,308 @@ TEST_CASE("annotation: the 48 axis orders of one brain give the same letters at 
     CHECK(files == 48);
     REQUIRE(reference.size() == 6);  // seen from above the left front, every axis shows
 }
+
+namespace {
+
+// writeRun's grid with 10 steps, a default threshold of 3.1, the inference record `inference`
+// (none when null) and a motion record of framewise displacements (none when `withMotion` is false).
+std::shared_ptr<const BcvFile> writeInferenceRun(const std::string& path, const Json& inference, bool withMotion = true) {
+    Grid g;
+    g.dims = {12, 10, 8};
+    BcvWriter w(path, {});
+    w.setStructural(FloatVolume(g, 100.0f));
+    w.beginActivity(g, 10, 2.0);
+    std::vector<float> a(g.voxelCount(), 0.0f);
+    a[g.index(5, 5, 4)] = 6.0f;
+    for (int t = 0; t < 10; ++t) w.addStep(a.data(), 2.0 * t);
+    Json act = Json::object();
+    act.set("units", "z");
+    act.set("default_threshold", 3.1);
+    if (!inference.isNull()) act.set("inference", inference);
+    Json extra = Json::object();
+    extra.set("activity", act);
+    if (withMotion) {
+        Json motion = Json::object();
+        motion.set("framewise_displacement", Json::arrayOf(std::vector<double>{0, 0.1, 1.2, 0.2, 0.1, 0.8, 0.1, 0.1, 0.3, 0.1}));
+        extra.set("motion", motion);
+    }
+    w.finish(extra);
+    return BcvFile::open(path);
+}
+
+// prep's record for a cluster-corrected events-mode map (the example of its format).
+Json clusterRecord(bool withLegend) {
+    Json r = Json::object();
+    r.set("method", "cluster");
+    r.set("statistic", "t");
+    r.set("df", 113);
+    r.set("effective_samples", Json());
+    r.set("cut", 3.1);
+    r.set("p", 0.0025);
+    r.set("q", Json());
+    r.set("cluster_p", 0.05);
+    r.set("cluster_min_voxels", 23);
+    r.set("permutations", 1000);
+    r.set("prewhitening", "AR(1)");
+    if (withLegend) r.set("legend", "|t|>3.10 p<0.0025 df113, cluster p<0.05 (>=23 vox, 1000 perm), AR(1)");
+    return r;
+}
+
+bool overlaps(const PixelRect& a, const PixelRect& b) {
+    return a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h;
+}
+
+}  // namespace
+
+TEST_CASE("annotation: the inference legend is wrapped under the colour bar, inside the picture, clear of the motion strip and the letters",
+          "[annotation][inference]") {
+    const std::string dir = test::scratchDir("annotation-inference");
+    const auto file = writeInferenceRun(dir + "/run.bcv", clusterRecord(true));
+    RenderSettings s;  // 512 x 512
+    s.time = 3;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+    const AnnotationMetrics m = annotationMetrics(512, 512);
+    const ColourBarLayout& b = l.bar;
+    REQUIRE(b.shown);
+    CHECK(b.inferenceLegend == "|t|>3.10 p<0.0025 df113, cluster p<0.05 (>=23 vox, 1000 perm), AR(1)");
+    // By hand: font 18, margin 10, the bar's rows 142..370, its strip 111.2 wide (the widest tick label
+    // "<=-6.2"). The legend's font is 14 (8.4 a character); from the bottom tick's label (371 + 9, +3.5)
+    // to the bottom margin (502) six lines fit. The strip's 10 characters a line take nine lines, 11
+    // eight, 12 and 13 seven, 14 six:
+    CHECK(m.inferenceSize == 14);
+    CHECK(b.rect.y == 142);
+    CHECK(b.rect.y + b.rect.h == 371);
+    const std::vector<std::string> lines = {"|t|>3.10", "p<0.0025", "df113, cluster", "p<0.05 (>=23", "vox, 1000", "perm), AR(1)"};
+    CHECK(b.inference == lines);
+    CHECK(b.inferenceSize == 14);
+    // Right-aligned at the bar's right edge, the last line on the bottom margin, the box as wide as 14 characters.
+    const PixelRect& r = b.inferenceRect;
+    CHECK(r.x + r.w == Approx(512 - m.margin));
+    CHECK(r.w == Approx(14 * 8.4));
+    CHECK(r.h == Approx(5 * 17.5 + 14));
+    CHECK(r.y + r.h == Approx(512 - m.margin));
+    CHECK(r.y > b.rect.y + b.rect.h + m.fontSize / 2);  // below the lowest tick's label
+    CHECK(r.x >= 0);
+    // Each line a text of the layout, in order, after the bar's own.
+    size_t found = 0, unitsAt = 0;
+    for (size_t i = 0; i < l.texts.size(); ++i) {
+        const AnnotationText& t = l.texts[i];
+        if (t.text == "z") unitsAt = i;
+        if (found < lines.size() && t.text == lines[found]) {
+            INFO(t.text);
+            CHECK(i > unitsAt);
+            CHECK(t.x == Approx(r.x + r.w));
+            CHECK(t.y == Approx(r.y + 17.5 * static_cast<double>(found)));
+            CHECK(t.size == 14);
+            CHECK(t.alignX == AlignX::Right);
+            CHECK(t.alignY == AlignY::Top);
+            ++found;
+        }
+    }
+    CHECK(found == lines.size());
+    // Wider than the strip: the motion strip ends a margin left of it, and keeps its labels.
+    const MotionStripLayout& ms = l.motion;
+    REQUIRE(ms.shown);
+    CHECK(ms.rect.x + ms.rect.w <= r.x - m.margin);
+    CHECK(ms.rect.w == 360);  // floor(384.4 - 10 - 10) = 364 pixels, 36 a step
+    CHECK_FALSE(overlaps(r, {ms.rect.x, ms.rect.y - 1.5f * m.fontSize, ms.rect.w, ms.rect.h + 1.5f * m.fontSize}));
+    // Below the time stamp; no letter on it.
+    CHECK(r.y > m.margin + 1.25f * m.fontSize);
+    const float letterSize = std::round(1.3f * m.fontSize);
+    REQUIRE(l.letters.size() == 4);
+    for (const OrientationLetter& o : l.letters) {
+        INFO(o.text);
+        const float half = 0.6f * letterSize * static_cast<float>(o.text.size()) / 2;
+        CHECK_FALSE(overlaps(r, {o.x - half, o.y - letterSize / 2, 2 * half, letterSize}));
+    }
+
+    SECTION("a file without the record gets no legend and the picture it got before") {
+        const auto plain = writeInferenceRun(dir + "/plain.bcv", Json());
+        const AnnotationLayout p = annotationLayout(*plain, resolveSettings(*plain, s));
+        CHECK(p.bar.inferenceLegend.empty());
+        CHECK(p.bar.inference.empty());
+        CHECK(p.bar.inferenceRect.w == 0);
+        CHECK(p.bar.inferenceRect.h == 0);
+        CHECK_FALSE(fileInference(*plain).present);
+        CHECK(inferenceLegend(fileInference(*plain)).empty());
+        // The motion strip to the bar strip's left edge (512 - 111.2): floor(400.8 - 10) = 390 pixels, 39 a step.
+        REQUIRE(p.motion.shown);
+        CHECK(p.motion.rect.w == 390);
+        // The ticks, the units, the time stamp, the letters and the strip's two labels; nothing else.
+        CHECK(p.texts.size() == 4 + 1 + 1 + 4 + 2);
+        // Without the motion strip the two files differ by the legend's lines alone.
+        const AnnotationParts noMotion{true, true, true, false};
+        const AnnotationLayout with = annotationLayout(*file, resolveSettings(*file, s), noMotion);
+        const AnnotationLayout without = annotationLayout(*plain, resolveSettings(*plain, s), noMotion);
+        REQUIRE(with.fills.size() == without.fills.size());
+        for (size_t i = 0; i < without.fills.size(); ++i) {
+            CHECK(with.fills[i].rect.x == without.fills[i].rect.x);
+            CHECK(with.fills[i].rect.y == without.fills[i].rect.y);
+            CHECK(with.fills[i].colour == without.fills[i].colour);
+        }
+        std::vector<AnnotationText> rest;
+        for (const AnnotationText& t : with.texts)
+            if (std::find(lines.begin(), lines.end(), t.text) == lines.end()) rest.push_back(t);
+        REQUIRE(rest.size() == without.texts.size());
+        for (size_t i = 0; i < rest.size(); ++i) {
+            CHECK(rest[i].text == without.texts[i].text);
+            CHECK(rest[i].x == without.texts[i].x);
+            CHECK(rest[i].y == without.texts[i].y);
+        }
+    }
+    SECTION("a legend that fits the bar's strip leaves the motion strip where it was") {
+        Json shortRecord = Json::object();
+        shortRecord.set("method", "t");
+        shortRecord.set("legend", "|t|>3.10 AR(1)");
+        const auto shortFile = writeInferenceRun(dir + "/short.bcv", shortRecord);
+        const AnnotationLayout sl = annotationLayout(*shortFile, resolveSettings(*shortFile, s));
+        // Ten characters a line in the strip (91.2 pixels): two lines.
+        CHECK(sl.bar.inference == std::vector<std::string>{"|t|>3.10", "AR(1)"});
+        CHECK(sl.bar.inferenceRect.x >= 512 - 111.2f + m.margin);
+        CHECK(sl.motion.rect.w == 390);
+    }
+    SECTION("without a motion strip, letters that would land on the legend keep above it") {
+        const auto still = writeInferenceRun(dir + "/still.bcv", clusterRecord(true), false);
+        RenderSettings oblique = s;
+        oblique.camera.azimuthDeg = -35;
+        oblique.camera.elevationDeg = 25;
+        const AnnotationLayout o = annotationLayout(*still, resolveSettings(*still, oblique));
+        REQUIRE_FALSE(o.bar.inference.empty());
+        REQUIRE_FALSE(o.letters.empty());
+        for (const OrientationLetter& x : o.letters) {
+            INFO(x.text);
+            const float half = 0.6f * letterSize * static_cast<float>(x.text.size()) / 2;
+            CHECK_FALSE(overlaps(o.bar.inferenceRect, {x.x - half, x.y - letterSize / 2, 2 * half, letterSize}));
+        }
+    }
+    SECTION("a picture too small for it at any width has none") {
+        s.width = s.height = 128;
+        const AnnotationLayout small = annotationLayout(*file, resolveSettings(*file, s));
+        CHECK(small.bar.inferenceLegend == b.inferenceLegend);
+        CHECK(small.bar.inference.empty());
+        const auto plain = writeInferenceRun(dir + "/plain.bcv", Json());
+        CHECK(small.texts.size() == annotationLayout(*plain, resolveSettings(*plain, s)).texts.size());
+    }
+    SECTION("a contact sheet sets it in the bar's strip right of the tiles, the strip widened for it") {
+        std::vector<RenderSettings> tiles;
+        for (int t = 0; t < 4; ++t) {
+            RenderSettings tile;
+            tile.width = tile.height = 160;
+            tile.time = t;
+            tiles.push_back(resolveSettings(*file, tile));
+        }
+        const SheetLayout sheet = contactSheetLayout(*file, tiles, 2, false);
+        const auto plain = writeInferenceRun(dir + "/plain.bcv", Json());
+        const SheetLayout before = contactSheetLayout(*plain, tiles, 2, false);
+        const ColourBarLayout& sb = sheet.layout.bar;
+        REQUIRE_FALSE(sb.inference.empty());
+        const AnnotationMetrics sm = annotationMetrics(320, 320);
+        CHECK(sheet.width > before.width);
+        CHECK(sheet.height == before.height);
+        CHECK(sb.inferenceRect.x >= sheet.tilesX + 320 + sm.margin);  // right of the tiles and the letters' band
+        CHECK(sb.inferenceRect.x + sb.inferenceRect.w == Approx(sheet.width - sm.margin));
+        CHECK(sb.inferenceRect.y + sb.inferenceRect.h == Approx(sheet.height - sm.margin));
+        CHECK(sb.inferenceRect.y > sb.rect.y + sb.rect.h);
+        CHECK(before.layout.bar.inference.empty());
+    }
+}
+
+TEST_CASE("annotation: the inference legend composed from the record's fields where it gives no line", "[annotation][inference]") {
+    const std::string dir = test::scratchDir("annotation-inference-fields");
+    // The cluster record without its line reads as prep's own line.
+    const FileInference cluster = fileInference(*writeInferenceRun(dir + "/cluster.bcv", clusterRecord(false)));
+    CHECK(cluster.present);
+    CHECK(cluster.method == "cluster");
+    CHECK(cluster.df == 113);
+    CHECK(std::isnan(cluster.effectiveSamples));
+    CHECK(std::isnan(cluster.q));
+    CHECK(cluster.permutations == 1000);
+    CHECK(inferenceLegend(cluster) == "|t|>3.10 p<0.0025 df113, cluster p<0.05 (>=23 vox, 1000 perm), AR(1)");
+
+    Json fdr = Json::object();
+    fdr.set("method", "fdr");
+    fdr.set("statistic", "t");
+    fdr.set("df", 113);
+    fdr.set("cut", 3.52);
+    fdr.set("p", 0.00043);
+    fdr.set("q", 0.05);
+    fdr.set("cluster_p", Json());
+    fdr.set("cluster_min_voxels", 10);
+    fdr.set("permutations", Json());
+    fdr.set("prewhitening", "AR(2)");
+    const auto fdrFile = writeInferenceRun(dir + "/fdr.bcv", fdr);
+    CHECK(inferenceLegend(fileInference(*fdrFile)) == "|t|>3.52 p<0.00043 df113, FDR q<0.05, clusters >=10 vox, AR(2)");
+    // What the colour bar carries.
+    RenderSettings s;
+    CHECK(annotationLayout(*fdrFile, resolveSettings(*fdrFile, s)).bar.inferenceLegend ==
+          "|t|>3.52 p<0.00043 df113, FDR q<0.05, clusters >=10 vox, AR(2)");
+
+    // Design-free: the power's cut, the effective samples, no prewhitening to name, no cleanup.
+    Json power = Json::object();
+    power.set("method", "power");
+    power.set("statistic", "chi2");
+    power.set("df", Json());
+    power.set("effective_samples", 58.3);
+    power.set("cut", 1.52);
+    power.set("p", 0.001);
+    power.set("cluster_min_voxels", 1);
+    power.set("prewhitening", "none");
+    CHECK(inferenceLegend(fileInference(*writeInferenceRun(dir + "/power.bcv", power))) == "power>1.52 p<0.001 n_eff 58.3");
+
+    // A voxelwise |t| cut with a fractional df and no p.
+    Json plainT = Json::object();
+    plainT.set("method", "t");
+    plainT.set("statistic", "t");
+    plainT.set("df", 112.74);
+    plainT.set("cut", 3.0);
+    CHECK(inferenceLegend(fileInference(*writeInferenceRun(dir + "/t.bcv", plainT))) == "|t|>3.00 df112.7");
+
+    SECTION("a malformed entry names its field") {
+        const auto fails = [&](const std::string& name, const Json& record) {
+            const auto f = writeInferenceRun(dir + "/" + name, record);
+            try {
+                fileInference(*f);
+            } catch (const FormatError& e) {
+                CHECK(e.file() == f->path());
+                return std::string(e.what());
+            }
+            FAIL("no error for " << name);
+            return std::string();
+        };
+        Json badP = fdr;
+        badP.set("p", 2.0);
+        CHECK_THAT(fails("p.bcv", badP), Catch::Contains("metadata activity.inference.p = 2") && Catch::Contains("probability"));
+        Json badMethod = fdr;
+        badMethod.set("method", 3);
+        CHECK_THAT(fails("method.bcv", badMethod), Catch::Contains("metadata activity.inference.method = 3") && Catch::Contains("string"));
+        Json badCut = fdr;
+        badCut.set("cut", "high");
+        CHECK_THAT(fails("cut.bcv", badCut), Catch::Contains("metadata activity.inference.cut"));
+        CHECK_THAT(fails("array.bcv", Json::arrayOf(std::vector<int>{1})), Catch::Contains("metadata activity.inference ="));
+    }
+}
+
+TEST_CASE("annotation: the file's text in ASCII for fonts that have no more", "[annotation][inference]") {
+    CHECK(asciiText("|t|>3.10 p<0.0025") == "|t|>3.10 p<0.0025");
+    CHECK(asciiText("\xcf\x87\xc2\xb2 \xe2\x89\xa5 4.2, p \xe2\x89\xa4 0.001 \xe2\x80\x93 AR(1)") == "chi2 >= 4.2, p <= 0.001 - AR(1)");
+    CHECK(asciiText("3 \xc3\x97 2 \xe2\x88\x92 1") == "3 x 2 - 1");
+    // Another character one "?" (the check mark, three bytes; an emoji, four), a stray byte "?", a tab a space.
+    CHECK(asciiText("ok \xe2\x9c\x93 \xf0\x9f\x99\x82") == "ok ? ?");
+    CHECK(asciiText("a\xff" "b\tc") == "a?b c");
+    CHECK(asciiText("cut \xe2\x89") == "cut ??");  // a sequence cut short
+    // The legend drawn in ASCII whatever the file wrote.
+    const std::string dir = test::scratchDir("annotation-inference-ascii");
+    Json record = Json::object();
+    record.set("method", "power");
+    record.set("legend", "\xcf\x87\xc2\xb2 > 4.2 (p \xe2\x89\xa4 0.001) \xe2\x9c\x93");
+    const auto file = writeInferenceRun(dir + "/run.bcv", record);
+    RenderSettings s;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+    CHECK(l.bar.inferenceLegend == "chi2 > 4.2 (p <= 0.001) ?");
+    REQUIRE_FALSE(l.bar.inference.empty());
+    std::string drawn;
+    for (const std::string& line : l.bar.inference) drawn += (drawn.empty() ? "" : " ") + line;
+    CHECK(drawn == "chi2 > 4.2 (p <= 0.001) ?");
+    for (const AnnotationText& t : l.texts)
+        for (const char c : t.text) CHECK(static_cast<unsigned char>(c) < 0x80);
+}

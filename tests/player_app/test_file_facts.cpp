@@ -81,6 +81,30 @@ TEST_CASE("file facts: steps, TR, value range, activity maxima, floor, centre an
     CHECK(factsOf(*file, resolved).posMax == Approx(10.5));
 }
 
+TEST_CASE("file facts: the panel's inference legend, in ASCII, only for a file whose prep recorded one", "[state][file]") {
+    const std::string dir = boldcast::test::scratchDir("player_facts_inference");
+    const auto write = [&](const std::string& path, const Json& inference) {
+        const Grid g = centredGrid();
+        BcvWriter w(path);
+        w.beginActivity(g, 2, 2.0);
+        std::vector<float> a(g.voxelCount(), 0.0f);
+        for (int t = 0; t < 2; ++t) w.addStep(a.data(), 2.0 * t);
+        Json activity = Json::object();
+        if (!inference.isNull()) activity.set("inference", inference);
+        Json extra = Json::object();
+        extra.set("activity", activity);
+        w.finish(extra);
+        return BcvFile::open(path);
+    };
+    Json record = Json::object();
+    record.set("method", "power");
+    record.set("statistic", "chi2");
+    record.set("legend", "\xcf\x87\xc2\xb2 > 4.2, p \xe2\x89\xa4 0.001");  // UTF-8 chi squared and "less or equal"
+    RenderSettings resolved;
+    CHECK(factsOf(*write(dir + "/with.bcv", record), resolved).inference == "chi2 > 4.2, p <= 0.001");
+    CHECK(factsOf(*write(dir + "/without.bcv", Json()), resolved).inference.empty());
+}
+
 TEST_CASE("file facts: a dropped file gets the scene with its own defaults, at step 0, in a mode it can show", "[state][file]") {
     const std::string dir = boldcast::test::scratchDir("player_drop");
     const auto withStructural = writeRun(dir + "/a.bcv", true);

@@ -499,10 +499,12 @@ void Player::sceneSection() {
     if (ImGui::Checkbox("reuse at a still view (U)", &s.reuse)) state_.changed(now());
 }
 
-// Thresholds, opacity gain and the activity's colours.
+// The map's inference legend, thresholds, opacity gain and the activity's colours.
 void Player::activitySection() {
     const FileFacts& facts = state_.facts();
     RenderSettings& s = state_.editSettings();
+    // The test that made the map, as the colour bar's legend reads it.
+    if (!facts.inference.empty()) ImGui::TextWrapped("map: %s", facts.inference.c_str());
     const float lowest = std::max(facts.floorThreshold, 1e-3f);
     float pos = static_cast<float>(s.thresholdPos), neg = static_cast<float>(s.thresholdNeg);
     if (ImGui::SliderFloat("pos. threshold", &pos, lowest, facts.posMax, "%.3f", ImGuiSliderFlags_Logarithmic)) {

@@ -6,6 +6,7 @@
 #include <limits>
 #include <vector>
 
+#include "boldcast/annotation.h"
 #include "boldcast/json.h"
 #include "boldcast/lut.h"
 #include "boldcast/transfer.h"
@@ -32,6 +33,7 @@ FileFacts factsOf(const BcvFile& file, const RenderSettings& resolved) {
     f.steps = file.timesteps();
     f.hasStructural = file.hasStructural();
     f.trSeconds = file.trSeconds();
+    f.inference = asciiText(inferenceLegend(fileInference(file)));
     const Json& meta = file.metadata();
     const Json* structural = meta.find("structural");
     const Json* range = structural ? structural->find("value_range") : nullptr;

@@ -38,6 +38,7 @@ struct FileFacts {
     float floorThreshold = 0.0f;           // prep zeroed what lies below it
     Vec3 centre{};                         // of the volume box (world, mm): the camera's pivot
     double radius = 1.0;                   // of its bounding sphere
+    std::string inference;                 // which test made the map (prep's legend, ASCII); "" without the record
 };
 
 FileFacts factsOf(const BcvFile& file, const RenderSettings& resolved);
