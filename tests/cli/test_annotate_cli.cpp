@@ -27,8 +27,9 @@ test::CommandResult run(const std::vector<std::string>& args, const std::string&
 }
 
 // A head-sized scene: a structural ball with activity of both signs, 4 steps of TR 2.5 s;
-// with `motion`, prep's motion record and the steps it censored.
-void writeScene(const std::string& path, const Json& motion = Json(), const std::vector<int64_t>& censored = {}) {
+// with `motion`, prep's motion record and the steps it censored; with `inference`, prep's inference record.
+void writeScene(const std::string& path, const Json& motion = Json(), const std::vector<int64_t>& censored = {},
+                const Json& inference = Json()) {
     Grid g;
     g.dims = {24, 24, 20};
     g.indexToWorld = {{{-2, 0, 0, 23}, {0, 2, 0, -23}, {0, 0, 2, -19}, {0, 0, 0, 1}}};  // LAS: x runs right to left
@@ -55,6 +56,7 @@ void writeScene(const std::string& path, const Json& motion = Json(), const std:
     act.set("units", "z");
     act.set("default_threshold", 2.0);
     if (!censored.empty()) act.set("censored", Json::arrayOf(censored));
+    if (!inference.isNull()) act.set("inference", inference);
     extra.set("activity", act);
     if (!motion.isNull()) extra.set("motion", motion);
     Json display = Json::object();
@@ -197,6 +199,56 @@ TEST_CASE("cli: render --annotate puts the bar, its ticks and the letters where 
             }
         CHECK(stamps == 4);
     }
+}
+
+TEST_CASE("cli: render --annotate draws the inference legend's lines in their box, and nothing there for a file without the record",
+          "[cli][render][annotation]") {
+    const std::string dir = test::scratchDir("cli-annotate-inference");
+    Json record = Json::object();
+    record.set("method", "cluster");
+    record.set("legend", "|t|>3.10 p<0.0025 df113, cluster p<0.05 (>=23 vox, 1000 perm), AR(1)");
+    writeScene(dir + "/with.bcv", Json(), {}, record);
+    writeScene(dir + "/without.bcv");
+    const auto file = BcvFile::open(dir + "/with.bcv");
+    RenderSettings s;
+    s.width = s.height = 320;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, s));
+    REQUIRE(l.bar.inference.size() >= 2);
+    const auto render = [&](const std::string& in, const std::string& out) {
+        const test::CommandResult res = run({"render", dir + "/" + in, "-o", dir + "/" + out, "--size", "320x320", "--annotate"}, dir);
+        INFO(res.err);
+        REQUIRE(res.code == 0);
+        return readImage(dir + "/" + out);
+    };
+    const Image with = render("with.bcv", "with.png"), without = render("without.bcv", "without.png");
+    // Each line's band of the box gets its glyphs (and their shadows); everything else is the
+    // picture the file without the record gets, pixel for pixel.
+    const PixelRect& r = l.bar.inferenceRect;
+    const float lineStep = 1.25f * l.bar.inferenceSize;
+    const auto differs = [&](int x, int y) {
+        for (int c = 0; c < 4; ++c)
+            if (with.at(x, y)[c] != without.at(x, y)[c]) return true;
+        return false;
+    };
+    for (size_t i = 0; i < l.bar.inference.size(); ++i) {
+        INFO("line " << i << ": " << l.bar.inference[i]);
+        int drawn = 0;
+        const int y0 = static_cast<int>(r.y + lineStep * static_cast<float>(i));
+        for (int y = y0; y < y0 + static_cast<int>(l.bar.inferenceSize); ++y)
+            for (int x = static_cast<int>(r.x) - 4; x < static_cast<int>(r.x + r.w); ++x) {
+                const float* p = with.at(x, y);
+                drawn += differs(x, y) && p[0] > 0.8f && p[1] > 0.8f && p[2] > 0.8f;  // white glyph pixels
+            }
+        CHECK(drawn > 10);
+    }
+    // The drawing's font is not the layout's estimate: a few pixels' slack around the box.
+    int outside = 0;
+    for (int y = 0; y < 320; ++y)
+        for (int x = 0; x < 320; ++x) {
+            const bool near = x >= r.x - 2 * l.bar.inferenceSize && x <= r.x + r.w + 2 && y >= r.y - 3 && y <= r.y + r.h + 3;
+            outside += !near && differs(x, y);
+        }
+    CHECK(outside == 0);
 }
 
 TEST_CASE("cli: render --annotate draws the motion strip's bars, cursor and censor line where the layout says",
