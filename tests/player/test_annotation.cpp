@@ -980,9 +980,9 @@ TEST_CASE("annotation: the inference legend is wrapped under the colour bar, ins
         const AnnotationMetrics sm = annotationMetrics(320, 320);
         CHECK(sheet.width > before.width);
         CHECK(sheet.height == before.height);
-        CHECK(sb.inferenceRect.x >= sheet.tilesX + 320 + sm.margin);  // right of the tiles and the letters' band
-        CHECK(sb.inferenceRect.x + sb.inferenceRect.w == Approx(sheet.width - sm.margin));
-        CHECK(sb.inferenceRect.y + sb.inferenceRect.h == Approx(sheet.height - sm.margin));
+        CHECK(sb.inferenceRect.x >= static_cast<float>(sheet.tilesX + 320) + sm.margin);  // right of the tiles and the letters' band
+        CHECK(sb.inferenceRect.x + sb.inferenceRect.w == Approx(static_cast<float>(sheet.width) - sm.margin));
+        CHECK(sb.inferenceRect.y + sb.inferenceRect.h == Approx(static_cast<float>(sheet.height) - sm.margin));
         CHECK(sb.inferenceRect.y > sb.rect.y + sb.rect.h);
         CHECK(before.layout.bar.inference.empty());
     }
