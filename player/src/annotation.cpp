@@ -495,9 +495,8 @@ std::string inferenceLegend(const FileInference& f) {
     if (!std::isnan(f.df)) add("df" + count(f.df));
     if (!std::isnan(f.effectiveSamples)) add("n_eff " + number(f.effectiveSamples));
     if (!cut.empty()) parts.push_back(cut);
-    if (f.method == "fdr") {
-        parts.push_back(std::isnan(f.q) ? "FDR" : "FDR q<" + number(f.q));
-    } else if (f.method == "cluster") {
+    if (f.method == "fdr") parts.push_back(std::isnan(f.q) ? "FDR" : "FDR q<" + number(f.q));
+    if (f.method == "cluster") {
         std::string c = "cluster";
         if (!std::isnan(f.clusterP)) c += " p<" + number(f.clusterP);
         std::string extent;

@@ -944,17 +944,39 @@ TEST_CASE("annotation: the inference legend is wrapped under the colour bar, ins
     }
     SECTION("without a motion strip, letters that would land on the legend keep above it") {
         const auto still = writeInferenceRun(dir + "/still.bcv", clusterRecord(true), false);
-        RenderSettings oblique = s;
-        oblique.camera.azimuthDeg = -35;
-        oblique.camera.elevationDeg = 25;
-        const AnnotationLayout o = annotationLayout(*still, resolveSettings(*still, oblique));
-        REQUIRE_FALSE(o.bar.inference.empty());
-        REQUIRE_FALSE(o.letters.empty());
-        for (const OrientationLetter& x : o.letters) {
-            INFO(x.text);
-            const float half = 0.6f * letterSize * static_cast<float>(x.text.size()) / 2;
-            CHECK_FALSE(overlaps(o.bar.inferenceRect, {x.x - half, x.y - letterSize / 2, 2 * half, letterSize}));
-        }
+        const auto bare = writeInferenceRun(dir + "/bare.bcv", Json(), false);
+        const auto onBox = [&](const AnnotationLayout& x, const PixelRect& box) {
+            int n = 0;
+            for (const OrientationLetter& o : x.letters) {
+                const float half = 0.6f * letterSize * static_cast<float>(o.text.size()) / 2;
+                n += overlaps(box, {o.x - half, o.y - letterSize / 2, 2 * half, letterSize});
+            }
+            return n;
+        };
+        int landing = 0;
+        for (int az = -180; az < 180; az += 15)
+            for (const int el : {-60, -35, -15, 15, 35, 60}) {
+                INFO("azimuth " << az << ", elevation " << el);
+                RenderSettings view = s;
+                view.camera.azimuthDeg = az;
+                view.camera.elevationDeg = el;
+                const AnnotationLayout o = annotationLayout(*still, resolveSettings(*still, view));
+                REQUIRE_FALSE(o.bar.inference.empty());
+                const AnnotationLayout before = annotationLayout(*bare, resolveSettings(*bare, view));
+                CHECK(onBox(o, o.bar.inferenceRect) == 0);
+                if (onBox(before, o.bar.inferenceRect) == 0) {
+                    // Where none would, the letters are where they were.
+                    REQUIRE(o.letters.size() == before.letters.size());
+                    for (size_t i = 0; i < o.letters.size(); ++i) {
+                        CHECK(o.letters[i].x == before.letters[i].x);
+                        CHECK(o.letters[i].y == before.letters[i].y);
+                    }
+                } else {
+                    ++landing;
+                    for (const OrientationLetter& x : o.letters) CHECK(x.y + letterSize / 2 < o.bar.inferenceRect.y);
+                }
+            }
+        CHECK(landing > 0);  // some views do put a letter there
     }
     SECTION("a picture too small for it at any width has none") {
         s.width = s.height = 128;
