@@ -142,9 +142,24 @@ float barStripWidth(const ColourBarLayout& b, const AnnotationMetrics& m) {
     return m.margin + m.barWidth + m.tickLength + 0.3f * m.fontSize + label + m.margin;
 }
 
+// A legend's clauses, each to start a line of its own: split after each ", " outside parentheses
+// ("|t|>3.10 p<0.0025 df113," "cluster p<0.05 (>=23 vox, 1000 perm)," "AR(1)").
+std::vector<std::string> clauses(const std::string& text) {
+    std::vector<std::string> out(1);
+    int depth = 0;
+    for (size_t i = 0; i < text.size(); ++i) {
+        const char c = text[i];
+        depth += c == '(' ? 1 : c == ')' && depth > 0 ? -1 : 0;
+        out.back() += c;
+        if (c == ',' && depth == 0 && i + 1 < text.size() && text[i + 1] == ' ') out.emplace_back();
+    }
+    return out;
+}
+
 // The inference legend's lines in the bottom-right corner of a picture `height` pixels high, below
 // the bar's lowest tick label and `top` (the time stamp's bottom): wrapped to the narrowest width
-// from `minWidth` (always tried) up to `maxWidth`, a character at a time, at which they fit.
+// from `minWidth` (always tried) up to `maxWidth`, a character at a time, at which they fit,
+// each clause from a new line.
 void placeInference(ColourBarLayout& b, const AnnotationMetrics& m, float height, float top, float minWidth, float maxWidth) {
     b.inference.clear();
     b.inferenceRect = {};
@@ -158,7 +173,11 @@ void placeInference(ColourBarLayout& b, const AnnotationMetrics& m, float height
     const size_t fit = 1 + static_cast<size_t>(std::floor((lower - upper - size) / lineStep));
     const float right = b.rect.x + b.rect.w;
     for (float w = minWidth;; w += textWidth("x", size)) {
-        std::vector<std::string> lines = wrapWords(b.inferenceLegend, w, size);
+        std::vector<std::string> lines;
+        for (const std::string& clause : clauses(b.inferenceLegend)) {
+            const std::vector<std::string> wrapped = wrapWords(clause, w, size);
+            lines.insert(lines.end(), wrapped.begin(), wrapped.end());
+        }
         if (lines.size() <= fit) {
             float widest = 0;
             for (const std::string& line : lines) widest = std::max(widest, textWidth(line, size));

@@ -245,7 +245,8 @@ TEST_CASE("cli: render --annotate draws the inference legend's lines in their bo
     int outside = 0;
     for (int y = 0; y < 320; ++y)
         for (int x = 0; x < 320; ++x) {
-            const bool near = x >= r.x - 2 * l.bar.inferenceSize && x <= r.x + r.w + 2 && y >= r.y - 3 && y <= r.y + r.h + 3;
+            const float fx = static_cast<float>(x), fy = static_cast<float>(y);
+            const bool near = fx >= r.x - 2 * l.bar.inferenceSize && fx <= r.x + r.w + 2 && fy >= r.y - 3 && fy <= r.y + r.h + 3;
             outside += !near && differs(x, y);
         }
     CHECK(outside == 0);

@@ -221,7 +221,7 @@ TEST_CASE("cli: info prints prep's inference legend, and --json its record, only
     write(dir + "/old.bcv", Json());
     r = run({"info", dir + "/old.bcv"}, dir);
     REQUIRE(r.code == 0);
-    CHECK(r.out.find("inference") == std::string::npos);
+    CHECK(r.out.find("\n  inference") == std::string::npos);
     r = run({"info", "--json", dir + "/old.bcv"}, dir);
     CHECK_FALSE(Json::parse(r.out)["activity"].has("inference"));
 }

@@ -848,18 +848,18 @@ TEST_CASE("annotation: the inference legend is wrapped under the colour bar, ins
     CHECK(b.inferenceLegend == "|t|>3.10 p<0.0025 df113, cluster p<0.05 (>=23 vox, 1000 perm), AR(1)");
     // By hand: font 18, margin 10, the bar's rows 142..370, its strip 111.2 wide (the widest tick label
     // "<=-6.2"). The legend's font is 14 (8.4 a character); from the bottom tick's label (371 + 9, +3.5)
-    // to the bottom margin (502) six lines fit. The strip's 10 characters a line take nine lines, 11
-    // eight, 12 and 13 seven, 14 six:
+    // to the bottom margin (502) six lines fit. Each clause (", " outside parentheses) from a new line,
+    // the strip's 10 characters a line take nine lines, 11 to 13 eight, 14 seven, 15 six:
     CHECK(m.inferenceSize == 14);
     CHECK(b.rect.y == 142);
     CHECK(b.rect.y + b.rect.h == 371);
-    const std::vector<std::string> lines = {"|t|>3.10", "p<0.0025", "df113, cluster", "p<0.05 (>=23", "vox, 1000", "perm), AR(1)"};
+    const std::vector<std::string> lines = {"|t|>3.10", "p<0.0025 df113,", "cluster p<0.05", "(>=23 vox, 1000", "perm),", "AR(1)"};
     CHECK(b.inference == lines);
     CHECK(b.inferenceSize == 14);
-    // Right-aligned at the bar's right edge, the last line on the bottom margin, the box as wide as 14 characters.
+    // Right-aligned at the bar's right edge, the last line on the bottom margin, the box as wide as 15 characters.
     const PixelRect& r = b.inferenceRect;
     CHECK(r.x + r.w == Approx(512 - m.margin));
-    CHECK(r.w == Approx(14 * 8.4));
+    CHECK(r.w == Approx(15 * 8.4));
     CHECK(r.h == Approx(5 * 17.5 + 14));
     CHECK(r.y + r.h == Approx(512 - m.margin));
     CHECK(r.y > b.rect.y + b.rect.h + m.fontSize / 2);  // below the lowest tick's label
@@ -885,7 +885,7 @@ TEST_CASE("annotation: the inference legend is wrapped under the colour bar, ins
     const MotionStripLayout& ms = l.motion;
     REQUIRE(ms.shown);
     CHECK(ms.rect.x + ms.rect.w <= r.x - m.margin);
-    CHECK(ms.rect.w == 360);  // floor(384.4 - 10 - 10) = 364 pixels, 36 a step
+    CHECK(ms.rect.w == 350);  // floor(376 - 10 - 10) = 356 pixels, 35 a step
     CHECK_FALSE(overlaps(r, {ms.rect.x, ms.rect.y - 1.5f * m.fontSize, ms.rect.w, ms.rect.h + 1.5f * m.fontSize}));
     // Below the time stamp; no letter on it.
     CHECK(r.y > m.margin + 1.25f * m.fontSize);
