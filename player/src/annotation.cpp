@@ -178,6 +178,7 @@ void placeInference(ColourBarLayout& b, const AnnotationMetrics& m, float height
             const std::vector<std::string> wrapped = wrapWords(clause, w, size);
             lines.insert(lines.end(), wrapped.begin(), wrapped.end());
         }
+        if (lines.empty()) return;  // a legend of spaces
         if (lines.size() <= fit) {
             float widest = 0;
             for (const std::string& line : lines) widest = std::max(widest, textWidth(line, size));

@@ -978,6 +978,14 @@ TEST_CASE("annotation: the inference legend is wrapped under the colour bar, ins
             }
         CHECK(landing > 0);  // some views do put a letter there
     }
+    SECTION("a legend of nothing but spaces draws nothing") {
+        Json blank = Json::object();
+        blank.set("legend", "   ");
+        const auto blankFile = writeInferenceRun(dir + "/blank.bcv", blank);
+        const AnnotationLayout bl = annotationLayout(*blankFile, resolveSettings(*blankFile, s));
+        CHECK(bl.bar.inference.empty());
+        CHECK(bl.motion.rect.w == 390);
+    }
     SECTION("a picture too small for it at any width has none") {
         s.width = s.height = 128;
         const AnnotationLayout small = annotationLayout(*file, resolveSettings(*file, s));

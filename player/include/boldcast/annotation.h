@@ -23,8 +23,9 @@
 // "legend" line, or one composed from its fields, as inferenceLegend gives it, in plain ASCII):
 // under the colour bar in the bottom-right corner, in lines of a smaller font
 // (AnnotationMetrics::inferenceSize), right-aligned at the bar's right edge, the last line on
-// the bottom margin, the first below the bar's lowest tick label and the time stamp. The text is
-// wrapped at its spaces (a word wider than a line is cut) to the narrowest width, from the
+// the bottom margin, the first below the bar's lowest tick label and the time stamp. Each clause
+// (split after ", " outside parentheses) starts a line; the text is wrapped at its spaces (a word
+// wider than a line is cut) to the narrowest width, from the
 // bar strip's own (inside its margins) up to the picture's, at which the lines fit that height;
 // where that is wider than the strip, the motion strip ends a margin left of the lines and
 // letters that would land on them keep above them. None in a picture too small for it at any
