@@ -528,7 +528,8 @@ std::string inferenceLegend(const FileInference& f) {
         // --min-cluster's cleanup of the voxelwise map.
         parts.push_back("clusters >=" + count(f.clusterMinVoxels) + " vox");
     }
-    if (!f.prewhitening.empty() && f.prewhitening != "none") parts.push_back(f.prewhitening);
+    // "none", or design-free's "none (brain AR(1) noise model)": nothing was whitened.
+    if (!f.prewhitening.empty() && f.prewhitening.rfind("none", 0) != 0) parts.push_back(f.prewhitening);
     std::string out;
     for (const std::string& part : parts) out += (out.empty() ? "" : ", ") + part;
     return out;

@@ -1048,7 +1048,8 @@ TEST_CASE("annotation: the inference legend composed from the record's fields wh
     CHECK(annotationLayout(*fdrFile, resolveSettings(*fdrFile, s)).bar.inferenceLegend ==
           "|t|>3.52 p<0.00043 df113, FDR q<0.05, clusters >=10 vox, AR(2)");
 
-    // Design-free: the power's cut, the effective samples, no prewhitening to name, no cleanup.
+    // Design-free: the power's cut, the effective samples, no prewhitening to name (the AR model sets the
+    // noise scale, nothing is whitened), no cleanup.
     Json power = Json::object();
     power.set("method", "power");
     power.set("statistic", "chi2");
@@ -1057,7 +1058,7 @@ TEST_CASE("annotation: the inference legend composed from the record's fields wh
     power.set("cut", 1.52);
     power.set("p", 0.001);
     power.set("cluster_min_voxels", 1);
-    power.set("prewhitening", "none");
+    power.set("prewhitening", "none (brain AR(1) noise model)");
     CHECK(inferenceLegend(fileInference(*writeInferenceRun(dir + "/power.bcv", power))) == "power>1.52 p<0.001 n_eff 58.3");
 
     // A voxelwise |t| cut with a fractional df and no p.
