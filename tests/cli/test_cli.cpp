@@ -12,9 +12,11 @@
 #include <string>
 #include <vector>
 
+#include "boldcast/annotation.h"
 #include "boldcast/bcv.h"
 #include "boldcast/json.h"
 #include "boldcast/vdb_io.h"
+#include "boldcast/view.h"
 #include "run_command.h"
 #include "test_paths.h"
 #include "verify_output.h"
@@ -249,6 +251,17 @@ TEST_CASE("cli: simulate, then prep in events mode writes a .bcv and a .vdb that
     CHECK(v["ok"].asBool());
     CHECK(v["vdb"]["timesteps"].asInt() == 126);
     test::verifyOutput(bcvPath, vdbPath);
+    // prep's inference record, as info and the colour bar's legend read it: the default |t| cut, prewhitened.
+    r = run({"info", bcvPath}, dir);
+    REQUIRE(r.code == 0);
+    const size_t line = r.out.find("\n  inference     |t|>3.10 (p<");
+    CHECK(line != std::string::npos);
+    CHECK(r.out.find(", AR(1)\n", line) != std::string::npos);
+    const auto file = BcvFile::open(bcvPath);
+    RenderSettings settings;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, settings));
+    CHECK(l.bar.inferenceLegend == inferenceLegend(fileInference(*file)));
+    CHECK_FALSE(l.bar.inference.empty());
 }
 
 TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats, and bad flags name themselves", "[cli][render]") {
