@@ -12,9 +12,11 @@
 #include <string>
 #include <vector>
 
+#include "boldcast/annotation.h"
 #include "boldcast/bcv.h"
 #include "boldcast/json.h"
 #include "boldcast/vdb_io.h"
+#include "boldcast/view.h"
 #include "run_command.h"
 #include "test_paths.h"
 #include "verify_output.h"
@@ -179,6 +181,53 @@ TEST_CASE("cli: info and verify of a .bcv and its .vdb", "[cli][bcv]") {
     CHECK(r.err.find(bcvPath) != std::string::npos);
 }
 
+TEST_CASE("cli: info prints prep's inference legend, and --json its record, only for a file that has one", "[cli][bcv]") {
+    const std::string dir = test::scratchDir("cli-info-inference");
+    const auto write = [&](const std::string& path, const Json& inference) {
+        Grid g;
+        g.dims = {6, 5, 4};
+        BcvWriter w(path, {});
+        w.setStructural(FloatVolume(g, 100.0f));
+        w.beginActivity(g, 2, 2.0);
+        std::vector<float> a(g.voxelCount(), 0.0f);
+        for (int t = 0; t < 2; ++t) w.addStep(a.data(), 2.0 * t);
+        Json act = Json::object();
+        act.set("units", "z");
+        if (!inference.isNull()) act.set("inference", inference);
+        Json extra = Json::object();
+        extra.set("activity", act);
+        w.finish(extra);
+    };
+    // No legend line: composed from the fields.
+    Json record = Json::object();
+    record.set("method", "fdr");
+    record.set("statistic", "t");
+    record.set("df", 113);
+    record.set("cut", 3.52);
+    record.set("p", 0.00043);
+    record.set("q", 0.05);
+    record.set("prewhitening", "AR(1)");
+    write(dir + "/fdr.bcv", record);
+    Result r = run({"info", dir + "/fdr.bcv"}, dir);
+    REQUIRE(r.code == 0);
+    CHECK(r.out.find("\n  inference     |t|>3.52 p<0.00043 df113, FDR q<0.05, AR(1)\n") != std::string::npos);
+    r = run({"info", "--json", dir + "/fdr.bcv"}, dir);
+    REQUIRE(r.code == 0);
+    CHECK(Json::parse(r.out)["activity"]["inference"] == record);
+    // prep's own line, as it is.
+    record.set("legend", "|t|>3.52 FDR q<0.05");
+    write(dir + "/line.bcv", record);
+    r = run({"info", dir + "/line.bcv"}, dir);
+    CHECK(r.out.find("\n  inference     |t|>3.52 FDR q<0.05\n") != std::string::npos);
+    // A file from before the record: no line, no key.
+    write(dir + "/old.bcv", Json());
+    r = run({"info", dir + "/old.bcv"}, dir);
+    REQUIRE(r.code == 0);
+    CHECK(r.out.find("\n  inference") == std::string::npos);
+    r = run({"info", "--json", dir + "/old.bcv"}, dir);
+    CHECK_FALSE(Json::parse(r.out)["activity"].has("inference"));
+}
+
 TEST_CASE("cli: simulate, then prep in events mode writes a .bcv and a .vdb that verify against each other", "[cli][prep]") {
     const std::string dir = test::scratchDir("cli-prep");
     Result r = run({"simulate", "-o", dir + "/sim", "--structural", "analytic"}, dir);
@@ -202,6 +251,17 @@ TEST_CASE("cli: simulate, then prep in events mode writes a .bcv and a .vdb that
     CHECK(v["ok"].asBool());
     CHECK(v["vdb"]["timesteps"].asInt() == 126);
     test::verifyOutput(bcvPath, vdbPath);
+    // prep's inference record, as info and the colour bar's legend read it: the default |t| cut, prewhitened.
+    r = run({"info", bcvPath}, dir);
+    REQUIRE(r.code == 0);
+    const size_t line = r.out.find("\n  inference     |t|>3.10 (p<");
+    CHECK(line != std::string::npos);
+    CHECK(r.out.find(", AR(1)\n", line) != std::string::npos);
+    const auto file = BcvFile::open(bcvPath);
+    RenderSettings settings;
+    const AnnotationLayout l = annotationLayout(*file, resolveSettings(*file, settings));
+    CHECK(l.bar.inferenceLegend == inferenceLegend(fileInference(*file)));
+    CHECK_FALSE(l.bar.inference.empty());
 }
 
 TEST_CASE("cli: render writes PNG, EXR, sequences, a contact sheet and stats, and bad flags name themselves", "[cli][render]") {
