@@ -27,10 +27,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Seed-size runs, seed 11: a null run (no activation) with AR(1) 0.4 noise and 1/f drift, and
-// the same noise with the default activation (per process: CTest runs cases as processes).
+// Seed-size runs, seed 11: a null run (no activation) with AR(1) 0.4 noise and 1/f drift, the
+// same noise with the default activation, and a null run with AR(1) 0.4 noise alone (per
+// process: CTest runs cases as processes).
 struct Runs {
-    std::string null, active;
+    std::string null, active, nullAr;
 };
 const Runs& runs() {
     static const Runs r = [] {
@@ -38,8 +39,10 @@ const Runs& runs() {
         const std::string base = test::scratchDir("prep-inference-" + std::to_string(::getpid()));
         out.null = base + "/null";
         out.active = base + "/active";
+        out.nullAr = base + "/null-ar";
         fs::create_directories(out.null);
         fs::create_directories(out.active);
+        fs::create_directories(out.nullAr);
         SimulateOptions o;
         o.seed = 11;
         o.ar1 = 0.4;
@@ -47,6 +50,8 @@ const Runs& runs() {
         writeSimulatedRun(simulateRun(o), out.active);
         o.activationPercent = 0.0;
         writeSimulatedRun(simulateRun(o), out.null);
+        o.drift1fPercent = 0.0;
+        writeSimulatedRun(simulateRun(o), out.nullAr);
         return out;
     }();
     return r;
@@ -112,10 +117,12 @@ TEST_CASE("prep: a null run with AR(1) noise and 1/f drift shows at most 0.1 % o
 
 TEST_CASE("prep: the prewhitened t of a null run has the tail its df claims", "[prep][inference]") {
     // Voxelwise, no clusters: the fraction of brain voxels with p < 0.05 (two-sided, at the file's
-    // df) is 0.05 for a calibrated t. Smoothing correlates neighbours, so the count over ~38000
-    // voxels varies more than a binomial's; 0.02..0.09 is far from OLS's inflated rate.
+    // df) is 0.05 for a calibrated t. The run's noise is AR(1) alone: the 1/f drift's brain-wide
+    // half would give every voxel one shared draw of its overlap with the task, so one run's voxels
+    // would not sample the null. Smoothing correlates neighbours, so the count over ~40000 voxels
+    // varies more than a binomial's (measured 0.059); OLS on the same run gives 0.18.
     const std::string dir = test::scratchDir("prep-inference-tail");
-    PrepOptions o = optionsFor(runs().null, dir + "/p.bcv", true);
+    PrepOptions o = optionsFor(runs().nullAr, dir + "/p.bcv", true);
     o.pThreshold = 0.05;
     o.minCluster = 1;
     o.statOut = dir + "/t.nii.gz";
@@ -136,8 +143,8 @@ TEST_CASE("prep: the prewhitened t of a null run has the tail its df claims", "[
     REQUIRE(n == static_cast<uint64_t>(s["mask_voxels"].asNumber()));
     const double rate = static_cast<double>(beyond) / static_cast<double>(n);
     INFO("fraction beyond the p = 0.05 cut: " << rate);
-    CHECK(rate > 0.02);
-    CHECK(rate < 0.09);
+    CHECK(rate > 0.03);
+    CHECK(rate < 0.08);
     CHECK(s["significant_voxels"].asNumber() == static_cast<double>(beyond));
 }
 
