@@ -58,8 +58,6 @@ void addPrepModelOptions(CLI::App& sub, PrepOptions& o) {
                                               "by sign-flip permutation of the whitened residuals");
     sub.add_option("--permutations", o.permutations, "--cluster-p: the number of sign flips (the first is the data as they are)")->capture_default_str();
     sub.add_option("--seed", o.seed, "--cluster-p: the sign flips' seed (results are identical at any thread count)")->capture_default_str();
-    sub.add_option("--stat-out", o.statOut, "Also write the statistic map as float32 NIfTI: t (events), the power test's z (design-free)");
-    sub.add_option("--design-out", o.designOut, "Events mode: also write the design as fitted, a column a regressor (TSV)");
     sub.add_flag("--realign,!--no-realign", o.realign,
                  "Rigid realignment of the volumes (default on; --no-realign for runs already realigned, as fMRIPrep's)");
     sub.add_option("--realign-ref", o.realignRef, "Realignment reference: first | mean | N (a kept volume)")->capture_default_str();
@@ -84,6 +82,8 @@ Action addPrep(CLI::App& app, int argc, char** argv) {
     sub->add_option("--vdb", o.vdb, "Also write one .vdb with all grids");
     sub->add_option("--vdb-sequence", o.vdbSequence, "Also write DIR/structural.vdb + DIR/activity_0001.vdb ... (animated volume)");
     sub->add_option("--activity-nifti", o.activityNifti, "Also write the displayed activity as float32 4D NIfTI");
+    sub->add_option("--stat-out", o.statOut, "Also write the statistic map as float32 NIfTI: t (events), the power test's z (design-free)");
+    sub->add_option("--design-out", o.designOut, "Events mode: also write the design as fitted, a column a regressor (TSV)");
     sub->add_option("--mode", o.mode, "events | design-free (default: events when --events is given)");
     addPrepModelOptions(*sub, o);
     sub->add_option("--tr", o.tr, "TR in seconds (default: from the header)");

@@ -6,8 +6,10 @@ of prep's prewhitened events-mode GLM.
                     [--skip-volumes K]
 
 DESIGN.tsv is the design prep fitted (`prep --design-out`): a header row naming the regressors,
-one row per kept volume, tab separated; both then fit the same columns. The volumes of FUNC after
-the first K (--skip-volumes, as prep's flag) must match its rows one to one. The fit is
+one row per kept volume, tab separated; both then fit the same columns. Its last column,
+`censored`, marks the volumes prep left out of the fit (--fd-censor): they are left out here too,
+rows of the design and volumes of the run alike. The volumes of FUNC after the first K
+(--skip-volumes, as prep's flag) must match its rows one to one. The fit is
 nipy.modalities.fmri.glm.GeneralLinearModel(X).fit(Y, model='ar1', steps=100): OLS, each voxel's
 lag-1 autocorrelation of the residuals binned to 1/100, then GLS for each bin. The t contrast is
 of COLUMN alone (default: the first column, prep's first task regressor). Voxels fitted: the
@@ -57,6 +59,10 @@ def main():
     a = ap.parse_args()
 
     names, X = read_design(a.design)
+    keep = np.ones(X.shape[0], dtype=bool)
+    if names and names[-1] == "censored":
+        keep = X[:, -1] == 0
+        names, X = names[:-1], X[:, :-1]
     column = a.contrast if a.contrast is not None else names[0]
     if column not in names:
         sys.exit(f"--contrast: no column '{column}' in {a.design} (columns: {', '.join(names)})")
@@ -70,9 +76,9 @@ def main():
         sys.exit(f"--skip-volumes: {a.skip_volumes} is not within the run's {img.shape[3]} volumes")
     kept = img.shape[3] - a.skip_volumes
     if kept != X.shape[0]:
-        sys.exit(f"{a.design}: {X.shape[0]} rows, but {a.func} keeps {kept} volumes after --skip-volumes {a.skip_volumes}"
-                 " (a censored run's rows cannot be matched to its volumes here)")
-    data = np.asarray(img.dataobj, dtype=np.float64)[..., a.skip_volumes:]
+        sys.exit(f"{a.design}: {X.shape[0]} rows, but {a.func} keeps {kept} volumes after --skip-volumes {a.skip_volumes}")
+    data = np.asarray(img.dataobj, dtype=np.float64)[..., a.skip_volumes:][..., keep]
+    X = X[keep]
     shape = data.shape[:3]
 
     if a.mask:

@@ -1531,6 +1531,11 @@ void stageGlm(PrepContext& c) {
 // Keeps the voxels of `map` above `cut` (in |value| for the t map) inside the mask, in clusters of
 // at least `minVoxels` voxels (same sign), as the significant set.
 void keepSignificant(PrepContext& c, const std::vector<float>& map, double cut, bool absolute, int64_t minVoxels) {
+    if (!std::isfinite(cut)) {  // no voxel can pass (--fdr without a discovery)
+        c.significant.assign(c.V, 0);
+        c.significantCount = 0;
+        return;
+    }
     FloatVolume sig(c.fgrid);
     for (uint64_t i = 0; i < c.V; ++i)
         sig.voxels[i] = c.mask[i] && (absolute ? std::fabs(map[i]) : map[i]) > cut ? map[i] : 0.0f;

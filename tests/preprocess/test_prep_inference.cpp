@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -102,6 +103,13 @@ TEST_CASE("prep: a null run with AR(1) noise and 1/f drift shows at most 0.1 % o
         CHECK(shown <= 0.001 * brain);
         CHECK(s["inference"]["method"].asString() == (events ? "t" : "power"));
     }
+    // --fdr 0.05 on the null run: at most a handful of voxels, and none is a clean result, not an error.
+    PrepOptions fdr = optionsFor(runs().null, dir + "/fdr.bcv", true);
+    fdr.fdr = 0.05;
+    const Json sf = runPrep(fdr);
+    CHECK(sf["shown_voxels"].asNumber() <= 5);
+    CHECK(sf["inference"]["method"].asString() == "fdr");
+    if (sf["significant_voxels"].asNumber() == 0) CHECK(sf["inference"]["legend"].asString().find("(none)") != std::string::npos);
     // Without prewhitening the same run shows activation that is not there (the reason for it).
     PrepOptions ols = optionsFor(runs().null, dir + "/ols.bcv", true);
     ols.arOrder = 0;
@@ -272,4 +280,62 @@ TEST_CASE("prep: bad inference options are named", "[prep][inference]") {
     g.arFwhm = -1;
     CHECK(messageOf(g).find("--ar-fwhm") != std::string::npos);
     CHECK_FALSE(fs::exists(dir + "/x.bcv"));
+}
+
+TEST_CASE("prep: with prewhitening a censored volume's value still changes no estimate", "[prep][inference]") {
+    // The realigned run with one volume spiked by +400 (and the same run with it lowered by 30),
+    // that volume censored by the confounds table's displacement: GLS through its indicator
+    // column gives the same activity, bit for bit, whatever the volume held.
+    const std::string dir = test::scratchDir("prep-inference-censor");
+    const NiftiImage run = readNifti(runs().active + "/func.nii.gz");
+    const uint64_t V = static_cast<uint64_t>(run.header.dims[0] * run.header.dims[1] * run.header.dims[2]);
+    const size_t T = static_cast<size_t>(run.header.dims[3]), spikeAt = 40;
+    const auto withSpike = [&](float add, const std::string& path) {
+        NiftiImage img = run;
+        img.makeWritable();
+        std::vector<float> vol(V);
+        img.valuesToFloat(vol.data(), spikeAt * V, V);
+        for (float& v : vol) v += add;
+        img.storeValues(vol.data(), spikeAt * V, V);
+        writeNifti(path, img);
+    };
+    // A fixed mask (the automatic one would see the spike in the run's mean): the head, where the
+    // first volume exceeds a fifth of its largest value.
+    {
+        std::vector<float> first(V);
+        run.valuesToFloat(first.data(), 0, V);
+        const float top = *std::max_element(first.begin(), first.end());
+        NiftiHeader h = makeHeader({run.header.dims[0], run.header.dims[1], run.header.dims[2]}, DataType::UInt8);
+        setAffine(h, run.header.bestAffine(), 1, 1);
+        std::vector<uint8_t> m(V);
+        for (uint64_t i = 0; i < V; ++i) m[i] = first[i] > 0.2f * top;
+        writeNifti(dir + "/mask.nii.gz", NiftiImage(h, m));
+    }
+    withSpike(400.0f, dir + "/spiked.nii.gz");
+    withSpike(-30.0f, dir + "/calm.nii.gz");
+    {
+        std::ofstream t(dir + "/confounds.tsv");
+        t << "framewise_displacement\tnoise\n";
+        for (size_t s = 0; s < T; ++s) t << (s == 0 ? std::string("n/a") : s == spikeAt ? std::string("2.5") : std::string("0.1")) << "\t" << std::sin(0.37 * static_cast<double>(s)) << "\n";
+    }
+    const auto prep = [&](const std::string& func, const std::string& name) {
+        PrepOptions o = optionsFor(runs().active, dir + "/" + name + ".bcv", true);
+        o.func = func;
+        o.mask = dir + "/mask.nii.gz";
+        o.activityNifti = dir + "/" + name + ".nii";
+        o.confounds = dir + "/confounds.tsv";
+        o.confoundColumns = {"noise"};
+        o.fdCensor = 0.5;
+        o.tThreshold = 1e-6;
+        o.minCluster = 1;
+        const Json s = runPrep(o);
+        REQUIRE(s["censored_volumes"].size() == 1);
+        const NiftiImage a = readNifti(o.activityNifti);
+        std::vector<float> v(a.header.voxelCount());
+        a.valuesToFloat(v.data(), 0, v.size());
+        return v;
+    };
+    const std::vector<float> spiked = prep(dir + "/spiked.nii.gz", "spiked"), calm = prep(dir + "/calm.nii.gz", "calm");
+    CHECK(spiked == calm);
+    CHECK(std::count_if(spiked.begin(), spiked.end(), [](float f) { return f != 0.0f; }) > 1000);
 }
