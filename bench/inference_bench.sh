@@ -141,9 +141,11 @@ for rho in 0.2 0.4 0.6; do
       for mode in events design-free; do
         printf '%s\t%s\t%s\t%s\n' "$rho" "$s" "$mode" "$(shown_run "a, AR(1) $rho, seed $s, $mode" "$d" "a-$mode" --mode "$mode")" >> "$tmp/a.tsv"
       done
+      # Context, not a goal: design-free's white-noise rule of before (--ar-order 0).
+      printf '%s\t%s\t%s\t%s\n' "$rho" "$s" "design-free-ar0" "$(shown_run "a, AR(1) $rho, seed $s, design-free --ar-order 0" "$d" "a-df0" --mode design-free --ar-order 0)" >> "$tmp/a.tsv"
       printf '%s\t%s\t%s\n' "$rho" "$s" "$(shown_run "b, AR(1) $rho, seed $s" "$d" b --mode events --fdr 0.05)" >> "$tmp/b.tsv"
     else
-      for mode in events design-free; do printf '%s\t%s\t%s\tfail\n' "$rho" "$s" "$mode" >> "$tmp/a.tsv"; done
+      for mode in events design-free design-free-ar0; do printf '%s\t%s\t%s\tfail\n' "$rho" "$s" "$mode" >> "$tmp/a.tsv"; done
       printf '%s\t%s\tfail\n' "$rho" "$s" >> "$tmp/b.tsv"
     fi
     rm -rf "$d"
@@ -174,11 +176,12 @@ for ((s = 1; s <= seeds; s++)); do
       "$(shown_run "c, seed $s, --fwhm 0" "$d" c0 --truth --mode events --fdr 0.05 --fwhm 0)" >> "$tmp/c.tsv"
     printf '%s\t%s\t%s\t%s\n' "$s" "$(dice "d, seed $s, events" "$d" ev --mode events)" \
       "$(dice "d, seed $s, events --ar-order 0" "$d" ev0 --mode events --ar-order 0)" \
-      "$(dice "d, seed $s, design-free" "$d" df --mode design-free)" >> "$tmp/d.tsv"
+      "$(dice "d, seed $s, design-free" "$d" df --mode design-free)" \
+      "$(dice "d, seed $s, design-free --ar-order 0" "$d" df0 --mode design-free --ar-order 0)" >> "$tmp/d.tsv"
     ((s == 1)) && have_active=1
   else
     printf '%s\tfail\tfail\n' "$s" >> "$tmp/c.tsv"
-    printf '%s\tfail\tfail\tfail\n' "$s" >> "$tmp/d.tsv"
+    printf '%s\tfail\tfail\tfail\tfail\n' "$s" >> "$tmp/d.tsv"
   fi
   ((s == 1)) || rm -rf "$d"
 done
@@ -252,8 +255,13 @@ for rho, s, mode, v in a:
     f = int(shown) / int(mask)
     frac.setdefault(mode, []).append(f)
     print(f"| {rho} | {s} | {mode} | {shown} | {mask} | {100 * f:.3f} % | {source} |")
-for mode in ("events", "design-free"):
+for mode in ("events", "design-free", "design-free-ar0"):
     fs = frac.get(mode, [None])
+    if mode == "design-free-ar0":  # context: the rule of before
+        good = [f for f in fs if f is not None]
+        if good:
+            print(f"design-free --ar-order 0 (context): worst {100 * max(good):.3f} %, mean {100 * statistics.mean(good):.3f} % over {len(good)} runs")
+        continue
     worst = max((f for f in fs if f is not None), default=float("nan"))
     goals.append((f"null runs, AR(1) 0.2 / 0.4 / 0.6 + 1/f drift, {mode}: voxels ever shown <= 0.1 % of the brain",
                   f"worst {100 * worst:.3f} %, mean {100 * statistics.mean(f for f in fs if f is not None):.3f} % over "
@@ -299,19 +307,19 @@ goals.append(("--fdr 0.05 with activation: false-discovery proportion among show
               verdict(fdp, bool(got) and statistics.mean(got) <= 0.05)))
 
 print("\nd. Sensitivity, --ar1 0.5 with activation: Dice against the truth (boldcast score)")
-print("| seed | events (AR(1), default) | events, --ar-order 0 (OLS) | design-free |\n|---:|---:|---:|---:|")
-dice = {"ev": [], "ev0": [], "df": []}
+print("| seed | events (AR(1), default) | events, --ar-order 0 (OLS) | design-free (AR(2), default) | design-free, --ar-order 0 |\n|---:|---:|---:|---:|---:|")
+dice = {"ev": [], "ev0": [], "df": [], "df0": []}
 for s, *v in rows("d"):
     cells = []
-    for k, x in zip(("ev", "ev0", "df"), v):
+    for k, x in zip(("ev", "ev0", "df", "df0"), v):
         dice[k].append(None if x == "fail" else float(x))
         cells.append("failed" if x == "fail" else f"{float(x):.3f}")
     print(f"| {s} | " + " | ".join(cells) + " |")
 mean = {k: statistics.mean(x for x in vs if x is not None) if any(x is not None for x in vs) else float("nan") for k, vs in dice.items()}
-print("| mean | " + " | ".join("-" if math.isnan(mean[k]) else f"{mean[k]:.3f}" for k in ("ev", "ev0", "df")) + " |")
+print("| mean | " + " | ".join("-" if math.isnan(mean[k]) else f"{mean[k]:.3f}" for k in ("ev", "ev0", "df", "df0")) + " |")
 goals.append(("sensitivity with AR(1) = 0.5: events-mode Dice >= 0.88", f"mean {mean['ev']:.3f} (OLS {mean['ev0']:.3f})",
               verdict(dice["ev"], mean["ev"] >= 0.88)))
-goals.append(("sensitivity with AR(1) = 0.5: design-free Dice >= 0.72", f"mean {mean['df']:.3f}", verdict(dice["df"], mean["df"] >= 0.72)))
+goals.append(("sensitivity with AR(1) = 0.5: design-free Dice >= 0.72", f"mean {mean['df']:.3f} (--ar-order 0 {mean['df0']:.3f})", verdict(dice["df"], mean["df"] >= 0.72)))
 
 print("\ne. prep's t map against nipy's AR(1) GLM (GeneralLinearModel(X).fit(Y, model='ar1', steps=100)) on seed 1's run"
       "\n   (--ar1 0.5), prep events mode --fwhm 0 --no-realign; the same design (prep's --design-out)")

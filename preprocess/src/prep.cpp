@@ -219,7 +219,7 @@ void validatePrepOptions(const PrepOptions& o) {
     if (o.minCluster < 0) throw FormatError("--min-cluster", "", toString(o.minCluster), "must be >= 0");
     if (o.powerZ < 0 || !std::isfinite(o.powerZ)) throw FormatError("--power-z", "", toString(o.powerZ), "must be >= 0 (0 turns the test off)");
     if (!(o.tThreshold > 0) || !std::isfinite(o.tThreshold)) throw FormatError("--t-threshold", "", toString(o.tThreshold), "must be > 0");
-    if (o.arOrder < 0 || o.arOrder > 8) throw FormatError("--ar-order", "", toString(o.arOrder), "must be 0..8 (0: white noise)");
+    if (o.arOrder < -1 || o.arOrder > 8) throw FormatError("--ar-order", "", toString(o.arOrder), "must be 0..8 (0: white noise)");
     if (o.arFwhm < 0 || o.arFwhm > 50 || !std::isfinite(o.arFwhm)) throw FormatError("--ar-fwhm", "", toString(o.arFwhm), "must be 0..50 mm");
     const auto probability = [](double v, const char* flag) {
         if (v != 0.0 && !(v > 0.0 && v < 1.0)) throw FormatError(flag, "", toString(v), "must lie in (0, 1)");
@@ -348,6 +348,7 @@ struct PrepContext {
     std::unique_ptr<NuisanceRegressor> nuisance;  // design-free with confounds: drift + confounds
 
     // inference (docs/prep.md, "Inference")
+    int arOrder = 0;  // the noise model's order: --ar-order, or the mode's default (events 1, design-free 2)
     std::vector<std::vector<double>> fitX;  // events: the design over all kept volumes + an indicator a censored volume
     std::unique_ptr<ResidualAutocorrelation> arFix;  // the residual autocorrelations' bias correction
     std::vector<float> arRho;     // V × order: a voxel's noise autocorrelation ρ_1..ρ_p (events: smoothed within tissue)
@@ -823,9 +824,10 @@ void stageMask(PrepContext& c) {
 void prepareInference(PrepContext& c) {
     const PrepOptions& o = c.o;
     const size_t T = c.T;
+    c.arOrder = o.arOrder >= 0 ? o.arOrder : (c.glm ? 1 : 2);
     if (c.glm) c.dof = static_cast<double>(c.uncensored) - static_cast<double>(c.design.X.size());
     std::vector<std::vector<double>> X;
-    if (c.glm && (o.arOrder > 0 || o.clusterP > 0)) {
+    if (c.glm && (c.arOrder > 0 || o.clusterP > 0)) {
         c.fitX = c.design.X;
         for (size_t t = 0; t < T; ++t)
             if (c.censored[t]) {
@@ -834,7 +836,7 @@ void prepareInference(PrepContext& c) {
                 c.fitX.push_back(std::move(e));
             }
         X = c.fitX;
-    } else if (!c.glm && o.arOrder > 0) {
+    } else if (!c.glm && c.arOrder > 0) {
         const int order = o.highpass > 0 ? 0 : c.polort;
         for (int k = 0; k <= order; ++k) {
             std::vector<double> col(T);
@@ -843,12 +845,12 @@ void prepareInference(PrepContext& c) {
         }
         for (const auto& x : c.confoundX) X.push_back(x);
     }
-    if (o.arOrder == 0) return;
-    if (T <= X.size() + static_cast<size_t>(o.arOrder) + 2)
-        throw FormatError("--ar-order", "", toString(o.arOrder), "the " + toString(T) + " kept volumes are too few to estimate it beside the " +
+    if (c.arOrder == 0) return;
+    if (T <= X.size() + static_cast<size_t>(c.arOrder) + 2)
+        throw FormatError("--ar-order", "", toString(c.arOrder), "the " + toString(T) + " kept volumes are too few to estimate it beside the " +
                                                                  toString(X.size()) + " regressors; use --ar-order 0");
-    c.arFix = std::make_unique<ResidualAutocorrelation>(X, o.arOrder);
-    c.arRho.assign(static_cast<size_t>(c.V) * static_cast<size_t>(o.arOrder), 0.0f);
+    c.arFix = std::make_unique<ResidualAutocorrelation>(X, c.arOrder);
+    c.arRho.assign(static_cast<size_t>(c.V) * static_cast<size_t>(c.arOrder), 0.0f);
 }
 
 // What both models need: the smoothing σ, the scratch store and maps for the
@@ -1036,7 +1038,7 @@ const float* uncensoredOf(const PrepContext& c, const float* x, std::vector<floa
 
 // The brain's median of each autocorrelation lag (the mask's voxels with a noise estimate).
 std::vector<double> brainMedianRho(const PrepContext& c) {
-    const int p = c.o.arOrder;
+    const int p = c.arOrder;
     std::vector<double> out(static_cast<size_t>(p), 0.0);
     for (int l = 0; l < p; ++l) {
         std::vector<float> v;
@@ -1050,7 +1052,7 @@ std::vector<double> brainMedianRho(const PrepContext& c) {
 // Design-free, --ar-order p > 0: the detrended series' autocorrelation (bias corrected against
 // the detrending), for the brain's noise model.
 void recordAutocorrelation(PrepContext& c, const float* x, uint64_t gv) {
-    const int p = c.o.arOrder;
+    const int p = c.arOrder;
     if (p == 0) return;
     double a[16], rho[16];
     lagSums(x, c.T, p, a);
@@ -1098,14 +1100,14 @@ void designFreeNoiseModel(PrepContext& c) {
     const size_t K = kernel.size();
     std::vector<double> rho(T + K + 1, 0.0);
     rho[0] = 1.0;
-    if (o.arOrder > 0) {
+    if (c.arOrder > 0) {
         c.arBrain = brainMedianRho(c);
         rho = arAutocorrelation(yuleWalker(c.arBrain), T + K + 1);
     }
     double var0 = 0.0;  // Σ_ij k_i k_j ρ_|i-j|: the smoothed noise's variance over the innovations'
     for (size_t i = 0; i < K; ++i)
         for (size_t j = 0; j < K; ++j) var0 += static_cast<double>(kernel[i]) * kernel[j] * rho[i > j ? i - j : j - i];
-    if (o.arOrder > 0) {
+    if (c.arOrder > 0) {
         const double whiteSmoothing = o.tsigma > 0 ? c.kernelNorm : 1.0;
         c.noiseFactor = std::sqrt(var0) / whiteSmoothing / std::sqrt(std::max(1e-6, 1.0 - rho[1]));
         const double g = c.noiseFactor;
@@ -1272,7 +1274,7 @@ void refitSlabs(PrepContext& c, const PerVoxel& perVoxel) {
 // voxel's mean intensity over the uncensored volumes (b: 10 % of its 98th percentile in the mask), so grey matter, white
 // matter and CSF, whose noise differs, do not mix. Deterministic: each voxel alone, in parallel.
 void smoothWithinTissue(PrepContext& c) {
-    const int p = c.o.arOrder;
+    const int p = c.arOrder;
     if (!(c.o.arFwhm > 0) || p == 0) return;
     const std::array<double, 3> sigma = fwhmToSigmaVoxels(c.o.arFwhm, voxelSizes(c.fgrid));
     const std::array<int64_t, 3>& d = c.fd;
@@ -1410,7 +1412,7 @@ void stageGlm(PrepContext& c) {
             x[s] = static_cast<float>(fitted * unit);
         }
     };
-    if (o.arOrder == 0 && !(o.clusterP > 0)) {
+    if (c.arOrder == 0 && !(o.clusterP > 0)) {
         modelSlabs(c, [&](float* x, uint64_t gv, std::vector<float>& w) {
             double mean = 0.0;
             prepared(x, w, mean);
@@ -1422,7 +1424,7 @@ void stageGlm(PrepContext& c) {
         return;
     }
     // Pass 1: the series as the fit sees them (stored), their means, and the residuals' autocorrelation.
-    const int p = o.arOrder;
+    const int p = c.arOrder;
     c.voxelMean.assign(c.V, 0.0f);
     tbb::enumerable_thread_specific<std::vector<float>> residuals;
     modelSlabs(c, [&](float* x, uint64_t gv, std::vector<float>& w) {
@@ -1643,7 +1645,7 @@ void designFreeSignificance(PrepContext& c, Json& inf) {
     inf.set("permutations", Json());
     inf.set("cluster_min_voxels", static_cast<long long>(std::max<int64_t>(o.minCluster, 1)));
     const std::string extent = o.minCluster > 1 ? ", >=" + toString(o.minCluster) + " vox" : "";
-    if (o.arOrder == 0 && !(o.pThreshold > 0) && !(o.fdr > 0)) {
+    if (c.arOrder == 0 && !(o.pThreshold > 0) && !(o.fdr > 0)) {
         if (o.powerZ > 0) {
             std::vector<float> p;
             for (uint64_t i = 0; i < c.V; ++i)
@@ -1681,7 +1683,7 @@ void designFreeSignificance(PrepContext& c, Json& inf) {
         inf.set("p", pCut > 0 ? Json(pCut) : Json());
         legend += " n_eff " + fixed(ne, 1) + extent;
     }
-    legend += o.arOrder > 0 ? ", AR(" + toString(o.arOrder) + ") noise" : "";
+    legend += c.arOrder > 0 ? ", AR(" + toString(c.arOrder) + ") noise" : "";
     c.inference = inf;
     c.inference.set("legend", legend);
     // The statistic map: the power test's p as a z (the mask's voxels with a noise estimate).
@@ -1701,16 +1703,16 @@ void stageSignificance(PrepContext& c) {
     c.defaultThr = std::max(c.floorThr, o.displaySigmas * c.noiseMedian);
     Json inf = Json::object();
     Json pw = Json::object();
-    pw.set("order", o.arOrder);
-    pw.set("fwhm_mm", c.glm && o.arOrder > 0 ? Json(o.arFwhm) : Json());
+    pw.set("order", c.arOrder);
+    pw.set("fwhm_mm", c.glm && c.arOrder > 0 ? Json(o.arFwhm) : Json());
     pw.set("brain_median_rho", c.arBrain.empty() ? Json() : Json::arrayOf(c.arBrain));
-    pw.set("models", c.glm && o.arOrder > 0 ? Json(static_cast<unsigned long long>(c.glsModels)) : Json());
+    pw.set("models", c.glm && c.arOrder > 0 ? Json(static_cast<unsigned long long>(c.glsModels)) : Json());
     pw.set("noise_factor", c.glm ? Json() : Json(c.noiseFactor));
     inf.set("noise_model", pw);
-    inf.set("prewhitening", o.arOrder > 0 ? (c.glm ? "AR(" + toString(o.arOrder) + ")" : "none (brain AR(" + toString(o.arOrder) + ") noise model)") : "none");
+    inf.set("prewhitening", c.arOrder > 0 ? (c.glm ? "AR(" + toString(c.arOrder) + ")" : "none (brain AR(" + toString(c.arOrder) + ") noise model)") : "none");
     if (c.glm) eventsSignificance(c, inf);
     else designFreeSignificance(c, inf);
-    if (c.glm && o.arOrder > 0) c.inference.set("legend", c.inference["legend"].asString() + ", AR(" + toString(o.arOrder) + ")");
+    if (c.glm && c.arOrder > 0) c.inference.set("legend", c.inference["legend"].asString() + ", AR(" + toString(c.arOrder) + ")");
 }
 
 // The kept-step indices of the censored volumes.
@@ -1750,8 +1752,8 @@ Json provenanceOf(const PrepContext& c) {
     params.set("power_z", c.glm ? Json() : Json(o.powerZ));
     params.set("power_cut", c.glm || o.powerZ == 0 ? Json() : Json(c.powerCut));
     params.set("default_threshold", c.defaultThr);
-    params.set("ar_order", o.arOrder);
-    params.set("ar_fwhm_mm", c.glm && o.arOrder > 0 ? Json(o.arFwhm) : Json());
+    params.set("ar_order", c.arOrder);
+    params.set("ar_fwhm_mm", c.glm && c.arOrder > 0 ? Json(o.arFwhm) : Json());
     params.set("p_threshold", o.pThreshold > 0 ? Json(o.pThreshold) : Json());
     params.set("fdr_q", o.fdr > 0 ? Json(o.fdr) : Json());
     params.set("cluster_p", o.clusterP > 0 ? Json(o.clusterP) : Json());

@@ -79,8 +79,10 @@ struct PrepOptions {
     // mode per voxel from the OLS residuals (bias corrected, smoothed within tissue over arFwhm mm),
     // the fit then GLS through its whitening; in design-free mode one brain-wide model, from which
     // the noise scale and the effective number of samples come. 0: white noise (today's OLS and the
-    // robust-z power rule).
-    int arOrder = 1;
+    // robust-z power rule). -1: the mode's default, AR(1) in events mode (SPM's, FSL's and nipy's
+    // order per voxel) and AR(2) for design-free mode's one brain-wide model (which costs nothing
+    // and, measured, holds the 1/f drift's null runs where AR(1) does not).
+    int arOrder = -1;
     double arFwhm = 8.0;         // mm; 0: each voxel's own estimate
     // The threshold that makes the map (at most one of pThreshold and fdr; clusterP in events mode):
     double pThreshold = 0.0;     // > 0: voxelwise p (two-sided for t) instead of --t-threshold / --power-z
