@@ -174,7 +174,7 @@ for ((s = 1; s <= seeds; s++)); do
   if simulated "$d" "activation, AR(1) 0.5, seed $s" --seed "$s" --ar1 0.5; then
     printf '%s\t%s\t%s\n' "$s" "$(shown_run "c, seed $s" "$d" c --truth --mode events --fdr 0.05)" \
       "$(shown_run "c, seed $s, --fwhm 0" "$d" c0 --truth --mode events --fdr 0.05 --fwhm 0)" >> "$tmp/c.tsv"
-    printf '%s\t%s\t%s\t%s\n' "$s" "$(dice "d, seed $s, events" "$d" ev --mode events)" \
+    printf '%s\t%s\t%s\t%s\t%s\n' "$s" "$(dice "d, seed $s, events" "$d" ev --mode events)" \
       "$(dice "d, seed $s, events --ar-order 0" "$d" ev0 --mode events --ar-order 0)" \
       "$(dice "d, seed $s, design-free" "$d" df --mode design-free)" \
       "$(dice "d, seed $s, design-free --ar-order 0" "$d" df0 --mode design-free --ar-order 0)" >> "$tmp/d.tsv"
