@@ -15,6 +15,7 @@
 #include <system_error>
 #include <vector>
 
+#include "cholesky.h"
 #include "boldcast/error.h"
 #include "boldcast/text.h"
 
@@ -437,21 +438,9 @@ OlsFit::OlsFit(const Design& d) : n_(d.timepoints), cols_(d.X.size()), tasks_(d.
         }
     }
     // C⁻¹ = L⁻ᵀL⁻¹, then (XᵀX)⁻¹ = S⁻¹C⁻¹S⁻¹.
-    std::vector<double> Linv(p * p, 0.0);
-    for (size_t c = 0; c < p; ++c) {
-        for (size_t r = c; r < p; ++r) {
-            double s = r == c ? 1.0 : 0.0;
-            for (size_t m = c; m < r; ++m) s -= L[r * p + m] * Linv[m * p + c];
-            Linv[r * p + c] = s / L[r * p + r];
-        }
-    }
-    std::vector<double> inv(p * p, 0.0);
+    std::vector<double> inv = inverseFromCholesky(L, p);
     for (size_t a = 0; a < p; ++a)
-        for (size_t b = 0; b < p; ++b) {
-            double s = 0.0;
-            for (size_t m = std::max(a, b); m < p; ++m) s += Linv[m * p + a] * Linv[m * p + b];
-            inv[a * p + b] = s / (norm[a] * norm[b]);
-        }
+        for (size_t b = 0; b < p; ++b) inv[a * p + b] /= norm[a] * norm[b];
     xtxInvDiag_.resize(p);
     for (size_t k = 0; k < p; ++k) xtxInvDiag_[k] = inv[k * p + k];
 

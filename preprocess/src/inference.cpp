@@ -7,6 +7,7 @@
 #include <string>
 
 #include "boldcast/error.h"
+#include "cholesky.h"
 
 namespace boldcast {
 
@@ -28,22 +29,7 @@ std::vector<double> spdInverse(const std::vector<double>& a, size_t p, const cha
                 L[i * p + j] = s / L[j * p + j];
             }
         }
-    // inv = L⁻ᵀ L⁻¹, column by column of L⁻¹.
-    std::vector<double> Linv(p * p, 0.0);
-    for (size_t c = 0; c < p; ++c)
-        for (size_t i = c; i < p; ++i) {
-            double s = i == c ? 1.0 : 0.0;
-            for (size_t k = c; k < i; ++k) s -= L[i * p + k] * Linv[k * p + c];
-            Linv[i * p + c] = s / L[i * p + i];
-        }
-    std::vector<double> inv(p * p, 0.0);
-    for (size_t i = 0; i < p; ++i)
-        for (size_t j = 0; j <= i; ++j) {
-            double s = 0.0;
-            for (size_t k = i; k < p; ++k) s += Linv[k * p + i] * Linv[k * p + j];
-            inv[i * p + j] = inv[j * p + i] = s;
-        }
-    return inv;
+    return inverseFromCholesky(L, p);
 }
 
 // The pseudo-inverse (XᵀX)⁻¹Xᵀ of columns X[first..last) (each n values), row-major (cols × n).

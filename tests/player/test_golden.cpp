@@ -55,6 +55,7 @@ TEST_CASE("golden images: ch2 with simulated activity at three views", "[render]
     // as they are (realignment and coregistration have tests of their own).
     po.realign = false;
     po.coregister = false;
+    po.arOrder = 0;  // ... and the white-noise model they were made with (the noise model has tests of its own)
     runPrep(po);
     test::verifyOutput(po.output, po.vdb);
     CpuRenderer r(BcvFile::open(po.output));
