@@ -50,7 +50,7 @@ void addPrepModelOptions(CLI::App& sub, PrepOptions& o) {
     sub.add_option("--power-z", o.powerZ, "Design-free mode: the power test's cut as a z (one-sided p of that z; 0: no test)")->capture_default_str();
     sub.add_option("--ar-order", o.arOrder, "Noise autocorrelation model AR(N): events mode prewhitens (GLS), design-free takes "
                                             "its noise scale and effective samples from it (0: white noise; default 1 in events "
-                                            "mode, 2 design-free)");
+                                            "mode, 2 design-free; -1 asks for that default)");
     sub.add_option("--ar-fwhm", o.arFwhm, "Events mode: smoothing of the autocorrelation estimates within tissue, FWHM mm (0: per voxel)")->capture_default_str();
     sub.add_option("--p-threshold", o.pThreshold, "Voxelwise p threshold (two-sided t in events mode; the power test design-free) "
                                                   "instead of --t-threshold / --power-z");

@@ -219,7 +219,7 @@ void validatePrepOptions(const PrepOptions& o) {
     if (o.minCluster < 0) throw FormatError("--min-cluster", "", toString(o.minCluster), "must be >= 0");
     if (o.powerZ < 0 || !std::isfinite(o.powerZ)) throw FormatError("--power-z", "", toString(o.powerZ), "must be >= 0 (0 turns the test off)");
     if (!(o.tThreshold > 0) || !std::isfinite(o.tThreshold)) throw FormatError("--t-threshold", "", toString(o.tThreshold), "must be > 0");
-    if (o.arOrder < -1 || o.arOrder > 8) throw FormatError("--ar-order", "", toString(o.arOrder), "must be 0..8 (0: white noise)");
+    if (o.arOrder < -1 || o.arOrder > 8) throw FormatError("--ar-order", "", toString(o.arOrder), "must be 0..8 (0: white noise), or -1 for the mode's default");
     if (o.arFwhm < 0 || o.arFwhm > 50 || !std::isfinite(o.arFwhm)) throw FormatError("--ar-fwhm", "", toString(o.arFwhm), "must be 0..50 mm");
     const auto probability = [](double v, const char* flag) {
         if (v != 0.0 && !(v > 0.0 && v < 1.0)) throw FormatError(flag, "", toString(v), "must lie in (0, 1)");
