@@ -15,7 +15,7 @@
 #include <system_error>
 #include <vector>
 
-#include "cholesky.h"
+#include "least_squares.h"
 #include "boldcast/error.h"
 #include "boldcast/text.h"
 
@@ -490,27 +490,10 @@ void OlsFit::fit(const float* series, Result& out) const {
     // β_c = pinv·y_c: the dense p × n matvec. out.beta holds β_c until the end.
     for (size_t k = 0; k < p; k += 4)
         matvecCentred(&pinv_[k * n], std::min<size_t>(4, p - k), series, mean, n, &out.beta[k]);
-    double fitSS = 0.0;
-    for (size_t a = 0; a < p; ++a) {
-        double row = 0.0;
-        for (size_t b = 0; b < p; ++b) row += gram_[a * p + b] * out.beta[b];
-        fitSS += out.beta[a] * row;
-    }
-    double rss = yy - fitSS;
-    if (rss < 0.0) rss = 0.0;  // rounding; a NaN (NaN input) stays NaN
-    out.sigma2 = rss / static_cast<double>(n - p);
+    out.sigma2 = residualVariance(out.beta.data(), gram_.data(), p, yy, n - p);
     for (size_t k = 0; k < p; ++k) out.beta[k] += mean * constCoef_[k];
 
-    // t = β / sqrt(σ²·[(XᵀX)⁻¹]_kk). A perfect fit (σ² = 0) gives ±inf, or 0
-    // where β is 0 too (a constant voxel); NaN input propagates as NaN.
-    for (size_t k = 0; k < tasks_; ++k) {
-        const double se2 = out.sigma2 * xtxInvDiag_[k];
-        const double b = out.beta[k];
-        if (se2 == 0.0)
-            out.t[k] = b == 0.0 ? 0.0 : std::copysign(std::numeric_limits<double>::infinity(), b);
-        else
-            out.t[k] = b / std::sqrt(se2);
-    }
+    taskTValues(out.beta.data(), out.sigma2, xtxInvDiag_.data(), tasks_, out.t.data());
 }
 
 }  // namespace boldcast

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "boldcast/error.h"
-#include "cholesky.h"
+#include "least_squares.h"
 
 namespace boldcast {
 
@@ -349,20 +349,8 @@ void GlsFit::fitWhitened(const double* wy, double yy, Result& out) const {
         for (size_t t = 0; t < n; ++t) s += row[t] * wy[t];
         out.beta[a] = s;
     }
-    double fitSS = 0.0;
-    for (size_t a = 0; a < p; ++a) {
-        double row = 0.0;
-        for (size_t b = 0; b < p; ++b) row += gram_[a * p + b] * out.beta[b];
-        fitSS += out.beta[a] * row;
-    }
-    double rss = yy - fitSS;
-    if (rss < 0.0) rss = 0.0;  // rounding; NaN stays NaN
-    out.sigma2 = rss / static_cast<double>(n - p);
-    for (size_t k = 0; k < tasks_; ++k) {
-        const double se2 = out.sigma2 * invDiag_[k];
-        const double b = out.beta[k];
-        out.t[k] = se2 == 0.0 ? (b == 0.0 ? 0.0 : std::copysign(std::numeric_limits<double>::infinity(), b)) : b / std::sqrt(se2);
-    }
+    out.sigma2 = residualVariance(out.beta.data(), gram_.data(), p, yy, n - p);
+    taskTValues(out.beta.data(), out.sigma2, invDiag_.data(), tasks_, out.t.data());
 }
 
 void GlsFit::nullResidual(const double* wy, double* residual) const {

@@ -33,6 +33,7 @@
 #include "boldcast/realign.h"
 #include "boldcast/version.h"
 #include "boldcast/vdb_io.h"
+#include "counter_hash.h"
 #include "scratch.h"
 
 namespace boldcast {
@@ -361,9 +362,7 @@ struct PrepContext {
     double activityScale = 1.0;   // design-free, z units: applied to the stored steps as they are written
     uint64_t glsModels = 0;       // events: AR models fitted (bins for AR(1))
     std::vector<int64_t> permutationMax;  // --cluster-p: each permutation's largest cluster (voxels)
-    std::vector<std::vector<int64_t>> permutationHits;  // per permutation: v + 1 (t > cut) or -(v + 1) (t < -cut)
-    double clusterCut = 0.0;      // --cluster-p: the cluster-forming |t|
-    std::vector<float> statMap;   // --stat-out
+    std::vector<float> powerZ;    // design-free, --stat-out: the power test's p as a z (events write the t map)
     Json inference;               // the .bcv's activity.inference
     uint64_t shownCount = 0;      // voxels nonzero at some step of the file
 
@@ -826,7 +825,7 @@ void prepareInference(PrepContext& c) {
     const size_t T = c.T;
     c.arOrder = o.arOrder >= 0 ? o.arOrder : (c.glm ? 1 : 2);
     if (c.glm) c.dof = static_cast<double>(c.uncensored) - static_cast<double>(c.design.X.size());
-    std::vector<std::vector<double>> X;
+    std::vector<std::vector<double>> detrending;  // design-free: what the pass removes
     if (c.glm && (c.arOrder > 0 || o.clusterP > 0)) {
         c.fitX = c.design.X;
         for (size_t t = 0; t < T; ++t)
@@ -835,21 +834,21 @@ void prepareInference(PrepContext& c) {
                 e[t] = 1.0;
                 c.fitX.push_back(std::move(e));
             }
-        X = c.fitX;
     } else if (!c.glm && c.arOrder > 0) {
         const int order = o.highpass > 0 ? 0 : c.polort;
         for (int k = 0; k <= order; ++k) {
             std::vector<double> col(T);
             for (size_t t = 0; t < T; ++t) col[t] = std::pow(T > 1 ? 2.0 * static_cast<double>(t) / static_cast<double>(T - 1) - 1.0 : 0.0, k);
-            X.push_back(std::move(col));
+            detrending.push_back(std::move(col));
         }
-        for (const auto& x : c.confoundX) X.push_back(x);
+        for (const auto& x : c.confoundX) detrending.push_back(x);
     }
     if (c.arOrder == 0) return;
-    if (T <= X.size() + static_cast<size_t>(c.arOrder) + 2)
+    const std::vector<std::vector<double>>& fitted = c.glm ? c.fitX : detrending;
+    if (T <= fitted.size() + static_cast<size_t>(c.arOrder) + 2)
         throw FormatError("--ar-order", "", toString(c.arOrder), "the " + toString(T) + " kept volumes are too few to estimate it beside the " +
-                                                                 toString(X.size()) + " regressors; use --ar-order 0");
-    c.arFix = std::make_unique<ResidualAutocorrelation>(X, c.arOrder);
+                                                                 toString(fitted.size()) + " regressors; use --ar-order 0");
+    c.arFix = std::make_unique<ResidualAutocorrelation>(fitted, c.arOrder);
     c.arRho.assign(static_cast<size_t>(c.V) * static_cast<size_t>(c.arOrder), 0.0f);
 }
 
@@ -916,6 +915,12 @@ void prepareModel(PrepContext& c) {
     prepareInference(c);
 }
 
+// Slices a slab of the per-voxel passes holds: its float series kept around 256 MB.
+int64_t slabHeight(const PrepContext& c) {
+    const uint64_t slice = static_cast<uint64_t>(c.fd[0] * c.fd[1]);
+    return std::clamp<int64_t>(static_cast<int64_t>((256ull << 20) / (sizeof(float) * slice * c.T)), 1, c.fd[2]);
+}
+
 // Runs `perVoxel(x, voxel, work)` on the series x[0..T) of every in-mask voxel
 // (`voxel` its index in the functional grid, `work` per-thread scratch of 2T+16
 // floats) after spatial smoothing, slab of slices by slab, in parallel, and
@@ -929,8 +934,7 @@ void modelSlabs(PrepContext& c, const PerVoxel& perVoxel) {
     // The slab is read with a margin of 3σ slices, so its own slices smooth as in the whole volume.
     const int64_t margin = static_cast<int64_t>(std::ceil(3.0 * c.sigma[2]));
     const int64_t slice = fd[0] * fd[1];
-    // Slab height: keep the slab's float series around 256 MB.
-    const int64_t slabSlices = std::clamp<int64_t>(static_cast<int64_t>((256ull << 20) / (sizeof(float) * static_cast<uint64_t>(slice) * T)), 1, fd[2]);
+    const int64_t slabSlices = slabHeight(c);
     c.progress.total(static_cast<uint64_t>((fd[2] + slabSlices - 1) / slabSlices));
     for (int64_t z0 = 0; z0 < fd[2]; z0 += slabSlices) {
         const int64_t z1 = std::min(fd[2], z0 + slabSlices);
@@ -1243,7 +1247,7 @@ template <class PerVoxel>
 void refitSlabs(PrepContext& c, const PerVoxel& perVoxel) {
     const size_t T = c.T;
     const int64_t slice = c.fd[0] * c.fd[1];
-    const int64_t slabSlices = std::clamp<int64_t>(static_cast<int64_t>((256ull << 20) / (sizeof(float) * static_cast<uint64_t>(slice) * T)), 1, c.fd[2]);
+    const int64_t slabSlices = slabHeight(c);
     for (int64_t z0 = 0; z0 < c.fd[2]; z0 += slabSlices) {
         const int64_t z1 = std::min(c.fd[2], z0 + slabSlices);
         const uint64_t keepVox = static_cast<uint64_t>(slice * (z1 - z0)), base = static_cast<uint64_t>(slice * z0);
@@ -1319,17 +1323,12 @@ void smoothWithinTissue(PrepContext& c) {
 int arBin(float rho) { return static_cast<int>(std::lround(std::clamp(static_cast<double>(rho), -0.98, 0.98) * 100.0)); }
 
 // Sign flips for the permutation test: row j, n signs ±1 (row 0 all +1: the data as they are),
-// from a counter hash of (seed, j, t), so any thread count draws the same.
+// each the top bit of counterHash(seed, the sign-flip stream, j, t), so any thread count draws the same.
 std::vector<int8_t> signFlips(uint64_t seed, int permutations, size_t n) {
+    constexpr uint64_t kStreamSignFlips = 0x5349474eull;  // "SIGN"
     std::vector<int8_t> s(static_cast<size_t>(permutations) * n, 1);
     for (size_t j = 1; j < static_cast<size_t>(permutations); ++j)
-        for (size_t t = 0; t < n; ++t) {
-            uint64_t z = seed * 0x9E3779B97F4A7C15ull + j * 0xBF58476D1CE4E5B9ull + t * 0x94D049BB133111EBull + 0x2545F4914F6CDD1Dull;
-            z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-            z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-            z ^= z >> 31;
-            s[j * n + t] = (z >> 63) ? int8_t{-1} : int8_t{1};
-        }
+        for (size_t t = 0; t < n; ++t) s[j * n + t] = (counterHash(seed, kStreamSignFlips, j, t) >> 63) ? int8_t{-1} : int8_t{1};
     return s;
 }
 
@@ -1473,7 +1472,7 @@ void stageGlm(PrepContext& c) {
     // --cluster-p: the sign flips and the cluster-forming threshold.
     const bool permuting = o.clusterP > 0;
     const std::vector<int8_t> flips = permuting ? signFlips(o.seed, o.permutations, T) : std::vector<int8_t>{};
-    c.clusterCut = permuting ? voxelwiseTCut(c) : 0.0;
+    const double clusterCut = permuting ? voxelwiseTCut(c) : 0.0;
     tbb::enumerable_thread_specific<std::vector<std::pair<int, int64_t>>> hits;
     tbb::enumerable_thread_specific<GlsFit::Result> glsFits, permFits;
     tbb::enumerable_thread_specific<std::vector<double>> whitenedBufs, nullBufs, flippedBufs;
@@ -1508,20 +1507,21 @@ void stageGlm(PrepContext& c) {
                 for (size_t s = 0; s < T; ++s) f[s] = sg[s] * e[s];
                 g->fitWhitened(f.data(), ee, pf);
                 const double tv = largestT(pf.t);
-                if (std::fabs(tv) > c.clusterCut) mine.emplace_back(j, tv > 0 ? static_cast<int64_t>(gv) + 1 : -static_cast<int64_t>(gv) - 1);
+                if (std::fabs(tv) > clusterCut) mine.emplace_back(j, tv > 0 ? static_cast<int64_t>(gv) + 1 : -static_cast<int64_t>(gv) - 1);
             }
         }
         display(x, gv, fit.beta, fit.sigma2, fit.t, c.voxelMean[gv]);
     });
     if (p > 1) c.glsModels = ownModels.load();
     if (permuting) {
-        c.permutationHits.assign(static_cast<size_t>(o.permutations), {});
+        // Per permutation: v + 1 (t > cut) or -(v + 1) (t < -cut).
+        std::vector<std::vector<int64_t>> byPermutation(static_cast<size_t>(o.permutations));
         for (const auto& mine : hits)
-            for (const auto& [j, h] : mine) c.permutationHits[static_cast<size_t>(j)].push_back(h);
+            for (const auto& [j, h] : mine) byPermutation[static_cast<size_t>(j)].push_back(h);
         c.permutationMax.assign(static_cast<size_t>(o.permutations), 0);
         std::vector<int8_t> label(c.V, 0);
-        for (size_t j = 0; j < c.permutationHits.size(); ++j) {
-            std::vector<int64_t>& h = c.permutationHits[j];
+        for (size_t j = 0; j < byPermutation.size(); ++j) {
+            std::vector<int64_t>& h = byPermutation[j];
             std::sort(h.begin(), h.end(), [](int64_t a, int64_t b) { return std::llabs(a) < std::llabs(b); });  // thread order out
             for (int64_t sz : clusterSizes(h, c.fd, label)) c.permutationMax[j] = std::max(c.permutationMax[j], sz);
             h.clear();
@@ -1611,6 +1611,7 @@ void eventsSignificance(PrepContext& c, Json& inf) {
     } else if (o.minCluster > 1) {
         legend += ", >=" + toString(o.minCluster) + " vox";
     }
+    if (c.arOrder > 0) legend += ", AR(" + toString(c.arOrder) + ")";
     keepSignificant(c, c.tmap, cut, true, minVoxels);
     inf.set("method", method);
     inf.set("statistic", "t");
@@ -1624,7 +1625,6 @@ void eventsSignificance(PrepContext& c, Json& inf) {
     if (!inf.find("permutations")) inf.set("permutations", Json());
     c.inference = inf;
     c.inference.set("legend", legend);
-    c.statMap.assign(c.tmap.begin(), c.tmap.end());
 }
 
 // Design-free: a voxel's power (mean squared activity in noise σ) against χ²(n_eff)/n_eff, the
@@ -1687,9 +1687,9 @@ void designFreeSignificance(PrepContext& c, Json& inf) {
     c.inference = inf;
     c.inference.set("legend", legend);
     // The statistic map: the power test's p as a z (the mask's voxels with a noise estimate).
-    c.statMap.assign(c.V, 0.0f);
+    c.powerZ.assign(c.V, 0.0f);
     for (uint64_t i = 0; i < c.V; ++i)
-        if (c.mask[i] && c.noiseUnits[i] > 0) c.statMap[i] = static_cast<float>(normalUpperCut(std::clamp(pOf(i), 1e-300, 1.0 - 1e-15)));
+        if (c.mask[i] && c.noiseUnits[i] > 0) c.powerZ[i] = static_cast<float>(normalUpperCut(std::clamp(pOf(i), 1e-300, 1.0 - 1e-15)));
 }
 
 // The floor and display thresholds, and the voxels that pass the significance test.
@@ -1712,7 +1712,6 @@ void stageSignificance(PrepContext& c) {
     inf.set("prewhitening", c.arOrder > 0 ? (c.glm ? "AR(" + toString(c.arOrder) + ")" : "none (brain AR(" + toString(c.arOrder) + ") noise model)") : "none");
     if (c.glm) eventsSignificance(c, inf);
     else designFreeSignificance(c, inf);
-    if (c.glm && c.arOrder > 0) c.inference.set("legend", c.inference["legend"].asString() + ", AR(" + toString(c.arOrder) + ")");
 }
 
 // The kept-step indices of the censored volumes.
@@ -1860,8 +1859,9 @@ void writeStatistic(const PrepContext& c) {
         h.intentName = "z";
         h.description = "boldcast prep power test as z (chi2, n_eff " + fixed(c.effectiveSamples, 1) + ")";
     }
-    std::vector<uint8_t> bytes(c.statMap.size() * sizeof(float));
-    std::memcpy(bytes.data(), c.statMap.data(), bytes.size());
+    const std::vector<float>& map = c.glm ? c.tmap : c.powerZ;
+    std::vector<uint8_t> bytes(map.size() * sizeof(float));
+    std::memcpy(bytes.data(), map.data(), bytes.size());
     writeNifti(c.o.statOut, NiftiImage(h, std::move(bytes)));
 }
 
